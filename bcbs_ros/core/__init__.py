@@ -1,0 +1,17 @@
+"""Numerical core of bcbs_ros: numpy and scipy only, no ROS, no I/O at import time.
+
+Data flow: :class:`Problem` -> :func:`solve` -> :class:`PlanResult` (verified by
+:mod:`.verify`); :class:`BezierTrajectory` evaluates a plan at any time.
+"""
+from .boundary import BoundaryState
+from .errors import BcbsError, InvalidInputError, PlanFormatError, ScenarioError
+from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
+from .result import ConstraintCheck, PlanResult, SeparationCertificate, SolveStatus, VerificationReport
+from .vehicle import Vehicle
+
+__all__ = [
+    "BoundaryState", "BcbsError", "InvalidInputError", "PlanFormatError", "ScenarioError",
+    "DEFAULT_DEGREE", "DEFAULT_NODES", "DEFAULT_SEPARATION_M", "Problem", "UavSpec",
+    "ConstraintCheck", "PlanResult", "SeparationCertificate", "SolveStatus",
+    "VerificationReport", "Vehicle",
+]

@@ -1,0 +1,120 @@
+r"""Boundary states and the four fixed control points per axis (paper Eq. (9), (15), (16)).
+
+With ``tau = t/T`` the end conditions on position and velocity fix, per axis,
+
+.. math::
+
+    P_0 = p_i, \quad P_1 = p_i + T \dot p_i / n, \quad
+    P_{n-1} = p_f - T \dot p_f / n, \quad P_n = p_f,
+
+so only ``P_2 .. P_{n-2}`` (n-3 per axis, ERRATA item 7) are free, and the fixed ones
+depend linearly on the flight time T.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InvalidInputError
+
+
+@dataclass(frozen=True)
+class BoundaryState:
+    """Position and velocity of a UAV at one end of its trajectory.
+
+    Attributes
+    ----------
+    position_m : tuple of 3 floats, ENU ``map`` frame, m.
+    speed_mps : v > 0, m/s.
+    flight_path_angle_rad : gamma, rad, positive climbing.
+    heading_rad : psi, rad, in the x-y plane from +x (east) toward +y (north): ENU yaw.
+    """
+
+    position_m: tuple
+    speed_mps: float
+    flight_path_angle_rad: float = 0.0
+    heading_rad: float = 0.0
+
+    def __post_init__(self):
+        try:
+            p = tuple(float(c) for c in self.position_m)
+        except (TypeError, ValueError):
+            raise InvalidInputError("position_m", self.position_m, "must be 3 numbers") from None
+        if len(p) != 3 or not all(math.isfinite(c) for c in p):
+            raise InvalidInputError("position_m", self.position_m, "must be 3 finite numbers")
+        object.__setattr__(self, "position_m", p)
+        for name in ("speed_mps", "flight_path_angle_rad", "heading_rad"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise InvalidInputError(name, value, "must be a real number")
+            if not math.isfinite(value):
+                raise InvalidInputError(name, value, "must be finite")
+            object.__setattr__(self, name, float(value))
+        if self.speed_mps <= 0.0:
+            raise InvalidInputError("speed_mps", self.speed_mps, "must be > 0")
+        if abs(self.flight_path_angle_rad) >= math.pi / 2:
+            raise InvalidInputError("flight_path_angle_rad", self.flight_path_angle_rad,
+                                    "must be in (-pi/2, pi/2)")
+
+    @property
+    def position(self) -> np.ndarray:
+        """Position, shape (3,), m."""
+        return np.array(self.position_m)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Velocity ``v (cos g cos psi, cos g sin psi, sin g)`` (Eq. (1)), shape (3,), m/s."""
+        g, psi, v = self.flight_path_angle_rad, self.heading_rad, self.speed_mps
+        return v * np.array([math.cos(g) * math.cos(psi), math.cos(g) * math.sin(psi), math.sin(g)])
+
+    @classmethod
+    def from_position_velocity(cls, position, velocity, *, field: str = "velocity") -> "BoundaryState":
+        """From an ENU position (m) and velocity vector (m/s), each of shape (3,)."""
+        vel = np.asarray(velocity, dtype=float).reshape(-1)
+        if vel.shape != (3,) or not np.all(np.isfinite(vel)):
+            raise InvalidInputError(field, velocity, "must be 3 finite numbers")
+        speed = float(np.linalg.norm(vel))
+        if speed <= 0.0:
+            raise InvalidInputError(field, tuple(vel), "speed must be > 0 (a fixed-wing UAV cannot hover)")
+        horizontal = math.hypot(vel[0], vel[1])
+        return cls(position_m=tuple(np.asarray(position, dtype=float).reshape(-1)),
+                   speed_mps=speed,
+                   flight_path_angle_rad=math.atan2(vel[2], horizontal),
+                   heading_rad=math.atan2(vel[1], vel[0]))
+
+
+def fixed_control_points(start: BoundaryState, goal: BoundaryState, degree: int, T: float):
+    """The four fixed control points of one axis set, Eq. (16).
+
+    Parameters
+    ----------
+    start, goal : boundary states.
+    degree : n >= 3, shared by the three axes here (see :func:`fixed_control_points_axis`).
+    T : flight time, s.
+
+    Returns
+    -------
+    ndarray, shape (4, 3): rows P_0, P_1, P_{n-1}, P_n.
+    """
+    pi, vi, pf, vf = start.position, start.velocity, goal.position, goal.velocity
+    return np.array([pi, pi + T * vi / degree, pf - T * vf / degree, pf])
+
+
+def fixed_points_affine(start: BoundaryState, goal: BoundaryState, degrees):
+    """Fixed control points as an affine function of T: ``F(T) = F0 + T * F1``.
+
+    Parameters
+    ----------
+    degrees : sequence of 3 ints, the degree of the x, y and z curves.
+
+    Returns
+    -------
+    (F0, F1): each ndarray, shape (4, 3); row order P_0, P_1, P_{n-1}, P_n, column = axis.
+    """
+    pi, vi, pf, vf = start.position, start.velocity, goal.position, goal.velocity
+    n = np.asarray(degrees, dtype=float)
+    F0 = np.array([pi, pi, pf, pf])
+    F1 = np.array([np.zeros(3), vi / n, -vf / n, np.zeros(3)])
+    return F0, F1

@@ -1,0 +1,139 @@
+"""The cooperative planning problem: who flies from where to where, with which vehicle.
+
+This module only describes the problem (validated, frozen dataclasses). The NLP built
+from it lives in :mod:`bcbs_ros.core.nlp`, the solve loop in :mod:`bcbs_ros.core.solver`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .bernstein import MAX_DEGREE
+from .boundary import BoundaryState
+from .errors import InvalidInputError
+from .vehicle import Vehicle
+
+#: Paper's m (Eq. (17)); the NLP's node count per UAV.
+DEFAULT_NODES = 100
+#: ERRATA item 8: the paper never gives E_d. 300 m, documented and a parameter everywhere.
+DEFAULT_SEPARATION_M = 300.0
+#: The paper's main degree (Section IV).
+DEFAULT_DEGREE = 6
+
+
+def _degrees(value, where: str) -> tuple:
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        value = (int(value),) * 3
+    try:
+        degs = tuple(value)
+    except TypeError:
+        raise InvalidInputError(where, value, "must be an integer or 3 integers (x, y, z)") from None
+    if len(degs) != 3 or any(isinstance(d, bool) or not isinstance(d, (int, np.integer)) for d in degs):
+        raise InvalidInputError(where, value, "must be an integer or 3 integers (x, y, z)")
+    for d in degs:
+        if not 3 <= int(d) <= MAX_DEGREE:
+            raise InvalidInputError(where, value, f"each degree must be in [3, {MAX_DEGREE}]")
+    return tuple(int(d) for d in degs)
+
+
+@dataclass(frozen=True)
+class UavSpec:
+    """One UAV of the team.
+
+    Attributes
+    ----------
+    id : str, non-empty; the ROS namespace of the UAV (``/<id>/odom``).
+    start, goal : boundary states at tau = 0 and tau = 1.
+    vehicle : its model and limits (Table 2 by default).
+    degree : (n_x, n_y, n_z), Bezier degree of each axis (an int means all three), >= 3.
+    """
+
+    id: str
+    start: BoundaryState
+    goal: BoundaryState
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    degree: tuple = (DEFAULT_DEGREE,) * 3
+
+    def __post_init__(self):
+        if not isinstance(self.id, str) or not self.id.strip():
+            raise InvalidInputError("uav.id", self.id, "must be a non-empty string")
+        for name, cls in (("start", BoundaryState), ("goal", BoundaryState), ("vehicle", Vehicle)):
+            if not isinstance(getattr(self, name), cls):
+                raise InvalidInputError(f"uav[{self.id}].{name}", getattr(self, name),
+                                        f"must be a {cls.__name__}")
+        object.__setattr__(self, "degree", _degrees(self.degree, f"uav[{self.id}].degree"))
+
+    @property
+    def max_degree(self) -> int:
+        """The common degree the three axes are elevated to in results and messages."""
+        return max(self.degree)
+
+    @property
+    def straight_distance_m(self) -> float:
+        """|p_f - p_i|, m."""
+        return float(np.linalg.norm(self.goal.position - self.start.position))
+
+
+@dataclass(frozen=True)
+class Problem:
+    """N UAVs, one common flight time T (simultaneous arrival), pairwise separation.
+
+    Attributes
+    ----------
+    uavs : tuple of UavSpec, ids unique, N >= 1.
+    separation_m : E_d, minimum distance between every pair at every t in [0, T], m (> 0).
+    nodes : m, number of LGL nodes in tau at which the NLP imposes the path constraints
+        (>= 10). Separation is imposed on a finer grid and certified afterwards.
+    """
+
+    uavs: tuple
+    separation_m: float = DEFAULT_SEPARATION_M
+    nodes: int = DEFAULT_NODES
+
+    def __post_init__(self):
+        uavs = tuple(self.uavs)
+        if not uavs:
+            raise InvalidInputError("uavs", self.uavs, "at least one UAV is needed")
+        for u in uavs:
+            if not isinstance(u, UavSpec):
+                raise InvalidInputError("uavs", u, "every entry must be a UavSpec")
+        ids = [u.id for u in uavs]
+        dupes = sorted({i for i in ids if ids.count(i) > 1})
+        if dupes:
+            raise InvalidInputError("uavs.id", dupes, "ids must be unique")
+        object.__setattr__(self, "uavs", uavs)
+        sep = self.separation_m
+        if isinstance(sep, bool) or not isinstance(sep, (int, float, np.floating, np.integer)) \
+                or not np.isfinite(sep) or sep <= 0:
+            raise InvalidInputError("separation_m", sep, "must be a finite number > 0")
+        object.__setattr__(self, "separation_m", float(sep))
+        if isinstance(self.nodes, bool) or not isinstance(self.nodes, (int, np.integer)) \
+                or not 10 <= self.nodes <= 2000:
+            raise InvalidInputError("nodes", self.nodes, "must be an integer in [10, 2000]")
+        object.__setattr__(self, "nodes", int(self.nodes))
+        for u in uavs:
+            for end in ("start", "goal"):
+                p = getattr(u, end).position
+                for other in uavs:
+                    if other is u:
+                        continue
+                    d = float(np.linalg.norm(p - getattr(other, end).position))
+                    if d < self.separation_m:
+                        raise InvalidInputError(
+                            f"uav[{u.id}].{end}.position_m", getattr(u, end).position_m,
+                            f"is {d:.1f} m from uav[{other.id}] {end}, less than "
+                            f"separation_m = {self.separation_m:g}: no separated plan exists")
+
+    @property
+    def ids(self) -> tuple:
+        return tuple(u.id for u in self.uavs)
+
+    def with_changes(self, *, degree=None, nodes=None, separation_m=None) -> "Problem":
+        """A copy with every UAV's degree, and/or nodes and separation, replaced."""
+        uavs = self.uavs
+        if degree is not None:
+            uavs = tuple(replace(u, degree=degree) for u in uavs)
+        return replace(self, uavs=uavs,
+                       nodes=self.nodes if nodes is None else nodes,
+                       separation_m=self.separation_m if separation_m is None else separation_m)

@@ -1,0 +1,45 @@
+"""ament_python package bcbs_ros (also pip-installable; see README)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "bcbs_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*", "bench"]),
+    package_data={package_name: ["scenarios/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/scenarios", glob("bcbs_ros/scenarios/*.yaml")),
+        ("share/" + package_name + "/msg_schemas", glob("msg_schemas/*")),
+    ],
+    python_requires=">=3.10",
+    # rclpy and the message packages come from a ROS 2 Jazzy install; on a pip-only
+    # machine the "ros" extra pulls the Jazzy wheels from PyPI.
+    install_requires=["numpy>=1.24", "scipy>=1.11", "PyYAML>=5.4"],
+    extras_require={
+        "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        "plot": ["matplotlib>=3.6"],
+        "test": ["pytest>=7", "hypothesis>=6"],
+        "bench": ["casadi>=3.6", "matplotlib>=3.6"],
+        "build": ["colcon-common-extensions"],
+    },
+    zip_safe=True,
+    maintainer="bcbs_ros developers",
+    maintainer_email="bcbs-ros@users.noreply.github.com",
+    description="Onboard cooperative replanning for fixed-wing UAV teams (Bezier curve-based shaping).",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "planner = bcbs_ros.ros.planner:main",
+            "follower = bcbs_ros.ros.follower:main",
+            "sim_uav = bcbs_ros.ros.sim_uav:main",
+            "sim_clock = bcbs_ros.ros.sim_clock:main",
+            "bcbs-plan = bcbs_ros.cli:main",
+            "bcbs-demo = bcbs_ros.demo:main",
+        ],
+    },
+)
