@@ -1,0 +1,376 @@
+r"""Point-mass fixed-wing dynamics (paper Eq. (1)-(2)) and its exact inversion.
+
+Forward model, state ``s = (x, y, z, v, gamma, psi)``, controls ``(F_T, alpha, phi)``:
+
+.. math::
+
+    \dot x = v\cos\gamma\cos\psi,\quad \dot y = v\cos\gamma\sin\psi,\quad \dot z = v\sin\gamma
+
+    M\dot v = F_T\cos\alpha - D - Mg\sin\gamma
+
+    Mv\dot\gamma = (L + F_T\sin\alpha)\cos\phi - Mg\cos\gamma
+
+    Mv\cos\gamma\,\dot\psi = (L + F_T\sin\alpha)\sin\phi
+
+with :math:`L = \bar q S C_{L\alpha}\alpha`, :math:`D = \bar q S (C_{D0} + K C_{L\alpha}^2\alpha^2)`,
+:math:`\bar q = \rho v^2/2`.
+
+Inversion (ERRATA item 1; the paper's Eq. (5) is wrong as printed). From the inertial
+velocity ``u`` and acceleration ``w`` along a curve, with the specific force demand
+``h = w + g e_z``:
+
+* :math:`c_1 = v\dot\gamma + g\cos\gamma = (h_z v^2 - u_z\,u\cdot h)/(v\,v_h)` and
+  :math:`c_2 = v\cos\gamma\,\dot\psi = (u_x w_y - u_y w_x)/v_h`, :math:`v_h = \sqrt{u_x^2+u_y^2}`;
+* :math:`\phi = \operatorname{atan2}(c_2, c_1)` and :math:`Q = M\sqrt{c_1^2+c_2^2} = L(\alpha) + F_T\sin\alpha`;
+* :math:`P = M\,u\cdot h / v = M\dot v + Mg\sin\gamma = F_T\cos\alpha - D(\alpha)`.
+
+Eliminating F_T gives one equation in alpha,
+:math:`f(\alpha) = L(\alpha) + (P + D(\alpha))\tan\alpha - Q = 0`, solved here *exactly* (no
+small-angle approximation unless asked) by a few vectorised Newton steps; then
+:math:`F_T = (P + D(\alpha))/\cos\alpha`. Lift is taken upright (Q >= 0, alpha >= 0 for
+positive lift); ``phi`` is positive toward increasing psi (counter-clockwise seen from
+above, i.e. a left bank in ENU), the sign Eq. (1) gives it.
+
+The same quantities, scaled and with analytic gradients with respect to ``u`` and
+``w``, are the NLP's path-constraint rows (:func:`path_rows`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .vehicle import Vehicle
+
+#: Newton steps on f(alpha) = 0. From the linear (small-angle) start the error falls
+#: below 1e-14 rad within 4 steps for |alpha| < 25 deg; 6 leaves headroom.
+NEWTON_STEPS = 6
+#: Guard against division by zero for a curve that stops or flies vertically; such a
+#: curve violates v_min / gamma limits long before these matter.
+_TINY = 1e-12
+
+
+@dataclass(frozen=True)
+class FlightState:
+    """Flight variables along a curve; every attribute an ndarray of shape (k,).
+
+    speed_mps (v), flight_path_angle_rad (gamma), heading_rad (psi, ENU yaw),
+    speed_rate_mps2 (v dot), flight_path_rate_radps (gamma dot), heading_rate_radps
+    (psi dot), accel_mps2 (|p ddot|), thrust_n (F_T), alpha_rad (angle of attack),
+    phi_rad (roll).
+    """
+
+    speed_mps: np.ndarray
+    flight_path_angle_rad: np.ndarray
+    heading_rad: np.ndarray
+    speed_rate_mps2: np.ndarray
+    flight_path_rate_radps: np.ndarray
+    heading_rate_radps: np.ndarray
+    accel_mps2: np.ndarray
+    thrust_n: np.ndarray
+    alpha_rad: np.ndarray
+    phi_rad: np.ndarray
+
+    def __getitem__(self, index) -> "FlightState":
+        """The same fields indexed by ``index`` (e.g. one sample)."""
+        return FlightState(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
+
+def _as_k3(a, name):
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (k, 3), got {a.shape}")
+    return a
+
+
+def solve_alpha(qS, P, Q, vehicle: Vehicle, *, small_angle: bool = False):
+    r"""Angle of attack and thrust from the tangential and normal force demands.
+
+    Parameters
+    ----------
+    qS : ndarray (k,), dynamic pressure times wing area, N.
+    P : ndarray (k,), tangential demand M (v dot + g sin gamma), N.
+    Q : ndarray (k,), normal demand M sqrt(c1^2 + c2^2) >= 0, N.
+    small_angle : use sin(alpha) ~ alpha, cos(alpha) ~ 1 (the paper's approximation).
+
+    Returns
+    -------
+    (alpha, thrust, f_alpha): rad, N, and df/dalpha (for implicit differentiation), each (k,).
+    """
+    cla, cd0, K = vehicle.cl_alpha, vehicle.cd0, vehicle.k_induced
+    alpha = Q / np.maximum(qS * (cla + cd0) + P, qS * cla * 0.5 + _TINY)
+    for _ in range(NEWTON_STEPS):
+        D = qS * (cd0 + K * cla**2 * alpha**2)
+        if small_angle:
+            f = qS * cla * alpha + (P + D) * alpha - Q
+            fa = qS * cla + 2.0 * qS * K * cla**2 * alpha**2 + (P + D)
+        else:
+            ta = np.tan(alpha)
+            f = qS * cla * alpha + (P + D) * ta - Q
+            fa = qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta**2)
+        # A non-positive slope means a demand no thrust >= 0 can meet (heavy braking);
+        # keep the step bounded so the result stays finite and the thrust row reports it.
+        alpha = np.clip(alpha - f / np.where(np.abs(fa) > _TINY, fa, _TINY), -0.7, 0.7)
+    D = qS * (cd0 + K * cla**2 * alpha**2)
+    if small_angle:
+        thrust = P + D
+        fa = qS * cla + 2.0 * qS * K * cla**2 * alpha**2 + (P + D)
+    else:
+        ta = np.tan(alpha)
+        thrust = (P + D) / np.cos(alpha)
+        fa = qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta**2)
+    return alpha, thrust, fa
+
+
+def invert(velocity, acceleration, vehicle: Vehicle, *, small_angle: bool = False) -> FlightState:
+    """Exact inversion of Eq. (1): flight state and controls from (p dot, p ddot).
+
+    Parameters
+    ----------
+    velocity : array_like, shape (k, 3) or (3,), inertial velocity, m/s (ENU).
+    acceleration : array_like, shape (k, 3) or (3,), inertial acceleration, m/s^2.
+    vehicle : model and limits.
+    small_angle : the paper's sin(alpha) ~ alpha, cos(alpha) ~ 1 (default: exact).
+
+    Returns
+    -------
+    FlightState with arrays of shape (k,).
+    """
+    u = _as_k3(velocity, "velocity")
+    w = _as_k3(acceleration, "acceleration")
+    g, M = vehicle.gravity_mps2, vehicle.mass_kg
+    h = w.copy()
+    h[:, 2] += g
+    v = np.sqrt(np.einsum("ij,ij->i", u, u))
+    vs = np.maximum(v, _TINY)
+    vh = np.maximum(np.hypot(u[:, 0], u[:, 1]), _TINY)
+    uh = np.einsum("ij,ij->i", u, h)
+    uw = np.einsum("ij,ij->i", u, w)
+    cross = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    c1 = (h[:, 2] * v**2 - u[:, 2] * uh) / (vs * vh)
+    c2 = cross / vh
+    vdot = uw / vs
+    qS = 0.5 * vehicle.air_density * vehicle.wing_area_m2 * v**2
+    P = M * uh / vs
+    Q = M * np.hypot(c1, c2)
+    alpha, thrust, _ = solve_alpha(qS, P, Q, vehicle, small_angle=small_angle)
+    return FlightState(
+        speed_mps=v,
+        flight_path_angle_rad=np.arctan2(u[:, 2], np.hypot(u[:, 0], u[:, 1])),
+        heading_rad=np.arctan2(u[:, 1], u[:, 0]),
+        speed_rate_mps2=vdot,
+        flight_path_rate_radps=(w[:, 2] * v - u[:, 2] * vdot) / (vs * vh),
+        heading_rate_radps=cross / vh**2,
+        accel_mps2=np.sqrt(np.einsum("ij,ij->i", w, w)),
+        thrust_n=thrust,
+        alpha_rad=alpha,
+        phi_rad=np.arctan2(c2, c1),
+    )
+
+
+def point_mass_rhs(state, thrust_n, alpha_rad, phi_rad, vehicle: Vehicle) -> np.ndarray:
+    """Right-hand side of Eq. (1).
+
+    Parameters
+    ----------
+    state : array_like (6,) ``(x, y, z, v, gamma, psi)`` in m, m, m, m/s, rad, rad;
+        or (6, k) for k states at once.
+    thrust_n, alpha_rad, phi_rad : controls F_T (N), alpha (rad), phi (rad), scalars or (k,).
+
+    Returns
+    -------
+    ndarray, the state derivative, the shape of ``state``.
+    """
+    s = np.asarray(state, dtype=float)
+    _, _, _, v, gam, psi = s
+    M, g = vehicle.mass_kg, vehicle.gravity_mps2
+    qS = 0.5 * vehicle.air_density * vehicle.wing_area_m2 * v**2
+    CL = vehicle.cl_alpha * alpha_rad
+    L = qS * CL
+    D = qS * (vehicle.cd0 + vehicle.k_induced * CL**2)
+    normal = L + thrust_n * np.sin(alpha_rad)
+    cg = np.cos(gam)
+    return np.array([
+        v * cg * np.cos(psi),
+        v * cg * np.sin(psi),
+        v * np.sin(gam),
+        (thrust_n * np.cos(alpha_rad) - D) / M - g * np.sin(gam),
+        (normal * np.cos(phi_rad) - M * g * cg) / (M * v),
+        normal * np.sin(phi_rad) / (M * v * cg),
+    ])
+
+
+# --------------------------------------------------------------------------- NLP rows
+
+#: Names of the rows :func:`path_rows` returns, in order. Each row is >= 0 when satisfied.
+ROW_NAMES = (
+    "speed_min", "speed_max", "accel_max", "gamma_min", "gamma_max",
+    "alpha_max", "alpha_min", "roll_pos", "roll_neg", "thrust_min", "thrust_max",
+)
+N_ROWS = len(ROW_NAMES)
+
+
+@dataclass(frozen=True)
+class VehicleArrays:
+    """Vehicle parameters broadcast to rows of stacked nodes, each an ndarray (k,).
+
+    Lets one vectorised call evaluate UAVs with different vehicles.
+    """
+
+    M: np.ndarray
+    g: np.ndarray
+    rhoS: np.ndarray
+    cla: np.ndarray
+    cd0: np.ndarray
+    K: np.ndarray
+    vmin2: np.ndarray
+    vmax2: np.ndarray
+    amax2: np.ndarray
+    sgmin: np.ndarray
+    sgmax: np.ndarray
+    amax: np.ndarray
+    tphi: np.ndarray
+    fmin: np.ndarray
+    fmax: np.ndarray
+
+    @classmethod
+    def stack(cls, vehicles, counts) -> "VehicleArrays":
+        """Repeat each vehicle's parameters ``counts[i]`` times, in order."""
+        def col(fn):
+            return np.repeat(np.array([fn(vh) for vh in vehicles], dtype=float), counts)
+        return cls(
+            M=col(lambda q: q.mass_kg), g=col(lambda q: q.gravity_mps2),
+            rhoS=col(lambda q: q.air_density * q.wing_area_m2), cla=col(lambda q: q.cl_alpha),
+            cd0=col(lambda q: q.cd0), K=col(lambda q: q.k_induced),
+            vmin2=col(lambda q: q.v_min_mps**2), vmax2=col(lambda q: q.v_max_mps**2),
+            amax2=col(lambda q: q.a_max_mps2**2), sgmin=col(lambda q: np.sin(q.gamma_min_rad)),
+            sgmax=col(lambda q: np.sin(q.gamma_max_rad)), amax=col(lambda q: q.alpha_max_rad),
+            tphi=col(lambda q: np.tan(q.phi_max_rad)), fmin=col(lambda q: q.thrust_min_n),
+            fmax=col(lambda q: q.thrust_max_n),
+        )
+
+
+def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True):
+    """Scaled path-constraint rows and their gradients with respect to u and w.
+
+    Rows (each >= 0 when satisfied, of order one; ``ROW_NAMES``):
+    ``(v^2 - v_min^2)/v_max^2``, ``(v_max^2 - v^2)/v_max^2``, ``(a_max^2 - |w|^2)/a_max^2``,
+    ``u_z/v - sin(gamma_min)``, ``sin(gamma_max) - u_z/v``, ``(alpha_max -/+ alpha)/alpha_max``,
+    ``(tan(phi_max) c1 -/+ c2)/g`` (the smooth form of |phi| <= phi_max, defined also where
+    the lift vanishes), ``(F_T - F_min)/F_max``, ``(F_max - F_T)/F_max``.
+
+    Parameters
+    ----------
+    u, w : ndarray (k, 3), velocity (m/s) and acceleration (m/s^2).
+    va : parameters per row, arrays (k,).
+
+    Returns
+    -------
+    G : ndarray (k, 11); and if ``with_gradient``, Gu, Gw : ndarray (k, 11, 3), dG/du, dG/dw.
+    """
+    k = u.shape[0]
+    ux, uy, uz = u[:, 0], u[:, 1], u[:, 2]
+    wx, wy = w[:, 0], w[:, 1]
+    hz = w[:, 2] + va.g
+    v2 = np.einsum("ij,ij->i", u, u)
+    v = np.sqrt(v2)
+    vh2 = ux * ux + uy * uy
+    vh = np.sqrt(vh2)
+    uh = ux * wx + uy * wy + uz * hz
+    cross = ux * wy - uy * wx
+    N1 = hz * v2 - uz * uh
+    D1 = v * vh
+    c1 = N1 / D1
+    c2 = cross / vh
+    qS = 0.5 * va.rhoS * v2
+    P = va.M * uh / v
+    Qn = np.sqrt(c1 * c1 + c2 * c2)
+    Q = va.M * Qn
+    # Newton on f(alpha) = 0 (exact, see module docstring), vectorised over all rows.
+    cla, cd0, K = va.cla, va.cd0, va.K
+    alpha = Q / np.maximum(qS * (cla + cd0) + P, qS * cla * 0.5 + _TINY)
+    for _ in range(NEWTON_STEPS):
+        ta = np.tan(alpha)
+        D = qS * (cd0 + K * cla**2 * alpha**2)
+        f = qS * cla * alpha + (P + D) * ta - Q
+        fa = qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta * ta)
+        alpha = np.clip(alpha - f / np.where(np.abs(fa) > _TINY, fa, _TINY), -0.7, 0.7)
+    ta = np.tan(alpha)
+    ca = np.cos(alpha)
+    cdi = cd0 + K * cla**2 * alpha**2
+    D = qS * cdi
+    F = (P + D) / ca
+    fa = qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta * ta)
+    sz = uz / v
+    w2 = np.einsum("ij,ij->i", w, w)
+
+    G = np.empty((k, N_ROWS))
+    G[:, 0] = (v2 - va.vmin2) / va.vmax2
+    G[:, 1] = (va.vmax2 - v2) / va.vmax2
+    G[:, 2] = (va.amax2 - w2) / va.amax2
+    G[:, 3] = sz - va.sgmin
+    G[:, 4] = va.sgmax - sz
+    G[:, 5] = (va.amax - alpha) / va.amax
+    G[:, 6] = (va.amax + alpha) / va.amax
+    G[:, 7] = (va.tphi * c1 - c2) / va.g
+    G[:, 8] = (va.tphi * c1 + c2) / va.g
+    G[:, 9] = (F - va.fmin) / va.fmax
+    G[:, 10] = (va.fmax - F) / va.fmax
+    if not with_gradient:
+        return G
+
+    ez = np.zeros((k, 3))
+    ez[:, 2] = 1.0
+    h = w.copy()
+    h[:, 2] = hz
+    uhor = u.copy()
+    uhor[:, 2] = 0.0
+    # First derivatives of the intermediate quantities, each (k, 3).
+    dsz_du = ez / v[:, None] - (uz / v**3)[:, None] * u
+    dc2_du = np.stack((wy / vh - cross * ux / vh**3, -wx / vh - cross * uy / vh**3, np.zeros(k)), axis=1)
+    dc2_dw = np.stack((-uy / vh, ux / vh, np.zeros(k)), axis=1)
+    dN1_du = 2.0 * hz[:, None] * u - uz[:, None] * h - uh[:, None] * ez
+    dN1_dw = v2[:, None] * ez - uz[:, None] * u
+    dD1_du = (vh / v)[:, None] * u + (v / vh)[:, None] * uhor
+    dc1_du = dN1_du / D1[:, None] - (N1 / D1**2)[:, None] * dD1_du
+    dc1_dw = dN1_dw / D1[:, None]
+    dP_du = va.M[:, None] * (h / v[:, None] - (uh / v**3)[:, None] * u)
+    dP_dw = va.M[:, None] * u / v[:, None]
+    Qs = np.maximum(Qn, _TINY)
+    dQ_du = va.M[:, None] * (c1[:, None] * dc1_du + c2[:, None] * dc2_du) / Qs[:, None]
+    dQ_dw = va.M[:, None] * (c1[:, None] * dc1_dw + c2[:, None] * dc2_dw) / Qs[:, None]
+    dqS_du = va.rhoS[:, None] * u
+    # Implicit function theorem on f(alpha; qS, P, Q) = 0.
+    f_qS = cla * alpha + cdi * ta
+    inv_fa = 1.0 / np.where(np.abs(fa) > _TINY, fa, _TINY)
+    dal_du = -(f_qS[:, None] * dqS_du + ta[:, None] * dP_du - dQ_du) * inv_fa[:, None]
+    dal_dw = -(ta[:, None] * dP_dw - dQ_dw) * inv_fa[:, None]
+    dDa = qS * 2.0 * K * cla**2 * alpha  # dD/dalpha
+    dF_du = (dP_du + cdi[:, None] * dqS_du + dDa[:, None] * dal_du) / ca[:, None] \
+        + (F * ta)[:, None] * dal_du
+    dF_dw = (dP_dw + dDa[:, None] * dal_dw) / ca[:, None] + (F * ta)[:, None] * dal_dw
+
+    Gu = np.zeros((k, N_ROWS, 3))
+    Gw = np.zeros((k, N_ROWS, 3))
+    Gu[:, 0] = 2.0 * u / va.vmax2[:, None]
+    Gu[:, 1] = -Gu[:, 0]
+    Gw[:, 2] = -2.0 * w / va.amax2[:, None]
+    Gu[:, 3] = dsz_du
+    Gu[:, 4] = -dsz_du
+    Gu[:, 5] = -dal_du / va.amax[:, None]
+    Gw[:, 5] = -dal_dw / va.amax[:, None]
+    Gu[:, 6] = -Gu[:, 5]
+    Gw[:, 6] = -Gw[:, 5]
+    tg = (va.tphi / va.g)[:, None]
+    ig = (1.0 / va.g)[:, None]
+    Gu[:, 7] = tg * dc1_du - ig * dc2_du
+    Gw[:, 7] = tg * dc1_dw - ig * dc2_dw
+    Gu[:, 8] = tg * dc1_du + ig * dc2_du
+    Gw[:, 8] = tg * dc1_dw + ig * dc2_dw
+    Gu[:, 9] = dF_du / va.fmax[:, None]
+    Gw[:, 9] = dF_dw / va.fmax[:, None]
+    Gu[:, 10] = -Gu[:, 9]
+    Gw[:, 10] = -Gw[:, 9]
+    return G, Gu, Gw
