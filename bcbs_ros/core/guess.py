@@ -1,0 +1,85 @@
+r"""Starting points for the NLP: flight time T0 and control points per UAV.
+
+``"offset"`` (default): each UAV's straight line from start to goal, bent to its right
+by :math:`A\sin(\pi\tau)` with :math:`A = E_d / (2\sin(\pi/N))`: the radius of a regular
+N-gon of side E_d, so UAVs that would meet in the middle start already apart (a
+symmetric head-on start is a saddle the optimiser is slow to leave). T0 is the longest
+straight distance over 15/16 of the slowest v_max (about v_max: minimum-time plans fly
+near it). The measured effect is in the README (bench/bench_solver.py).
+
+``"paper"``: Eq. (21)-(24): :math:`T_{APP} = S / ((v_{min}+v_{max})/2)` and the cubic
+Bezier of the boundary conditions, fitted by least squares (ERRATA item 5: Eq. (24)
+"inverts" a non-square matrix; it means a least-squares fit).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import bernstein
+from .errors import InvalidInputError
+from .problem import Problem
+
+#: Fraction of v_max the offset start assumes.
+START_SPEED_FRACTION = 15.0 / 16.0
+
+
+def _right_of(direction: np.ndarray) -> np.ndarray:
+    """Horizontal unit vector to the right of ``direction`` (ENU: d x e_z)."""
+    r = np.cross(direction, [0.0, 0.0, 1.0])
+    norm = np.linalg.norm(r)
+    return r / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
+
+
+def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.ndarray):
+    """Least-squares control points of given degrees through ``path`` with the fixed ends.
+
+    Parameters
+    ----------
+    degrees : 3 ints (x, y, z).
+    T : s; fixes P_1 and P_{n-1} (Eq. (16)).
+    tau : ndarray (k,); path : ndarray (k, 3), m.
+
+    Returns
+    -------
+    list of 3 ndarrays (n_a+1,): control points per axis, m.
+    """
+    p0, pf, v0, vf = start.position, goal.position, start.velocity, goal.velocity
+    axes = []
+    for a, n in enumerate(degrees):
+        fixed = np.array([p0[a], p0[a] + T * v0[a] / n, pf[a] - T * vf[a] / n, pf[a]])
+        B = bernstein.basis(n, tau)
+        rhs = path[:, a] - B[:, [0, 1, n - 1, n]] @ fixed
+        free = np.linalg.lstsq(B[:, 2 : n - 1], rhs, rcond=None)[0] if n > 3 else np.zeros(0)
+        axes.append(np.concatenate((fixed[:2], free, fixed[2:])))
+    return axes
+
+
+def initial_guess(problem: Problem, *, method: str = "offset"):
+    """(T0 in s, per UAV a list of 3 control-point arrays) for ``method``."""
+    tau = bernstein.lgl_nodes(problem.nodes)
+    N = len(problem.uavs)
+    dists = [u.straight_distance_m for u in problem.uavs]
+    if method == "offset":
+        v = min(u.vehicle.v_max_mps for u in problem.uavs) * START_SPEED_FRACTION
+        T0 = max(max(dists) / v, 1.0)
+        A = problem.separation_m / (2.0 * math.sin(math.pi / N)) if N >= 2 else 0.0
+        out = []
+        for u in problem.uavs:
+            p0, pf = u.start.position, u.goal.position
+            d = pf - p0
+            right = _right_of(d / max(np.linalg.norm(d), 1e-9))
+            path = p0 + np.outer(tau, d) + np.outer(A * np.sin(np.pi * tau), right)
+            out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path))
+        return T0, out
+    if method == "paper":
+        u0 = problem.uavs[0]
+        T0 = max(max(dists) / (0.5 * (u0.vehicle.v_min_mps + u0.vehicle.v_max_mps)), 1.0)
+        out = []
+        for u in problem.uavs:
+            cubic = fit_free_points(u.start, u.goal, (3, 3, 3), T0, tau, np.zeros((tau.size, 3)))
+            path = np.stack([bernstein.evaluate(c, tau)[:, 0] for c in cubic], axis=1)
+            out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path))
+        return T0, out
+    raise InvalidInputError("initial_guess", method, "must be 'offset' or 'paper'")

@@ -1,0 +1,292 @@
+r"""The BCBS nonlinear program (paper Eq. (20)): variables, rows and their exact Jacobian.
+
+Variables ``x`` (scaled): ``x[0] = T / T_ref`` and, per UAV ``i`` and axis ``a``, the free
+control points ``P_2 .. P_{n_a-2}`` of that axis divided by ``L_REF_M``. The four fixed
+control points per axis follow from the boundary states and T (Eq. (16)).
+
+Rows, each ``>= 0`` when satisfied (see :func:`bcbs_ros.core.dynamics.path_rows` for
+their scaling):
+
+* path rows: 11 per UAV per path node (speed, acceleration, flight-path angle, angle of
+  attack, roll, thrust limits), ordered (uav, node, row);
+* separation rows: ``(|p_i - p_j|^2 - E_d^2) / E_d^2`` per pair per separation node,
+  ordered (pair, node).
+
+With ``p^{(r)}(\tau) = B^{(r)}_{fixed} F(T) + B^{(r)}_{free} X`` (``F`` affine in T),
+``\dot p = p'/T`` and ``\ddot p = p''/T^2``, the chain rule gives
+
+.. math::
+
+    \frac{\partial g}{\partial X} = \frac{\partial g}{\partial \dot p}\frac{B'_{free}}{T}
+        + \frac{\partial g}{\partial \ddot p}\frac{B''_{free}}{T^2},\qquad
+    \frac{\partial \dot p}{\partial T} = \frac{B'_{fixed}F_1 - \dot p}{T},\qquad
+    \frac{\partial \ddot p}{\partial T} = \frac{B''_{fixed}F_1}{T^2} - \frac{2\ddot p}{T}.
+
+Jacobians are assembled only for the rows a caller selects (the solver's working set).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import bernstein
+from .boundary import fixed_points_affine
+from .dynamics import N_ROWS, VehicleArrays, path_rows
+from .problem import Problem
+
+#: Length scale of the free control points in x, m. Mission geometry is kilometres.
+L_REF_M = 1000.0
+
+
+@dataclass(frozen=True)
+class _Curve:
+    uav: int
+    axis: int
+    degree: int
+    cols: np.ndarray  # variable indices of the free control points, (n-3,)
+    F0: np.ndarray  # fixed control points P0, P1, P_{n-1}, P_n at T = 0, (4,)
+    F1: np.ndarray  # their slope in T, (4,)
+
+
+def _split(Bm: np.ndarray, n: int):
+    fixed = Bm[:, [0, 1, n - 1, n]]
+    free = Bm[:, 2 : n - 1]
+    return fixed, free
+
+
+class CooperativeNlp:
+    """Rows and Jacobians of the cooperative minimum-time NLP on given tau grids.
+
+    Parameters
+    ----------
+    problem : the problem.
+    path_tau : ndarray (k,), tau of the path rows (LGL nodes plus refinement points).
+    sep_tau : ndarray (ks,), tau of the separation rows.
+    T_ref : s, scale of T (x[0] = T / T_ref).
+    """
+
+    def __init__(self, problem: Problem, path_tau, sep_tau, T_ref: float):
+        self.problem = problem
+        self.N = len(problem.uavs)
+        self.T_ref = float(T_ref)
+        self.path_tau = np.asarray(path_tau, dtype=float)
+        self.sep_tau = np.asarray(sep_tau, dtype=float)
+        self.k = self.path_tau.size
+        self.ks = self.sep_tau.size
+        self.E2 = problem.separation_m**2
+        curves = []
+        col = 1
+        for i, uav in enumerate(problem.uavs):
+            F0, F1 = fixed_points_affine(uav.start, uav.goal, uav.degree)
+            for a in range(3):
+                n = uav.degree[a]
+                cols = np.arange(col, col + n - 3)
+                col += n - 3
+                curves.append(_Curve(i, a, n, cols, F0[:, a].copy(), F1[:, a].copy()))
+        self.curves = tuple(curves)
+        self.n_vars = col
+        self.degrees = sorted({c.degree for c in curves})
+        # Basis matrices per degree on both grids, split into fixed and free columns.
+        self._path_B = {}
+        self._sep_B = {}
+        for n in self.degrees:
+            B1 = bernstein.basis_derivative(n, self.path_tau, 1)
+            B2 = bernstein.basis_derivative(n, self.path_tau, 2)
+            B0s = bernstein.basis(n, self.sep_tau)
+            self._path_B[n] = (_split(B1, n), _split(B2, n))
+            self._sep_B[n] = _split(B0s, n)
+        # Constant parts per curve: d = B'_fixed F, e = B''_fixed F, c = B_fixed F (at sep nodes).
+        N, k, ks = self.N, self.k, self.ks
+        self.d0 = np.zeros((k, N, 3))
+        self.d1 = np.zeros((k, N, 3))
+        self.e0 = np.zeros((k, N, 3))
+        self.e1 = np.zeros((k, N, 3))
+        self.c0 = np.zeros((ks, N, 3))
+        self.c1 = np.zeros((ks, N, 3))
+        for c in curves:
+            (B1f, _), (B2f, _) = self._path_B[c.degree]
+            B0f, _ = self._sep_B[c.degree]
+            self.d0[:, c.uav, c.axis] = B1f @ c.F0
+            self.d1[:, c.uav, c.axis] = B1f @ c.F1
+            self.e0[:, c.uav, c.axis] = B2f @ c.F0
+            self.e1[:, c.uav, c.axis] = B2f @ c.F1
+            self.c0[:, c.uav, c.axis] = B0f @ c.F0
+            self.c1[:, c.uav, c.axis] = B0f @ c.F1
+        # Curves grouped by degree for one matrix product per group.
+        self._groups = []
+        for n in self.degrees:
+            members = [c for c in curves if c.degree == n]
+            if n == 3:
+                continue
+            cols = np.stack([c.cols for c in members], axis=1)  # (n-3, m)
+            self._groups.append((n, np.array([c.uav for c in members]),
+                                 np.array([c.axis for c in members]), cols))
+        self.va = VehicleArrays.stack([u.vehicle for u in problem.uavs], [k] * N)
+        self.pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
+        self.n_path_rows = N * k * N_ROWS
+        self.n_sep_rows = len(self.pairs) * ks
+        self.n_rows = self.n_path_rows + self.n_sep_rows
+        self._cache_x = None
+
+    # ------------------------------------------------------------------ variables
+    def pack(self, T: float, control_points) -> np.ndarray:
+        """Scaled variables from T (s) and per-UAV control points (each (n_a+1, 3) per axis
+        degree: a list of 3 arrays, or one (n+1, 3) array when the axes share a degree)."""
+        x = np.zeros(self.n_vars)
+        x[0] = T / self.T_ref
+        for c in self.curves:
+            P = control_points[c.uav]
+            col = P[c.axis] if isinstance(P, (list, tuple)) else P[:, c.axis]
+            x[c.cols] = np.asarray(col)[2 : c.degree - 1] / L_REF_M
+        return x
+
+    def T_of(self, x) -> float:
+        return float(x[0]) * self.T_ref
+
+    def axis_control_points(self, x):
+        """Per UAV a list of 3 arrays (n_a+1,) of control points, m."""
+        T = self.T_of(x)
+        out = [[None] * 3 for _ in range(self.N)]
+        for c in self.curves:
+            fixed = c.F0 + T * c.F1
+            out[c.uav][c.axis] = np.concatenate((fixed[:2], x[c.cols] * L_REF_M, fixed[2:]))
+        return out
+
+    def control_points(self, x):
+        """Per UAV one ndarray (n+1, 3), axes elevated to the UAV's highest degree, m."""
+        result = []
+        for axes in self.axis_control_points(x):
+            n = max(len(a) for a in axes) - 1
+            result.append(np.stack([bernstein.elevate(a, n)[:, 0] for a in axes], axis=1))
+        return result
+
+    # ------------------------------------------------------------------ evaluation
+    def _evaluate(self, x):
+        if self._cache_x is not None and np.array_equal(x, self._cache_x):
+            return
+        T = self.T_of(x)
+        p1 = self.d0 + T * self.d1
+        p2 = self.e0 + T * self.e1
+        p0 = self.c0 + T * self.c1
+        for n, uavs, axes, cols in self._groups:
+            X = x[cols] * L_REF_M  # (n-3, m)
+            (_, B1x), (_, B2x) = self._path_B[n]
+            _, B0x = self._sep_B[n]
+            p1[:, uavs, axes] += B1x @ X
+            p2[:, uavs, axes] += B2x @ X
+            p0[:, uavs, axes] += B0x @ X
+        u = p1 / T
+        w = p2 / T**2
+        uf = u.transpose(1, 0, 2).reshape(-1, 3)
+        wf = w.transpose(1, 0, 2).reshape(-1, 3)
+        G, Gu, Gw = path_rows(uf, wf, self.va)
+        delta = p0[:, self.pairs[:, 0], :] - p0[:, self.pairs[:, 1], :]  # (ks, P, 3)
+        sep = (np.einsum("qpa,qpa->pq", delta, delta) - self.E2) / self.E2  # (P, ks)
+        self._cache = dict(T=T, u=u, w=w, G=G, Gu=Gu, Gw=Gw, delta=delta, sep=sep, p0=p0)
+        self._cache_x = x.copy()
+
+    def all_rows(self, x) -> np.ndarray:
+        """Every row at x, shape (n_rows,): path rows (uav, node, row), then separation."""
+        self._evaluate(x)
+        return np.concatenate((self._cache["G"].reshape(-1), self._cache["sep"].reshape(-1)))
+
+    def path_rows_at(self, x) -> np.ndarray:
+        """Path rows at x, shape (N, k, 11)."""
+        self._evaluate(x)
+        return self._cache["G"].reshape(self.N, self.k, N_ROWS)
+
+    def separation_rows_at(self, x) -> np.ndarray:
+        """Separation rows at x, shape (n_pairs, ks)."""
+        self._evaluate(x)
+        return self._cache["sep"]
+
+    def rows(self, x, selection: "Selection") -> np.ndarray:
+        """Selected rows at x, shape (s,)."""
+        self._evaluate(x)
+        c = self._cache
+        out = np.empty(selection.size)
+        out[: selection.n_path] = c["G"][selection.path_flat, selection.path_row]
+        out[selection.n_path :] = c["sep"][selection.pair, selection.sep_node]
+        return out
+
+    def jacobian(self, x, selection: "Selection") -> np.ndarray:
+        """d rows / dx for the selected rows, shape (s, n_vars)."""
+        self._evaluate(x)
+        c = self._cache
+        T = c["T"]
+        s = selection
+        J = np.zeros((s.size, self.n_vars))
+        # Path rows.
+        if s.n_path:
+            gu = c["Gu"][s.path_flat, s.path_row]  # (sp, 3)
+            gw = c["Gw"][s.path_flat, s.path_row]
+            i, q = s.path_uav, s.path_node
+            u = c["u"][q, i]
+            w = c["w"][q, i]
+            du_dT = (self.d1[q, i] - u) / T
+            dw_dT = self.e1[q, i] / T**2 - 2.0 * w / T
+            J[: s.n_path, 0] = self.T_ref * (np.einsum("sa,sa->s", gu, du_dT) + np.einsum("sa,sa->s", gw, dw_dT))
+            for rows, cols, n, a in s.path_blocks:
+                (_, B1x), (_, B2x) = self._path_B[n]
+                qn = q[rows]
+                J[rows[:, None], cols] = L_REF_M * (gu[rows, a, None] * B1x[qn] / T
+                                                    + gw[rows, a, None] * B2x[qn] / T**2)
+        # Separation rows.
+        if s.n_sep:
+            off = s.n_path
+            p, q = s.pair, s.sep_node
+            i, j = self.pairs[p, 0], self.pairs[p, 1]
+            delta = c["delta"][q, p]  # (ss, 3)
+            scale = 2.0 / self.E2
+            J[off:, 0] = self.T_ref * scale * np.einsum("sa,sa->s", delta, self.c1[q, i] - self.c1[q, j])
+            for rows, cols, n, a, sign in s.sep_blocks:
+                _, B0x = self._sep_B[n]
+                J[off + rows[:, None], cols] += sign * L_REF_M * scale * delta[rows, a, None] * B0x[q[rows]]
+        return J
+
+
+class Selection:
+    """A working set of rows, with the index plans its Jacobian assembly needs.
+
+    Parameters
+    ----------
+    nlp : the NLP the row indices refer to.
+    path_index : ndarray of flat path-row indices (uav, node, row order).
+    sep_index : ndarray of flat separation-row indices (pair, node order).
+    """
+
+    def __init__(self, nlp: CooperativeNlp, path_index, sep_index):
+        path_index = np.unique(np.asarray(path_index, dtype=int))
+        sep_index = np.unique(np.asarray(sep_index, dtype=int))
+        self.path_index, self.sep_index = path_index, sep_index
+        self.path_uav, self.path_node, self.path_row = np.unravel_index(path_index, (nlp.N, nlp.k, N_ROWS))
+        self.path_flat = self.path_uav * nlp.k + self.path_node
+        self.pair, self.sep_node = np.unravel_index(sep_index, (max(len(nlp.pairs), 1), nlp.ks))
+        self.n_path, self.n_sep = path_index.size, sep_index.size
+        self.size = self.n_path + self.n_sep
+        # Column blocks grouped by (uav curve): rows of that uav, that curve's columns.
+        self.path_blocks = []
+        self.sep_blocks = []
+        for c in nlp.curves:
+            if c.degree <= 3:
+                continue
+            rows = np.flatnonzero(self.path_uav == c.uav)
+            if rows.size:
+                self.path_blocks.append((rows, c.cols[None, :], c.degree, c.axis))
+            if self.n_sep:
+                for side, sign in ((0, 1.0), (1, -1.0)):
+                    rows = np.flatnonzero(nlp.pairs[self.pair, side] == c.uav)
+                    if rows.size:
+                        self.sep_blocks.append((rows, c.cols[None, :], c.degree, c.axis, sign))
+
+    @classmethod
+    def from_flat(cls, nlp: CooperativeNlp, flat_index) -> "Selection":
+        """From indices into :meth:`CooperativeNlp.all_rows`."""
+        flat_index = np.asarray(flat_index, dtype=int)
+        path = flat_index[flat_index < nlp.n_path_rows]
+        sep = flat_index[flat_index >= nlp.n_path_rows] - nlp.n_path_rows
+        return cls(nlp, path, sep)
+
+    def flat(self, nlp: CooperativeNlp) -> np.ndarray:
+        return np.concatenate((self.path_index, self.sep_index + nlp.n_path_rows))

@@ -1,0 +1,294 @@
+"""The BCBS solve loop: start, working set, SLSQP, verify, refine, repeat.
+
+1. Start (:mod:`bcbs_ros.core.guess`): by default straight lines bent sideways at
+   mid-flight so that the symmetric mid-air collision is broken, T near distance / v.
+2. Working set: SLSQP sees only the rows whose slack is below ``active_threshold`` (a
+   few percent of all rows), with their exact Jacobian. After each SLSQP run every row
+   is re-checked; violated or nearly active rows join and SLSQP runs again from there.
+3. Starting curvature: SLSQP starts its quasi-Newton matrix at the identity; solving in
+   ``z`` with ``x = x0 + M z``, ``M^T (J^T J + eps I) M = I`` (J: the working set's
+   Jacobian) makes that identity mean the Gauss-Newton curvature of the rows.
+4. Rows are shifted by ``row_margin`` so that the answer satisfies them with room for
+   SLSQP's own tolerance.
+5. Verification (:mod:`bcbs_ros.core.verify`) on a dense grid and the separation
+   certificate. Where it finds a violation between nodes, that tau joins the grids and
+   the loop goes on. Only a verified plan is a success.
+6. Degree above ``warm_start_degree``: solve at that degree first, elevate, solve again.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.linalg
+from scipy.optimize import minimize
+
+from . import bernstein
+from .errors import InvalidInputError
+from .guess import initial_guess
+from .nlp import CooperativeNlp, Selection
+from .problem import Problem
+from .result import PlanResult, SolveStatus
+from .verify import DEFAULT_SAMPLES, dense_margins, verify, VERIFY_RTOL
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Tuning of :func:`solve`; the defaults are what measured best (README, bench/).
+
+    Attributes
+    ----------
+    initial_guess : ``"offset"`` (default) or ``"paper"`` (Eq. (21)-(24)).
+    ftol : SLSQP's tolerance on the objective and constraint violation.
+    row_margin : rows are imposed as ``g >= row_margin`` (scaled units).
+    active_threshold : rows with scaled slack below it are in the working set.
+    separation_nodes : uniform tau of the separation rows before refinement.
+    max_rounds : working-set / refinement rounds before giving up.
+    max_iterations : SLSQP iterations per round.
+    warm_start_degree : solve at this degree first when a UAV's degree is higher (None: off).
+    precondition : use the starting-curvature change of variables.
+    verify_samples : dense grid of the final check, per UAV.
+    """
+
+    initial_guess: str = "offset"
+    ftol: float = 1e-5
+    row_margin: float = 1e-5
+    active_threshold: float = 0.1
+    separation_nodes: int = 200
+    max_rounds: int = 12
+    max_iterations: int = 400
+    warm_start_degree: int | None = 6
+    precondition: bool = True
+    verify_samples: int = DEFAULT_SAMPLES
+
+    def __post_init__(self):
+        if self.initial_guess not in ("offset", "paper"):
+            raise InvalidInputError("initial_guess", self.initial_guess, "must be 'offset' or 'paper'")
+        for name in ("ftol", "row_margin", "active_threshold"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InvalidInputError(name, v, "must be a finite number > 0")
+        for name, low in (("separation_nodes", 2), ("max_rounds", 1), ("max_iterations", 1),
+                          ("verify_samples", 100)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise InvalidInputError(name, v, f"must be an integer >= {low}")
+
+
+class _BudgetExceeded(Exception):
+    pass
+
+
+class _Clock:
+    def __init__(self, budget_s):
+        self.start = time.perf_counter()
+        self.deadline = None if budget_s is None else self.start + budget_s
+
+    def check(self):
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise _BudgetExceeded
+
+    def elapsed(self):
+        return time.perf_counter() - self.start
+
+
+def _check_budget(budget_s):
+    if budget_s is None:
+        return None
+    if isinstance(budget_s, bool) or not isinstance(budget_s, (int, float)) \
+            or not math.isfinite(budget_s) or budget_s <= 0:
+        raise InvalidInputError("budget_s", budget_s, "must be a finite number of seconds > 0, or None")
+    return float(budget_s)
+
+
+def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: _Clock):
+    """One SLSQP run on the working set; returns (x, OptimizeResult)."""
+    n = nlp.n_vars
+    if opts.precondition and sel.size:
+        J0 = nlp.jacobian(x_start, sel)
+        H = J0.T @ J0 + 1e-3 * np.eye(n)
+        L = scipy.linalg.cholesky(H, lower=True)
+        M = scipy.linalg.solve_triangular(L, np.eye(n), lower=True).T  # M = L^-T
+    else:
+        M = np.eye(n)
+    T_floor = 0.05  # x[0] = T / T_ref stays above 5 % of the start: T never reaches 0.
+
+    def x_of(z):
+        return x_start + M @ z
+
+    def fun(z):
+        return float(x_start[0] + M[0] @ z)
+
+    grad = M[0].copy()
+
+    def cons(z):
+        clock.check()
+        x = x_of(z)
+        return np.concatenate((nlp.rows(x, sel) - opts.row_margin, [x[0] - T_floor]))
+
+    def cons_jac(z):
+        clock.check()
+        J = nlp.jacobian(x_of(z), sel) @ M
+        return np.vstack((J, M[0:1]))
+
+    res = minimize(fun, np.zeros(n), jac=lambda z: grad, method="SLSQP",
+                   constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                   options={"ftol": opts.ftol, "maxiter": opts.max_iterations})
+    return x_of(res.x), res
+
+
+def _refine_grids(problem, nlp, x, opts):
+    """New (path_tau, sep_tau) with the points where the dense check or the certificate
+    found a violation, or None when the plan verifies. Also returns the report."""
+    T = nlp.T_of(x)
+    cps = nlp.control_points(x)
+    report = verify(problem, T, cps, samples=opts.verify_samples)
+    if report.ok:
+        return None, report
+    path_tau, sep_tau = nlp.path_tau, nlp.sep_tau
+    tau, margins, _, scales = dense_margins(problem, T, cps, opts.verify_samples)
+    bad = np.any(margins < -VERIFY_RTOL * scales[:, None, :] * 0.5, axis=2)  # (N, samples)
+    new_path = tau[np.any(bad, axis=0)]
+    if new_path.size:
+        # Only the worst few per stretch: neighbours of a dense violation are redundant.
+        new_path = new_path[:: max(1, new_path.size // 20)]
+    new_sep = []
+    if not report.separation.certified:
+        new_sep.append(report.separation.t_s / T)
+        # Also the local minima of the dense separation below E_d (+margin).
+        pos = np.stack([bernstein.evaluate(P, tau) for P in cps])
+        d2 = np.stack([np.einsum("ka,ka->k", pos[i] - pos[j], pos[i] - pos[j])
+                       for i, j in nlp.pairs])
+        E2 = problem.separation_m**2 * (1 + 2 * opts.row_margin)
+        for row in d2:
+            idx = np.flatnonzero((row[1:-1] < row[:-2]) & (row[1:-1] <= row[2:]) & (row[1:-1] < E2)) + 1
+            new_sep.extend(tau[idx])
+    path_tau = np.union1d(path_tau, new_path)
+    sep_tau = np.union1d(sep_tau, np.asarray(new_sep, dtype=float))
+    return (path_tau, sep_tau), report
+
+
+def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: _Clock, stats: dict):
+    """Working-set loop at the problem's own degrees from control points x0_cps."""
+    path_tau = bernstein.lgl_nodes(problem.nodes)
+    sep_tau = np.linspace(0.0, 1.0, opts.separation_nodes)
+    nlp = CooperativeNlp(problem, path_tau, sep_tau, T_ref=T0)
+    x = nlp.pack(T0, x0_cps)
+    selected = np.flatnonzero(nlp.all_rows(x) < opts.active_threshold)
+    iterations = 0
+    report = None
+    last = None
+    for rnd in range(opts.max_rounds):
+        sel = Selection.from_flat(nlp, selected)
+        stats.setdefault("working_set_rows", []).append(int(sel.size))
+        x, last = _slsqp_round(nlp, x, sel, opts, clock)
+        iterations += int(last.nit)
+        rows = nlp.all_rows(x)
+        if not np.all(np.isfinite(rows)):
+            break
+        violated = rows < -opts.ftol
+        if violated.any():
+            selected = np.union1d(selected, np.flatnonzero(rows < opts.active_threshold))
+            continue
+        grids, report = _refine_grids(problem, nlp, x, opts)
+        if grids is None:
+            stats["rounds"] = rnd + 1
+            return nlp, x, last, iterations, report, rnd + 1
+        nlp = CooperativeNlp(problem, grids[0], grids[1], T_ref=T0)
+        selected = np.flatnonzero(nlp.all_rows(x) < opts.active_threshold)
+        stats["refinements"] = stats.get("refinements", 0) + 1
+    stats["rounds"] = opts.max_rounds
+    if report is None:
+        T = nlp.T_of(x)
+        report = verify(problem, T, nlp.control_points(x), samples=opts.verify_samples) \
+            if math.isfinite(T) and T > 0 else None
+    return nlp, x, last, iterations, report, opts.max_rounds
+
+
+def _failure_message(report, last):
+    parts = []
+    if last is not None and not last.success:
+        parts.append(f"SLSQP: {last.message}")
+    if report is not None:
+        bad = [c for c in report.constraints if c.violation > 0]
+        for c in sorted(bad, key=lambda c: -c.violation / max(abs(c.limit), 1e-9))[:3]:
+            parts.append(f"{c.name} violated by {c.violation:.3g} {c.unit} ({c.uav_id}, t = {c.t_s:.1f} s)")
+        sep = report.separation
+        if not sep.certified:
+            parts.append(f"separation {sep.status}: {sep.min_lower_bound_m:.1f} m < E_d = "
+                         f"{sep.separation_m:g} m ({sep.pair[0]}-{sep.pair[1]}, t = {sep.t_s:.1f} s)")
+    return "; ".join(parts) or "no feasible plan found"
+
+
+def solve(problem: Problem, *, budget_s: float | None = None,
+          options: SolverOptions | None = None) -> PlanResult:
+    """Minimum-time cooperative trajectories for ``problem``, verified.
+
+    Parameters
+    ----------
+    problem : the UAVs, their boundary states and vehicles, E_d, nodes.
+    budget_s : wall-time budget, s (None: unlimited). When it runs out the result has
+        status BUDGET_EXCEEDED and is never a success.
+    options : SolverOptions (defaults measured best).
+
+    Returns
+    -------
+    PlanResult; ``result.success`` only if converged and verified (dense check and
+    separation certificate).
+    """
+    opts = options or SolverOptions()
+    ids = tuple(u.id for u in problem.uavs) if isinstance(problem, Problem) else ()
+    try:
+        if not isinstance(problem, Problem):
+            raise InvalidInputError("problem", type(problem).__name__, "must be a Problem")
+        budget_s = _check_budget(budget_s)
+    except InvalidInputError as exc:
+        return PlanResult(SolveStatus.INVALID_INPUT, str(exc), ids, math.nan, (), 0, 0.0)
+    clock = _Clock(budget_s)
+    stats: dict = {}
+    iterations = 0
+    nlp = x = last = report = None
+    try:
+        target = problem
+        T0, cps0 = initial_guess(problem, method=opts.initial_guess)
+        wsd = opts.warm_start_degree
+        if wsd is not None and any(max(u.degree) > wsd for u in problem.uavs):
+            low = replace(problem, uavs=tuple(replace(u, degree=tuple(min(d, wsd) for d in u.degree))
+                                              for u in problem.uavs))
+            T0l, cps0l = initial_guess(low, method=opts.initial_guess)
+            nlp_l, x_l, last_l, it_l, rep_l, _ = _solve_fixed_degree(low, cps0l, T0l, opts, clock, {})
+            iterations += it_l
+            stats["warm_start_iterations"] = it_l
+            if np.all(np.isfinite(x_l)):
+                T0 = nlp_l.T_of(x_l)
+                cps0 = [[bernstein.elevate(axis, u.degree[a])[:, 0] for a, axis in enumerate(axes)]
+                        for axes, u in zip(nlp_l.axis_control_points(x_l), problem.uavs)]
+        nlp, x, last, it, report, rounds = _solve_fixed_degree(target, cps0, T0, opts, clock, stats)
+        iterations += it
+    except _BudgetExceeded:
+        elapsed = clock.elapsed()
+        cps = tuple(nlp.control_points(x)) if nlp is not None and x is not None else ()
+        return PlanResult(SolveStatus.BUDGET_EXCEEDED,
+                          f"solve_budget_s = {budget_s:g} s exceeded after {elapsed:.3f} s",
+                          ids, nlp.T_of(x) if nlp is not None and x is not None else math.nan,
+                          cps, iterations, elapsed, None, stats.get("rounds", 0), stats)
+    elapsed = clock.elapsed()
+    T = nlp.T_of(x)
+    cps = tuple(nlp.control_points(x))
+    ok = report is not None and report.ok
+    if ok and last is not None and last.success:
+        status, message = SolveStatus.CONVERGED, f"converged and verified: T = {T:.3f} s"
+    elif ok:
+        # A verified plan whose last SLSQP run stopped short of its optimality test:
+        # safe to fly, possibly not minimum-time.
+        status, message = SolveStatus.CONVERGED, f"verified, optimality not confirmed (SLSQP: {last.message})"
+    else:
+        status, message = SolveStatus.INFEASIBLE, _failure_message(report, last)
+    stats["slsqp_status"] = None if last is None else int(last.status)
+    return PlanResult(status, message, ids, T, cps, iterations, elapsed, report,
+                      stats.get("rounds", 0), stats)

@@ -1,0 +1,221 @@
+r"""The only judge of "safe": a dense check of every path constraint and a separation
+certificate for all t in [0, T].
+
+Dense check. Each UAV's curve is inverted (:func:`bcbs_ros.core.dynamics.invert`,
+exact) at ``samples`` uniformly spaced tau, and every limit of Eq. (6) is compared
+with its bound; margins are in the constraint's own unit.
+
+Separation certificate (ERRATA item 11). For UAVs i, j with control points elevated to
+a common degree n, :math:`\Delta(\tau) = p_i(\tau) - p_j(\tau)` is a Bezier curve with
+control points :math:`P_i - P_j`, and :math:`d^2(\tau) = \sum_a \Delta_a(\tau)^2` is a
+polynomial of degree 2n whose Bernstein coefficients follow from the product rule
+(:func:`bcbs_ros.core.bernstein.product`). A polynomial lies between the smallest and
+largest of its Bernstein coefficients on [0, 1] and takes its end coefficients at the
+ends, so best-first de Casteljau subdivision brackets the minimum over all pairs:
+``min_lower_bound_m <= min_t min_pairs |p_i - p_j| <= min_sampled_m``. The bracket is
+refined until it is narrower than ``tol_m``; "certified" means the lower bound clears E_d.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+
+from . import bernstein
+from .dynamics import invert
+from .problem import Problem
+from .result import ConstraintCheck, SeparationCertificate, VerificationReport
+
+#: Dense grid size per UAV (issue 2 asks for >= 2000).
+DEFAULT_SAMPLES = 2001
+#: A path constraint passes when margin >= -VERIFY_RTOL * (its natural scale). 1e-6 of
+#: a limit is far below anything a UAV can fly to (3e-5 m/s of speed, 1e-5 N of thrust)
+#: and above the round-off of the inversion (~1e-12).
+VERIFY_RTOL = 1e-6
+#: Width of the separation bracket the certificate refines to, m.
+CERTIFICATE_TOL_M = 1e-3
+#: Subdivision cap; past it the certificate is "indeterminate" unless already decided.
+MAX_SUBDIVISIONS = 20000
+
+#: (name, unit) of every path constraint in the report, in order.
+CONSTRAINTS = (
+    ("speed_min", "m/s"), ("speed_max", "m/s"), ("accel_max", "m/s^2"),
+    ("gamma_min", "rad"), ("gamma_max", "rad"), ("alpha_max", "rad"), ("alpha_min", "rad"),
+    ("roll_max", "rad"), ("thrust_min", "N"), ("thrust_max", "N"),
+)
+CONSTRAINT_NAMES = tuple(name for name, _ in CONSTRAINTS)
+
+
+def constraint_margins(vehicle, velocity, acceleration):
+    """Margins of every path constraint, in their units, at k samples.
+
+    Parameters
+    ----------
+    vehicle : Vehicle.
+    velocity, acceleration : ndarray (k, 3), m/s and m/s^2.
+
+    Returns
+    -------
+    (margins, limits, scales): ndarray (k, 10) in the order of ``CONSTRAINTS`` (>= 0
+    satisfied), ndarray (10,) the bounds, ndarray (10,) the scale the tolerance applies to.
+    """
+    fs = invert(velocity, acceleration, vehicle)
+    vh = vehicle
+    margins = np.stack((
+        fs.speed_mps - vh.v_min_mps,
+        vh.v_max_mps - fs.speed_mps,
+        vh.a_max_mps2 - fs.accel_mps2,
+        fs.flight_path_angle_rad - vh.gamma_min_rad,
+        vh.gamma_max_rad - fs.flight_path_angle_rad,
+        vh.alpha_max_rad - fs.alpha_rad,
+        fs.alpha_rad + vh.alpha_max_rad,
+        vh.phi_max_rad - np.abs(fs.phi_rad),
+        fs.thrust_n - vh.thrust_min_n,
+        vh.thrust_max_n - fs.thrust_n,
+    ), axis=1)
+    limits = np.array([vh.v_min_mps, vh.v_max_mps, vh.a_max_mps2, vh.gamma_min_rad, vh.gamma_max_rad,
+                       vh.alpha_max_rad, -vh.alpha_max_rad, vh.phi_max_rad, vh.thrust_min_n,
+                       vh.thrust_max_n])
+    scales = np.array([vh.v_max_mps, vh.v_max_mps, vh.a_max_mps2, 1.0, 1.0, vh.alpha_max_rad,
+                       vh.alpha_max_rad, vh.phi_max_rad, vh.thrust_max_n, vh.thrust_max_n])
+    return margins, limits, scales
+
+
+def dense_margins(problem: Problem, T: float, control_points, samples: int = DEFAULT_SAMPLES):
+    """Path-constraint margins of every UAV on a uniform grid.
+
+    Returns
+    -------
+    (tau, margins, limits, scales): tau (samples,); margins (N, samples, 10) in units;
+    limits and scales (N, 10).
+    """
+    tau = np.linspace(0.0, 1.0, samples)
+    out, lims, scs = [], [], []
+    for uav, P in zip(problem.uavs, control_points):
+        n = P.shape[0] - 1
+        vel = bernstein.basis_derivative(n, tau, 1) @ P / T
+        acc = bernstein.basis_derivative(n, tau, 2) @ P / T**2
+        m, lim, sc = constraint_margins(uav.vehicle, vel, acc)
+        out.append(m)
+        lims.append(lim)
+        scs.append(sc)
+    return tau, np.stack(out), np.stack(lims), np.stack(scs)
+
+
+def squared_distance_coefficients(P_i, P_j) -> np.ndarray:
+    """Bernstein coefficients of |p_i(tau) - p_j(tau)|^2, shape (2n+1,), m^2.
+
+    Parameters
+    ----------
+    P_i, P_j : ndarray (n_i+1, 3), (n_j+1, 3); elevated to the larger degree first.
+    """
+    n = max(P_i.shape[0], P_j.shape[0]) - 1
+    D = bernstein.elevate(P_i, n) - bernstein.elevate(P_j, n)
+    return bernstein.product(D.T, D.T).sum(axis=0)
+
+
+def certify_separation(control_points, T: float, separation_m: float, ids=None, *,
+                       tol_m: float = CERTIFICATE_TOL_M,
+                       max_subdivisions: int = MAX_SUBDIVISIONS) -> SeparationCertificate:
+    """Certify min over pairs and t in [0, T] of |p_i - p_j| against E_d (module docstring).
+
+    Parameters
+    ----------
+    control_points : sequence of ndarray (n_k+1, 3), one per UAV, m.
+    T : flight time, s (only to report the time of the minimum).
+    separation_m : E_d, m.
+    ids : UAV ids for the report (default: indices as strings).
+
+    Returns
+    -------
+    SeparationCertificate.
+    """
+    N = len(control_points)
+    ids = tuple(ids) if ids is not None else tuple(str(i) for i in range(N))
+    E2 = separation_m**2
+    if N < 2:
+        return SeparationCertificate("certified", separation_m, math.inf, math.inf, None, 0.0, 0)
+    heap = []
+    upper, upper_t, upper_pair = math.inf, 0.0, None
+    for i in range(N):
+        for j in range(i + 1, N):
+            c = squared_distance_coefficients(np.asarray(control_points[i]), np.asarray(control_points[j]))
+            for value, t in ((c[0], 0.0), (c[-1], 1.0)):
+                if value < upper:
+                    upper, upper_t, upper_pair = value, t, (i, j)
+            heapq.heappush(heap, (float(c.min()), 0.0, 1.0, i, j, c))
+    subdivisions = 0
+    lower = heap[0][0]
+    while heap:
+        lower, lo, hi, i, j, c = heap[0]
+        # Bracket [lower, upper] on d^2; its width in metres is about (upper-lower)/(2 sqrt(upper)).
+        if upper - lower <= 2.0 * tol_m * math.sqrt(max(upper, 0.0)) + 1e-12:
+            break
+        if subdivisions >= max_subdivisions:
+            break
+        heapq.heappop(heap)
+        left, right = bernstein.subdivide_many(c, 0.5)
+        subdivisions += 1
+        mid = 0.5 * (lo + hi)
+        if left[-1] < upper:
+            upper, upper_t, upper_pair = float(left[-1]), mid, (i, j)
+        heapq.heappush(heap, (float(left.min()), lo, mid, i, j, left))
+        heapq.heappush(heap, (float(right.min()), mid, hi, i, j, right))
+    lower = heap[0][0] if heap else lower
+    lower = min(lower, upper)
+    if upper < E2:
+        status = "violated"
+    elif lower >= E2:
+        status = "certified"
+    else:
+        status = "indeterminate"
+    return SeparationCertificate(
+        status=status,
+        separation_m=float(separation_m),
+        min_lower_bound_m=math.sqrt(max(lower, 0.0)),
+        min_sampled_m=math.sqrt(max(upper, 0.0)),
+        pair=(ids[upper_pair[0]], ids[upper_pair[1]]),
+        t_s=float(upper_t * T),
+        subdivisions=subdivisions,
+    )
+
+
+def verify(problem: Problem, T: float, control_points, *, samples: int = DEFAULT_SAMPLES) -> VerificationReport:
+    """Dense check of every path constraint plus the separation certificate.
+
+    Parameters
+    ----------
+    problem : the problem the plan answers (vehicles, E_d).
+    T : flight time, s.
+    control_points : sequence of ndarray (n_k+1, 3), one per UAV in problem order, m.
+    samples : dense grid size per UAV (>= 2000 recommended).
+
+    Returns
+    -------
+    VerificationReport; ``ok`` only if every margin >= -VERIFY_RTOL * scale and the
+    separation is certified.
+    """
+    if not (math.isfinite(T) and T > 0):
+        raise ValueError(f"T = {T!r}: must be finite and > 0")
+    tau, margins, limits, scales = dense_margins(problem, T, control_points, samples)
+    ok = True
+    checks = []
+    ids = problem.ids
+    for c, (name, unit) in enumerate(CONSTRAINTS):
+        m = margins[:, :, c]
+        if not np.all(np.isfinite(m)):
+            i, q = np.argwhere(~np.isfinite(m))[0]
+            worst_margin, i, q = -math.inf, int(i), int(q)
+        else:
+            i, q = np.unravel_index(np.argmin(m), m.shape)
+            worst_margin = float(m[i, q])
+        limit = float(limits[i, c])
+        # Lower bounds: value = limit + margin; upper bounds (roll: |phi|): limit - margin.
+        value = limit + worst_margin if name.endswith("_min") else limit - worst_margin
+        checks.append(ConstraintCheck(name, unit, limit, value, worst_margin, ids[i], float(tau[q] * T)))
+        if not worst_margin >= -VERIFY_RTOL * scales[i, c]:
+            ok = False
+    cert = certify_separation(control_points, T, problem.separation_m, ids)
+    ok = ok and cert.certified
+    return VerificationReport(ok=ok, samples_per_uav=int(samples), constraints=tuple(checks), separation=cert)
