@@ -1,0 +1,645 @@
+"""Every conversion between ROS messages and bcbs_ros values, in one module.
+
+Layouts of the two fleet messages are written down in ``msg_schemas/`` (a JSON schema
+and prose each); this module is their executable form and validates them on both sides:
+:func:`encode_plan` refuses to build a plan :func:`decode_plan` would refuse, so a
+sender finds its own mistakes.
+
+- ``/fleet/plan`` (trajectory_msgs/MultiDOFJointTrajectory): ``header.stamp`` = plan
+  epoch t0, ``frame_id`` ``map``, ``joint_names`` = UAV ids,
+  ``points[j].transforms[k].translation`` = Bezier control point j of UAV k (identity
+  rotation), ``points[j].time_from_start`` = j T / n.
+- ``/fleet/replan`` (same type): ``joint_names`` = ids to replan, one point,
+  ``transforms[k].translation`` = new mission point, ``velocities[k].linear`` = velocity
+  there (ENU, m/s).
+- ``/<id>/command/trajectory``, ``/<id>/command/feedforward``, ``/<id>/command/mode``,
+  ``/<id>/odom``, ``/diagnostics`` and ``/fleet/plan_markers``: see the functions.
+
+Times: ROS times as integer nanoseconds (``*_ns``) so that no epoch loses digits in
+float; durations and times relative to an epoch in float seconds. Positions m,
+velocities m/s, angles rad, ENU ``map`` frame (REP-103), body frames FLU.
+
+Attitude convention used for setpoints and odometry: the rotation from the body frame
+to ``map`` is ``R = Rz(heading) Ry(-flight_path_angle) Rx(roll)`` (yaw about z up,
+a positive flight-path angle pitches the nose up, positive roll lowers the right wing),
+so a body x axis along the velocity gives ``velocity = R (v, 0, 0)``.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, Quaternion, Transform, Twist, Vector3
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, String
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..core.bernstein import MAX_DEGREE, elevate
+from ..core.errors import PlanFormatError
+
+#: The world frame every plan, trigger, setpoint and odometry pose is expressed in.
+MAP_FRAME = "map"
+#: Longest plan accepted, s. An hour is far past any leg a fixed-wing replanner is used
+#: for; the bound keeps a hostile plan from making a follower sample absurd horizons.
+MAX_PLAN_DURATION_S = 3600.0
+#: Shortest plan accepted, s: below a millisecond the ns-resolution times j T / n collide.
+MIN_PLAN_DURATION_S = 1e-3
+#: |points[j].time_from_start - j T / n| allowed, s. Encoding rounds to 1 ns; a sender
+#: that computes j T / n in float and rounds differently is still within 1 us.
+TIME_TOLERANCE_S = 1e-6
+#: Largest |coordinate| accepted, m. A local ENU map 1000 km from its origin is no
+#: longer flat, and float64 still resolves micrometres there.
+MAX_ABS_POSITION_M = 1.0e6
+#: Largest |velocity component| accepted in a trigger, m/s (no fixed-wing UAV is near).
+MAX_ABS_VELOCITY_MPS = 1.0e3
+#: Most UAVs in one message; bounds the work a hostile message can cause.
+MAX_UAVS = 256
+#: A UAV id is a ROS namespace: a letter, then letters, digits or underscores.
+UAV_ID_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
+#: Names of the three feedforward "joints" and their units (JointState.position).
+FEEDFORWARD_NAMES = ("thrust", "angle_of_attack", "roll")
+#: Follower command modes published on ``/<id>/command/mode``.
+MODES = ("hold", "plan", "loiter")
+#: Status name of the planner's diagnostics.
+PLANNER_STATUS_NAME = "bcbs_planner"
+
+_NS_PER_S = 1_000_000_000
+
+
+# --------------------------------------------------------------------------- times
+
+def time_to_ns(stamp) -> int:
+    """ROS time as integer nanoseconds from builtin_interfaces/Time, rclpy Time or int."""
+    if isinstance(stamp, (int, np.integer)) and not isinstance(stamp, bool):
+        return int(stamp)
+    if isinstance(stamp, Time):
+        return int(stamp.sec) * _NS_PER_S + int(stamp.nanosec)
+    nanoseconds = getattr(stamp, "nanoseconds", None)  # rclpy.time.Time
+    if isinstance(nanoseconds, int):
+        return nanoseconds
+    raise PlanFormatError("stamp", stamp, "must be an int (ns), builtin_interfaces/Time or rclpy Time")
+
+
+def ns_to_time(ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds (floor division keeps nanosec >= 0)."""
+    sec, nanosec = divmod(int(ns), _NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def seconds_to_duration(seconds: float) -> Duration:
+    """builtin_interfaces/Duration from seconds (>= 0), rounded to 1 ns."""
+    sec, nanosec = divmod(int(round(float(seconds) * _NS_PER_S)), _NS_PER_S)
+    return Duration(sec=sec, nanosec=nanosec)
+
+
+def duration_to_seconds(d: Duration) -> float:
+    return int(d.sec) + int(d.nanosec) * 1e-9
+
+
+# --------------------------------------------------------------------------- checks
+
+def _check_ids(ids, field: str = "joint_names") -> tuple:
+    ids = tuple(ids)
+    if not ids:
+        raise PlanFormatError(field, ids, "must name at least one UAV")
+    if len(ids) > MAX_UAVS:
+        raise PlanFormatError(field, len(ids), f"at most {MAX_UAVS} UAVs")
+    for k, uid in enumerate(ids):
+        if not isinstance(uid, str) or not UAV_ID_PATTERN.match(uid):
+            raise PlanFormatError(f"{field}[{k}]", uid,
+                                  "must be a ROS name: a letter, then letters, digits or '_' (<= 63)")
+    dupes = sorted({u for u in ids if ids.count(u) > 1})
+    if dupes:
+        raise PlanFormatError(field, dupes, "ids must be unique")
+    return ids
+
+
+def _check_frame(frame_id, field: str = "header.frame_id") -> None:
+    if frame_id != MAP_FRAME:
+        raise PlanFormatError(field, frame_id, f"must be '{MAP_FRAME}'")
+
+
+def _check_finite_bounded(a: np.ndarray, bound: float, field: str, unit: str) -> None:
+    bad = ~np.isfinite(a)
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise PlanFormatError(f"{field}{list(idx)}", float(a[idx]), "must be finite")
+    big = np.abs(a) > bound
+    if big.any():
+        idx = tuple(int(i) for i in np.argwhere(big)[0])
+        raise PlanFormatError(f"{field}{list(idx)}", float(a[idx]), f"|value| must be <= {bound:g} {unit}")
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+# --------------------------------------------------------------------------- plan
+
+@dataclass(frozen=True)
+class FleetPlan:
+    """A validated cooperative plan, the content of one ``/fleet/plan`` message.
+
+    Attributes
+    ----------
+    stamp_ns : plan epoch t0 (tau = 0) as ROS time, integer ns.
+    uav_ids : tuple of str, unique ROS names.
+    control_points : read-only ndarray, shape (N, n+1, 3), ENU m: row k is UAV
+        ``uav_ids[k]``, all at the common degree n.
+    duration_s : flight time T, s; tau = (t - t0) / T.
+    """
+
+    stamp_ns: int
+    uav_ids: tuple
+    control_points: np.ndarray
+    duration_s: float
+
+    def __post_init__(self):
+        if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, (int, np.integer)) \
+                or self.stamp_ns < 0:
+            raise PlanFormatError("header.stamp", self.stamp_ns, "must be a ROS time >= 0 (ns)")
+        object.__setattr__(self, "stamp_ns", int(self.stamp_ns))
+        ids = _check_ids(self.uav_ids)
+        object.__setattr__(self, "uav_ids", ids)
+        P = np.asarray(self.control_points, dtype=float)
+        if P.ndim != 3 or P.shape[0] != len(ids) or P.shape[2] != 3:
+            raise PlanFormatError("control_points", P.shape,
+                                  f"must have shape ({len(ids)}, n+1, 3), one row per id")
+        n = P.shape[1] - 1
+        if not 1 <= n <= MAX_DEGREE:
+            raise PlanFormatError("points", P.shape[1], f"need n+1 points with degree n in [1, {MAX_DEGREE}]")
+        _check_finite_bounded(P, MAX_ABS_POSITION_M, "control_points", "m")
+        object.__setattr__(self, "control_points", _readonly(P))
+        T = self.duration_s
+        if isinstance(T, bool) or not isinstance(T, (int, float, np.floating, np.integer)) \
+                or not math.isfinite(T) or not MIN_PLAN_DURATION_S <= T <= MAX_PLAN_DURATION_S:
+            raise PlanFormatError("T (points[n].time_from_start)", T,
+                                  f"must be in [{MIN_PLAN_DURATION_S:g}, {MAX_PLAN_DURATION_S:g}] s")
+        object.__setattr__(self, "duration_s", float(T))
+
+    @property
+    def degree(self) -> int:
+        """Common degree n."""
+        return self.control_points.shape[1] - 1
+
+    @property
+    def epoch_s(self) -> float:
+        """t0 in float seconds (loses sub-microsecond digits past ~2^52 ns; for display)."""
+        return self.stamp_ns * 1e-9
+
+    @property
+    def end_ns(self) -> int:
+        """t0 + T as ROS time, ns."""
+        return self.stamp_ns + int(round(self.duration_s * _NS_PER_S))
+
+    def control_points_of(self, uav_id: str) -> np.ndarray:
+        """Control points of one UAV, shape (n+1, 3), m. KeyError if not in the plan."""
+        try:
+            return self.control_points[self.uav_ids.index(uav_id)]
+        except ValueError:
+            raise KeyError(uav_id) from None
+
+    def trajectory_of(self, uav_id: str):
+        """:class:`bcbs_ros.core.trajectory.BezierTrajectory` of one UAV."""
+        from ..core.trajectory import BezierTrajectory
+        return BezierTrajectory(self.control_points_of(uav_id), self.duration_s)
+
+    def time_into_plan_s(self, now_ns: int) -> float:
+        """(now - t0) in seconds, exact in the integer difference."""
+        return (int(now_ns) - self.stamp_ns) * 1e-9
+
+
+def make_plan(stamp, uav_ids, control_points, duration_s: float) -> FleetPlan:
+    """A :class:`FleetPlan` from per-UAV control points of possibly different degrees.
+
+    Parameters
+    ----------
+    stamp : plan epoch t0: int ns, builtin_interfaces/Time or rclpy Time.
+    uav_ids : sequence of N str.
+    control_points : sequence of N arrays, shape (n_k+1, 3), m; each is elevated to the
+        common degree max(n_k) with :func:`bcbs_ros.core.bernstein.elevate` (exact: the
+        curve does not change).
+    duration_s : T, s.
+    """
+    ids = _check_ids(uav_ids)
+    rows = [np.asarray(P, dtype=float) for P in control_points]
+    if len(rows) != len(ids):
+        raise PlanFormatError("control_points", len(rows), f"need one array per id ({len(ids)})")
+    for k, P in enumerate(rows):
+        if P.ndim != 2 or P.shape[1] != 3 or not 2 <= P.shape[0] <= MAX_DEGREE + 1:
+            raise PlanFormatError(f"control_points[{k}]", P.shape,
+                                  f"must have shape (n+1, 3) with n in [1, {MAX_DEGREE}]")
+    n = max(P.shape[0] - 1 for P in rows)
+    stacked = np.stack([P if P.shape[0] == n + 1 else elevate(P, n) for P in rows])
+    return FleetPlan(time_to_ns(stamp), ids, stacked, duration_s)
+
+
+def plan_to_msg(plan: FleetPlan) -> MultiDOFJointTrajectory:
+    """The ``/fleet/plan`` message of a validated plan (layout in msg_schemas/)."""
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = ns_to_time(plan.stamp_ns)
+    msg.header.frame_id = MAP_FRAME
+    msg.joint_names = list(plan.uav_ids)
+    n = plan.degree
+    for j in range(n + 1):
+        point = MultiDOFJointTrajectoryPoint()
+        point.transforms = [
+            Transform(translation=Vector3(x=float(c[0]), y=float(c[1]), z=float(c[2])),
+                      rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+            for c in plan.control_points[:, j, :]
+        ]
+        point.time_from_start = seconds_to_duration(j * plan.duration_s / n)
+        msg.points.append(point)
+    return msg
+
+
+def encode_plan(stamp, uav_ids, control_points, duration_s: float) -> MultiDOFJointTrajectory:
+    """``/fleet/plan`` from the epoch, ids, per-UAV control points (n_k+1, 3) and T (s).
+
+    Degrees are elevated to a common one (see :func:`make_plan`); raises
+    :class:`PlanFormatError` for anything :func:`decode_plan` would refuse.
+    """
+    return plan_to_msg(make_plan(stamp, uav_ids, control_points, duration_s))
+
+
+def decode_plan(msg: MultiDOFJointTrajectory) -> FleetPlan:
+    """Validate a ``/fleet/plan`` message and return its :class:`FleetPlan`.
+
+    Raises
+    ------
+    PlanFormatError naming the field: frame not ``map``; ids empty, duplicate or not ROS
+    names; fewer than 2 or more than 41 points; a point whose transform count differs
+    from the id count; velocities or accelerations present; a rotation that is not the
+    identity; non-finite or out-of-range coordinates; times not equal to j T / n within
+    TIME_TOLERANCE_S; T out of [MIN_PLAN_DURATION_S, MAX_PLAN_DURATION_S].
+    """
+    _check_frame(msg.header.frame_id)
+    ids = _check_ids(msg.joint_names)
+    points = msg.points
+    if not 2 <= len(points) <= MAX_DEGREE + 1:
+        raise PlanFormatError("points", len(points), f"need n+1 points, n in [1, {MAX_DEGREE}]")
+    n = len(points) - 1
+    P = np.empty((len(ids), n + 1, 3))
+    times = np.empty(n + 1)
+    for j, point in enumerate(points):
+        if len(point.transforms) != len(ids):
+            raise PlanFormatError(f"points[{j}].transforms", len(point.transforms),
+                                  f"need one per joint name ({len(ids)})")
+        if len(point.velocities) or len(point.accelerations):
+            raise PlanFormatError(f"points[{j}].velocities/accelerations",
+                                  (len(point.velocities), len(point.accelerations)),
+                                  "must be empty: a plan carries control points only")
+        for k, tf in enumerate(point.transforms):
+            r = tf.rotation
+            if (r.x, r.y, r.z, r.w) != (0.0, 0.0, 0.0, 1.0):
+                raise PlanFormatError(f"points[{j}].transforms[{k}].rotation", (r.x, r.y, r.z, r.w),
+                                      "must be the identity (0, 0, 0, 1)")
+            t = tf.translation
+            P[k, j] = (t.x, t.y, t.z)
+        times[j] = duration_to_seconds(point.time_from_start)
+    _check_finite_bounded(P, MAX_ABS_POSITION_M, "control_points", "m")
+    T = times[-1]
+    if not MIN_PLAN_DURATION_S <= T <= MAX_PLAN_DURATION_S:
+        raise PlanFormatError(f"points[{n}].time_from_start", T,
+                              f"T must be in [{MIN_PLAN_DURATION_S:g}, {MAX_PLAN_DURATION_S:g}] s")
+    expected = np.arange(n + 1) * T / n
+    off = np.abs(times - expected)
+    if off.max() > TIME_TOLERANCE_S:
+        j = int(np.argmax(off))
+        raise PlanFormatError(f"points[{j}].time_from_start", float(times[j]),
+                              f"must be j*T/n = {expected[j]:.9f} s (T = {T:.9f} s, n = {n})")
+    return FleetPlan(time_to_ns(msg.header.stamp), ids, P, float(T))
+
+
+# --------------------------------------------------------------------------- trigger
+
+@dataclass(frozen=True)
+class ReplanRequest:
+    """A validated ``/fleet/replan`` trigger.
+
+    Attributes
+    ----------
+    stamp_ns : header stamp, ROS time ns (informational).
+    uav_ids : tuple of N unique ids to replan.
+    goal_positions : read-only ndarray (N, 3), new mission points, ENU m.
+    goal_velocities : read-only ndarray (N, 3), velocity at the mission point, ENU m/s,
+        every row non-zero.
+    """
+
+    stamp_ns: int
+    uav_ids: tuple
+    goal_positions: np.ndarray
+    goal_velocities: np.ndarray
+
+    def __post_init__(self):
+        ids = _check_ids(self.uav_ids)
+        object.__setattr__(self, "uav_ids", ids)
+        for name, bound, unit in (("goal_positions", MAX_ABS_POSITION_M, "m"),
+                                  ("goal_velocities", MAX_ABS_VELOCITY_MPS, "m/s")):
+            a = np.asarray(getattr(self, name), dtype=float)
+            if a.shape != (len(ids), 3):
+                raise PlanFormatError(name, a.shape, f"must have shape ({len(ids)}, 3), one row per id")
+            _check_finite_bounded(a, bound, name, unit)
+            object.__setattr__(self, name, _readonly(a))
+        speeds = np.linalg.norm(self.goal_velocities, axis=1)
+        if (speeds <= 0.0).any():
+            k = int(np.argmin(speeds))
+            raise PlanFormatError(f"points[0].velocities[{k}].linear", tuple(self.goal_velocities[k]),
+                                  "must be non-zero: a fixed-wing UAV cannot hover at its goal")
+
+
+def encode_trigger(uav_ids, goal_positions, goal_velocities, stamp=0) -> MultiDOFJointTrajectory:
+    """``/fleet/replan`` from ids, goal positions (N, 3) m and goal velocities (N, 3) m/s."""
+    req = ReplanRequest(time_to_ns(stamp), tuple(uav_ids), goal_positions, goal_velocities)
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = ns_to_time(req.stamp_ns)
+    msg.header.frame_id = MAP_FRAME
+    msg.joint_names = list(req.uav_ids)
+    point = MultiDOFJointTrajectoryPoint()
+    point.transforms = [Transform(translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                                  rotation=Quaternion(w=1.0)) for p in req.goal_positions]
+    point.velocities = [Twist(linear=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])))
+                        for v in req.goal_velocities]
+    msg.points = [point]
+    return msg
+
+
+def decode_trigger(msg: MultiDOFJointTrajectory) -> ReplanRequest:
+    """Validate a ``/fleet/replan`` message; raises :class:`PlanFormatError` naming the field."""
+    _check_frame(msg.header.frame_id)
+    ids = _check_ids(msg.joint_names)
+    if len(msg.points) != 1:
+        raise PlanFormatError("points", len(msg.points), "a trigger has exactly one point")
+    point = msg.points[0]
+    if len(point.transforms) != len(ids):
+        raise PlanFormatError("points[0].transforms", len(point.transforms),
+                              f"need one per joint name ({len(ids)})")
+    if len(point.velocities) != len(ids):
+        raise PlanFormatError("points[0].velocities", len(point.velocities),
+                              f"need one per joint name ({len(ids)})")
+    pos = np.array([(t.translation.x, t.translation.y, t.translation.z) for t in point.transforms])
+    vel = np.array([(v.linear.x, v.linear.y, v.linear.z) for v in point.velocities])
+    try:
+        return ReplanRequest(time_to_ns(msg.header.stamp), ids, pos, vel)
+    except PlanFormatError as exc:
+        field = exc.field.replace("goal_positions", "points[0].transforms[k].translation") \
+            .replace("goal_velocities", "points[0].velocities[k].linear")
+        raise PlanFormatError(field, exc.value, exc.reason) from None
+
+
+# --------------------------------------------------------------------------- attitude
+
+def quaternion_from_euler(heading_rad, flight_path_angle_rad, roll_rad=0.0) -> np.ndarray:
+    """Quaternion (x, y, z, w) of ``R = Rz(heading) Ry(-flight_path_angle) Rx(roll)``."""
+    hz, hy, hx = 0.5 * heading_rad, -0.5 * flight_path_angle_rad, 0.5 * roll_rad
+    cz, sz, cy, sy, cx, sx = math.cos(hz), math.sin(hz), math.cos(hy), math.sin(hy), math.cos(hx), math.sin(hx)
+    return np.array([
+        cz * cy * sx - sz * sy * cx,
+        cz * sy * cx + sz * cy * sx,
+        sz * cy * cx - cz * sy * sx,
+        cz * cy * cx + sz * sy * sx,
+    ])
+
+
+def rotation_matrix(q) -> np.ndarray:
+    """Rotation matrix (3, 3) of a quaternion (x, y, z, w) (normalised first)."""
+    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _quat_msg(q) -> Quaternion:
+    return Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
+
+
+def _vec(v) -> Vector3:
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+# --------------------------------------------------------------------------- setpoints
+
+@dataclass(frozen=True)
+class Setpoint:
+    """One commanded state of a UAV (``/<id>/command/trajectory``).
+
+    Attributes
+    ----------
+    stamp_ns : ROS time the setpoint is for, ns.
+    position_m, velocity_mps, acceleration_mps2 : ndarray (3,), ENU map.
+    heading_rad, flight_path_angle_rad : attitude of the velocity, rad.
+    """
+
+    stamp_ns: int
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+    acceleration_mps2: np.ndarray
+    heading_rad: float
+    flight_path_angle_rad: float
+
+    def extrapolate(self, now_ns: int):
+        """(position, velocity) at ``now_ns`` by constant acceleration, each (3,)."""
+        dt = (int(now_ns) - self.stamp_ns) * 1e-9
+        p = self.position_m + self.velocity_mps * dt + 0.5 * self.acceleration_mps2 * dt * dt
+        return p, self.velocity_mps + self.acceleration_mps2 * dt
+
+
+def encode_setpoint(stamp, uav_id: str, position, velocity, acceleration) -> MultiDOFJointTrajectory:
+    """``/<id>/command/trajectory``: one point, pose (attitude from heading and flight-path
+    angle of ``velocity``), velocity and acceleration, all in ``map`` (m, m/s, m/s^2)."""
+    p, v, a = (np.asarray(x, dtype=float).reshape(3) for x in (position, velocity, acceleration))
+    heading = math.atan2(v[1], v[0])
+    gamma = math.atan2(v[2], math.hypot(v[0], v[1]))
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = ns_to_time(time_to_ns(stamp))
+    msg.header.frame_id = MAP_FRAME
+    msg.joint_names = [uav_id]
+    point = MultiDOFJointTrajectoryPoint()
+    point.transforms = [Transform(translation=_vec(p), rotation=_quat_msg(quaternion_from_euler(heading, gamma)))]
+    point.velocities = [Twist(linear=_vec(v))]
+    point.accelerations = [Twist(linear=_vec(a))]
+    msg.points = [point]
+    return msg
+
+
+def decode_setpoint(msg: MultiDOFJointTrajectory) -> Setpoint:
+    """Inverse of :func:`encode_setpoint`; PlanFormatError on a malformed message."""
+    _check_frame(msg.header.frame_id)
+    if len(msg.points) != 1 or len(msg.points[0].transforms) != 1 \
+            or len(msg.points[0].velocities) != 1 or len(msg.points[0].accelerations) != 1:
+        raise PlanFormatError("points", len(msg.points), "a setpoint has one point with one of each")
+    pt = msg.points[0]
+    t, v, a = pt.transforms[0].translation, pt.velocities[0].linear, pt.accelerations[0].linear
+    arr = np.array([[t.x, t.y, t.z], [v.x, v.y, v.z], [a.x, a.y, a.z]])
+    if not np.all(np.isfinite(arr)):
+        raise PlanFormatError("points[0]", arr.tolist(), "must be finite")
+    return Setpoint(time_to_ns(msg.header.stamp), arr[0], arr[1], arr[2],
+                    math.atan2(arr[1, 1], arr[1, 0]), math.atan2(arr[1, 2], math.hypot(arr[1, 0], arr[1, 1])))
+
+
+@dataclass(frozen=True)
+class Feedforward:
+    """Open-loop controls of Eq. (1) (``/<id>/command/feedforward``).
+
+    Attributes: stamp_ns (ns), thrust_n (N), alpha_rad (angle of attack, rad),
+    phi_rad (roll, rad, positive right wing down).
+    """
+
+    stamp_ns: int
+    thrust_n: float
+    alpha_rad: float
+    phi_rad: float
+
+
+def encode_feedforward(stamp, thrust_n: float, alpha_rad: float, phi_rad: float) -> JointState:
+    """sensor_msgs/JointState, names ``thrust, angle_of_attack, roll``, positions N, rad, rad."""
+    msg = JointState()
+    msg.header.stamp = ns_to_time(time_to_ns(stamp))
+    msg.name = list(FEEDFORWARD_NAMES)
+    msg.position = [float(thrust_n), float(alpha_rad), float(phi_rad)]
+    return msg
+
+
+def decode_feedforward(msg: JointState) -> Feedforward:
+    """Inverse of :func:`encode_feedforward`; the names may come in any order."""
+    if sorted(msg.name) != sorted(FEEDFORWARD_NAMES) or len(msg.position) != len(msg.name):
+        raise PlanFormatError("name/position", (list(msg.name), len(msg.position)),
+                              f"need positions for exactly {FEEDFORWARD_NAMES}")
+    values = dict(zip(msg.name, msg.position))
+    if not all(math.isfinite(x) for x in values.values()):
+        raise PlanFormatError("position", list(msg.position), "must be finite")
+    return Feedforward(time_to_ns(msg.header.stamp), values["thrust"], values["angle_of_attack"],
+                       values["roll"])
+
+
+def encode_mode(mode: str) -> String:
+    """``/<id>/command/mode``: one of :data:`MODES`."""
+    if mode not in MODES:
+        raise PlanFormatError("mode", mode, f"must be one of {MODES}")
+    return String(data=mode)
+
+
+# --------------------------------------------------------------------------- odometry
+
+@dataclass(frozen=True)
+class OdometrySample:
+    """A UAV's state from ``/<id>/odom``.
+
+    Attributes: stamp_ns (ns); position_m (3,) and velocity_mps (3,) in ``map``
+    (velocity = R twist.linear, REP-105).
+    """
+
+    stamp_ns: int
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+
+
+def encode_odometry(stamp, uav_id: str, state, roll_rad: float = 0.0, rates=(0.0, 0.0, 0.0)) -> Odometry:
+    """nav_msgs/Odometry of a point-mass state, REP-105.
+
+    Parameters
+    ----------
+    state : array_like (6,): x, y, z (m, map), v (m/s), gamma (rad), psi (rad).
+    roll_rad : bank angle of the body frame, rad.
+    rates : (roll rate, flight-path angle rate, heading rate), rad/s.
+
+    ``pose`` is in ``map``; ``child_frame_id`` is ``<uav_id>/base_link``, whose x axis
+    is the velocity (the point mass has no sideslip and no attitude state beyond the
+    velocity frame and its bank), so ``twist.linear = (v, 0, 0)`` and ``twist.angular`` is
+    the body rate of ``R = Rz(psi) Ry(-gamma) Rx(roll)``.
+    """
+    x, y, z, v, gamma, psi = (float(s) for s in state)
+    phidot, gammadot, psidot = (float(r) for r in rates)
+    msg = Odometry()
+    msg.header.stamp = ns_to_time(time_to_ns(stamp))
+    msg.header.frame_id = MAP_FRAME
+    msg.child_frame_id = f"{uav_id}/base_link"
+    msg.pose.pose.position = Point(x=x, y=y, z=z)
+    msg.pose.pose.orientation = _quat_msg(quaternion_from_euler(psi, gamma, roll_rad))
+    msg.twist.twist.linear = Vector3(x=v, y=0.0, z=0.0)
+    # Body rates of a Z-Y-X rotation with pitch theta = -gamma.
+    theta, thetadot, phi = -gamma, -gammadot, roll_rad
+    msg.twist.twist.angular = Vector3(
+        x=phidot - psidot * math.sin(theta),
+        y=thetadot * math.cos(phi) + psidot * math.sin(phi) * math.cos(theta),
+        z=-thetadot * math.sin(phi) + psidot * math.cos(phi) * math.cos(theta))
+    return msg
+
+
+def decode_odometry(msg: Odometry) -> OdometrySample:
+    """Position and map-frame velocity from any REP-105 odometry in ``map``."""
+    _check_frame(msg.header.frame_id)
+    p, q, tl = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
+    arr = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w, tl.x, tl.y, tl.z])
+    if not np.all(np.isfinite(arr)) or np.linalg.norm(arr[3:7]) == 0.0:
+        raise PlanFormatError("pose/twist", arr.tolist(), "must be finite with a non-zero quaternion")
+    return OdometrySample(time_to_ns(msg.header.stamp), arr[:3].copy(),
+                          rotation_matrix(arr[3:7]) @ arr[7:])
+
+
+# --------------------------------------------------------------------------- diagnostics
+
+def diagnostic_array(stamp, level: int, message: str, values: dict,
+                     name: str = PLANNER_STATUS_NAME, hardware_id: str = "") -> DiagnosticArray:
+    """A one-status DiagnosticArray; ``values`` become key-values (str() of each value).
+
+    ``level`` is DiagnosticStatus.OK / WARN / ERROR / STALE (bytes in the message).
+    """
+    status = DiagnosticStatus(level=bytes([int(level)]), name=name, message=message,
+                              hardware_id=hardware_id)
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+    arr = DiagnosticArray()
+    arr.header.stamp = ns_to_time(time_to_ns(stamp))
+    arr.status = [status]
+    return arr
+
+
+def status_level(status: DiagnosticStatus) -> int:
+    """Level of a DiagnosticStatus as an int (the field is a one-byte ``bytes``)."""
+    lv = status.level
+    return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
+
+
+# --------------------------------------------------------------------------- markers
+
+#: One colour per UAV in RViz, cycled.
+_PALETTE = ((0.89, 0.10, 0.11), (0.22, 0.49, 0.72), (0.30, 0.69, 0.29),
+            (0.60, 0.31, 0.64), (1.00, 0.50, 0.00), (0.65, 0.34, 0.16))
+
+
+def plan_markers(plan: FleetPlan, samples: int = 60, line_width_m: float = 20.0) -> MarkerArray:
+    """``/fleet/plan_markers``: one LINE_STRIP per UAV, ``samples`` points along its curve.
+
+    Namespace ``bcbs_plan``, marker id = index of the UAV in the plan; markers do not
+    expire (lifetime 0) and are replaced by the next plan's.
+    """
+    from ..core.bernstein import evaluate
+    tau = np.linspace(0.0, 1.0, int(samples))
+    out = MarkerArray()
+    for k, uid in enumerate(plan.uav_ids):
+        m = Marker()
+        m.header.stamp = ns_to_time(plan.stamp_ns)
+        m.header.frame_id = MAP_FRAME
+        m.ns = "bcbs_plan"
+        m.id = k
+        m.type = Marker.LINE_STRIP
+        m.action = Marker.ADD
+        m.pose.orientation.w = 1.0
+        m.scale.x = float(line_width_m)
+        r, g, b = _PALETTE[k % len(_PALETTE)]
+        m.color = ColorRGBA(r=r, g=g, b=b, a=1.0)
+        m.text = uid
+        m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+                    for p in evaluate(plan.control_points[k], tau)]
+        out.markers.append(m)
+    return out
