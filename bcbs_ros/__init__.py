@@ -4,6 +4,14 @@ The numerical core lives in :mod:`bcbs_ros.core` (numpy/scipy only); the ROS 2 a
 :mod:`bcbs_ros.ros`.
 """
 import logging
+import os
+
+# The solver's matrices are small (at most a few hundred rows by ~100 columns). OpenBLAS
+# threads cost far more than they save there, and on a loaded 2-core onboard computer
+# their spinning made a case-1 solve 10x slower (320 ms against 33 ms, measured here).
+# setdefault: an explicit user setting wins. Takes effect only if numpy is not imported yet.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 __version__ = "0.1.0"
 

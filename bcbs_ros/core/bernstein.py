@@ -28,7 +28,7 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.polynomial import legendre
+from scipy import special
 
 from .errors import InvalidInputError
 
@@ -107,6 +107,17 @@ def basis_derivative(n: int, tau, order: int = 1) -> np.ndarray:
     return falling * out
 
 
+@functools.lru_cache(maxsize=64)
+def _lgl_nodes_cached(m: int) -> np.ndarray:
+    # Interior LGL nodes are the roots of P'_{m-1}, i.e. the Gauss-Jacobi(1, 1) nodes:
+    # a symmetric tridiagonal eigenproblem, accurate and O(m^2), unlike polynomial roots.
+    interior = special.roots_jacobi(m - 2, 1.0, 1.0)[0] if m > 2 else np.zeros(0)
+    x = np.concatenate(([-1.0], np.sort(interior), [1.0]))
+    nodes = 0.5 * (x + 1.0)
+    nodes.setflags(write=False)
+    return nodes
+
+
 def lgl_nodes(m: int) -> np.ndarray:
     """``m`` Legendre-Gauss-Lobatto nodes mapped to [0, 1], shape (m,), increasing.
 
@@ -115,12 +126,7 @@ def lgl_nodes(m: int) -> np.ndarray:
     """
     if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 2 <= m <= 2000:
         raise InvalidInputError("nodes", m, "must be an integer in [2, 2000]")
-    m = int(m)
-    if m == 2:
-        return np.array([0.0, 1.0])
-    interior = legendre.Legendre.basis(m - 1).deriv().roots()
-    x = np.concatenate(([-1.0], np.sort(interior.real), [1.0]))
-    return 0.5 * (x + 1.0)
+    return _lgl_nodes_cached(int(m))
 
 
 @dataclass(frozen=True)

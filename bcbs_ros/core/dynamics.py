@@ -45,6 +45,9 @@ from .vehicle import Vehicle
 #: Newton steps on f(alpha) = 0. From the linear (small-angle) start the error falls
 #: below 1e-14 rad within 4 steps for |alpha| < 25 deg; 6 leaves headroom.
 NEWTON_STEPS = 6
+#: Newton stops early once every step is below this, rad (quadratic convergence: the
+#: next step would be ~1e-20).
+NEWTON_TOL = 1e-10
 #: Guard against division by zero for a curve that stops or flies vertically; such a
 #: curve violates v_min / gamma limits long before these matter.
 _TINY = 1e-12
@@ -85,42 +88,48 @@ def _as_k3(a, name):
     return a
 
 
-def solve_alpha(qS, P, Q, vehicle: Vehicle, *, small_angle: bool = False):
+def solve_alpha(qS, P, Q, cl_alpha, cd0, k_induced, *, small_angle: bool = False):
     r"""Angle of attack and thrust from the tangential and normal force demands.
+
+    Solves :math:`f(\alpha) = L(\alpha) + (P + D(\alpha))\tan\alpha - Q = 0` by Newton
+    from the linear (small-angle, drag-free) estimate, vectorised.
 
     Parameters
     ----------
     qS : ndarray (k,), dynamic pressure times wing area, N.
     P : ndarray (k,), tangential demand M (v dot + g sin gamma), N.
     Q : ndarray (k,), normal demand M sqrt(c1^2 + c2^2) >= 0, N.
+    cl_alpha (1/rad), cd0, k_induced : aerodynamic coefficients, scalars or (k,).
     small_angle : use sin(alpha) ~ alpha, cos(alpha) ~ 1 (the paper's approximation).
 
     Returns
     -------
     (alpha, thrust, f_alpha): rad, N, and df/dalpha (for implicit differentiation), each (k,).
     """
-    cla, cd0, K = vehicle.cl_alpha, vehicle.cd0, vehicle.k_induced
+    cla, K = cl_alpha, k_induced
     alpha = Q / np.maximum(qS * (cla + cd0) + P, qS * cla * 0.5 + _TINY)
-    for _ in range(NEWTON_STEPS):
+
+    def slope_and_residual(alpha):
         D = qS * (cd0 + K * cla**2 * alpha**2)
         if small_angle:
-            f = qS * cla * alpha + (P + D) * alpha - Q
-            fa = qS * cla + 2.0 * qS * K * cla**2 * alpha**2 + (P + D)
-        else:
-            ta = np.tan(alpha)
-            f = qS * cla * alpha + (P + D) * ta - Q
-            fa = qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta**2)
+            return (qS * cla + 2.0 * qS * K * cla**2 * alpha**2 + (P + D),
+                    qS * cla * alpha + (P + D) * alpha - Q)
+        ta = np.tan(alpha)
+        return (qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta * ta),
+                qS * cla * alpha + (P + D) * ta - Q)
+
+    for _ in range(NEWTON_STEPS):
+        fa, f = slope_and_residual(alpha)
         # A non-positive slope means a demand no thrust >= 0 can meet (heavy braking);
         # keep the step bounded so the result stays finite and the thrust row reports it.
-        alpha = np.clip(alpha - f / np.where(np.abs(fa) > _TINY, fa, _TINY), -0.7, 0.7)
+        new = np.clip(alpha - f / np.where(np.abs(fa) > _TINY, fa, _TINY), -0.7, 0.7)
+        converged = np.all(np.abs(new - alpha) <= NEWTON_TOL)
+        alpha = new
+        if converged:
+            break
+    fa, _ = slope_and_residual(alpha)
     D = qS * (cd0 + K * cla**2 * alpha**2)
-    if small_angle:
-        thrust = P + D
-        fa = qS * cla + 2.0 * qS * K * cla**2 * alpha**2 + (P + D)
-    else:
-        ta = np.tan(alpha)
-        thrust = (P + D) / np.cos(alpha)
-        fa = qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta**2)
+    thrust = P + D if small_angle else (P + D) / np.cos(alpha)
     return alpha, thrust, fa
 
 
@@ -155,7 +164,8 @@ def invert(velocity, acceleration, vehicle: Vehicle, *, small_angle: bool = Fals
     qS = 0.5 * vehicle.air_density * vehicle.wing_area_m2 * v**2
     P = M * uh / vs
     Q = M * np.hypot(c1, c2)
-    alpha, thrust, _ = solve_alpha(qS, P, Q, vehicle, small_angle=small_angle)
+    alpha, thrust, _ = solve_alpha(qS, P, Q, vehicle.cl_alpha, vehicle.cd0, vehicle.k_induced,
+                                   small_angle=small_angle)
     return FlightState(
         speed_mps=v,
         flight_path_angle_rad=np.arctan2(u[:, 2], np.hypot(u[:, 0], u[:, 1])),
@@ -235,6 +245,10 @@ class VehicleArrays:
     fmin: np.ndarray
     fmax: np.ndarray
 
+    def take(self, index) -> "VehicleArrays":
+        """The rows ``index`` of every field."""
+        return VehicleArrays(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
+
     @classmethod
     def stack(cls, vehicles, counts) -> "VehicleArrays":
         """Repeat each vehicle's parameters ``counts[i]`` times, in order."""
@@ -288,21 +302,11 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True):
     P = va.M * uh / v
     Qn = np.sqrt(c1 * c1 + c2 * c2)
     Q = va.M * Qn
-    # Newton on f(alpha) = 0 (exact, see module docstring), vectorised over all rows.
-    cla, cd0, K = va.cla, va.cd0, va.K
-    alpha = Q / np.maximum(qS * (cla + cd0) + P, qS * cla * 0.5 + _TINY)
-    for _ in range(NEWTON_STEPS):
-        ta = np.tan(alpha)
-        D = qS * (cd0 + K * cla**2 * alpha**2)
-        f = qS * cla * alpha + (P + D) * ta - Q
-        fa = qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta * ta)
-        alpha = np.clip(alpha - f / np.where(np.abs(fa) > _TINY, fa, _TINY), -0.7, 0.7)
+    cla, K = va.cla, va.K
+    alpha, F, fa = solve_alpha(qS, P, Q, cla, va.cd0, K)
     ta = np.tan(alpha)
     ca = np.cos(alpha)
-    cdi = cd0 + K * cla**2 * alpha**2
-    D = qS * cdi
-    F = (P + D) / ca
-    fa = qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta * ta)
+    cdi = va.cd0 + K * cla**2 * alpha**2
     sz = uz / v
     w2 = np.einsum("ij,ij->i", w, w)
 

@@ -163,6 +163,8 @@ class CooperativeNlp:
 
     # ------------------------------------------------------------------ evaluation
     def _evaluate(self, x):
+        """Curves at x on both grids (cached for the last x): positions, velocities,
+        accelerations and the separation rows. Path rows come from :meth:`_path`."""
         if self._cache_x is not None and np.array_equal(x, self._cache_x):
             return
         T = self.T_of(x)
@@ -178,23 +180,37 @@ class CooperativeNlp:
             p0[:, uavs, axes] += B0x @ X
         u = p1 / T
         w = p2 / T**2
-        uf = u.transpose(1, 0, 2).reshape(-1, 3)
-        wf = w.transpose(1, 0, 2).reshape(-1, 3)
-        G, Gu, Gw = path_rows(uf, wf, self.va)
         delta = p0[:, self.pairs[:, 0], :] - p0[:, self.pairs[:, 1], :]  # (ks, P, 3)
         sep = (np.einsum("qpa,qpa->pq", delta, delta) - self.E2) / self.E2  # (P, ks)
-        self._cache = dict(T=T, u=u, w=w, G=G, Gu=Gu, Gw=Gw, delta=delta, sep=sep, p0=p0)
+        self._cache = dict(T=T, u=u, w=w, uf=u.transpose(1, 0, 2).reshape(-1, 3),
+                           wf=w.transpose(1, 0, 2).reshape(-1, 3), delta=delta, sep=sep)
         self._cache_x = x.copy()
+        self._path_cache = {}
+
+    def _path(self, x, selection: "Selection"):
+        """(G, Gu, Gw) at the selection's distinct nodes only: the working set is a few
+        percent of all rows, so the expensive inversion runs where SLSQP looks."""
+        self._evaluate(x)
+        key = id(selection)
+        hit = self._path_cache.get(key)
+        if hit is None:
+            c = self._cache
+            idx = selection.node_flat
+            hit = path_rows(c["uf"][idx], c["wf"][idx], selection.vehicle_arrays(self))
+            self._path_cache[key] = hit
+        return hit
 
     def all_rows(self, x) -> np.ndarray:
         """Every row at x, shape (n_rows,): path rows (uav, node, row), then separation."""
-        self._evaluate(x)
-        return np.concatenate((self._cache["G"].reshape(-1), self._cache["sep"].reshape(-1)))
+        G = self.path_rows_at(x)
+        return np.concatenate((G.reshape(-1), self._cache["sep"].reshape(-1)))
 
     def path_rows_at(self, x) -> np.ndarray:
         """Path rows at x, shape (N, k, 11)."""
         self._evaluate(x)
-        return self._cache["G"].reshape(self.N, self.k, N_ROWS)
+        c = self._cache
+        G = path_rows(c["uf"], c["wf"], self.va, with_gradient=False)
+        return G.reshape(self.N, self.k, N_ROWS)
 
     def separation_rows_at(self, x) -> np.ndarray:
         """Separation rows at x, shape (n_pairs, ks)."""
@@ -203,11 +219,13 @@ class CooperativeNlp:
 
     def rows(self, x, selection: "Selection") -> np.ndarray:
         """Selected rows at x, shape (s,)."""
-        self._evaluate(x)
-        c = self._cache
         out = np.empty(selection.size)
-        out[: selection.n_path] = c["G"][selection.path_flat, selection.path_row]
-        out[selection.n_path :] = c["sep"][selection.pair, selection.sep_node]
+        if selection.n_path:
+            G, _, _ = self._path(x, selection)
+            out[: selection.n_path] = G[selection.node_pos, selection.path_row]
+        else:
+            self._evaluate(x)
+        out[selection.n_path :] = self._cache["sep"][selection.pair, selection.sep_node]
         return out
 
     def jacobian(self, x, selection: "Selection") -> np.ndarray:
@@ -219,8 +237,9 @@ class CooperativeNlp:
         J = np.zeros((s.size, self.n_vars))
         # Path rows.
         if s.n_path:
-            gu = c["Gu"][s.path_flat, s.path_row]  # (sp, 3)
-            gw = c["Gw"][s.path_flat, s.path_row]
+            _, Gu, Gw = self._path(x, s)
+            gu = Gu[s.node_pos, s.path_row]  # (sp, 3)
+            gw = Gw[s.node_pos, s.path_row]
             i, q = s.path_uav, s.path_node
             u = c["u"][q, i]
             w = c["w"][q, i]
@@ -262,6 +281,9 @@ class Selection:
         self.path_index, self.sep_index = path_index, sep_index
         self.path_uav, self.path_node, self.path_row = np.unravel_index(path_index, (nlp.N, nlp.k, N_ROWS))
         self.path_flat = self.path_uav * nlp.k + self.path_node
+        # Distinct (uav, node) pairs the path rows need, and each row's place among them.
+        self.node_flat, self.node_pos = np.unique(self.path_flat, return_inverse=True)
+        self._va = None
         self.pair, self.sep_node = np.unravel_index(sep_index, (max(len(nlp.pairs), 1), nlp.ks))
         self.n_path, self.n_sep = path_index.size, sep_index.size
         self.size = self.n_path + self.n_sep
@@ -279,6 +301,11 @@ class Selection:
                     rows = np.flatnonzero(nlp.pairs[self.pair, side] == c.uav)
                     if rows.size:
                         self.sep_blocks.append((rows, c.cols[None, :], c.degree, c.axis, sign))
+
+    def vehicle_arrays(self, nlp: CooperativeNlp):
+        if self._va is None:
+            self._va = nlp.va.take(self.node_flat)
+        return self._va
 
     @classmethod
     def from_flat(cls, nlp: CooperativeNlp, flat_index) -> "Selection":

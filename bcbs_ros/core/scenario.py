@@ -64,7 +64,7 @@ from .errors import InvalidInputError, ScenarioError
 from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
 from .vehicle import Vehicle
 
-__all__ = ["load_scenario", "scenario_from_dict", "scenario_to_dict", "dump_scenario",
+__all__ = ["load_scenario", "read_scenario", "scenario_from_dict", "scenario_to_dict", "dump_scenario",
            "list_scenarios", "circle_problem", "MAX_FILE_BYTES"]
 
 #: Scenario files are a few kB; refusing anything far larger keeps a stray path (a log,
@@ -338,8 +338,8 @@ def _read_text(path, label: str) -> str:
         raise ScenarioError("scenario", label, f"is not UTF-8 text (byte {exc.start})") from None
 
 
-def load_scenario(source) -> Problem:
-    """Load a scenario from a file path or a packaged scenario name.
+def read_scenario(source):
+    """The parsed, not yet validated, document of a scenario file or packaged name.
 
     Parameters
     ----------
@@ -348,12 +348,11 @@ def load_scenario(source) -> Problem:
 
     Returns
     -------
-    Problem, validated.
+    (data, label): the YAML document (usually a dict) and the name errors use for it.
 
     Raises
     ------
-    ScenarioError : unreadable or missing file, bad YAML (with the line), or bad content
-        (the dotted key path and the value).
+    ScenarioError : unreadable or missing file, or bad YAML (with the line).
     """
     if not isinstance(source, (str, os.PathLike)):
         raise ScenarioError("scenario", source, "must be a file path or a packaged scenario name")
@@ -370,7 +369,27 @@ def load_scenario(source) -> Problem:
                                 f"(packaged: {', '.join(list_scenarios())})")
         label = f"{name}.yaml"
         text = (_packaged_dir() / label).read_text(encoding="utf-8")
-    return scenario_from_dict(_parse_yaml(text, label), where=label)
+    return _parse_yaml(text, label), label
+
+
+def load_scenario(source) -> Problem:
+    """Load and validate a scenario from a file path or a packaged scenario name.
+
+    Parameters
+    ----------
+    source : str or os.PathLike, as for :func:`read_scenario`.
+
+    Returns
+    -------
+    Problem.
+
+    Raises
+    ------
+    ScenarioError : unreadable or missing file, bad YAML (with the line), or bad content
+        (the dotted key path and the value).
+    """
+    data, label = read_scenario(source)
+    return scenario_from_dict(data, where=label)
 
 
 # ------------------------------------------------------------------------- writing

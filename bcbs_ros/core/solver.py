@@ -57,9 +57,10 @@ class SolverOptions:
 
     initial_guess: str = "offset"
     ftol: float = 1e-5
-    row_margin: float = 1e-5
+    row_margin: float = 1e-4
     active_threshold: float = 0.1
     separation_nodes: int = 200
+    path_extra_nodes: int = 0
     max_rounds: int = 12
     max_iterations: int = 400
     warm_start_degree: int | None = 6
@@ -73,7 +74,7 @@ class SolverOptions:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(name, v, "must be a finite number > 0")
-        for name, low in (("separation_nodes", 2), ("max_rounds", 1), ("max_iterations", 1),
+        for name, low in (("separation_nodes", 2), ("path_extra_nodes", 0), ("max_rounds", 1), ("max_iterations", 1),
                           ("verify_samples", 100)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -176,6 +177,8 @@ def _refine_grids(problem, nlp, x, opts):
 def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: _Clock, stats: dict):
     """Working-set loop at the problem's own degrees from control points x0_cps."""
     path_tau = bernstein.lgl_nodes(problem.nodes)
+    if opts.path_extra_nodes:
+        path_tau = np.union1d(path_tau, np.linspace(0.0, 1.0, opts.path_extra_nodes))
     sep_tau = np.linspace(0.0, 1.0, opts.separation_nodes)
     nlp = CooperativeNlp(problem, path_tau, sep_tau, T_ref=T0)
     x = nlp.pack(T0, x0_cps)
@@ -186,14 +189,22 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
     for rnd in range(opts.max_rounds):
         sel = Selection.from_flat(nlp, selected)
         stats.setdefault("working_set_rows", []).append(int(sel.size))
+        x_prev = x
         x, last = _slsqp_round(nlp, x, sel, opts, clock)
         iterations += int(last.nit)
         rows = nlp.all_rows(x)
-        if not np.all(np.isfinite(rows)):
-            break
-        violated = rows < -opts.ftol
+        finite = np.all(np.isfinite(rows))
+        violated = ~(rows >= -opts.ftol)
         if violated.any():
-            selected = np.union1d(selected, np.flatnonzero(rows < opts.active_threshold))
+            # Rows outside the working set were crossed. Add them (and those near them)
+            # and restart from the last point that was feasible on every row: a point far
+            # outside the feasible set is a poor start and may not even be finite.
+            grow = np.flatnonzero(violated | (rows < opts.active_threshold)) if finite \
+                else np.flatnonzero(violated)
+            selected = np.union1d(selected, grow)
+            rows_prev = nlp.all_rows(x_prev)
+            if not finite or np.count_nonzero(violated) > np.count_nonzero(~(rows_prev >= -opts.ftol)):
+                x = x_prev
             continue
         grids, report = _refine_grids(problem, nlp, x, opts)
         if grids is None:

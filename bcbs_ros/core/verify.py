@@ -93,9 +93,9 @@ def dense_margins(problem: Problem, T: float, control_points, samples: int = DEF
     tau = np.linspace(0.0, 1.0, samples)
     out, lims, scs = [], [], []
     for uav, P in zip(problem.uavs, control_points):
-        n = P.shape[0] - 1
-        vel = bernstein.basis_derivative(n, tau, 1) @ P / T
-        acc = bernstein.basis_derivative(n, tau, 2) @ P / T**2
+        B = bernstein.uniform_basis_matrices(P.shape[0] - 1, samples)
+        vel = B.B1 @ P / T
+        acc = B.B2 @ P / T**2
         m, lim, sc = constraint_margins(uav.vehicle, vel, acc)
         out.append(m)
         lims.append(lim)
