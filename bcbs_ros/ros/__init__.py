@@ -5,3 +5,42 @@ Executables (``ros2 run bcbs_ros NAME`` or the console scripts of the same name)
 :mod:`.codec`, matching the layouts in ``msg_schemas/``. Imports rclpy and the message
 packages; :mod:`bcbs_ros.core` never does.
 """
+from __future__ import annotations
+
+import sys
+
+
+def run_node(factory, args=None) -> int:
+    """``main()`` of every executable: init, build the node, spin until SIGINT/SIGTERM.
+
+    Returns the process exit code: 0 after a signal, 2 when the node refused its
+    parameters or inputs at start-up (the reason is printed), as the Jazzy demos do with
+    ``rclpy.try_shutdown`` in ``finally``.
+    """
+    import rclpy
+    from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                                  ParameterException)
+    from rclpy.executors import ExternalShutdownException
+
+    from ..core.errors import BcbsError
+
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException,
+            BcbsError) as exc:
+        print(f"[bcbs_ros] refused to start: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

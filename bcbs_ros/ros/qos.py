@@ -1,0 +1,67 @@
+"""Named QoS profiles of every bcbs_ros topic, each policy with its reason.
+
+Pass these to ``create_publisher`` / ``create_subscription`` instead of a bare depth, so
+that a publisher and its subscribers cannot drift apart.
+"""
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+
+#: ``/fleet/plan``. Reliable: a lost plan would leave a UAV on an old one, and a plan is
+#: one small message (1.4 kB for case 1), so retransmission costs nothing. Transient-local
+#: with depth 1: a follower that starts (or restarts) late gets the plan in force, and
+#: only the newest plan matters.
+PLAN = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: ``/fleet/replan``. Reliable: an operator's trigger must not vanish. Volatile: a trigger
+#: is an order for now; replaying an old one to a restarted planner would re-fly it.
+#: Depth 10 absorbs a burst while the planner is busy (it keeps only the latest anyway).
+TRIGGER = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: ``/<id>/odom``: the sensor-data profile (best effort, volatile, depth 5). A late state
+#: is worth less than the next one; never stall the simulator on a slow reader.
+ODOMETRY = qos_profile_sensor_data
+
+#: ``/<id>/command/trajectory`` and ``/<id>/command/feedforward``, published at rate_hz.
+#: Best effort: a control loop wants the newest setpoint, not a retransmitted old one.
+#: Depth 10 lets a reader that wakes up late still see the samples in between (tests
+#: measure the switch jump from them).
+COMMAND = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: ``/<id>/command/mode`` (hold / plan / loiter), published on change. Reliable and
+#: transient-local so that a late subscriber learns the current mode.
+MODE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+#: ``/diagnostics``: reliable, volatile, depth 10, as diagnostic aggregators expect; each
+#: status is self-contained, so history beyond a short burst is useless.
+DIAGNOSTICS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: ``/fleet/plan_markers``: like PLAN, so RViz started later still draws the plan in force.
+MARKERS = PLAN
+
+#: ``/clock``. Best effort, depth 1: rclpy's time source subscribes that way, and only the
+#: newest time matters (the simulator integrates whatever time has elapsed).
+CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)

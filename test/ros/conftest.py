@@ -1,0 +1,230 @@
+"""Multi-process ROS 2 test harness: every node in its own process, real DDS.
+
+- ``ros_env``: a unique ROS_DOMAIN_ID per test (a lock file per id, so that parallel
+  pytest runs on one machine never share a domain), logs in the test's tmp dir,
+  discovery on localhost only; also applied to this process for the in-test probe.
+- ``launch``: a context-manager factory that starts ``python -m bcbs_ros.ros.<node>`` (or
+  any command) with ``--ros-args -p k:=v`` parameters and, on exit, stops it with SIGINT,
+  waits, then SIGTERM (never SIGKILL), and fails the test if it would not stop.
+- ``probe``: an rclpy node in this process, on a private Context, spun by a background
+  executor thread; callbacks notify a condition so tests wait on events with timeouts.
+"""
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+#: Valid domain ids with the default port mapping on Linux.
+DOMAIN_IDS = range(1, 102)
+#: Seconds a node gets to exit after SIGINT, then after SIGTERM.
+STOP_TIMEOUT_S = 15.0
+_LOCK_DIR = pathlib.Path("/tmp/bcbs_ros_test_domains")
+
+
+@contextlib.contextmanager
+def _domain_lock():
+    """Hold an flock on a free domain id for the duration; released if we die."""
+    _LOCK_DIR.mkdir(exist_ok=True)
+    start = os.getpid() % len(DOMAIN_IDS)
+    ids = list(DOMAIN_IDS)
+    for domain in ids[start:] + ids[:start]:
+        f = open(_LOCK_DIR / f"{domain}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        try:
+            yield domain
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+            f.close()
+        return
+    raise RuntimeError("no free ROS_DOMAIN_ID")
+
+
+@pytest.fixture
+def ros_env(tmp_path, monkeypatch):
+    with _domain_lock() as domain:
+        env = dict(os.environ)
+        prefix = env.get("AMENT_PREFIX_PATH", "")
+        if sys.prefix not in prefix.split(os.pathsep):
+            prefix = os.pathsep.join(p for p in (sys.prefix, prefix) if p)
+        env.update({
+            "ROS_DOMAIN_ID": str(domain),
+            "ROS_LOG_DIR": str(tmp_path / "roslog"),
+            "AMENT_PREFIX_PATH": prefix,
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "PYTHONUNBUFFERED": "1",
+        })
+        env.pop("ROS_LOCALHOST_ONLY", None)
+        for key in ("ROS_DOMAIN_ID", "ROS_LOG_DIR", "AMENT_PREFIX_PATH", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+            monkeypatch.setenv(key, env[key])
+        monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+        yield env
+
+
+def format_param(value) -> str:
+    """A parameter value as ``--ros-args -p`` expects it (YAML)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format_param(v) for v in value) + "]"
+    if isinstance(value, str):
+        return f"'{value}'" if value and value[0].isdigit() else value
+    return str(value)
+
+
+def ros_args(params: dict, name: str | None = None) -> list:
+    args = ["--ros-args"]
+    if name:
+        args += ["-r", f"__node:={name}"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={format_param(v)}"]
+    return args
+
+
+class NodeProcess:
+    """A child process running one node; output goes to ``log_path``."""
+
+    def __init__(self, popen: subprocess.Popen, log_path: pathlib.Path, label: str):
+        self.popen = popen
+        self.log_path = log_path
+        self.label = label
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def stop(self) -> int:
+        """SIGINT, wait, SIGTERM, wait; returns the exit code (raises if it will not stop)."""
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if self.popen.poll() is not None:
+                break
+            self.popen.send_signal(sig)
+            try:
+                self.popen.wait(timeout=STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                continue
+        if self.popen.poll() is None:
+            raise RuntimeError(f"{self.label} did not stop after SIGINT and SIGTERM:\n{self.output()[-3000:]}")
+        return self.popen.returncode
+
+
+@pytest.fixture
+def launch(ros_env, tmp_path):
+    """``with launch("sim_uav", {"uav_id": "uav1"}) as proc:`` or ``launch(cmd=[...])``."""
+    counter = [0]
+
+    @contextlib.contextmanager
+    def _launch(node: str | None = None, params: dict | None = None, *, name: str | None = None,
+                cmd: list | None = None, env: dict | None = None):
+        counter[0] += 1
+        label = name or node or pathlib.Path(cmd[0]).name
+        log_path = tmp_path / f"{counter[0]:02d}_{label}.log"
+        if cmd is None:
+            cmd = [sys.executable, "-m", f"bcbs_ros.ros.{node}"]
+        full = list(cmd) + ros_args(params or {}, name)
+        with open(log_path, "w") as log:
+            popen = subprocess.Popen(full, env=env or ros_env, stdout=log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL)
+        proc = NodeProcess(popen, log_path, label)
+        try:
+            yield proc
+        finally:
+            proc.stop()
+
+    return _launch
+
+
+class Probe:
+    """An in-test rclpy node on its own Context, spun in a background thread.
+
+    ``record(topic, type, qos)`` keeps every message (with its receive time) in a list;
+    ``wait_for(predicate, timeout)`` blocks until ``predicate()`` is true, re-checking
+    whenever a message arrives, and returns its last value.
+    """
+
+    def __init__(self, use_sim_time: bool = True):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(
+            "bcbs_test_probe", context=self.context,
+            parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)])
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.cond = threading.Condition()
+        self.messages: dict = {}
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception:  # shutdown races end the thread
+            pass
+
+    def record(self, topic, msg_type, qos, callback=None):
+        store = self.messages.setdefault(topic, [])
+
+        def on_msg(msg):
+            with self.cond:
+                store.append(msg)
+                if callback is not None:
+                    callback(msg)
+                self.cond.notify_all()
+
+        self.node.create_subscription(msg_type, topic, on_msg, qos)
+        return store
+
+    def publisher(self, topic, msg_type, qos):
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def wait_for(self, predicate, timeout: float, what: str = "condition"):
+        deadline = time.monotonic() + timeout
+        with self.cond:
+            while True:
+                value = predicate()
+                if value:
+                    return value
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
+                # Graph changes and clock ticks do not notify: re-check at least every 0.1 s.
+                self.cond.wait(min(remaining, 0.1))
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=5.0)
+
+
+@pytest.fixture
+def probe(ros_env):
+    p = Probe()
+    yield p
+    p.close()
