@@ -492,7 +492,9 @@ class Feedforward:
     """Open-loop controls of Eq. (1) (``/<id>/command/feedforward``).
 
     Attributes: stamp_ns (ns), thrust_n (N), alpha_rad (angle of attack, rad),
-    phi_rad (roll, rad, positive right wing down).
+    phi_rad (roll, rad), with the sign of Eq. (1) and :mod:`bcbs_ros.core.dynamics`:
+    positive turns toward increasing heading, i.e. a left bank in ENU. (The REP-103
+    body roll in odometry is its negative.)
     """
 
     stamp_ns: int
@@ -550,7 +552,8 @@ def encode_odometry(stamp, uav_id: str, state, roll_rad: float = 0.0, rates=(0.0
     Parameters
     ----------
     state : array_like (6,): x, y, z (m, map), v (m/s), gamma (rad), psi (rad).
-    roll_rad : bank angle of the body frame, rad.
+    roll_rad : bank angle of the body frame about its x axis, rad, REP-103 sign
+        (positive lowers the right wing): minus the phi of Eq. (1).
     rates : (roll rate, flight-path angle rate, heading rate), rad/s.
 
     ``pose`` is in ``map``; ``child_frame_id`` is ``<uav_id>/base_link``, whose x axis

@@ -193,8 +193,13 @@ class ParameterBlock:
         return SetParametersResult(successful=True)
 
     def vehicle(self) -> Vehicle:
-        """The Vehicle of the vehicle parameters (see :func:`vehicle_params`)."""
-        return vehicle_from_values(self.values)
+        """The Vehicle of the vehicle parameters (see :func:`vehicle_params`), cached until
+        the next accepted set."""
+        cached = getattr(self, "_vehicle", None)
+        if cached is None or cached[0] is not self.values:
+            cached = (self.values, vehicle_from_values(self.values))
+            self._vehicle = cached
+        return cached[1]
 
 
 # --------------------------------------------------------------------------- vehicle

@@ -1,0 +1,183 @@
+"""``follower``: one per UAV; turns the fleet plan into setpoints and feedforward.
+
+Subscribes ``/fleet/plan`` and ``/<uav_id>/odom``. At ``rate_hz`` (ROS time) it
+publishes
+
+- ``/<uav_id>/command/trajectory`` (trajectory_msgs/MultiDOFJointTrajectory, one point:
+  position, attitude from heading and flight-path angle, velocity and acceleration, in
+  ``map``; ``header.stamp`` = the time the setpoint is for),
+- ``/<uav_id>/command/feedforward`` (sensor_msgs/JointState, names ``thrust``,
+  ``angle_of_attack``, ``roll``; positions in N, rad, rad; roll with the sign of Eq. (1)),
+  the exact inversion of Eq. (1) (:func:`bcbs_ros.core.dynamics.invert`) at the setpoint,
+- ``/<uav_id>/command/mode`` (std_msgs/String, on change): ``hold``, ``plan`` or ``loiter``.
+
+What it commands:
+
+- **hold** (before any plan): straight flight at the velocity of the first odometry it
+  received, from where the UAV was then; nothing is published before that odometry.
+- **plan**: its own row of the plan in force, evaluated from the Bernstein polynomials
+  at tau = (t - t0) / T. A new plan takes over at its epoch t0, not before; the plan in
+  force is flown until then.
+- **loiter** (after t0 + T): the level coordinated circle through the final point at the
+  final speed (:func:`bcbs_ros.core.loiter.loiter_circle`, clockwise, radius from 80 %
+  of the bank limit), as PX4 Hold and ArduPlane LOITER do; the setpoints and the
+  feedforward are those of the circle.
+
+A plan is refused, with a logged reason, and the current plan kept, when: it fails
+:func:`bcbs_ros.ros.codec.decode_plan` (malformed, wrong frame, bad times or sizes); it
+is older than the newest plan this follower holds; or it arrives after its epoch and
+taking it over now would move the commanded position by more than
+``late_plan_max_jump_m``. A plan that does not name this UAV is not for it (ignored),
+and a plan with the stamp of the one held is a re-publication (ignored).
+"""
+from __future__ import annotations
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from ..core.dynamics import invert
+from ..core.errors import BcbsError
+from ..core.loiter import loiter_circle
+from . import codec, qos, run_node
+from .params import Param, ParameterBlock, check_uav_id, rate_param, uav_id_param, validate_vehicle, vehicle_params
+
+
+def follower_params():
+    return [
+        uav_id_param(),
+        rate_param(50.0, "Setpoint and feedforward rate"),
+        Param("late_plan_max_jump_m", 1.0,
+              "A plan that arrives after its epoch is taken over only if the commanded position "
+              "moves by at most this much, m.", 0.0, 1.0e4),
+        *vehicle_params(),
+    ]
+
+
+def _validate(values):
+    check_uav_id(values["uav_id"])
+    validate_vehicle(values)
+
+
+class _Active:
+    """A plan this follower flies: its row, trajectory and loiter circle."""
+
+    def __init__(self, plan: codec.FleetPlan, uav_id: str, vehicle):
+        self.plan = plan
+        self.trajectory = plan.trajectory_of(uav_id)
+        p_end, v_end, _ = self.trajectory.sample(plan.duration_s)
+        self.loiter = loiter_circle(p_end[0], v_end[0], vehicle)
+
+    def command(self, now_ns: int):
+        """(mode, position, velocity, acceleration) at ``now_ns``, arrays (3,)."""
+        t = self.plan.time_into_plan_s(now_ns)
+        if t <= self.plan.duration_s:
+            p, v, a = self.trajectory.sample(max(t, 0.0))
+            return "plan", p[0], v[0], a[0]
+        p, v, a = self.loiter.sample(t - self.plan.duration_s)
+        return "loiter", p[0], v[0], a[0]
+
+
+class Follower(Node):
+    def __init__(self):
+        super().__init__("follower")
+        self.params = ParameterBlock(self, follower_params(), validate=_validate)
+        self.uav_id = self.params["uav_id"]
+        self.log = self.get_logger()
+        self._hold = None  # (stamp_ns, position, velocity) latched from the first odometry
+        self._current: _Active | None = None
+        self._pending: _Active | None = None  # accepted, epoch in the future
+        self._mode = None
+        ns = f"/{self.uav_id}"
+        self._pub_traj = self.create_publisher(MultiDOFJointTrajectory, f"{ns}/command/trajectory", qos.COMMAND)
+        self._pub_ff = self.create_publisher(JointState, f"{ns}/command/feedforward", qos.COMMAND)
+        self._pub_mode = self.create_publisher(String, f"{ns}/command/mode", qos.MODE)
+        self.create_subscription(MultiDOFJointTrajectory, "/fleet/plan", self._on_plan, qos.PLAN)
+        self.create_subscription(Odometry, f"{ns}/odom", self._on_odom, qos.ODOMETRY)
+        self.create_timer(1.0 / self.params["rate_hz"], self._tick)
+        self.log.info(f"follower {self.uav_id}: {self.params['rate_hz']:g} Hz, holding until a plan arrives")
+
+    # ------------------------------------------------------------------ inputs
+
+    def _on_odom(self, msg):
+        if self._hold is not None:
+            return
+        try:
+            odom = codec.decode_odometry(msg)
+        except BcbsError as exc:
+            self.log.warn(f"ignored odometry: {exc}")
+            return
+        self._hold = (odom.stamp_ns, odom.position_m, odom.velocity_mps)
+
+    def _on_plan(self, msg):
+        try:
+            plan = codec.decode_plan(msg)
+        except BcbsError as exc:
+            self.log.error(f"plan refused: {exc}; keeping the current plan")
+            return
+        if self.uav_id not in plan.uav_ids:
+            return
+        newest = self._pending or self._current
+        if newest is not None:
+            if plan.stamp_ns == newest.plan.stamp_ns:
+                return  # the same plan published again (e.g. for late joiners)
+            if plan.stamp_ns < newest.plan.stamp_ns:
+                self.log.error(f"plan refused: epoch {plan.epoch_s:.3f} s is older than the plan held "
+                               f"({newest.plan.epoch_s:.3f} s); keeping the current plan")
+                return
+        try:
+            active = _Active(plan, self.uav_id, self.params.vehicle())
+        except BcbsError as exc:
+            self.log.error(f"plan refused: {exc}; keeping the current plan")
+            return
+        now = self.get_clock().now().nanoseconds
+        if plan.stamp_ns <= now and (self._current is not None or self._hold is not None):
+            late = plan.time_into_plan_s(now)
+            _, p_old, _, _ = self._command_of_current(now)
+            _, p_new, _, _ = active.command(now)
+            jump = float(np.linalg.norm(p_new - p_old))
+            if jump > self.params["late_plan_max_jump_m"]:
+                self.log.error(f"plan refused: it arrived {late:.3f} s after its epoch and taking it over "
+                               f"now would move the setpoint by {jump:.2f} m (> late_plan_max_jump_m = "
+                               f"{self.params['late_plan_max_jump_m']:g}); keeping the current plan")
+                return
+            self.log.warn(f"plan arrived {late:.3f} s after its epoch; taken over (jump {jump:.3f} m)")
+        self._pending = active
+        self.log.info(f"plan accepted: epoch {plan.epoch_s:.3f} s, T = {plan.duration_s:.3f} s, "
+                      f"degree {plan.degree}, {len(plan.uav_ids)} UAVs")
+
+    # ------------------------------------------------------------------ output
+
+    def _command_of_current(self, now_ns):
+        if self._current is not None:
+            return self._current.command(now_ns)
+        t0, p, v = self._hold
+        dt = (now_ns - t0) * 1e-9
+        return "hold", p + v * dt, v.copy(), np.zeros(3)
+
+    def _tick(self):
+        now = self.get_clock().now().nanoseconds
+        if self._pending is not None and self._pending.plan.stamp_ns <= now:
+            self._current, self._pending = self._pending, None
+        if self._current is None and self._hold is None:
+            self.log.info(f"{self.uav_id}: waiting for odometry", throttle_duration_sec=5.0)
+            return
+        mode, p, v, a = self._command_of_current(now)
+        fs = invert(v, a, self.params.vehicle())
+        self._pub_traj.publish(codec.encode_setpoint(now, self.uav_id, p, v, a))
+        self._pub_ff.publish(codec.encode_feedforward(now, fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0]))
+        if mode != self._mode:
+            self._mode = mode
+            self._pub_mode.publish(codec.encode_mode(mode))
+            self.log.info(f"{self.uav_id}: mode {mode}")
+
+
+def main(args=None):
+    return run_node(Follower, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,187 @@
+r"""``sim_uav``: one simulated fixed-wing UAV, the point mass of Eq. (1) integrated exactly.
+
+State ``s = (x, y, z, v, gamma, psi)``; controls ``u = (F_T, alpha, phi)``. Every
+``1 / rate_hz`` s of ROS time (sim time under ``use_sim_time``) it integrates Eq. (1)
+(:func:`bcbs_ros.core.dynamics.point_mass_rhs`, aerodynamics of Eq. (2)) with fixed-step
+RK4 over the elapsed time, controls held over each step, then publishes
+``/<uav_id>/odom`` (nav_msgs/Odometry, sensor-data QoS; pose in ``map``, twist in the child
+frame ``<uav_id>/base_link`` per REP-105, see :func:`bcbs_ros.ros.codec.encode_odometry`).
+It simulates the aircraft, not the plan: it never reads ``/fleet/plan``.
+
+Control law (documented tracking feedback). From the follower's latest setpoint
+(p_c, v_c, a_c at its stamp, extrapolated to the step time at constant acceleration) and
+feedforward u_ff:
+
+.. math::
+
+    a_{des} = a_c + k_p (p_c - p) + k_d (v_c - v), \qquad
+    u = u_{ff} + \mathrm{inv}(v, a_{des}) - \mathrm{inv}(v, a_c),
+
+where inv is the exact inversion of Eq. (1) at the UAV's own velocity
+(:func:`bcbs_ros.core.dynamics.invert`): the bracket is the control change that turns the
+commanded acceleration into the corrected one. On the commanded trajectory (zero error)
+u = u_ff exactly. Defaults k_p = 0.16 1/s^2, k_d = 0.8 1/s: a critically damped error
+with natural frequency 0.4 rad/s, slow next to the dynamics and fast next to a 200 s
+plan. Then u is saturated at the vehicle limits (thrust in [thrust_min, thrust_max],
+|alpha| <= alpha_max, |phi| <= phi_max). With no feedforward younger than
+``command_timeout_s`` it uses inv(v, a_des); with no setpoint either, inv(v, 0): straight
+flight on its current velocity.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from ..core.dynamics import invert, point_mass_rhs
+from ..core.errors import BcbsError, InvalidInputError
+from . import codec, qos, run_node
+from .params import Param, ParameterBlock, check_uav_id, rate_param, uav_id_param, validate_vehicle, vehicle_params
+
+
+def sim_params():
+    return [
+        uav_id_param(),
+        Param("initial_position_m", [0.0, 0.0, 3000.0], "Initial position (x, y, z) in map, ENU, m.",
+              size=3, read_only=True),
+        Param("initial_speed_mps", 25.0, "Initial airspeed v, m/s.", 0.1, 500.0, read_only=True),
+        Param("initial_flight_path_angle_deg", 0.0, "Initial flight-path angle gamma, deg (positive climbing).",
+              -89.0, 89.0, read_only=True),
+        Param("initial_heading_deg", 0.0, "Initial heading psi, deg, from +x (east) toward +y (north).",
+              -360.0, 360.0, read_only=True),
+        rate_param(50.0, "Integration (RK4 step) and odometry rate"),
+        Param("kp_per_s2", 0.16, "Tracking feedback gain on the position error, 1/s^2.", 0.0, 100.0),
+        Param("kd_per_s", 0.8, "Tracking feedback gain on the velocity error, 1/s.", 0.0, 100.0),
+        Param("command_timeout_s", 1.0, "Commands older than this (ROS time) are ignored, s.", 0.01, 60.0),
+        *vehicle_params(),
+    ]
+
+
+def _validate(values):
+    check_uav_id(values["uav_id"])
+    validate_vehicle(values)
+    p = values["initial_position_m"]
+    if any(abs(c) > codec.MAX_ABS_POSITION_M for c in p):
+        raise InvalidInputError("initial_position_m", p, f"|value| must be <= {codec.MAX_ABS_POSITION_M:g} m")
+
+
+def rk4_step(state, controls, dt, vehicle):
+    """One RK4 step of Eq. (1), controls held; state (6,), dt s. Returns (6,)."""
+    f = point_mass_rhs
+    k1 = f(state, *controls, vehicle)
+    k2 = f(state + 0.5 * dt * k1, *controls, vehicle)
+    k3 = f(state + 0.5 * dt * k2, *controls, vehicle)
+    k4 = f(state + dt * k3, *controls, vehicle)
+    return state + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def velocity_of(state) -> np.ndarray:
+    """Inertial velocity (3,) of a state (x, y, z, v, gamma, psi), m/s."""
+    v, g, psi = state[3], state[4], state[5]
+    return v * np.array([math.cos(g) * math.cos(psi), math.cos(g) * math.sin(psi), math.sin(g)])
+
+
+def control_law(state, setpoint, feedforward, now_ns, vehicle, kp, kd):
+    """Controls (F_T, alpha, phi) of the documented law (module docstring), saturated.
+
+    setpoint : codec.Setpoint or None; feedforward : codec.Feedforward or None.
+    """
+    vel = velocity_of(state)
+    if setpoint is None:
+        fs = invert(vel, np.zeros(3), vehicle)
+        u = np.array([fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0]])
+    else:
+        p_c, v_c = setpoint.extrapolate(now_ns)
+        a_c = setpoint.acceleration_mps2
+        a_des = a_c + kp * (p_c - state[:3]) + kd * (v_c - vel)
+        fb = invert(np.stack([vel, vel]), np.stack([a_des, a_c]), vehicle)
+        u = np.array([fb.thrust_n[0], fb.alpha_rad[0], fb.phi_rad[0]])
+        if feedforward is not None:
+            u_ff = np.array([feedforward.thrust_n, feedforward.alpha_rad, feedforward.phi_rad])
+            u = u_ff + u - np.array([fb.thrust_n[1], fb.alpha_rad[1], fb.phi_rad[1]])
+    return np.array([
+        min(max(u[0], vehicle.thrust_min_n), vehicle.thrust_max_n),
+        min(max(u[1], -vehicle.alpha_max_rad), vehicle.alpha_max_rad),
+        min(max(u[2], -vehicle.phi_max_rad), vehicle.phi_max_rad),
+    ])
+
+
+class SimUav(Node):
+    def __init__(self):
+        super().__init__("sim_uav")
+        self.params = ParameterBlock(self, sim_params(), validate=_validate)
+        self.uav_id = self.params["uav_id"]
+        self.log = self.get_logger()
+        self.state = np.array([*self.params["initial_position_m"], self.params["initial_speed_mps"],
+                               math.radians(self.params["initial_flight_path_angle_deg"]),
+                               math.radians(self.params["initial_heading_deg"])])
+        self.controls = None
+        self._setpoint = None
+        self._feedforward = None
+        self._last_ns = None
+        self._dt_ns = int(round(1e9 / self.params["rate_hz"]))
+        ns = f"/{self.uav_id}"
+        self._pub = self.create_publisher(Odometry, f"{ns}/odom", qos.ODOMETRY)
+        self.create_subscription(MultiDOFJointTrajectory, f"{ns}/command/trajectory", self._on_setpoint, qos.COMMAND)
+        self.create_subscription(JointState, f"{ns}/command/feedforward", self._on_feedforward, qos.COMMAND)
+        self.create_timer(1.0 / self.params["rate_hz"], self._tick)
+        self.log.info(f"sim_uav {self.uav_id}: start {self.state.round(3).tolist()} "
+                      "(x, y, z m, v m/s, gamma rad, psi rad)")
+
+    def _on_setpoint(self, msg):
+        try:
+            self._setpoint = codec.decode_setpoint(msg)
+        except BcbsError as exc:
+            self.log.warn(f"ignored setpoint: {exc}")
+
+    def _on_feedforward(self, msg):
+        try:
+            self._feedforward = codec.decode_feedforward(msg)
+        except BcbsError as exc:
+            self.log.warn(f"ignored feedforward: {exc}")
+
+    def _fresh(self, cmd, now_ns):
+        if cmd is None:
+            return None
+        return cmd if abs(now_ns - cmd.stamp_ns) <= self.params["command_timeout_s"] * 1e9 else None
+
+    def _tick(self):
+        now = self.get_clock().now().nanoseconds
+        if self._last_ns is None or now < self._last_ns:
+            self._last_ns = now  # first tick, or sim time was reset: start integrating from here
+            self._publish(now, np.zeros(3))
+            return
+        vehicle = self.params.vehicle()
+        kp, kd = self.params["kp_per_s2"], self.params["kd_per_s"]
+        t = self._last_ns
+        prev_phi = self.controls[2] if self.controls is not None else 0.0
+        while t < now:
+            step = min(self._dt_ns, now - t)
+            u = control_law(self.state, self._fresh(self._setpoint, t), self._fresh(self._feedforward, t),
+                            t, vehicle, kp, kd)
+            self.state = rk4_step(self.state, u, step * 1e-9, vehicle)
+            self.controls = u
+            t += step
+        elapsed = (now - self._last_ns) * 1e-9
+        self._last_ns = now
+        rhs = point_mass_rhs(self.state, *self.controls, vehicle) if self.controls is not None else np.zeros(6)
+        phidot = (self.controls[2] - prev_phi) / elapsed if self.controls is not None and elapsed > 0 else 0.0
+        self._publish(now, np.array([phidot, rhs[4], rhs[5]]))
+
+    def _publish(self, now, rates):
+        phi = self.controls[2] if self.controls is not None else 0.0
+        # REP-103 roll of the body frame is minus the phi of Eq. (1) (see codec).
+        self._pub.publish(codec.encode_odometry(now, self.uav_id, self.state, roll_rad=-phi,
+                                                rates=(-rates[0], rates[1], rates[2])))
+
+
+def main(args=None):
+    return run_node(SimUav, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
