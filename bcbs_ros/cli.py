@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .core.errors import BcbsError, InvalidInputError
+from .core.errors import BcbsError, InvalidInputError, ScenarioError
 from .core.result import PlanResult, SolveStatus
 
 __all__ = ["main", "result_to_json", "format_summary"]
@@ -171,7 +171,16 @@ def main(argv=None) -> int:
         from .core.scenario import load_scenario
         from .core.solver import solve
 
-        problem = _apply_overrides(load_scenario(args.scenario), args)
+        try:
+            problem = load_scenario(args.scenario)
+        except ScenarioError as exc:
+            # Key-path errors do not say which file; file-level ones already do.
+            where = "" if exc.field == "scenario" or str(args.scenario) in exc.field else f"{args.scenario}: "
+            print(f"bcbs-plan: error: {where}{exc}", file=err)
+            return EXIT_BAD_INPUT
+        problem = _apply_overrides(problem, args)
+        if args.budget is not None and not (math.isfinite(args.budget) and args.budget > 0):
+            raise InvalidInputError("--budget", args.budget, "must be a finite number of seconds > 0")
         _check_output("--json", args.json)
         _check_output("--plot", args.plot)
         if args.plot is not None:

@@ -129,13 +129,14 @@ uavs:
 
 
 @pytest.mark.parametrize("args, words", [
-    (["{bad}"], "uavs[0].start.speed_mps = -5: must be > 0"),
+    (["{bad}"], "bad.yaml: uavs[0].start.speed_mps = -5: must be > 0"),
     (["no_such_scenario"], "scenario = 'no_such_scenario': no such file"),
     (["case1", "--degree", "2"], "--degree = 2"),
     (["case1", "--nodes", "5"], "--nodes = 5"),
     (["case1", "--separation", "-1"], "--separation = -1.0"),
     (["case1", "--separation", "nan"], "--separation = nan"),
-    (["case1", "--budget", "-1"], "budget_s = -1"),
+    (["case1", "--budget", "-1"], "--budget = -1.0: must be a finite number of seconds > 0"),
+    (["case1", "--budget", "inf"], "--budget = inf"),
     (["case1", "--json", "{tmp}/missing_dir/out.json"], "--json = "),
     (["case1", "--separation", "6000"], "--separation = 6000.0: is 5197.1 m from uav[uav2] start"),
 ])
