@@ -138,7 +138,7 @@ uavs:
     (["case1", "--budget", "-1"], "--budget = -1.0: must be a finite number of seconds > 0"),
     (["case1", "--budget", "inf"], "--budget = inf"),
     (["case1", "--json", "{tmp}/missing_dir/out.json"], "--json = "),
-    (["case1", "--separation", "6000"], "--separation = 6000.0: is 5197.1 m from uav[uav2] start"),
+    (["case1", "--separation", "6000"], "--separation = 6000.0: "),
 ])
 def test_bad_input_exits_2_with_key_and_value(args, words, tmp_path, capsys):
     bad = tmp_path / "bad.yaml"

@@ -205,10 +205,11 @@ def _vehicle(value, path: str, base: Vehicle) -> Vehicle:
 
 
 def _respell_vehicle_error(exc: InvalidInputError, path: str) -> ScenarioError:
-    """The Vehicle reports radians fields; the user wrote degree keys: say it their way."""
+    """The core reports radians fields; the user wrote degree keys: say it their way."""
     field, value, reason = exc.field, exc.value, exc.reason
     respelled = False
-    for deg_key, rad_key in Vehicle.DEGREE_FIELDS.items():
+    renames = dict(Vehicle.DEGREE_FIELDS, flight_path_angle_deg="flight_path_angle_rad", heading_deg="heading_rad")
+    for deg_key, rad_key in renames.items():
         if rad_key in field:
             field, respelled = field.replace(rad_key, deg_key), True
     if respelled:
@@ -289,7 +290,11 @@ def scenario_from_dict(data, *, where: str = "scenario") -> Problem:
         deg = _degree(u["degree"], f"{path}.degree") if "degree" in u else degree
         start = _boundary(u["start"], f"{path}.start", veh)
         goal = _boundary(u["goal"], f"{path}.goal", veh)
-        uavs.append(UavSpec(id=uid, start=start, goal=goal, vehicle=veh, degree=deg))
+        try:
+            uavs.append(UavSpec(id=uid, start=start, goal=goal, vehicle=veh, degree=deg))
+        except InvalidInputError as exc:  # a UavSpec check this loader does not repeat
+            raise _respell_vehicle_error(
+                InvalidInputError(exc.field.replace(f"uav[{uid}]", path), exc.value, exc.reason), path) from None
 
     # The Problem refuses these too, but by UAV id; say it by key path.
     for end in ("start", "goal"):
