@@ -1,0 +1,93 @@
+"""The judge of "safe": dense check and the Bernstein separation certificate."""
+import math
+
+import numpy as np
+import pytest
+
+from bcbs_ros.core import bernstein
+from bcbs_ros.core.verify import (CONSTRAINT_NAMES, VERIFY_RTOL, certify_separation,
+                                  squared_distance_coefficients, verify)
+
+RNG_SEED = 12345
+
+
+def _line(p0, p1, degree=6):
+    return bernstein.elevate(np.array([p0, p1], dtype=float), degree)
+
+
+def test_certificate_catches_a_head_on_pass_that_a_100_point_check_misses():
+    # Opposite tracks 295 m apart at 30 m/s each, closest at t = 100 s of T = 200 s,
+    # between two samples of a 100-point uniform grid.
+    T, E_d = 200.0, 300.0
+    a = _line([-3000.0, 0.0, 3000.0], [3000.0, 0.0, 3000.0])
+    b = _line([3000.0, 295.0, 3000.0], [-3000.0, 295.0, 3000.0])
+    tau = np.linspace(0.0, 1.0, 100)
+    sampled = np.linalg.norm(bernstein.evaluate(a, tau) - bernstein.evaluate(b, tau), axis=1)
+    assert sampled.min() > E_d, "the construction must fool the 100-point check"
+    cert = certify_separation([a, b], T, E_d, ("a", "b"))
+    assert cert.status == "violated"
+    assert cert.min_lower_bound_m == pytest.approx(295.0, abs=1e-3)
+    assert cert.t_s == pytest.approx(100.0, abs=0.5)
+    assert cert.pair == ("a", "b")
+
+
+def test_squared_distance_coefficients_are_the_polynomial():
+    rng = np.random.default_rng(RNG_SEED)
+    Pi, Pj = rng.normal(size=(7, 3)), rng.normal(size=(5, 3))
+    c = squared_distance_coefficients(Pi, Pj)
+    assert c.shape == (13,)
+    t = np.linspace(0, 1, 33)
+    d2 = np.sum((bernstein.evaluate(Pi, t) - bernstein.evaluate(Pj, t)) ** 2, axis=1)
+    np.testing.assert_allclose(bernstein.evaluate(c, t)[:, 0], d2, atol=1e-12)
+
+
+def test_certificate_brackets_the_dense_minimum_on_seeded_random_plans():
+    """Cross-check (mav_trajectory_generation style): certified implies the dense sample agrees."""
+    rng = np.random.default_rng(RNG_SEED)
+    t = np.linspace(0.0, 1.0, 20001)
+    for _ in range(300):
+        N = int(rng.integers(2, 5))
+        cps = [rng.normal(size=(7, 3)) * 400.0 + rng.normal(size=3) * 300.0 for _ in range(N)]
+        E_d = float(rng.uniform(50.0, 400.0))
+        cert = certify_separation(cps, 100.0, E_d)
+        pos = [bernstein.evaluate(P, t) for P in cps]
+        dense = min(np.linalg.norm(pos[i] - pos[j], axis=1).min() for i in range(N) for j in range(i + 1, N))
+        assert cert.min_lower_bound_m <= dense + 1e-9
+        assert cert.min_sampled_m >= cert.min_lower_bound_m
+        assert cert.min_sampled_m - dense < 2e-3  # the bracket is refined to 1e-3 m
+        if cert.certified:
+            assert dense >= E_d
+        if dense < E_d - 1e-3:
+            assert cert.status == "violated"
+
+
+def test_certificate_is_indeterminate_when_not_allowed_to_subdivide():
+    a = _line([-3000.0, 0.0, 0.0], [3000.0, 0.0, 0.0])
+    b = _line([3000.0, 310.0, 0.0], [-3000.0, 310.0, 0.0])
+    cert = certify_separation([a, b], 200.0, 300.0, max_subdivisions=0)
+    assert cert.status == "indeterminate"
+    assert certify_separation([a, b], 200.0, 300.0).status == "certified"
+
+
+def test_single_uav_is_trivially_separated():
+    cert = certify_separation([_line([0, 0, 0], [1, 0, 0])], 10.0, 300.0)
+    assert cert.certified and math.isinf(cert.min_lower_bound_m)
+
+
+def test_case1_plan_verifies_with_every_constraint_reported(case1_problem, case1_result):
+    report = verify(case1_problem, case1_result.T_s, case1_result.control_points)
+    assert report.ok
+    assert tuple(c.name for c in report.constraints) == CONSTRAINT_NAMES
+    assert report.samples_per_uav >= 2000
+    for c in report.constraints:
+        assert c.margin >= -VERIFY_RTOL * max(1.0, abs(c.limit)) * 10
+    assert report.separation.certified
+    assert all(v == 0.0 for v in report.max_violation.values())
+
+
+def test_flying_the_same_curves_faster_breaks_the_speed_limit(case1_problem, case1_result):
+    report = verify(case1_problem, 0.9 * case1_result.T_s, case1_result.control_points)
+    assert not report.ok
+    speed = next(c for c in report.constraints if c.name == "speed_max")
+    assert speed.margin < -1.0 and speed.unit == "m/s"
+    assert report.max_violation["speed_max"] == pytest.approx(-speed.margin)
