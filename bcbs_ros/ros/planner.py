@@ -21,8 +21,9 @@ published, or ERROR with a message naming the problem (bad trigger field, unknow
 missing or stale odometry, unreachable goal, failed solve, late solve); the plan in
 force then stays. Key-values: ``event``, ``trigger``, ``solve_time_ms``, ``T_s``,
 ``certified_min_separation_m``, ``iterations``, ``plan_stamp`` (epoch of the plan in
-force, s), ``uav_ids``. A heartbeat status (``event`` = ``heartbeat``) goes out once a
-wall second.
+force, s), ``uav_ids``. A heartbeat status (``event`` = ``heartbeat``, with
+``fresh_odometry``: the ids whose odometry is younger than ``max_odom_age_s``) goes out
+once a wall second, also while a solve runs.
 
 Only the UAVs a trigger names are replanned; the others keep their plans, and the
 separation certificate covers the replanned UAVs among themselves.
@@ -144,12 +145,16 @@ class Planner(Node):
             self.log.info(message)
 
     def _heartbeat(self):
+        now = self.get_clock().now().nanoseconds
+        max_age_ns = self.params["max_odom_age_s"] * 1e9
         with self._lock:
             busy = self._solving or self._pending is not None
+            fresh = [u for u in self.uav_ids if u in self._odom and now - self._odom[u].stamp_ns <= max_age_ns]
+            stamp = self._plan_stamp_ns
         self._pub_diag.publish(codec.diagnostic_array(
-            self.get_clock().now().nanoseconds, OK, "solving" if busy else "idle",
-            {"event": "heartbeat", "trigger": self._seq,
-             "plan_stamp": "" if self._plan_stamp_ns is None else f"{self._plan_stamp_ns * 1e-9:.9f}"}))
+            now, OK, "solving" if busy else "idle",
+            {"event": "heartbeat", "trigger": self._seq, "fresh_odometry": ",".join(fresh),
+             "plan_stamp": "" if stamp is None else f"{stamp * 1e-9:.9f}"}))
 
     # ------------------------------------------------------------------ inputs
 

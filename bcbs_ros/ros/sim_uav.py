@@ -6,7 +6,8 @@ State ``s = (x, y, z, v, gamma, psi)``; controls ``u = (F_T, alpha, phi)``. Ever
 RK4 over the elapsed time, controls held over each step, then publishes
 ``/<uav_id>/odom`` (nav_msgs/Odometry, sensor-data QoS; pose in ``map``, twist in the child
 frame ``<uav_id>/base_link`` per REP-105, see :func:`bcbs_ros.ros.codec.encode_odometry`).
-It simulates the aircraft, not the plan: it never reads ``/fleet/plan``.
+It simulates the aircraft, not the plan: it never reads ``/fleet/plan``. The initial
+state parameters are the state at its first tick (the first ROS time it sees).
 
 Control law (documented tracking feedback). From the follower's latest setpoint
 (p_c, v_c, a_c at its stamp, extrapolated to the step time at constant acceleration) and

@@ -71,6 +71,10 @@ def ros_env(tmp_path, monkeypatch):
             "AMENT_PREFIX_PATH": prefix,
             "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
             "PYTHONUNBUFFERED": "1",
+            # One BLAS thread per process: with ten processes on two cores, OpenBLAS's
+            # spinning worker threads starve the solver (measured: seconds instead of ms).
+            "OPENBLAS_NUM_THREADS": "1",
+            "OMP_NUM_THREADS": "1",
         })
         env.pop("ROS_LOCALHOST_ONLY", None)
         for key in ("ROS_DOMAIN_ID", "ROS_LOG_DIR", "AMENT_PREFIX_PATH", "ROS_AUTOMATIC_DISCOVERY_RANGE"):

@@ -1,0 +1,218 @@
+"""Helpers of the multi-process tests: start the case-1 fleet, record it, measure it."""
+from __future__ import annotations
+
+import contextlib
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from std_msgs.msg import String
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from bcbs_ros.core.scenario import load_scenario
+from bcbs_ros.ros import codec, qos
+
+#: Test timing: sim seconds per wall second, /clock publications per wall second,
+#: follower and simulator rates in sim Hz. 0.2 sim s per clock tick; the simulator takes
+#: two RK4 steps per tick and the follower's setpoints are extrapolated in between.
+SPEEDUP = 5.0
+CLOCK_HZ = 50.0
+FOLLOWER_HZ = 5.0
+SIM_HZ = 10.0
+
+
+def case1():
+    return load_scenario("case1")
+
+
+def sim_params(uav):
+    s = uav.start
+    return {"use_sim_time": True, "uav_id": uav.id, "initial_position_m": list(s.position_m),
+            "initial_speed_mps": s.speed_mps,
+            "initial_flight_path_angle_deg": math.degrees(s.flight_path_angle_rad),
+            "initial_heading_deg": math.degrees(s.heading_rad), "rate_hz": SIM_HZ,
+            # A follower starved of CPU for a moment must not send its UAV straight
+            # (the simulator's fallback after the timeout).
+            "command_timeout_s": 3.0}
+
+
+def goals_of(problem):
+    pos = np.array([u.goal.position for u in problem.uavs])
+    vel = np.array([u.goal.velocity for u in problem.uavs])
+    return pos, vel
+
+
+class Recorder:
+    """Subscribes the probe to the fleet's topics and decodes what arrives."""
+
+    def __init__(self, probe, ids, *, commands=True):
+        self.probe = probe
+        self.ids = tuple(ids)
+        self.odom = {u: [] for u in ids}
+        self.setpoints = {u: [] for u in ids}
+        self.modes = {u: [] for u in ids}
+        self.plans = []
+        self.diags = []
+        self.heartbeats = []
+        for u in ids:
+            probe.record(f"/{u}/odom", Odometry, qos.ODOMETRY,
+                         lambda m, u=u: self.odom[u].append(codec.decode_odometry(m)))
+            if commands:
+                probe.record(f"/{u}/command/trajectory", MultiDOFJointTrajectory, qos.COMMAND,
+                             lambda m, u=u: self.setpoints[u].append(codec.decode_setpoint(m)))
+                probe.record(f"/{u}/command/mode", String, qos.MODE,
+                             lambda m, u=u: self.modes[u].append(m.data))
+        probe.record("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN,
+                     lambda m: self.plans.append(codec.decode_plan(m)))
+        probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, self._on_diag)
+        self.trigger_pub = probe.publisher("/fleet/replan", MultiDOFJointTrajectory, qos.TRIGGER)
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if st.name == codec.PLANNER_STATUS_NAME:
+                kv = {v.key: v.value for v in st.values}
+                (self.heartbeats if kv.get("event") == "heartbeat" else self.diags).append(
+                    (codec.status_level(st), st.message, kv))
+
+    def answers(self, seq):
+        """Diagnostics answering trigger number ``seq`` (1-based, planner's count)."""
+        return [d for d in self.diags if d[2].get("trigger") == str(seq)]
+
+    def wait_answer(self, seq, timeout=60.0):
+        return self.probe.wait_for(lambda: self.answers(seq), timeout, f"planner answer to trigger {seq}")[-1]
+
+    def sim_time(self):
+        return max((o[-1].stamp_ns for o in self.odom.values() if o), default=0)
+
+    def wait_sim_time(self, t_ns, timeout):
+        self.probe.wait_for(lambda: all(o and o[-1].stamp_ns >= t_ns for o in self.odom.values()),
+                            timeout, f"sim time {t_ns * 1e-9:.1f} s")
+
+    def wait_odometry(self, timeout=60.0, ids=None):
+        """Until the probe and the planner (its heartbeat) have odometry of every UAV."""
+        ids = self.ids if ids is None else ids
+        self.probe.wait_for(lambda: all(self.odom[u] for u in ids), timeout, "odometry from every UAV")
+
+        def planner_has_all():
+            return self.heartbeats and set(ids) <= set(self.heartbeats[-1][2].get("fresh_odometry", "").split(","))
+        self.probe.wait_for(planner_has_all, timeout, "planner heartbeat with fresh odometry of every UAV")
+
+    def trigger(self, ids, positions, velocities, frame="map"):
+        msg = codec.encode_trigger(ids, positions, velocities, stamp=self.probe.now_ns())
+        msg.header.frame_id = frame
+        self.trigger_pub.publish(msg)
+
+    # ------------------------------------------------------------------ measures
+
+    def track(self, uid, t_from_ns=None, t_to_ns=None):
+        """Odometry of one UAV as (t_s (k,), positions (k, 3)), sorted, optionally cut."""
+        samples = sorted(self.odom[uid], key=lambda o: o.stamp_ns)
+        t = np.array([o.stamp_ns for o in samples], dtype=np.int64)
+        p = np.array([o.position_m for o in samples])
+        keep = np.ones(len(t), bool)
+        if t_from_ns is not None:
+            keep &= t >= t_from_ns
+        if t_to_ns is not None:
+            keep &= t <= t_to_ns
+        return t[keep], p[keep]
+
+    def min_separation(self, t_from_ns, t_to_ns, step_s=0.2):
+        """Smallest pairwise distance of odometry interpolated on a common grid, m."""
+        grid = np.arange(t_from_ns, t_to_ns, int(step_s * 1e9), dtype=np.int64)
+        pos = []
+        for uid in self.ids:
+            t, p = self.track(uid)
+            pos.append(np.stack([np.interp(grid, t, p[:, i]) for i in range(3)], axis=1))
+        best = math.inf
+        for i in range(len(pos)):
+            for j in range(i + 1, len(pos)):
+                best = min(best, float(np.linalg.norm(pos[i] - pos[j], axis=1).min()))
+        return best
+
+    def arrival(self, uid, goal, t_from_ns, t_to_ns):
+        """(time s, distance m) of the closest approach of the odometry path to ``goal``
+        within the window (the loiter after T passes the goal again every period)."""
+        t, p = self.track(uid, t_from_ns, t_to_ns)
+        best = (math.inf, math.inf)
+        for k in range(len(t) - 1):
+            a, b = p[k], p[k + 1]
+            d = b - a
+            s = float(np.clip(np.dot(goal - a, d) / max(np.dot(d, d), 1e-12), 0.0, 1.0))
+            dist = float(np.linalg.norm(a + s * d - goal))
+            if dist < best[1]:
+                best = ((t[k] + s * (t[k + 1] - t[k])) * 1e-9, dist)
+        return best
+
+    def tracking_error(self, uid, t_from_ns, t_to_ns):
+        """Largest |commanded - flown| position, m, over odometry stamps in the window."""
+        sps = sorted(self.setpoints[uid], key=lambda s: s.stamp_ns)
+        stamps = np.array([s.stamp_ns for s in sps], dtype=np.int64)
+        worst = 0.0
+        for o in self.odom[uid]:
+            if not t_from_ns <= o.stamp_ns <= t_to_ns:
+                continue
+            k = int(np.searchsorted(stamps, o.stamp_ns, side="right")) - 1
+            if k < 0:
+                continue
+            p_cmd, _ = sps[k].extrapolate(o.stamp_ns)
+            worst = max(worst, float(np.linalg.norm(p_cmd - o.position_m)))
+        return worst
+
+    def switch_jump(self, uid, t_switch_ns):
+        """|first setpoint at or after the switch - the one before, carried to its stamp|, m."""
+        sps = sorted(self.setpoints[uid], key=lambda s: s.stamp_ns)
+        after = [s for s in sps if s.stamp_ns >= t_switch_ns]
+        before = [s for s in sps if s.stamp_ns < t_switch_ns]
+        first = after[0]
+        p_before, _ = before[-1].extrapolate(first.stamp_ns)
+        return float(np.linalg.norm(first.position_m - p_before))
+
+
+def set_parameter(probe, node_name, name, value, timeout=10.0):
+    """Set one parameter of another node through its set_parameters service."""
+    client = probe.node.create_client(SetParameters, f"/{node_name}/set_parameters")
+    probe.wait_for(lambda: client.service_is_ready(), timeout, f"/{node_name}/set_parameters")
+    pv = ParameterValue()
+    if isinstance(value, bool):
+        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
+    else:
+        raise TypeError(value)
+    future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)]))
+    probe.wait_for(future.done, timeout, f"set {node_name}.{name}")
+    return future.result().results[0]
+
+
+@contextlib.contextmanager
+def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscribers=1,
+          sims=None, speedup=SPEEDUP):
+    """Start sim_clock, a sim_uav and a follower per UAV, and the planner.
+
+    The clock holds until every node (and ``extra_subscribers`` probes) subscribed to
+    /clock, so the mission starts from the scenario's start states.
+    """
+    ids = [u.id for u in problem.uavs]
+    sims = ids if sims is None else sims
+    n_nodes = len(sims) + (len(ids) if followers else 0) + 1 + extra_subscribers
+    with contextlib.ExitStack() as stack:
+        clock = stack.enter_context(launch("sim_clock", {"speedup": speedup, "rate_hz": CLOCK_HZ,
+                                                         "wait_for_subscribers": n_nodes}))
+        procs = {"clock": clock}
+        for u in problem.uavs:
+            if u.id in sims:
+                procs[f"sim_{u.id}"] = stack.enter_context(
+                    launch("sim_uav", sim_params(u), name=f"sim_{u.id}"))
+            if followers:
+                procs[f"follower_{u.id}"] = stack.enter_context(
+                    launch("follower", {"use_sim_time": True, "uav_id": u.id, "rate_hz": FOLLOWER_HZ},
+                           name=f"follower_{u.id}"))
+        params = {"use_sim_time": True, "uav_ids": ids, "separation_m": problem.separation_m,
+                  "start_delay_s": 15.0}
+        params.update(planner_params or {})
+        procs["planner"] = stack.enter_context(launch("planner", params))
+        yield procs
