@@ -127,6 +127,14 @@ class CooperativeNlp:
         self.n_path_rows = N * k * N_ROWS
         self.n_sep_rows = len(self.pairs) * ks
         self.n_rows = self.n_path_rows + self.n_sep_rows
+        # Speed and flight-path-angle rows at tau = 0 and 1 are fixed by the boundary
+        # states (Problem validates them); as constants they only make the margin
+        # infeasible for a start or goal on a limit, so the solver leaves them out.
+        constant = np.zeros((N, k, N_ROWS), dtype=bool)
+        ends = np.flatnonzero((self.path_tau == 0.0) | (self.path_tau == 1.0))
+        for r in (0, 1, 3, 4):
+            constant[:, ends, r] = True
+        self.constant_rows = np.concatenate((constant.reshape(-1), np.zeros(self.n_sep_rows, dtype=bool)))
         self._cache_x = None
 
     # ------------------------------------------------------------------ variables

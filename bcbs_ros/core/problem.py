@@ -63,6 +63,18 @@ class UavSpec:
                 raise InvalidInputError(f"uav[{self.id}].{name}", getattr(self, name),
                                         f"must be a {cls.__name__}")
         object.__setattr__(self, "degree", _degrees(self.degree, f"uav[{self.id}].degree"))
+        vh = self.vehicle
+        for end in ("start", "goal"):
+            b = getattr(self, end)
+            if not vh.v_min_mps <= b.speed_mps <= vh.v_max_mps:
+                raise InvalidInputError(f"uav[{self.id}].{end}.speed_mps", b.speed_mps,
+                                        f"outside the vehicle's [v_min, v_max] = "
+                                        f"[{vh.v_min_mps:g}, {vh.v_max_mps:g}] m/s")
+            if not vh.gamma_min_rad <= b.flight_path_angle_rad <= vh.gamma_max_rad:
+                raise InvalidInputError(
+                    f"uav[{self.id}].{end}.flight_path_angle_rad", b.flight_path_angle_rad,
+                    f"outside the vehicle's [gamma_min, gamma_max] = "
+                    f"[{vh.gamma_min_rad:.4f}, {vh.gamma_max_rad:.4f}] rad")
 
     @property
     def max_degree(self) -> int:

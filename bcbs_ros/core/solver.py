@@ -45,6 +45,7 @@ class SolverOptions:
     ----------
     initial_guess : ``"offset"`` (default) or ``"paper"`` (Eq. (21)-(24)).
     ftol : SLSQP's tolerance on the objective and constraint violation.
+    time_tol_s : the objective is scaled so that SLSQP's ``ftol`` on it is this change of T, s.
     row_margin : rows are imposed as ``g >= row_margin`` (scaled units).
     active_threshold : rows with scaled slack below it are in the working set.
     separation_nodes : uniform tau of the separation rows before refinement.
@@ -57,6 +58,7 @@ class SolverOptions:
 
     initial_guess: str = "offset"
     ftol: float = 1e-5
+    time_tol_s: float = 2e-3
     row_margin: float = 1e-4
     active_threshold: float = 0.1
     separation_nodes: int = 200
@@ -70,7 +72,7 @@ class SolverOptions:
     def __post_init__(self):
         if self.initial_guess not in ("offset", "paper"):
             raise InvalidInputError("initial_guess", self.initial_guess, "must be 'offset' or 'paper'")
-        for name in ("ftol", "row_margin", "active_threshold"):
+        for name in ("ftol", "time_tol_s", "row_margin", "active_threshold"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(name, v, "must be a finite number > 0")
@@ -79,6 +81,12 @@ class SolverOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise InvalidInputError(name, v, f"must be an integer >= {low}")
+
+
+#: A round that crosses an unseen row by more than this (scaled units: 10 % of a limit,
+#: or a separation 5 % short) restarts from where it began; a smaller crossing is
+#: repaired from where it ended, which keeps the progress made.
+REVERT_VIOLATION = 0.1
 
 
 class _BudgetExceeded(Exception):
@@ -107,6 +115,16 @@ def _check_budget(budget_s):
     return float(budget_s)
 
 
+def _working_set(nlp: CooperativeNlp, rows: np.ndarray, threshold: float) -> np.ndarray:
+    """Flat indices of the rows SLSQP sees at a point whose rows are ``rows``: every row
+    with scaled slack below ``threshold``, except the constants fixed by the boundary.
+
+    A band, not just the nearest rows: thinning it to the local minima of each row
+    (tried, see the README) let SLSQP cross the rows it did not see and cost more rounds.
+    """
+    return np.flatnonzero((rows < threshold) & ~nlp.constant_rows)
+
+
 def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: _Clock):
     """One SLSQP run on the working set; returns (x, OptimizeResult)."""
     n = nlp.n_vars
@@ -122,10 +140,14 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
     def x_of(z):
         return x_start + M @ z
 
-    def fun(z):
-        return float(x_start[0] + M[0] @ z)
+    # SLSQP stops when the objective changes by less than ftol: weight T so that this
+    # means a change of time_tol_s in T.
+    weight = opts.ftol * nlp.T_ref / opts.time_tol_s
 
-    grad = M[0].copy()
+    def fun(z):
+        return weight * float(x_start[0] + M[0] @ z)
+
+    grad = weight * M[0]
 
     def cons(z):
         clock.check()
@@ -182,7 +204,7 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
     sep_tau = np.linspace(0.0, 1.0, opts.separation_nodes)
     nlp = CooperativeNlp(problem, path_tau, sep_tau, T_ref=T0)
     x = nlp.pack(T0, x0_cps)
-    selected = np.flatnonzero(nlp.all_rows(x) < opts.active_threshold)
+    selected = _working_set(nlp, nlp.all_rows(x), opts.active_threshold)
     iterations = 0
     report = None
     last = None
@@ -194,16 +216,15 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
         iterations += int(last.nit)
         rows = nlp.all_rows(x)
         finite = np.all(np.isfinite(rows))
-        violated = ~(rows >= -opts.ftol)
+        violated = ~(rows >= -opts.ftol) & ~nlp.constant_rows
         if violated.any():
             # Rows outside the working set were crossed. Add them (and those near them)
             # and restart from the last point that was feasible on every row: a point far
             # outside the feasible set is a poor start and may not even be finite.
-            grow = np.flatnonzero(violated | (rows < opts.active_threshold)) if finite \
-                else np.flatnonzero(violated)
+            grow = _working_set(nlp, rows, opts.active_threshold) if finite \
+                else np.flatnonzero(violated & ~nlp.constant_rows)
             selected = np.union1d(selected, grow)
-            rows_prev = nlp.all_rows(x_prev)
-            if not finite or np.count_nonzero(violated) > np.count_nonzero(~(rows_prev >= -opts.ftol)):
+            if not finite or rows[~nlp.constant_rows].min() < -REVERT_VIOLATION:
                 x = x_prev
             continue
         grids, report = _refine_grids(problem, nlp, x, opts)
@@ -211,7 +232,7 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
             stats["rounds"] = rnd + 1
             return nlp, x, last, iterations, report, rnd + 1
         nlp = CooperativeNlp(problem, grids[0], grids[1], T_ref=T0)
-        selected = np.flatnonzero(nlp.all_rows(x) < opts.active_threshold)
+        selected = _working_set(nlp, nlp.all_rows(x), opts.active_threshold)
         stats["refinements"] = stats.get("refinements", 0) + 1
     stats["rounds"] = opts.max_rounds
     if report is None:
