@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""Solver benchmark (issue 2): median solve time over repeated runs after a warm-up.
+
+Prints, per problem: T (s), SLSQP iterations, rounds, median and min wall time of the
+whole solve *including verification* (dense check + separation certificate), median
+CPU time of this process, and whether the plan is certified safe.
+
+Problems: paper case 1 (n = 6, m = 100, E_d = 300 m); Table 4 degrees n = 6, 10, 16, 20;
+N = 3, 6, 10 UAVs on the 3 km circle (bcbs_ros.core.scenario.circle_problem).
+
+Run: python bench/bench_solver.py [--runs 7] [--quick] [--only case1,c10]
+One thread: bcbs_ros sets OPENBLAS_NUM_THREADS=1 unless the caller set it.
+"""
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+
+import bcbs_ros  # noqa: F401  (sets the BLAS thread default before numpy loads)
+from bcbs_ros.core.scenario import circle_problem, load_scenario
+from bcbs_ros.core.solver import solve
+
+
+def problems(quick: bool):
+    case1 = load_scenario("case1")
+    yield "case1 n=6 m=100", case1
+    for n in (10, 16, 20):
+        if quick and n > 10:
+            continue
+        yield f"case1 n={n}", case1.with_changes(degree=n)
+    for N in (3, 6, 10):
+        yield f"circle N={N}", circle_problem(N)
+
+
+def machine() -> str:
+    cpu = "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    import numpy
+    import scipy
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+            f"numpy {numpy.__version__}, scipy {scipy.__version__}, "
+            f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, "
+            f"load average {os.getloadavg()[0]:.2f}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=7, help="timed runs per problem (after one warm-up)")
+    ap.add_argument("--quick", action="store_true", help="skip n = 16 and 20")
+    ap.add_argument("--only", default="", help="comma-separated substrings of problem names")
+    args = ap.parse_args(argv)
+    print(f"# machine: {machine()}")
+    print(f"# {args.runs} timed runs after 1 warm-up; times include verification")
+    header = f"{'problem':18s} {'T [s]':>9s} {'iter':>5s} {'rounds':>6s} {'median [ms]':>11s} " \
+             f"{'min [ms]':>9s} {'cpu [ms]':>9s} {'min sep [m]':>11s} safe"
+    print(header)
+    print("-" * len(header))
+    worst = 0
+    for name, problem in problems(args.quick):
+        if args.only and not any(s in name for s in args.only.split(",")):
+            continue
+        solve(problem)  # warm-up: imports, caches
+        walls, cpus = [], []
+        for _ in range(args.runs):
+            c0 = time.process_time()
+            r = solve(problem)
+            cpus.append(time.process_time() - c0)
+            walls.append(r.solve_time_s)
+        sep = r.report.separation.min_lower_bound_m if r.report else float("nan")
+        print(f"{name:18s} {r.T_s:9.3f} {r.iterations:5d} {r.rounds:6d} {statistics.median(walls) * 1e3:11.1f} "
+              f"{min(walls) * 1e3:9.1f} {statistics.median(cpus) * 1e3:9.1f} {sep:11.2f} "
+              f"{'yes' if r.success else 'NO: ' + r.message}", flush=True)
+        worst |= not r.success
+    return 1 if worst else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,144 @@
+"""The solve loop: paper case 1, status handling, determinism, regressions."""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from bcbs_ros.core import BoundaryState, Problem, SolveStatus, UavSpec, Vehicle, bernstein
+from bcbs_ros.core.errors import InvalidInputError
+from bcbs_ros.core.nlp import CooperativeNlp, Selection
+from bcbs_ros.core.solver import SolverOptions, solve
+from bcbs_ros.core.verify import verify
+
+from core_cases import make_case1
+
+RNG_SEED = 12345
+PAPER_CASE1_BCBS_T = 197.8359  # Table 3
+NO_SEPARATION_BOUND_T = 190.7  # solver-facts note: straight climb at v_max after accelerating
+
+
+def test_case1_is_certified_safe_and_beats_the_paper(case1_problem, case1_result):
+    r = case1_result
+    assert r.status is SolveStatus.CONVERGED and r.success and r.safe
+    assert NO_SEPARATION_BOUND_T < r.T_s <= PAPER_CASE1_BCBS_T
+    assert r.report.separation.certified
+    assert r.report.separation.min_lower_bound_m >= 300.0
+    assert r.iterations > 0 and r.solve_time_s > 0
+    assert [P.shape for P in r.control_points] == [(7, 3)] * 3
+    # The result's own report is what an independent verification says.
+    again = verify(case1_problem, r.T_s, r.control_points)
+    assert again.ok and again.separation.min_lower_bound_m == pytest.approx(r.report.separation.min_lower_bound_m)
+
+
+def test_case1_plan_meets_the_boundary_conditions_exactly(case1_problem, case1_result):
+    T = case1_result.T_s
+    for uav, P in zip(case1_problem.uavs, case1_result.control_points):
+        np.testing.assert_allclose(P[0], uav.start.position, atol=1e-9)
+        np.testing.assert_allclose(P[-1], uav.goal.position, atol=1e-9)
+        vel = bernstein.evaluate(P, [0.0, 1.0], 1) / T
+        np.testing.assert_allclose(vel[0], uav.start.velocity, atol=1e-9)
+        np.testing.assert_allclose(vel[1], uav.goal.velocity, atol=1e-9)
+
+
+def test_solve_is_deterministic(case1_problem, case1_result):
+    again = solve(case1_problem)
+    assert again.T_s == case1_result.T_s
+    for a, b in zip(again.control_points, case1_result.control_points):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_result_arrays_are_read_only(case1_result):
+    with pytest.raises(ValueError):
+        case1_result.control_points[0][0, 0] = 1.0
+
+
+def test_paper_initial_guess_also_gives_a_certified_plan(case1_problem):
+    r = solve(case1_problem, options=SolverOptions(initial_guess="paper"))
+    assert r.success and r.safe and r.T_s < 200.0
+
+
+def test_tiny_budget_is_reported_and_never_a_success(case1_problem):
+    r = solve(case1_problem, budget_s=1e-4)
+    assert r.status is SolveStatus.BUDGET_EXCEEDED and not r.success
+    assert "solve_budget_s" in r.message
+
+
+@pytest.mark.parametrize("budget", [0.0, -1.0, math.nan, "1"])
+def test_bad_budget_is_invalid_input_naming_it(case1_problem, budget):
+    r = solve(case1_problem, budget_s=budget)
+    assert r.status is SolveStatus.INVALID_INPUT and "budget_s" in r.message and not r.success
+
+
+def test_not_a_problem_is_invalid_input():
+    r = solve({"uavs": []})
+    assert r.status is SolveStatus.INVALID_INPUT and "problem" in r.message
+
+
+def test_unflyable_climb_is_infeasible_with_a_reason():
+    # 2 km of climb over 1 km of ground at gamma_max = 30 deg: a degree-6 curve cannot spiral.
+    uav = UavSpec("steep", BoundaryState((0, 0, 1000), 25.0, 0.0, 0.0), BoundaryState((1000, 0, 3000), 25.0, 0.0, 0.0))
+    r = solve(Problem((uav,)), options=SolverOptions(max_rounds=4))
+    assert r.status is SolveStatus.INFEASIBLE and not r.success
+    assert "violated" in r.message
+
+
+def test_regression_boundary_speed_on_the_limit_still_solves():
+    """Guards the constant boundary rows: a start at v_max (paper case 9) made every row
+    margin infeasible at tau = 0 before they were left out of the NLP."""
+    p = make_case1(speed=32.0)
+    r = solve(p)
+    assert r.success, r.message
+    assert r.report.separation.certified
+
+
+def test_regression_boundary_outside_the_envelope_is_refused_by_name():
+    with pytest.raises(InvalidInputError, match=r"uav\[a\]\.start\.speed_mps"):
+        UavSpec("a", BoundaryState((0, 0, 0), 40.0), BoundaryState((5000, 0, 0), 25.0))
+
+
+def test_single_uav_and_mixed_axis_degrees():
+    uav = UavSpec("solo", BoundaryState((0, 0, 3000), 25.0, 0.0, 0.0),
+                  BoundaryState((4000, 1000, 3200), 25.0, 0.0, 0.0), degree=(6, 7, 5))
+    r = solve(Problem((uav,)))
+    assert r.success, r.message
+    assert r.control_points[0].shape == (8, 3)  # axes elevated to the UAV's highest degree
+
+
+def test_nlp_jacobian_matches_finite_differences_with_mixed_degrees(case1_problem):
+    p = replace(case1_problem, uavs=(replace(case1_problem.uavs[0], degree=(6, 7, 5)),) + case1_problem.uavs[1:])
+    nlp = CooperativeNlp(p, bernstein.lgl_nodes(30), np.linspace(0, 1, 50), T_ref=200.0)
+    rng = np.random.default_rng(RNG_SEED)
+    x = np.concatenate(([1.0], rng.normal(size=nlp.n_vars - 1) * 0.5))
+    sel = Selection.from_flat(nlp, rng.choice(nlp.n_rows, 300, replace=False))
+    J = nlp.jacobian(x, sel)
+    fd = np.empty_like(J)
+    for v in range(nlp.n_vars):
+        e = np.zeros(nlp.n_vars)
+        e[v] = 1e-6
+        fd[:, v] = (nlp.rows(x + e, sel) - nlp.rows(x - e, sel)) / 2e-6
+    np.testing.assert_allclose(J, fd, atol=1e-6 * max(1.0, np.abs(J).max()))
+    # Selected rows are the same numbers as the full evaluation.
+    np.testing.assert_allclose(nlp.rows(x, sel), nlp.all_rows(x)[sel.flat(nlp)])
+
+
+def test_nlp_pack_and_unpack_round_trip(case1_problem, case1_result):
+    nlp = CooperativeNlp(case1_problem, bernstein.lgl_nodes(20), np.linspace(0, 1, 10), T_ref=150.0)
+    x = nlp.pack(case1_result.T_s, case1_result.control_points)
+    assert nlp.T_of(x) == pytest.approx(case1_result.T_s)
+    for a, b in zip(nlp.control_points(x), case1_result.control_points):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [dict(initial_guess="magic"), dict(ftol=0.0), dict(max_rounds=0)])
+def test_bad_solver_options_name_the_field(bad):
+    name = next(iter(bad))
+    with pytest.raises(InvalidInputError, match=name):
+        SolverOptions(**bad)
+
+
+def test_vehicle_validation_names_field_and_value():
+    with pytest.raises(InvalidInputError, match=r"vehicle.mass_kg = -1"):
+        Vehicle(mass_kg=-1)
+    with pytest.raises(InvalidInputError, match="v_max_mps"):
+        Vehicle(v_min_mps=30, v_max_mps=20)
