@@ -27,8 +27,10 @@ A plan is refused, with a logged reason, and the current plan kept, when: it fai
 :func:`bcbs_ros.ros.codec.decode_plan` (malformed, wrong frame, bad times or sizes); it
 is older than the newest plan this follower holds; or it arrives after its epoch and
 taking it over now would move the commanded position by more than
-``late_plan_max_jump_m``. A plan that does not name this UAV is not for it (ignored),
-and a plan with the stamp of the one held is a re-publication (ignored).
+``late_plan_max_jump_m``. A follower that flies no plan yet (it started late, or
+restarted) takes over the plan in force at once, whatever its epoch: the fleet's
+separation assumes every UAV flies it. A plan that does not name this UAV is not for it
+(ignored), and a plan with the stamp of the one held is a re-publication (ignored).
 """
 from __future__ import annotations
 
@@ -134,7 +136,7 @@ class Follower(Node):
             self.log.error(f"plan refused: {exc}; keeping the current plan")
             return
         now = self.get_clock().now().nanoseconds
-        if plan.stamp_ns <= now and (self._current is not None or self._hold is not None):
+        if plan.stamp_ns <= now and self._current is not None:
             late = plan.time_into_plan_s(now)
             _, p_old, _, _ = self._command_of_current(now)
             _, p_new, _, _ = active.command(now)

@@ -178,6 +178,7 @@ class Probe:
         self.executor.add_node(self.node)
         self.cond = threading.Condition()
         self.messages: dict = {}
+        self.errors: list = []
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -194,8 +195,11 @@ class Probe:
         def on_msg(msg):
             with self.cond:
                 store.append(msg)
-                if callback is not None:
-                    callback(msg)
+                try:
+                    if callback is not None:
+                        callback(msg)
+                except Exception as exc:  # surfaced by wait_for, not lost in the spin thread
+                    self.errors.append((topic, exc))
                 self.cond.notify_all()
 
         self.node.create_subscription(msg_type, topic, on_msg, qos)
@@ -211,6 +215,8 @@ class Probe:
         deadline = time.monotonic() + timeout
         with self.cond:
             while True:
+                if self.errors:
+                    raise RuntimeError(f"a probe callback failed: {self.errors[0]!r}")
                 value = predicate()
                 if value:
                     return value

@@ -13,6 +13,7 @@ from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from bcbs_ros.core.errors import BcbsError
 from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.ros import codec, qos
 
@@ -66,10 +67,16 @@ class Recorder:
                              lambda m, u=u: self.setpoints[u].append(codec.decode_setpoint(m)))
                 probe.record(f"/{u}/command/mode", String, qos.MODE,
                              lambda m, u=u: self.modes[u].append(m.data))
-        probe.record("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN,
-                     lambda m: self.plans.append(codec.decode_plan(m)))
+        self.bad_plans = []
+        probe.record("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN, self._on_plan)
         probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, self._on_diag)
         self.trigger_pub = probe.publisher("/fleet/replan", MultiDOFJointTrajectory, qos.TRIGGER)
+
+    def _on_plan(self, msg):
+        try:
+            self.plans.append(codec.decode_plan(msg))
+        except BcbsError as exc:  # tests publish malformed plans on purpose
+            self.bad_plans.append(exc)
 
     def _on_diag(self, msg):
         for st in msg.status:
