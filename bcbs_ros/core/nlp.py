@@ -122,6 +122,12 @@ class CooperativeNlp:
             cols = np.stack([c.cols for c in members], axis=1)  # (n-3, m)
             self._groups.append((n, np.array([c.uav for c in members]),
                                  np.array([c.axis for c in members]), cols))
+        # With one degree n > 3 for every axis of every UAV, UAV i's columns are
+        # uav_cols[i] = (x-free, y-free, z-free), and the Jacobian is one scatter.
+        self.uniform_degree = self.degrees[0] if len(self.degrees) == 1 and self.degrees[0] > 3 else None
+        if self.uniform_degree is not None:
+            self.uav_cols = np.stack([np.concatenate([c.cols for c in curves[3 * i : 3 * i + 3]])
+                                      for i in range(N)])
         self.va = VehicleArrays.stack([u.vehicle for u in problem.uavs], [k] * N)
         self.pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
         self.n_path_rows = N * k * N_ROWS
@@ -254,11 +260,18 @@ class CooperativeNlp:
             du_dT = (self.d1[q, i] - u) / T
             dw_dT = self.e1[q, i] / T**2 - 2.0 * w / T
             J[: s.n_path, 0] = self.T_ref * (np.einsum("sa,sa->s", gu, du_dT) + np.einsum("sa,sa->s", gw, dw_dT))
-            for rows, cols, n, a in s.path_blocks:
-                (_, B1x), (_, B2x) = self._path_B[n]
-                qn = q[rows]
-                J[rows[:, None], cols] = L_REF_M * (gu[rows, a, None] * B1x[qn] / T
-                                                    + gw[rows, a, None] * B2x[qn] / T**2)
+            if self.uniform_degree is not None:
+                # One degree everywhere: every row's block is (3, n-3) in one product.
+                (_, B1x), (_, B2x) = self._path_B[self.uniform_degree]
+                block = L_REF_M * (gu[:, :, None] * (B1x[q] / T)[:, None, :]
+                                   + gw[:, :, None] * (B2x[q] / T**2)[:, None, :])
+                J[s.path_rows_ix, self.uav_cols[i]] = block.reshape(s.n_path, -1)
+            else:
+                for rows, cols, n, a in s.path_blocks:
+                    (_, B1x), (_, B2x) = self._path_B[n]
+                    qn = q[rows]
+                    J[rows[:, None], cols] = L_REF_M * (gu[rows, a, None] * B1x[qn] / T
+                                                        + gw[rows, a, None] * B2x[qn] / T**2)
         # Separation rows.
         if s.n_sep:
             off = s.n_path
@@ -267,9 +280,16 @@ class CooperativeNlp:
             delta = c["delta"][q, p]  # (ss, 3)
             scale = 2.0 / self.E2
             J[off:, 0] = self.T_ref * scale * np.einsum("sa,sa->s", delta, self.c1[q, i] - self.c1[q, j])
-            for rows, cols, n, a, sign in s.sep_blocks:
-                _, B0x = self._sep_B[n]
-                J[off + rows[:, None], cols] += sign * L_REF_M * scale * delta[rows, a, None] * B0x[q[rows]]
+            if self.uniform_degree is not None:
+                _, B0x = self._sep_B[self.uniform_degree]
+                block = (L_REF_M * scale * delta[:, :, None] * B0x[q][:, None, :]).reshape(s.n_sep, -1)
+                rix = off + s.sep_rows_ix
+                J[rix, self.uav_cols[i]] = block
+                J[rix, self.uav_cols[j]] = -block
+            else:
+                for rows, cols, n, a, sign in s.sep_blocks:
+                    _, B0x = self._sep_B[n]
+                    J[off + rows[:, None], cols] += sign * L_REF_M * scale * delta[rows, a, None] * B0x[q[rows]]
         return J
 
 
@@ -295,6 +315,8 @@ class Selection:
         self.pair, self.sep_node = np.unravel_index(sep_index, (max(len(nlp.pairs), 1), nlp.ks))
         self.n_path, self.n_sep = path_index.size, sep_index.size
         self.size = self.n_path + self.n_sep
+        self.path_rows_ix = np.arange(self.n_path)[:, None]
+        self.sep_rows_ix = np.arange(self.n_sep)[:, None]
         # Column blocks grouped by (uav curve): rows of that uav, that curve's columns.
         self.path_blocks = []
         self.sep_blocks = []

@@ -76,8 +76,9 @@ def test_not_a_problem_is_invalid_input():
 
 
 def test_unflyable_climb_is_infeasible_with_a_reason():
-    # 2 km of climb over 1 km of ground at gamma_max = 30 deg: a degree-6 curve cannot spiral.
-    uav = UavSpec("steep", BoundaryState((0, 0, 1000), 25.0, 0.0, 0.0), BoundaryState((1000, 0, 3000), 25.0, 0.0, 0.0))
+    # 8 km of climb over 1 km of ground at gamma_max = 30 deg needs a helix of many turns,
+    # which a degree-6 curve cannot draw. (2 km it can: one loop, T = 261 s.)
+    uav = UavSpec("steep", BoundaryState((0, 0, 1000), 25.0, 0.0, 0.0), BoundaryState((1000, 0, 9000), 25.0, 0.0, 0.0))
     r = solve(Problem((uav,)), options=SolverOptions(max_rounds=4))
     assert r.status is SolveStatus.INFEASIBLE and not r.success
     assert "violated" in r.message
