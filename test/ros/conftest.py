@@ -141,9 +141,10 @@ def launch(ros_env, tmp_path):
 
     @contextlib.contextmanager
     def _launch(node: str | None = None, params: dict | None = None, *, name: str | None = None,
-                cmd: list | None = None, env: dict | None = None):
+                cmd: list | None = None, env: dict | None = None, label: str | None = None):
+        """``name`` renames the node (-r __node:=name); ``label`` only names the log."""
         counter[0] += 1
-        label = name or node or pathlib.Path(cmd[0]).name
+        label = label or name or node or pathlib.Path(cmd[0]).name
         log_path = tmp_path / f"{counter[0]:02d}_{label}.log"
         if cmd is None:
             cmd = [sys.executable, "-m", f"bcbs_ros.ros.{node}"]
