@@ -9,7 +9,11 @@ publishes
 - ``/<uav_id>/command/feedforward`` (sensor_msgs/JointState, names ``thrust``,
   ``angle_of_attack``, ``roll``; positions in N, rad, rad; roll with the sign of Eq. (1)),
   the exact inversion of Eq. (1) (:func:`bcbs_ros.core.dynamics.invert`) at the setpoint,
-- ``/<uav_id>/command/mode`` (std_msgs/String, on change): ``hold``, ``plan`` or ``loiter``.
+- ``/<uav_id>/command/mode`` (std_msgs/String, on change): ``hold``, ``plan`` or ``loiter``,
+- ``/diagnostics`` (status ``bcbs_follower/<uav_id>``) on every plan accepted or refused and
+  once a wall second: key-values ``event``, ``mode``, ``plan_stamp`` (epoch of the plan
+  flown or accepted, s) and ``time_into_plan_s``; WARN while it has no plan or loiters
+  past T, ERROR for a refused plan.
 
 What it commands:
 
@@ -35,7 +39,9 @@ separation assumes every UAV flies it. A plan that does not name this UAV is not
 from __future__ import annotations
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -97,10 +103,37 @@ class Follower(Node):
         self._pub_traj = self.create_publisher(MultiDOFJointTrajectory, f"{ns}/command/trajectory", qos.COMMAND)
         self._pub_ff = self.create_publisher(JointState, f"{ns}/command/feedforward", qos.COMMAND)
         self._pub_mode = self.create_publisher(String, f"{ns}/command/mode", qos.MODE)
+        self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
+        self._status_name = f"bcbs_follower/{self.uav_id}"
+        self.create_timer(1.0, self._heartbeat, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(MultiDOFJointTrajectory, "/fleet/plan", self._on_plan, qos.PLAN)
         self.create_subscription(Odometry, f"{ns}/odom", self._on_odom, qos.ODOMETRY)
         self.create_timer(1.0 / self.params["rate_hz"], self._tick)
         self.log.info(f"follower {self.uav_id}: {self.params['rate_hz']:g} Hz, holding until a plan arrives")
+
+    # ------------------------------------------------------------------ diagnostics
+
+    def _diag(self, level, event, message, plan=None):
+        now = self.get_clock().now().nanoseconds
+        plan = plan or (self._pending or self._current)
+        plan = plan.plan if isinstance(plan, _Active) else plan
+        values = {"event": event, "mode": self._mode or "",
+                  "plan_stamp": "" if plan is None else f"{plan.stamp_ns * 1e-9:.9f}",
+                  "time_into_plan_s": "" if plan is None else f"{plan.time_into_plan_s(now):.3f}"}
+        self._pub_diag.publish(codec.diagnostic_array(now, level, message, values, name=self._status_name))
+
+    def _refuse(self, reason, plan=None):
+        text = f"plan refused: {reason}; keeping the current plan"
+        self.log.error(text)
+        self._diag(DiagnosticStatus.ERROR[0], "plan_refused", text, plan)
+
+    def _heartbeat(self):
+        if self._current is None:
+            self._diag(DiagnosticStatus.WARN[0], "heartbeat", "no plan: holding straight flight")
+        elif self._mode == "loiter":
+            self._diag(DiagnosticStatus.WARN[0], "heartbeat", "past the plan's T: loitering")
+        else:
+            self._diag(DiagnosticStatus.OK[0], "heartbeat", "flying the plan")
 
     # ------------------------------------------------------------------ inputs
 
@@ -118,7 +151,7 @@ class Follower(Node):
         try:
             plan = codec.decode_plan(msg)
         except BcbsError as exc:
-            self.log.error(f"plan refused: {exc}; keeping the current plan")
+            self._refuse(str(exc))
             return
         if self.uav_id not in plan.uav_ids:
             return
@@ -127,13 +160,13 @@ class Follower(Node):
             if plan.stamp_ns == newest.plan.stamp_ns:
                 return  # the same plan published again (e.g. for late joiners)
             if plan.stamp_ns < newest.plan.stamp_ns:
-                self.log.error(f"plan refused: epoch {plan.epoch_s:.3f} s is older than the plan held "
-                               f"({newest.plan.epoch_s:.3f} s); keeping the current plan")
+                self._refuse(f"epoch {plan.epoch_s:.3f} s is older than the plan held "
+                             f"({newest.plan.epoch_s:.3f} s)")
                 return
         try:
             active = _Active(plan, self.uav_id, self.params.vehicle())
         except BcbsError as exc:
-            self.log.error(f"plan refused: {exc}; keeping the current plan")
+            self._refuse(str(exc))
             return
         now = self.get_clock().now().nanoseconds
         if plan.stamp_ns <= now and self._current is not None:
@@ -142,14 +175,16 @@ class Follower(Node):
             _, p_new, _, _ = active.command(now)
             jump = float(np.linalg.norm(p_new - p_old))
             if jump > self.params["late_plan_max_jump_m"]:
-                self.log.error(f"plan refused: it arrived {late:.3f} s after its epoch and taking it over "
-                               f"now would move the setpoint by {jump:.2f} m (> late_plan_max_jump_m = "
-                               f"{self.params['late_plan_max_jump_m']:g}); keeping the current plan")
+                self._refuse(f"it arrived {late:.3f} s after its epoch and taking it over now would move "
+                             f"the setpoint by {jump:.2f} m (> late_plan_max_jump_m = "
+                             f"{self.params['late_plan_max_jump_m']:g})")
                 return
             self.log.warn(f"plan arrived {late:.3f} s after its epoch; taken over (jump {jump:.3f} m)")
         self._pending = active
-        self.log.info(f"plan accepted: epoch {plan.epoch_s:.3f} s, T = {plan.duration_s:.3f} s, "
-                      f"degree {plan.degree}, {len(plan.uav_ids)} UAVs")
+        text = (f"plan accepted: epoch {plan.epoch_s:.3f} s, T = {plan.duration_s:.3f} s, "
+                f"degree {plan.degree}, {len(plan.uav_ids)} UAVs")
+        self.log.info(text)
+        self._diag(DiagnosticStatus.OK[0], "plan_accepted", text, plan)
 
     # ------------------------------------------------------------------ output
 

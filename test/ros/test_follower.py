@@ -86,8 +86,8 @@ def test_follower_started_after_the_plan_receives_it(launch, probe):
         with launch("follower", {"use_sim_time": True, "uav_id": "uav1", "rate_hz": 5.0},
                     name="late_follower") as late:
             probe.wait_for(lambda: "plan" in rec.modes["uav1"], 60.0, "the late follower in mode plan")
-            probe.wait_for(lambda: rec.setpoints["uav1"], 30.0, "its setpoints")
-            t = rec.setpoints["uav1"][-1].stamp_ns
+            # It may hold for a tick or two before the plan reaches it; then it flies the plan.
+            t = rec.sim_time() + 1_000_000_000
             rec.wait_sim_time(t + 2_000_000_000, 30.0)
-            assert _on_curve(rec.setpoints["uav1"], plan, plan.stamp_ns, t + 2_000_000_000) < 1e-6
+            assert _on_curve(rec.setpoints["uav1"], plan, t, t + 2_000_000_000) < 1e-6
             assert "plan accepted" in late.output()
