@@ -1,0 +1,80 @@
+"""The simulator's control law and integrator, without ROS processes."""
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from bcbs_ros.core.dynamics import invert, point_mass_rhs  # noqa: E402
+from bcbs_ros.core.scenario import load_scenario  # noqa: E402
+from bcbs_ros.core.solver import solve  # noqa: E402
+from bcbs_ros.core.trajectory import BezierTrajectory  # noqa: E402
+from bcbs_ros.core.vehicle import Vehicle  # noqa: E402
+from bcbs_ros.ros import codec  # noqa: E402
+from bcbs_ros.ros.sim_uav import control_law, rk4_step, velocity_of  # noqa: E402
+
+V = Vehicle()
+
+
+def test_rk4_matches_a_steady_level_turn_in_closed_form():
+    # Level coordinated turn at bank phi: psi_dot = g tan(phi) / v, constant speed.
+    v, phi = 25.0, math.radians(15.0)
+    fs = invert([v, 0, 0], [0, v * V.gravity_mps2 * math.tan(phi) / v, 0], V)
+    u = (fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0])
+    s = np.array([0.0, 0.0, 3000.0, v, 0.0, 0.0])
+    for _ in range(500):
+        s = rk4_step(s, u, 0.02, V)
+    r = V.gravity_mps2 * math.tan(phi) / v
+    expected = [v / r * math.sin(r * 10.0), v / r * (1 - math.cos(r * 10.0)), 3000.0]
+    np.testing.assert_allclose(s[:3], expected, atol=1e-6)
+    np.testing.assert_allclose(s[3:5], [v, 0.0], atol=1e-9)
+
+
+def test_on_the_trajectory_the_law_returns_the_feedforward_exactly():
+    state = np.array([10.0, 20.0, 3000.0, 25.0, 0.05, 1.0])
+    vel = velocity_of(state)
+    acc = np.array([0.3, -0.4, 0.1])
+    fs = invert(vel, acc, V)
+    sp = codec.Setpoint(0, state[:3].copy(), vel, acc, 1.0, 0.05)
+    ff = codec.Feedforward(0, fs.thrust_n[0] + 0.01, fs.alpha_rad[0], fs.phi_rad[0])
+    u = control_law(state, sp, ff, 0, V, 0.16, 0.8)
+    np.testing.assert_allclose(u, [ff.thrust_n, ff.alpha_rad, ff.phi_rad], atol=1e-12)
+
+
+def test_controls_saturate_at_the_vehicle_limits():
+    state = np.array([0.0, 0.0, 3000.0, 25.0, 0.0, 0.0])
+    sp = codec.Setpoint(0, np.array([0.0, 5000.0, 3000.0]), velocity_of(state), np.zeros(3), 0.0, 0.0)
+    u = control_law(state, sp, None, 0, V, 0.16, 0.8)
+    assert abs(u[2]) == pytest.approx(V.phi_max_rad) and abs(u[1]) <= V.alpha_max_rad
+    assert V.thrust_min_n <= u[0] <= V.thrust_max_n
+
+
+def test_no_command_means_straight_flight_on_the_current_velocity():
+    state = np.array([0.0, 0.0, 3000.0, 25.0, 0.1, 0.7])
+    u = control_law(state, None, None, 0, V, 0.16, 0.8)
+    np.testing.assert_allclose(point_mass_rhs(state, *u, V)[3:], 0.0, atol=1e-9)
+
+
+def test_closed_loop_tracks_the_case1_plan_with_held_commands():
+    """Commands at 5 Hz (held, extrapolated), RK4 at 10 Hz: the test fleet's rates."""
+    problem = load_scenario("case1")
+    result = solve(problem)
+    assert result.success
+    for k, uav in enumerate(problem.uavs):
+        traj = BezierTrajectory(result.control_points[k], result.T_s)
+        b = uav.start
+        s = np.array([*b.position, b.speed_mps, b.flight_path_angle_rad, b.heading_rad])
+        worst, sp, ff = 0.0, None, None
+        for step in range(int(result.T_s / 0.1)):
+            t = step * 0.1
+            if step % 2 == 0:
+                p, v, a = traj.sample(t)
+                fs = invert(v, a, uav.vehicle)
+                ns = int(round(t * 1e9))
+                sp = codec.Setpoint(ns, p[0], v[0], a[0], 0.0, 0.0)
+                ff = codec.Feedforward(ns, fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0])
+            u = control_law(s, sp, ff, int(round(t * 1e9)), uav.vehicle, 0.16, 0.8)
+            s = rk4_step(s, u, 0.1, uav.vehicle)
+            worst = max(worst, float(np.linalg.norm(traj.sample(t + 0.1)[0][0] - s[:3])))
+        assert worst < 0.5, (uav.id, worst)
