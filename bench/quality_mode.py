@@ -1,0 +1,100 @@
+#!/usr/bin/env python3
+"""Quality mode: the fastest way to a verified BCBS plan within 0.5 % of the baseline optimum.
+
+Reference: the collocation baseline on case 1 (50 LG roots, seeded with BCBS), both the
+paper's roots-only transcription (``GPM``) and the one refined until the separation holds
+between roots (``GPM+``, the optimum of a plan that is actually separated); the target
+is ``T <= 1.005 T_ref`` for a plan that :func:`bcbs_ros.core.solver.solve` verified.
+
+Candidates, each timed as a median of ``--repeats`` runs after a warm-up:
+
+- higher degree n, solved directly (``warm_start_degree=None``);
+- higher degree n, warm-started from the n = 6 plan (``warm_start_degree=6``, the solver's
+  default: solve n = 6, elevate, solve again);
+- each of those with fewer NLP nodes m (``--nodes-m``), since the cost per iteration
+  grows with m.
+
+Usage: ``python bench/quality_mode.py [--degrees 8 10 12 14 16] [--nodes-m 60 100]
+[--reference-s 190.996] [--json out.json]``
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+from bcbs_ros.core.scenario import load_scenario
+from bcbs_ros.core.solver import SolverOptions, solve
+
+TARGET = 0.005
+
+
+def timed(problem, options, repeats):
+    solve(problem, options=options)
+    times, res = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = solve(problem, options=options)
+        times.append(time.perf_counter() - t0)
+    return res, statistics.median(times)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--degrees", nargs="*", type=int, default=[8, 10, 12, 14, 16])
+    ap.add_argument("--nodes-m", nargs="*", type=int, default=[100, 60])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--reference-s", type=float, nargs="*",
+                    help="reference optimum T, s (default: solve the baseline here)")
+    ap.add_argument("--json")
+    args = ap.parse_args(argv)
+
+    base = load_scenario("case1")
+    if args.reference_s:
+        refs = {f"given {i + 1}": t for i, t in enumerate(args.reference_s)}
+    else:
+        from bcbs_ros.baseline import solve_collocation, solve_collocation_refined
+        print("baseline reference ...", file=sys.stderr, flush=True)
+        seed = solve(base)
+        refs = {"GPM": solve_collocation(base, seed=seed, verify=False).T_s,
+                "GPM+": solve_collocation_refined(base, seed=seed).T_s}
+    ref_txt = ", ".join(f"{k} = {v:.3f} s (target {v * (1 + TARGET):.3f} s)" for k, v in refs.items())
+    print(f"\n### Quality mode, case 1: reference {ref_txt}\n")
+    cols = " | ".join(f"gap to {k}" for k in refs)
+    print(f"| degree | warm start | nodes m | T (s) | time (s) | iterations | verified | {cols} |")
+    print("|---|---|---|---|---|---|---|" + "---|" * len(refs))
+    rows = []
+    for n in args.degrees:
+        for wsd in (6, None):
+            for m in args.nodes_m:
+                print(f"[n = {n}, warm {wsd}, m = {m}] ...", file=sys.stderr, flush=True)
+                problem = base.with_changes(degree=n, nodes=m)
+                res, wall = timed(problem, SolverOptions(warm_start_degree=wsd), args.repeats)
+                gaps = {k: (res.T_s - v) / v for k, v in refs.items()}
+                rows.append({"degree": n, "warm_start_degree": wsd, "nodes": m, "T_s": res.T_s,
+                             "time_s": wall, "iterations": res.iterations, "success": res.success,
+                             "gaps": gaps})
+                g = " | ".join(f"{100 * x:+.2f} %" for x in gaps.values())
+                print(f"| {n} | {'n = 6' if wsd else 'none'} | {m} | {res.T_s:.3f} | {wall:.3f} "
+                      f"| {res.iterations} | {res.success} | {g} |", flush=True)
+    for k in refs:
+        hits = [r for r in rows if r["success"] and r["gaps"][k] <= TARGET]
+        if hits:
+            best = min(hits, key=lambda r: r["time_s"])
+            print(f"\nFastest within 0.5 % of {k}: degree {best['degree']}, warm start "
+                  f"{best['warm_start_degree']}, m = {best['nodes']}: T = {best['T_s']:.3f} s "
+                  f"({100 * best['gaps'][k]:+.2f} %) in {best['time_s']:.3f} s.")
+        else:
+            closest = min((r for r in rows if r["success"]), key=lambda r: r["gaps"][k], default=None)
+            print(f"\nNo candidate within 0.5 % of {k}."
+                  + (f" Closest: degree {closest['degree']}, m = {closest['nodes']}, "
+                     f"{100 * closest['gaps'][k]:+.2f} % in {closest['time_s']:.3f} s." if closest else ""))
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump({"references": refs, "rows": rows}, fh, indent=1, default=str)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,199 @@
+#!/usr/bin/env python3
+"""The paper's Table 3 (cases 1, 5-13) and Table 4 (degree 6, 10, 16, 20), side by side.
+
+For every case: the paper's figures, our BCBS (:func:`bcbs_ros.core.solver.solve`) and our
+Gauss pseudospectral baseline (:mod:`bcbs_ros.baseline.collocation`, 50 LG roots, seeded
+with the BCBS plan as in the paper), measured here in one process.
+
+- ``GPM`` is the paper's transcription: separation at the 50 roots only. Its dense
+  minimum separation shows how much it gains by passing between roots.
+- ``GPM+`` (``--no-refine`` turns it off) is the same solver with separation points added
+  where the dense check finds a violation, re-solved until the dense separation holds:
+  the reference optimum of a plan that is actually separated.
+
+Times are wall-clock medians over ``--repeats`` runs after a warm-up (BCBS: the whole
+``solve`` call including verification; baseline: the IPOPT call, plus its graph/solver
+construction reported apart). Delta/GPM = (T_BCBS - T_GPM) / T_GPM.
+
+Usage: ``python bench/reproduce_paper.py [--cases case1 case5 ...] [--repeats 5]
+[--baseline-repeats 3] [--degrees 6 10 16 20] [--json out.json]``
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+
+from bcbs_ros.baseline import solve_collocation, solve_collocation_refined
+from bcbs_ros.core.scenario import load_scenario
+from bcbs_ros.core.solver import solve
+
+#: Paper Table 3: case -> (changed parameter, value, T Bezier s, T GPM s, Delta/GPM %,
+#: time Bezier s, time GPM s, Bezier/GPM time %). MATLAB on an i7-10710U (ERRATA item 12).
+PAPER_TABLE3 = {
+    "case1": ("original", "-", 197.8359, 191.444, 3.34, 0.548, 747.857, 0.07),
+    "case5": ("F_Tmax (N)", "6", 246.2240, 236.309, 4.20, 0.432, 974.221, 0.04),
+    "case6": ("v_i (m/s)", "18", 211.8294, 200.381, 5.71, 0.323, 1165.951, 0.03),
+    "case7": ("v_i (m/s)", "22", 201.0632, 195.375, 2.91, 0.272, 1221.367, 0.02),
+    "case8": ("v_i (m/s)", "28", 196.2861, 192.183, 2.14, 0.729, 1057.931, 0.07),
+    "case9": ("v_i (m/s)", "32", 233.2417, 232.118, 0.48, 0.275, 106.748, 0.26),
+    "case10": ("v_max (m/s)", "28", 222.1560, 218.526, 1.66, 0.880, 628.799, 0.14),
+    "case11": ("v_max (m/s)", "30", 208.9886, 203.710, 2.59, 0.290, 1419.212, 0.02),
+    "case12": ("v_max (m/s)", "34", 178.4852, 171.514, 4.06, 0.409, 985.204, 0.04),
+    "case13": ("v_max (m/s)", "40", 160.7717, 154.785, 3.87, 0.276, 1356.190, 0.02),
+}
+#: Paper Table 4 (case 1): degree -> (calculation time s, flight time s).
+PAPER_TABLE4 = {6: (0.5478, 197.8359), 10: (3.8892, 193.2861), 16: (11.0066, 192.4758),
+                20: (20.5503, 191.9353)}
+
+
+def _median_time(fn, repeats):
+    """(last result, median wall time of ``fn()`` over ``repeats`` calls, s)."""
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return out, statistics.median(times)
+
+
+def run_bcbs(problem, repeats):
+    solve(problem)  # warm-up: imports, cached bases
+    res, wall = _median_time(lambda: solve(problem), repeats)
+    sep = res.report.separation if res.report is not None else None
+    return {"status": res.status.value, "T_s": res.T_s, "time_s": wall, "iterations": res.iterations,
+            "certified_min_sep_m": None if sep is None else sep.min_lower_bound_m,
+            "certificate": None if sep is None else sep.status, "result": res}
+
+
+def run_baseline(problem, seed, repeats, nodes):
+    runs = [solve_collocation(problem, nodes=nodes, seed=seed) for _ in range(repeats)]
+    r = runs[-1]
+    rep = r.report
+    worst = min(rep.constraints, key=lambda c: c.margin / max(abs(c.limit), 1e-9))
+    return {"status": r.status.value, "T_s": r.T_s, "iterations": r.iterations,
+            "solve_time_s": statistics.median(x.solve_time_s for x in runs),
+            "setup_time_s": statistics.median(x.setup_time_s for x in runs),
+            "node_min_sep_m": rep.node_min_separation_m, "dense_min_sep_m": rep.dense_min_separation_m,
+            "worst_path": f"{worst.name} {worst.margin:+.3g} {worst.unit}",
+            "end_error_m": rep.integration_end_error_m, "result": r}
+
+
+def run_refined(problem, seed, nodes):
+    t0 = time.perf_counter()
+    r = solve_collocation_refined(problem, nodes=nodes, seed=seed)
+    wall = time.perf_counter() - t0
+    return {"status": r.status.value, "T_s": r.T_s, "rounds": r.stats.get("rounds"),
+            "solve_time_s": r.solve_time_s, "wall_s": wall,
+            "dense_min_sep_m": r.report.dense_min_separation_m,
+            "separation_points": r.separation_points}
+
+
+def _pct(a, b):
+    return 100.0 * (a - b) / b
+
+
+def table3(cases, repeats, baseline_repeats, nodes, refine, out):
+    rows = []
+    for name in cases:
+        problem = load_scenario(name)
+        print(f"[{name}] BCBS ...", file=sys.stderr, flush=True)
+        b = run_bcbs(problem, repeats)
+        print(f"[{name}] baseline seeded with BCBS ...", file=sys.stderr, flush=True)
+        g = run_baseline(problem, b["result"], baseline_repeats, nodes)
+        r = run_refined(problem, b["result"], nodes) if refine else None
+        rows.append((name, b, g, r))
+        out.setdefault("table3", {})[name] = {
+            "bcbs": {k: v for k, v in b.items() if k != "result"},
+            "gpm": {k: v for k, v in g.items() if k != "result"},
+            "gpm_refined": r, "paper": PAPER_TABLE3[name]}
+
+    print("\n### Table 3: flight time T (s)\n")
+    print("| case | changed | value | paper BCBS | paper GPM | paper Δ/GPM | our BCBS | our GPM (roots) "
+          "| our Δ/GPM | our GPM+ (separated) | Δ/GPM+ |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, b, g, r in rows:
+        p = PAPER_TABLE3[name]
+        refined = f"{r['T_s']:.3f}" if r else "-"
+        d_ref = f"{_pct(b['T_s'], r['T_s']):.2f} %" if r else "-"
+        print(f"| {name[4:]} | {p[0]} | {p[1]} | {p[2]:.4f} | {p[3]:.3f} | {p[4]:.2f} % | {b['T_s']:.3f} "
+              f"| {g['T_s']:.3f} | {_pct(b['T_s'], g['T_s']):.2f} % | {refined} | {d_ref} |")
+
+    print("\n### Table 3: calculation time and separation\n")
+    print("| case | paper BCBS (s) | paper GPM (s) | paper ratio | our BCBS (s) | our GPM IPOPT (s) "
+          "| GPM setup (s) | our ratio | BCBS certified min sep (m) | GPM min sep at roots / dense (m) "
+          "| GPM+ time (s), rounds |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, b, g, r in rows:
+        p = PAPER_TABLE3[name]
+        ratio = 100.0 * b["time_s"] / g["solve_time_s"]
+        refined = f"{r['solve_time_s']:.1f}, {r['rounds']}" if r else "-"
+        print(f"| {name[4:]} | {p[5]:.3f} | {p[6]:.1f} | {p[7]:.2f} % | {b['time_s']:.3f} | {g['solve_time_s']:.2f} "
+              f"| {g['setup_time_s']:.2f} | {ratio:.2f} % | {b['certified_min_sep_m']:.1f} ({b['certificate']}) "
+              f"| {g['node_min_sep_m']:.1f} / {g['dense_min_sep_m']:.1f} | {refined} |")
+
+    print("\n### Baseline status and checks between roots\n")
+    print("| case | BCBS status | GPM status, iterations | GPM worst path margin between roots "
+          "| GPM open-loop end error (m) |")
+    print("|---|---|---|---|---|")
+    for name, b, g, r in rows:
+        print(f"| {name[4:]} | {b['status']} | {g['status']}, {g['iterations']} | {g['worst_path']} "
+              f"| {g['end_error_m']:.1f} |")
+    return rows
+
+
+def table4(degrees, repeats, reference, out):
+    base = load_scenario("case1")
+    print("\n### Table 4: case 1 against the Bezier degree\n")
+    ref_txt = ", ".join(f"{k} {v:.3f} s" for k, v in reference.items())
+    print(f"Δ against the baseline optimum ({ref_txt}).\n")
+    cols = " | ".join(f"Δ/{k}" for k in reference)
+    print(f"| degree | paper time (s) | paper T (s) | our time (s) | our T (s) | iterations | {cols} | certified min sep (m) |")
+    print("|---|---|---|---|---|---|" + "---|" * len(reference) + "---|")
+    for n in degrees:
+        print(f"[degree {n}] BCBS ...", file=sys.stderr, flush=True)
+        b = run_bcbs(base.with_changes(degree=n), repeats)
+        pt = PAPER_TABLE4.get(n, (float("nan"), float("nan")))
+        deltas = " | ".join(f"{_pct(b['T_s'], v):.2f} %" for v in reference.values())
+        print(f"| {n} | {pt[0]:.4f} | {pt[1]:.4f} | {b['time_s']:.3f} | {b['T_s']:.3f} | {b['iterations']} "
+              f"| {deltas} | {b['certified_min_sep_m']:.1f} ({b['certificate']}) |")
+        out.setdefault("table4", {})[n] = {k: v for k, v in b.items() if k != "result"}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", nargs="*", default=list(PAPER_TABLE3))
+    ap.add_argument("--repeats", type=int, default=5, help="BCBS timing runs (median)")
+    ap.add_argument("--baseline-repeats", type=int, default=3, help="baseline timing runs (median)")
+    ap.add_argument("--table4-repeats", type=int, default=3, help="BCBS runs per degree in Table 4")
+    ap.add_argument("--nodes", type=int, default=50, help="LG roots of the baseline (paper: 50)")
+    ap.add_argument("--degrees", nargs="*", type=int, default=[6, 10, 16, 20])
+    ap.add_argument("--no-refine", action="store_true", help="skip the separated baseline GPM+")
+    ap.add_argument("--json", help="write all figures to this file")
+    args = ap.parse_args(argv)
+    for name in args.cases:
+        if name not in PAPER_TABLE3:
+            ap.error(f"--cases: {name!r} is not one of {sorted(PAPER_TABLE3)}")
+    out: dict = {"nodes": args.nodes}
+    rows = table3(args.cases, args.repeats, args.baseline_repeats, args.nodes, not args.no_refine, out) \
+        if args.cases else []
+    if args.degrees:
+        ref = {}
+        for name, b, g, r in rows:
+            if name == "case1":
+                ref = {"GPM": g["T_s"]}
+                if r:
+                    ref["GPM+"] = r["T_s"]
+        if not ref:
+            problem = load_scenario("case1")
+            ref = {"GPM": solve_collocation(problem, nodes=args.nodes, seed=solve(problem), verify=False).T_s}
+        table4(args.degrees, args.table4_repeats, ref, out)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(out, fh, indent=1, default=str)
+
+
+if __name__ == "__main__":
+    main()

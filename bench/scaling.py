@@ -1,0 +1,181 @@
+#!/usr/bin/env python3
+"""Solve time and T against the number of UAVs and against the degree / node count.
+
+1. N UAVs on the circle scenario (:func:`bcbs_ros.core.scenario.circle_problem`: R = 3 km,
+   every path crosses the centre), N in ``--n`` (default 3 6 10 16 24): BCBS (median of
+   ``--repeats`` runs after a warm-up) and the collocation baseline seeded with the BCBS
+   plan (50 LG roots; up to ``--baseline-max-n`` UAVs). The growth exponent is the
+   least-squares slope of log(time) against log(N).
+2. Case 1 against the Bezier degree n (BCBS) and against the number of LG roots K (baseline).
+3. Where the time goes: BCBS's own counters (``PlanResult.stats``) plus a cProfile of one
+   solve (top functions by own time); the baseline's split between CasADi function
+   evaluations and IPOPT's internal work (KKT factorisation), and its NLP size.
+
+``--plot`` writes solve time against N on log axes.
+
+Usage: ``python bench/scaling.py [--n 3 6 10 16 24] [--degrees 6 8 10 12]
+[--nodes 20 30 40 50] [--plot scaling.png] [--json out.json]``
+"""
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import pstats
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from bcbs_ros.core.scenario import circle_problem, load_scenario
+from bcbs_ros.core.solver import solve
+
+
+def bcbs(problem, repeats):
+    solve(problem)
+    times, res = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = solve(problem)
+        times.append(time.perf_counter() - t0)
+    sep = res.report.separation if res.report is not None else None
+    return {"status": res.status.value, "T_s": res.T_s, "time_s": statistics.median(times),
+            "iterations": res.iterations, "certificate": None if sep is None else sep.status,
+            "min_sep_lower_m": None if sep is None else sep.min_lower_bound_m,
+            "stats": {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str))}}, res
+
+
+def baseline(problem, seed, nodes, max_wall_time_s):
+    from bcbs_ros.baseline import solve_collocation
+
+    r = solve_collocation(problem, nodes=nodes, seed=seed, max_wall_time_s=max_wall_time_s)
+    return {"status": r.status.value, "T_s": r.T_s, "solve_time_s": r.solve_time_s,
+            "setup_time_s": r.setup_time_s, "iterations": r.iterations,
+            "dense_min_sep_m": r.report.dense_min_separation_m, **r.stats}
+
+
+def slope(ns, ts):
+    ns, ts = np.asarray(ns, float), np.asarray(ts, float)
+    ok = np.isfinite(ts) & (ts > 0)
+    if ok.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(ns[ok]), np.log(ts[ok]), 1)[0])
+
+
+def profile_bcbs(problem, top=8):
+    prof = cProfile.Profile()
+    prof.enable()
+    solve(problem)
+    prof.disable()
+    st = pstats.Stats(prof, stream=io.StringIO())
+    total = sum(v[2] for v in st.stats.values())
+    by_module: dict = {}
+    for (fname, _line, func), (_cc, _nc, tt, _ct, _) in st.stats.items():
+        where = fname.split("site-packages/")[-1].split("/work/main/")[-1]
+        key = func if where == "~" else where  # C built-ins (SLSQP's Fortran) by name
+        by_module[key] = by_module.get(key, 0.0) + tt
+    rows = sorted(by_module.items(), key=lambda kv: -kv[1])[:top]
+    return total, [(name, tt, 100.0 * tt / total) for name, tt in rows]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", nargs="*", type=int, default=[3, 6, 10, 16, 24])
+    ap.add_argument("--degrees", nargs="*", type=int, default=[6, 8, 10, 12])
+    ap.add_argument("--nodes", nargs="*", type=int, default=[20, 30, 40, 50])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--baseline-max-n", type=int, default=24)
+    ap.add_argument("--baseline-max-wall-s", type=float, default=1800.0)
+    ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--no-profile", action="store_true")
+    ap.add_argument("--plot")
+    ap.add_argument("--json")
+    args = ap.parse_args(argv)
+    out = {"n": {}, "degree": {}, "nodes": {}}
+
+    print("\n### Against the number of UAVs (circle, R = 3 km, E_d = 300 m)\n")
+    print("| N | BCBS T (s) | BCBS time (s) | BCBS iterations | certificate (lower bound m) "
+          "| GPM T (s) | GPM IPOPT time (s) | GPM iterations | GPM variables / constraints / Jacobian nnz "
+          "| GPM eval / IPOPT-internal (s) | GPM dense min sep (m) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for n in args.n:
+        print(f"[N = {n}] BCBS ...", file=sys.stderr, flush=True)
+        problem = circle_problem(n)
+        b, res = bcbs(problem, args.repeats)
+        g = None
+        if not args.no_baseline and n <= args.baseline_max_n and res.success:
+            print(f"[N = {n}] baseline ...", file=sys.stderr, flush=True)
+            g = baseline(problem, res, 50, args.baseline_max_wall_s)
+        out["n"][n] = {"bcbs": b, "gpm": g}
+        gtxt = (f"{g['T_s']:.3f} ({g['status']}) | {g['solve_time_s']:.2f} | {g['iterations']} "
+                f"| {g['variables']} / {g['constraints']} / {g['jac_nnz']} "
+                f"| {g['function_eval_s']:.2f} / {g['ipopt_internal_s']:.2f} | {g['dense_min_sep_m']:.1f}"
+                if g else "- | - | - | - | - | -")
+        print(f"| {n} | {b['T_s']:.3f} ({b['status']}) | {b['time_s']:.3f} | {b['iterations']} "
+              f"| {b['certificate']} ({b['min_sep_lower_m']:.1f}) | {gtxt} |", flush=True)
+    ns = list(out["n"])
+    sb = slope(ns, [out["n"][n]["bcbs"]["time_s"] for n in ns])
+    sg = slope(ns, [out["n"][n]["gpm"]["solve_time_s"] if out["n"][n]["gpm"] else np.nan for n in ns])
+    print(f"\nGrowth: BCBS time ~ N^{sb:.2f}, baseline IPOPT time ~ N^{sg:.2f} (log-log least squares).")
+
+    base = load_scenario("case1")
+    print("\n### Case 1 against the Bezier degree (BCBS)\n")
+    print("| degree | T (s) | time (s) | iterations | certificate |")
+    print("|---|---|---|---|---|")
+    for d in args.degrees:
+        print(f"[degree {d}] BCBS ...", file=sys.stderr, flush=True)
+        b, _ = bcbs(base.with_changes(degree=d), args.repeats)
+        out["degree"][d] = b
+        print(f"| {d} | {b['T_s']:.3f} | {b['time_s']:.3f} | {b['iterations']} | {b['certificate']} |", flush=True)
+
+    if not args.no_baseline:
+        print("\n### Case 1 against the number of LG roots (baseline, seeded with BCBS n = 6)\n")
+        print("| K | T (s) | IPOPT time (s) | setup (s) | iterations | eval / internal (s) | dense min sep (m) |")
+        print("|---|---|---|---|---|---|---|")
+        seed = solve(base)
+        for K in args.nodes:
+            print(f"[K = {K}] baseline ...", file=sys.stderr, flush=True)
+            g = baseline(base, seed, K, args.baseline_max_wall_s)
+            out["nodes"][K] = g
+            print(f"| {K} | {g['T_s']:.3f} ({g['status']}) | {g['solve_time_s']:.2f} | {g['setup_time_s']:.2f} "
+                  f"| {g['iterations']} | {g['function_eval_s']:.2f} / {g['ipopt_internal_s']:.2f} "
+                  f"| {g['dense_min_sep_m']:.1f} |", flush=True)
+        ks = list(out["nodes"])
+        print(f"\nGrowth: baseline IPOPT time ~ K^{slope(ks, [out['nodes'][k]['solve_time_s'] for k in ks]):.2f}.")
+
+    if not args.no_profile:
+        for n in (3, max(args.n)):
+            total, rows = profile_bcbs(circle_problem(n))
+            print(f"\n### Where BCBS spends its time: one solve, N = {n} (cProfile, {total:.3f} s own time)\n")
+            print("| module or built-in | own time (s) | share |")
+            print("|---|---|---|")
+            for name, tt, share in rows:
+                print(f"| `{name}` | {tt:.3f} | {share:.0f} % |")
+
+    if args.plot:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(5.5, 4))
+        ax.loglog(ns, [out["n"][n]["bcbs"]["time_s"] for n in ns], "o-", label="BCBS (n = 6)")
+        gn = [n for n in ns if out["n"][n]["gpm"]]
+        if gn:
+            ax.loglog(gn, [out["n"][n]["gpm"]["solve_time_s"] for n in gn], "s-", label="GPM baseline (50 LG)")
+        ax.set_xlabel("number of UAVs N")
+        ax.set_ylabel("solve time (s)")
+        ax.set_xticks(ns)
+        ax.set_xticklabels([str(n) for n in ns])
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="upper left")
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=120)
+        print(f"\nplot: {args.plot}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(out, fh, indent=1, default=str)
+
+
+if __name__ == "__main__":
+    main()
