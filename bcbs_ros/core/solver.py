@@ -47,7 +47,10 @@ class SolverOptions:
     ftol : SLSQP's tolerance on the objective and constraint violation.
     time_tol_s : the objective is scaled so that SLSQP's ``ftol`` on it is this change of T, s.
     row_margin : rows are imposed as ``g >= row_margin`` (scaled units).
-    active_threshold : rows with scaled slack below it are in the working set.
+    active_threshold : path rows with scaled slack below it are in the working set.
+    separation_threshold : the same for separation rows (0.3: closer than 1.14 E_d). Wider
+        than the path band because a new degree of freedom that bends a path toward a
+        neighbour is invisible to SLSQP until a separation row sees it.
     separation_nodes : uniform tau of the separation rows before refinement.
     max_rounds : working-set / refinement rounds before giving up.
     max_iterations : SLSQP iterations per round.
@@ -61,18 +64,21 @@ class SolverOptions:
     time_tol_s: float = 2e-3
     row_margin: float = 1e-4
     active_threshold: float = 0.1
+    separation_threshold: float = 0.3
     separation_nodes: int = 200
     path_extra_nodes: int = 0
     max_rounds: int = 12
     max_iterations: int = 400
     warm_start_degree: int | None = 6
     precondition: bool = True
+    precondition_eps: float = 1e-3
     verify_samples: int = DEFAULT_SAMPLES
 
     def __post_init__(self):
         if self.initial_guess not in ("offset", "paper"):
             raise InvalidInputError("initial_guess", self.initial_guess, "must be 'offset' or 'paper'")
-        for name in ("ftol", "time_tol_s", "row_margin", "active_threshold"):
+        for name in ("ftol", "time_tol_s", "row_margin", "active_threshold", "separation_threshold",
+                     "precondition_eps"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(name, v, "must be a finite number > 0")
@@ -115,14 +121,18 @@ def _check_budget(budget_s):
     return float(budget_s)
 
 
-def _working_set(nlp: CooperativeNlp, rows: np.ndarray, threshold: float) -> np.ndarray:
-    """Flat indices of the rows SLSQP sees at a point whose rows are ``rows``: every row
-    with scaled slack below ``threshold``, except the constants fixed by the boundary.
+def _working_set(nlp: CooperativeNlp, rows: np.ndarray, opts: "SolverOptions") -> np.ndarray:
+    """Flat indices of the rows SLSQP sees at a point whose rows are ``rows``: every path
+    row with scaled slack below ``active_threshold``, every separation row below
+    ``separation_threshold``, except the constants fixed by the boundary.
 
     A band, not just the nearest rows: thinning it to the local minima of each row
-    (tried, see the README) let SLSQP cross the rows it did not see and cost more rounds.
+    (tried) let SLSQP cross the rows it did not see and cost more rounds.
     """
-    return np.flatnonzero((rows < threshold) & ~nlp.constant_rows)
+    keep = np.empty(rows.shape, dtype=bool)
+    keep[: nlp.n_path_rows] = rows[: nlp.n_path_rows] < opts.active_threshold
+    keep[nlp.n_path_rows :] = rows[nlp.n_path_rows :] < opts.separation_threshold
+    return np.flatnonzero(keep & ~nlp.constant_rows)
 
 
 def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: _Clock):
@@ -130,7 +140,7 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
     n = nlp.n_vars
     if opts.precondition and sel.size:
         J0 = nlp.jacobian(x_start, sel)
-        H = J0.T @ J0 + 1e-3 * np.eye(n)
+        H = J0.T @ J0 + opts.precondition_eps * np.eye(n)
         L = scipy.linalg.cholesky(H, lower=True)
         M = scipy.linalg.solve_triangular(L, np.eye(n), lower=True).T  # M = L^-T
     else:
@@ -204,7 +214,7 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
     sep_tau = np.linspace(0.0, 1.0, opts.separation_nodes)
     nlp = CooperativeNlp(problem, path_tau, sep_tau, T_ref=T0)
     x = nlp.pack(T0, x0_cps)
-    selected = _working_set(nlp, nlp.all_rows(x), opts.active_threshold)
+    selected = _working_set(nlp, nlp.all_rows(x), opts)
     iterations = 0
     report = None
     last = None
@@ -221,7 +231,7 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
             # Rows outside the working set were crossed. Add them (and those near them)
             # and restart from the last point that was feasible on every row: a point far
             # outside the feasible set is a poor start and may not even be finite.
-            grow = _working_set(nlp, rows, opts.active_threshold) if finite \
+            grow = _working_set(nlp, rows, opts) if finite \
                 else np.flatnonzero(violated & ~nlp.constant_rows)
             selected = np.union1d(selected, grow)
             if not finite or rows[~nlp.constant_rows].min() < -REVERT_VIOLATION:
@@ -232,7 +242,7 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
             stats["rounds"] = rnd + 1
             return nlp, x, last, iterations, report, rnd + 1
         nlp = CooperativeNlp(problem, grids[0], grids[1], T_ref=T0)
-        selected = _working_set(nlp, nlp.all_rows(x), opts.active_threshold)
+        selected = _working_set(nlp, nlp.all_rows(x), opts)
         stats["refinements"] = stats.get("refinements", 0) + 1
     stats["rounds"] = opts.max_rounds
     if report is None:
