@@ -220,6 +220,8 @@ ROW_NAMES = (
     "alpha_max", "alpha_min", "roll_pos", "roll_neg", "thrust_min", "thrust_max",
 )
 N_ROWS = len(ROW_NAMES)
+#: Rows 5-10 need the Newton solve for alpha; rows 0-4 are kinematic.
+FIRST_AERO_ROW = 5
 
 
 @dataclass(frozen=True)
@@ -266,19 +268,21 @@ class VehicleArrays:
         )
 
 
-def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True):
+def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True, aero: bool = True):
     """Scaled path-constraint rows and their gradients with respect to u and w.
 
     Rows (each >= 0 when satisfied, of order one; ``ROW_NAMES``):
     ``(v^2 - v_min^2)/v_max^2``, ``(v_max^2 - v^2)/v_max^2``, ``(a_max^2 - |w|^2)/a_max^2``,
-    ``u_z/v - sin(gamma_min)``, ``sin(gamma_max) - u_z/v``, ``(alpha_max -/+ alpha)/alpha_max``,
-    ``(tan(phi_max) c1 -/+ c2)/g`` (the smooth form of |phi| <= phi_max, defined also where
-    the lift vanishes), ``(F_T - F_min)/F_max``, ``(F_max - F_T)/F_max``.
+    ``u_z/v - sin(gamma_min)``, ``sin(gamma_max) - u_z/v`` (the kinematic rows 0-4), then
+    ``(alpha_max -/+ alpha)/alpha_max``, ``(tan(phi_max) c1 -/+ c2)/g`` (the smooth form of
+    |phi| <= phi_max, defined also where the lift vanishes), ``(F_T - F_min)/F_max``,
+    ``(F_max - F_T)/F_max`` (the aerodynamic rows 5-10).
 
     Parameters
     ----------
     u, w : ndarray (k, 3), velocity (m/s) and acceleration (m/s^2).
     va : parameters per row, arrays (k,).
+    aero : compute rows 5-10 (they need the Newton solve); if False they are NaN.
 
     Returns
     -------
@@ -286,10 +290,31 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True):
     """
     k = u.shape[0]
     ux, uy, uz = u[:, 0], u[:, 1], u[:, 2]
-    wx, wy = w[:, 0], w[:, 1]
-    hz = w[:, 2] + va.g
     v2 = np.einsum("ij,ij->i", u, u)
     v = np.sqrt(v2)
+    sz = uz / v
+    w2 = np.einsum("ij,ij->i", w, w)
+    G = np.full((k, N_ROWS), np.nan)
+    G[:, 0] = (v2 - va.vmin2) / va.vmax2
+    G[:, 1] = (va.vmax2 - v2) / va.vmax2
+    G[:, 2] = (va.amax2 - w2) / va.amax2
+    G[:, 3] = sz - va.sgmin
+    G[:, 4] = va.sgmax - sz
+    if with_gradient:
+        Gu = np.zeros((k, N_ROWS, 3))
+        Gw = np.zeros((k, N_ROWS, 3))
+        Gu[:, 0] = 2.0 * u / va.vmax2[:, None]
+        Gu[:, 1] = -Gu[:, 0]
+        Gw[:, 2] = -2.0 * w / va.amax2[:, None]
+        dsz_du = -(uz / v**3)[:, None] * u
+        dsz_du[:, 2] += 1.0 / v
+        Gu[:, 3] = dsz_du
+        Gu[:, 4] = -dsz_du
+    if not aero:
+        return (G, Gu, Gw) if with_gradient else G
+
+    wx, wy = w[:, 0], w[:, 1]
+    hz = w[:, 2] + va.g
     vh2 = ux * ux + uy * uy
     vh = np.sqrt(vh2)
     uh = ux * wx + uy * wy + uz * hz
@@ -304,18 +329,6 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True):
     Q = va.M * Qn
     cla, K = va.cla, va.K
     alpha, F, fa = solve_alpha(qS, P, Q, cla, va.cd0, K)
-    ta = np.tan(alpha)
-    ca = np.cos(alpha)
-    cdi = va.cd0 + K * cla**2 * alpha**2
-    sz = uz / v
-    w2 = np.einsum("ij,ij->i", w, w)
-
-    G = np.empty((k, N_ROWS))
-    G[:, 0] = (v2 - va.vmin2) / va.vmax2
-    G[:, 1] = (va.vmax2 - v2) / va.vmax2
-    G[:, 2] = (va.amax2 - w2) / va.amax2
-    G[:, 3] = sz - va.sgmin
-    G[:, 4] = va.sgmax - sz
     G[:, 5] = (va.amax - alpha) / va.amax
     G[:, 6] = (va.amax + alpha) / va.amax
     G[:, 7] = (va.tphi * c1 - c2) / va.g
@@ -325,6 +338,9 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True):
     if not with_gradient:
         return G
 
+    ta = np.tan(alpha)
+    ca = np.cos(alpha)
+    cdi = va.cd0 + K * cla**2 * alpha**2
     ez = np.zeros((k, 3))
     ez[:, 2] = 1.0
     h = w.copy()
@@ -332,7 +348,6 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True):
     uhor = u.copy()
     uhor[:, 2] = 0.0
     # First derivatives of the intermediate quantities, each (k, 3).
-    dsz_du = ez / v[:, None] - (uz / v**3)[:, None] * u
     dc2_du = np.stack((wy / vh - cross * ux / vh**3, -wx / vh - cross * uy / vh**3, np.zeros(k)), axis=1)
     dc2_dw = np.stack((-uy / vh, ux / vh, np.zeros(k)), axis=1)
     dN1_du = 2.0 * hz[:, None] * u - uz[:, None] * h - uh[:, None] * ez
@@ -356,13 +371,6 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True):
         + (F * ta)[:, None] * dal_du
     dF_dw = (dP_dw + dDa[:, None] * dal_dw) / ca[:, None] + (F * ta)[:, None] * dal_dw
 
-    Gu = np.zeros((k, N_ROWS, 3))
-    Gw = np.zeros((k, N_ROWS, 3))
-    Gu[:, 0] = 2.0 * u / va.vmax2[:, None]
-    Gu[:, 1] = -Gu[:, 0]
-    Gw[:, 2] = -2.0 * w / va.amax2[:, None]
-    Gu[:, 3] = dsz_du
-    Gu[:, 4] = -dsz_du
     Gu[:, 5] = -dal_du / va.amax[:, None]
     Gw[:, 5] = -dal_dw / va.amax[:, None]
     Gu[:, 6] = -Gu[:, 5]

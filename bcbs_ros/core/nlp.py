@@ -32,7 +32,7 @@ import numpy as np
 
 from . import bernstein
 from .boundary import fixed_points_affine
-from .dynamics import N_ROWS, VehicleArrays, path_rows
+from .dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows
 from .problem import Problem
 
 #: Length scale of the free control points in x, m. Mission geometry is kilometres.
@@ -210,7 +210,19 @@ class CooperativeNlp:
         if hit is None:
             c = self._cache
             idx = selection.node_flat
-            hit = path_rows(c["uf"][idx], c["wf"][idx], selection.vehicle_arrays(self))
+            va = selection.vehicle_arrays(self)
+            aero = selection.node_aero
+            if aero.all():
+                hit = path_rows(c["uf"][idx], c["wf"][idx], va)
+            else:
+                # Most working-set rows are speed rows along the cruise; the Newton solve
+                # for alpha runs only at the nodes whose aerodynamic rows are selected.
+                G, Gu, Gw = path_rows(c["uf"][idx], c["wf"][idx], va, aero=False)
+                if aero.any():
+                    a = np.flatnonzero(aero)
+                    Ga, Gua, Gwa = path_rows(c["uf"][idx[a]], c["wf"][idx[a]], va.take(a))
+                    G[a], Gu[a], Gw[a] = Ga, Gua, Gwa
+                hit = (G, Gu, Gw)
             self._path_cache[key] = hit
         return hit
 
@@ -311,6 +323,8 @@ class Selection:
         self.path_flat = self.path_uav * nlp.k + self.path_node
         # Distinct (uav, node) pairs the path rows need, and each row's place among them.
         self.node_flat, self.node_pos = np.unique(self.path_flat, return_inverse=True)
+        self.node_aero = np.zeros(self.node_flat.size, dtype=bool)
+        self.node_aero[self.node_pos[self.path_row >= FIRST_AERO_ROW]] = True
         self._va = None
         self.pair, self.sep_node = np.unravel_index(sep_index, (max(len(nlp.pairs), 1), nlp.ks))
         self.n_path, self.n_sep = path_index.size, sep_index.size

@@ -24,6 +24,7 @@ import numpy as np
 
 from . import bernstein
 from .dynamics import invert
+from .errors import InvalidInputError
 from .problem import Problem
 from .result import ConstraintCheck, SeparationCertificate, VerificationReport
 
@@ -196,8 +197,11 @@ def verify(problem: Problem, T: float, control_points, *, samples: int = DEFAULT
     VerificationReport; ``ok`` only if every margin >= -VERIFY_RTOL * scale and the
     separation is certified.
     """
-    if not (math.isfinite(T) and T > 0):
-        raise ValueError(f"T = {T!r}: must be finite and > 0")
+    if not (isinstance(T, (int, float, np.floating)) and math.isfinite(T) and T > 0):
+        raise InvalidInputError("T", T, "must be a finite number of seconds > 0")
+    if len(control_points) != len(problem.uavs):
+        raise InvalidInputError("control_points", len(control_points),
+                                f"need one (n+1, 3) array per UAV ({len(problem.uavs)})")
     tau, margins, limits, scales = dense_margins(problem, T, control_points, samples)
     ok = True
     checks = []
