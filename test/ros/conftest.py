@@ -36,11 +36,19 @@ STOP_TIMEOUT_S = 15.0
 _LOCK_DIR = pathlib.Path("/tmp/bcbs_ros_test_domains")
 
 
+_used = [0]
+
+
 @contextlib.contextmanager
 def _domain_lock():
-    """Hold an flock on a free domain id for the duration; released if we die."""
+    """Hold an flock on a free domain id for the duration; released if we die.
+
+    Successive tests of one run take different ids, so that no late DDS announcement of
+    a node stopped by the previous test shows up in the next test's graph.
+    """
     _LOCK_DIR.mkdir(exist_ok=True)
-    start = os.getpid() % len(DOMAIN_IDS)
+    _used[0] += 1
+    start = (os.getpid() + 13 * _used[0]) % len(DOMAIN_IDS)
     ids = list(DOMAIN_IDS)
     for domain in ids[start:] + ids[:start]:
         f = open(_LOCK_DIR / f"{domain}.lock", "w")

@@ -179,7 +179,7 @@ class Recorder:
         return float(np.linalg.norm(first.position_m - p_before))
 
 
-def set_parameter(probe, node_name, name, value, timeout=10.0):
+def set_parameter(probe, node_name, name, value, timeout=30.0):
     """Set one parameter of another node through its set_parameters service."""
     client = probe.node.create_client(SetParameters, f"/{node_name}/set_parameters")
     probe.wait_for(lambda: client.service_is_ready(), timeout, f"/{node_name}/set_parameters")
