@@ -5,7 +5,10 @@ import numpy as np
 import pytest
 from ros_fleet import SPEEDUP, Recorder, case1, fleet, goals_of, set_parameter
 
+from visualization_msgs.msg import Marker, MarkerArray
+
 from bcbs_ros.core.solver import solve
+from bcbs_ros.ros import qos
 
 #: Wall seconds allowed per sim second beyond the nominal speed-up (a loaded 2-core CI).
 SLACK = 4.0
@@ -26,6 +29,7 @@ def test_case1_closed_loop_arrives_together_separated_and_tracked(launch, probe)
     problem = case1()
     ids = [u.id for u in problem.uavs]
     rec = Recorder(probe, ids)
+    markers_seen = probe.record("/fleet/plan_markers", MarkerArray, qos.MARKERS)
     # Real time until the plan is out (a 1 s start delay), then SPEEDUP: the plan starts
     # about a second of straight flight from the Table 1 states.
     with fleet(launch, problem, speedup=1.0, planner_params={"start_delay_s": 1.0}) as procs:
@@ -43,6 +47,14 @@ def test_case1_closed_loop_arrives_together_separated_and_tracked(launch, probe)
         assert status[0] == 0, status
         plan = probe.wait_for(lambda: rec.plans, 30.0, "the plan")[-1]
         set_parameter(probe, "sim_clock", "speedup", SPEEDUP)
+        kv = status[2]
+        assert kv["plan_stamp"] == f"{plan.stamp_ns * 1e-9:.9f}"
+        assert float(kv["T_s"]) == pytest.approx(plan.duration_s, abs=1e-3)
+        assert float(kv["certified_min_separation_m"]) >= problem.separation_m
+        assert float(kv["solve_time_ms"]) > 0 and int(kv["iterations"]) > 0
+        markers = probe.wait_for(lambda: markers_seen, 30.0, "plan markers")[-1]
+        assert [m.type for m in markers.markers] == [Marker.LINE_STRIP] * 3
+        assert [m.text for m in markers.markers] == ids
         t0, T = plan.stamp_ns, plan.duration_s
         # Until t0 the UAVs hold straight flight: the plan is the paper's case 1 from the
         # Table 1 states carried along their headings to t0.
