@@ -311,8 +311,8 @@ class Planner(Node):
         g = goal.flight_path_angle_rad
         if not vehicle.gamma_min_rad <= g <= vehicle.gamma_max_rad:
             raise InvalidInputError(field, f"{math.degrees(g):.2f} deg",
-                                    f"goal flight-path angle of {uid} outside [{math.degrees(vehicle.gamma_min_rad):g}, "
-                                    f"{math.degrees(vehicle.gamma_max_rad):g}] deg")
+                                    f"goal flight-path angle of {uid} outside "
+                                    f"[{math.degrees(vehicle.gamma_min_rad):g}, {math.degrees(vehicle.gamma_max_rad):g}] deg")
 
 
 def main(args=None):

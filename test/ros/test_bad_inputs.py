@@ -3,7 +3,6 @@ published, the plan in force kept, and the planner answers the next valid trigge
 import math
 
 import numpy as np
-import pytest
 from ros_fleet import Recorder, case1, fleet, goals_of
 
 from bcbs_ros.ros import codec
