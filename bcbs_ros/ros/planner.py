@@ -310,9 +310,9 @@ class Planner(Node):
                                     f"goal speed of {uid} outside [{vehicle.v_min_mps:g}, {vehicle.v_max_mps:g}] m/s")
         g = goal.flight_path_angle_rad
         if not vehicle.gamma_min_rad <= g <= vehicle.gamma_max_rad:
+            lo, hi = math.degrees(vehicle.gamma_min_rad), math.degrees(vehicle.gamma_max_rad)
             raise InvalidInputError(field, f"{math.degrees(g):.2f} deg",
-                                    f"goal flight-path angle of {uid} outside "
-                                    f"[{math.degrees(vehicle.gamma_min_rad):g}, {math.degrees(vehicle.gamma_max_rad):g}] deg")
+                                    f"goal flight-path angle of {uid} outside [{lo:g}, {hi:g}] deg")
 
 
 def main(args=None):
