@@ -9,7 +9,8 @@ monotonic clock:
   ``plan_accepted`` for the new plan on /diagnostics (so it includes one extra DDS hop
   back to this process, well under a millisecond locally),
 - ``to bench``: trigger published -> the plan itself received here,
-- ``solve``: the planner's own ``solve_time_ms`` (prediction, Problem, solve, verification).
+- ``handling``: the planner's ``handling_ms``, trigger arrival -> plan published,
+- ``solve``: the planner's own ``solve_time_ms`` (solve and verification).
 
 Prints medians (and min / max) after one warm-up trigger.
 
@@ -133,7 +134,7 @@ def main(argv=None) -> int:
             wait(lambda: len(accepted.get(stamp, {})) == len(ids) and stamp in plans, 30.0, f"followers {seq}")
             if seq > 1:  # the first is a warm-up
                 rows.append(((max(accepted[stamp].values()) - t_pub) * 1e-6, (plans[stamp] - t_pub) * 1e-6,
-                             float(kv["solve_time_ms"])))
+                             float(kv["handling_ms"]), float(kv["solve_time_ms"])))
             time.sleep(args.gap)
     finally:
         ex.shutdown(timeout_sec=1.0)
@@ -143,12 +144,13 @@ def main(argv=None) -> int:
     if not rows:
         print("no successful replans")
         return 1
-    lat, bench, solve = (np.array(c) for c in zip(*rows))
+    lat, bench, handling, solve = (np.array(c) for c in zip(*rows))
     print(f"case 1, 3 UAVs, {len(rows)} replans over real DDS (after one warm-up), ms:")
     print("| measure | median | min | max |")
     print("|---|---|---|---|")
     for name, a in (("trigger -> every follower accepted the plan", lat),
                     ("trigger -> plan received by another node", bench),
+                    ("planner: trigger arrival -> plan published", handling),
                     ("planner solve_time_ms (solve incl. verification)", solve),
                     ("latency minus solve (transport, decode, executors)", lat - solve)):
         print(f"| {name} | {statistics.median(a):.1f} | {a.min():.1f} | {a.max():.1f} |")

@@ -21,7 +21,8 @@ published, or ERROR with a message naming the problem (bad trigger field, unknow
 missing or stale odometry, unreachable goal, failed solve, late solve); the plan in
 force then stays. Key-values: ``event``, ``trigger``, ``solve_time_ms``, ``T_s``,
 ``certified_min_separation_m``, ``iterations``, ``plan_stamp`` (epoch of the plan in
-force, s), ``uav_ids``. A heartbeat status (``event`` = ``heartbeat``, with
+force, s), ``uav_ids``, and for a published plan ``handling_ms`` (wall time from the
+trigger's arrival to the plan's publication). A heartbeat status (``event`` = ``heartbeat``, with
 ``fresh_odometry``: the ids whose odometry is younger than ``max_odom_age_s``) goes out
 once a wall second, also while a solve runs.
 
@@ -32,6 +33,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -87,6 +89,7 @@ class _Request:
     """A validated trigger waiting for the worker."""
 
     def __init__(self, seq, trigger, now_ns, t0_ns, odometry, values):
+        self.received = time.monotonic()
         self.seq = seq
         self.trigger = trigger
         self.now_ns = now_ns
@@ -293,6 +296,7 @@ class Planner(Node):
             return
         plan = codec.make_plan(req.t0_ns, trig.uav_ids, result.control_points, result.T_s)
         self._pub_plan.publish(codec.plan_to_msg(plan))
+        stats["handling_ms"] = f"{(time.monotonic() - req.received) * 1e3:.1f}"
         self._pub_markers.publish(codec.plan_markers(plan))
         with self._lock:
             for uid in plan.uav_ids:
