@@ -13,7 +13,8 @@
 5. Verification (:mod:`bcbs_ros.core.verify`) on a dense grid and the separation
    certificate. Where it finds a violation between nodes, that tau joins the grids and
    the loop goes on. Only a verified plan is a success.
-6. Degree above ``warm_start_degree``: solve at that degree first, elevate, solve again.
+6. Degree above 6: solve at 6 first (then 10, 16 on the way to a higher degree),
+   elevate, solve again: each step starts from a plan already near its optimum.
 """
 from __future__ import annotations
 
@@ -44,6 +45,8 @@ class SolverOptions:
     Attributes
     ----------
     initial_guess : ``"offset"`` (default) or ``"paper"`` (Eq. (21)-(24)).
+    fallback_guesses : starts tried in turn when a start gives no verified plan (within
+        the budget); ``()`` for none.
     ftol : SLSQP's tolerance on the objective and constraint violation.
     time_tol_s : the objective is scaled so that SLSQP's ``ftol`` on it is this change of T, s.
     row_margin : rows are imposed as ``g >= row_margin`` (scaled units).
@@ -54,12 +57,13 @@ class SolverOptions:
     separation_nodes : uniform tau of the separation rows before refinement.
     max_rounds : working-set / refinement rounds before giving up.
     max_iterations : SLSQP iterations per round.
-    warm_start_degree : solve at this degree first when a UAV's degree is higher (None: off).
+    warm_start_degrees : degrees solved first, in order, when a UAV's degree is higher (empty: off).
     precondition : use the starting-curvature change of variables.
     verify_samples : dense grid of the final check, per UAV.
     """
 
     initial_guess: str = "offset"
+    fallback_guesses: tuple = ("paper",)
     ftol: float = 1e-5
     time_tol_s: float = 2e-3
     row_margin: float = 1e-4
@@ -69,7 +73,7 @@ class SolverOptions:
     path_extra_nodes: int = 0
     max_rounds: int = 12
     max_iterations: int = 400
-    warm_start_degree: int | None = 6
+    warm_start_degrees: tuple = (6, 10, 16)
     precondition: bool = True
     precondition_eps: float = 1e-3
     verify_samples: int = DEFAULT_SAMPLES
@@ -77,6 +81,10 @@ class SolverOptions:
     def __post_init__(self):
         if self.initial_guess not in ("offset", "paper"):
             raise InvalidInputError("initial_guess", self.initial_guess, "must be 'offset' or 'paper'")
+        for g in self.fallback_guesses:
+            if g not in ("offset", "paper"):
+                raise InvalidInputError("fallback_guesses", self.fallback_guesses,
+                                        "each must be 'offset' or 'paper'")
         for name in ("ftol", "time_tol_s", "row_margin", "active_threshold", "separation_threshold",
                      "precondition_eps"):
             v = getattr(self, name)
@@ -267,6 +275,38 @@ def _failure_message(report, last):
     return "; ".join(parts) or "no feasible plan found"
 
 
+def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, stats: dict):
+    """One full solve from the start ``method``: the degree chain, then the target degree.
+
+    Returns (nlp, x, last SLSQP result, iterations, report).
+    """
+    iterations = 0
+    T0, cps0 = initial_guess(problem, method=method)
+    top = max(max(u.degree) for u in problem.uavs)
+    chain = [d for d in opts.warm_start_degrees if d < top]
+    warm_its = []
+    for i, d in enumerate(chain):
+        low = replace(problem, uavs=tuple(replace(u, degree=tuple(min(k, d) for k in u.degree))
+                                          for u in problem.uavs))
+        if i == 0:
+            T0, cps0 = initial_guess(low, method=method)
+        nlp_l, x_l, _, it_l, _, _ = _solve_fixed_degree(low, cps0, T0, opts, clock, {})
+        iterations += it_l
+        warm_its.append(it_l)
+        if not np.all(np.isfinite(x_l)):
+            T0, cps0 = initial_guess(problem, method=method)
+            break
+        # Elevation keeps the curve: the next degree starts where this one ended.
+        T0 = nlp_l.T_of(x_l)
+        nxt = chain[i + 1] if i + 1 < len(chain) else top
+        cps0 = [[bernstein.elevate(axis, min(u.degree[a], nxt))[:, 0] for a, axis in enumerate(axes)]
+                for axes, u in zip(nlp_l.axis_control_points(x_l), problem.uavs)]
+    if warm_its:
+        stats["warm_start_iterations"] = warm_its
+    nlp, x, last, it, report, _ = _solve_fixed_degree(problem, cps0, T0, opts, clock, stats)
+    return nlp, x, last, iterations + it, report
+
+
 def solve(problem: Problem, *, budget_s: float | None = None,
           options: SolverOptions | None = None) -> PlanResult:
     """Minimum-time cooperative trajectories for ``problem``, verified.
@@ -295,23 +335,17 @@ def solve(problem: Problem, *, budget_s: float | None = None,
     stats: dict = {}
     iterations = 0
     nlp = x = last = report = None
+    methods = [opts.initial_guess] + [m for m in opts.fallback_guesses if m != opts.initial_guess]
     try:
-        target = problem
-        T0, cps0 = initial_guess(problem, method=opts.initial_guess)
-        wsd = opts.warm_start_degree
-        if wsd is not None and any(max(u.degree) > wsd for u in problem.uavs):
-            low = replace(problem, uavs=tuple(replace(u, degree=tuple(min(d, wsd) for d in u.degree))
-                                              for u in problem.uavs))
-            T0l, cps0l = initial_guess(low, method=opts.initial_guess)
-            nlp_l, x_l, last_l, it_l, rep_l, _ = _solve_fixed_degree(low, cps0l, T0l, opts, clock, {})
-            iterations += it_l
-            stats["warm_start_iterations"] = it_l
-            if np.all(np.isfinite(x_l)):
-                T0 = nlp_l.T_of(x_l)
-                cps0 = [[bernstein.elevate(axis, u.degree[a])[:, 0] for a, axis in enumerate(axes)]
-                        for axes, u in zip(nlp_l.axis_control_points(x_l), problem.uavs)]
-        nlp, x, last, it, report, rounds = _solve_fixed_degree(target, cps0, T0, opts, clock, stats)
-        iterations += it
+        for attempt, method in enumerate(methods):
+            nlp, x, last, it, report = _attempt(problem, method, opts, clock, stats)
+            iterations += it
+            if report is not None and report.ok:
+                break
+            if attempt + 1 < len(methods):
+                _log.info("start %r gave no verified plan (%s); trying %r", method,
+                          _failure_message(report, last), methods[attempt + 1])
+                stats["restarts"] = attempt + 1
     except _BudgetExceeded:
         elapsed = clock.elapsed()
         cps = tuple(nlp.control_points(x)) if nlp is not None and x is not None else ()
