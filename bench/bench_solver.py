@@ -20,18 +20,23 @@ import time
 
 import bcbs_ros  # noqa: F401  (sets the BLAS thread default before numpy loads)
 from bcbs_ros.core.scenario import circle_problem, load_scenario
-from bcbs_ros.core.solver import solve
+from bcbs_ros.core.solver import SolverOptions, solve
+
+DEFAULT = SolverOptions()
 
 
 def problems(quick: bool):
+    """(name, problem, options) in table order."""
     case1 = load_scenario("case1")
-    yield "case1 n=6 m=100", case1
+    yield "case1 n=6 m=100", case1, DEFAULT
+    # The start that measured best (default) against the paper's Eq. (21)-(24).
+    yield "case1 paper start", case1, SolverOptions(initial_guess="paper", fallback_guesses=())
     for n in (10, 16, 20):
         if quick and n > 10:
             continue
-        yield f"case1 n={n}", case1.with_changes(degree=n)
+        yield f"case1 n={n}", case1.with_changes(degree=n), DEFAULT
     for N in (3, 6, 10):
-        yield f"circle N={N}", circle_problem(N)
+        yield f"circle N={N}", circle_problem(N), DEFAULT
 
 
 def machine() -> str:
@@ -65,14 +70,14 @@ def main(argv=None) -> int:
     print(header)
     print("-" * len(header))
     worst = 0
-    for name, problem in problems(args.quick):
+    for name, problem, options in problems(args.quick):
         if args.only and not any(s in name for s in args.only.split(",")):
             continue
-        solve(problem)  # warm-up: imports, caches
+        solve(problem, options=options)  # warm-up: imports, caches
         walls, cpus = [], []
         for _ in range(args.runs):
             c0 = time.process_time()
-            r = solve(problem)
+            r = solve(problem, options=options)
             cpus.append(time.process_time() - c0)
             walls.append(r.solve_time_s)
         sep = r.report.separation.min_lower_bound_m if r.report else float("nan")
