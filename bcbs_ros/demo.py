@@ -12,8 +12,9 @@ triggers and watches:
    plot of the flown trajectories against the plans (``OUT/demo_case1.png``), a summary
    (``OUT/demo_summary.json``) and every node's log (``OUT/logs/``).
 
-Sim time runs at real speed while a plan is being solved (so solve time costs little sim
-time on a loaded machine) and at ``--speedup`` otherwise.
+Sim time runs at real speed while the first plan is solved and at x0.05 during the
+reallocation's solve (so a slow solve on a loaded machine costs little sim time and the
+1 s start delay holds), and at ``--speedup`` otherwise.
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ import time
 
 import numpy as np
 
-SLOW = 0.2  # sim speed while a replan is being solved (see module docstring)
+SLOW = 0.05  # sim speed while a replan is being solved: 1 s start delay = 20 wall seconds
 
 
 def _ros_args(params: dict) -> list:

@@ -93,15 +93,14 @@ def test_mid_flight_reallocation_swaps_goals_without_a_jump(launch, probe):
         set_parameter(probe, "sim_clock", "speedup", SPEEDUP)
         first = probe.wait_for(lambda: rec.plans, 30.0, "the first plan")[-1]
         # At t = 60 s into the first plan, uav2 and uav3 swap goals (uav1 keeps its own).
-        # (Swapping uav1 with either other fails to converge from many t in 56-67 s:
-        # a solver limitation reported to the solver issue, not a node behaviour.)
         rec.wait_sim_time(first.stamp_ns + 60_000_000_000, _wall(80.0))
         swapped_p, swapped_v = positions.copy(), velocities.copy()
         swapped_p[[1, 2]], swapped_v[[1, 2]] = positions[[2, 1]], velocities[[2, 1]]
-        # This replan takes ~0.35 s alone but seconds while eight nodes run at x10 on two
-        # loaded cores: slow sim time to x0.1 until the plan is out (the fleet keeps
-        # flying; replan latency is measured by bench/bench_replan_latency.py).
-        set_parameter(probe, "sim_clock", "speedup", 0.1)
+        # Swap replans measured 0.2-2.5 s alone (one 7.3 s) on this loaded machine, more
+        # while eight nodes run beside the solver: slow sim time to x0.05 until the plan is
+        # out, so the 1 s start delay is 20 wall seconds (the fleet keeps flying; replan
+        # latency is measured by bench/bench_replan_latency.py).
+        set_parameter(probe, "sim_clock", "speedup", 0.05)
         rec.trigger(ids, swapped_p, swapped_v)
         status = rec.wait_answer(2)
         assert status[0] == 0, status
