@@ -101,7 +101,7 @@ def head_on_result(K=4, offset_m=100.0, speed=30.0, T=200.0):
 
 def test_verification_finds_the_crossing_between_nodes():
     problem, result = head_on_result()
-    rep = col.verify_collocation(result, problem, samples=4001)
+    rep = col.verify_collocation(result, problem, samples=4001, integrate=False)
     nodes = result.trajectories[0].node_times_s
     expected_node_min = np.min(np.hypot(2 * 30.0 * np.abs(nodes - 100.0), 100.0))
     assert rep.node_min_separation_m == pytest.approx(expected_node_min, rel=1e-9)
@@ -120,7 +120,7 @@ def test_verification_finds_the_crossing_between_nodes():
 
 def test_verification_of_steady_flight_is_clean():
     problem, result = head_on_result()
-    rep = col.verify_collocation(result, problem, samples=2000)
+    rep = col.verify_collocation(result, problem, samples=2000, integration_steps=400)
     # Straight, level, constant speed with trim controls: Eq. (1) holds everywhere.
     assert rep.max_position_defect_mps < 1e-9
     assert max(rep.max_state_defect.values()) < 1e-9
@@ -199,10 +199,19 @@ def test_dynamics_hold_at_the_roots_and_the_ends_match(straight_solution):
     assert accel <= u.vehicle.a_max_mps2 + 1e-6
 
 
-def test_two_uavs_share_T_and_are_separated_at_the_roots():
+def head_on_problem():
+    """Two UAVs head-on at the same altitude, 3 km apart."""
+    return circle_problem(2, radius_m=1500.0, start_alt_m=1000.0, goal_alt_m=1000.0)
+
+
+@pytest.fixture(scope="module")
+def head_on_solution():
     pytest.importorskip("casadi")
-    problem = circle_problem(2, radius_m=1500.0, start_alt_m=1000.0, goal_alt_m=1000.0)
-    r = col.solve_collocation(problem, nodes=20)
+    return col.solve_collocation(head_on_problem(), nodes=20)
+
+
+def test_two_uavs_share_T_and_are_separated_at_the_roots(head_on_solution):
+    problem, r = head_on_problem(), head_on_solution
     assert r.status.solved
     for u, tr in zip(problem.uavs, r.trajectories):
         assert tr.T_s == r.T_s
@@ -235,3 +244,27 @@ def test_bcbs_seed_inverts_the_curve_and_converges_to_the_same_optimum(straight_
     r = col.solve_collocation(problem, nodes=20, seed=([P], T), verify=False)
     assert r.seed == "bcbs"
     assert r.T_s == pytest.approx(straight_solution.T_s, rel=1e-6)
+
+
+def test_refinement_separates_between_roots_at_a_small_cost_in_T(head_on_solution):
+    problem = head_on_problem()
+    coarse = head_on_solution
+    # 20 roots leave the head-on pass well inside E_d between two of them.
+    assert coarse.report.dense_min_separation_m < problem.separation_m - 50.0
+    assert coarse.report.separation_violations
+    r = col.solve_collocation_refined(problem, nodes=20)
+    assert r.status.solved and r.report.separated
+    assert r.report.dense_min_separation_m >= problem.separation_m - col.SEPARATION_TOL_M
+    assert r.separation_points > 0 and r.stats["rounds"] >= 2
+    # More separation rows cannot make the optimum faster.
+    assert r.T_s >= coarse.T_s - 1e-6
+    assert r.T_s < 1.05 * coarse.T_s
+
+
+def test_refinement_refuses_bad_arguments():
+    with pytest.raises(InvalidInputError) as err:
+        col.solve_collocation_refined(head_on_problem(), rounds=0)
+    assert err.value.field == "rounds"
+    with pytest.raises(InvalidInputError) as err:
+        col.solve_collocation_refined(head_on_problem(), max_iters=5)
+    assert err.value.field == "limits"

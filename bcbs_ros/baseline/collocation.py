@@ -21,7 +21,12 @@ pseudospectral method (GPM) with 50 LG points, so this is the same transcription
 
 That last point is the weakness :func:`verify_collocation` measures: like the paper's
 node-only separation in BCBS (ERRATA item 11), nothing keeps the interpolated solution
-feasible between nodes.
+feasible between nodes, and two UAVs crossing at 60 m/s pass well inside E_d between
+two roots. ``separation_points`` / ``separation_tau`` impose the separation on the state
+polynomial at further times (rows linear in the support values, via
+:func:`lagrange_matrix`), and :func:`solve_collocation_refined` adds such points where the
+dense check finds a violation until the dense separation holds: the reference optimum of
+a plan that is actually separated.
 
 Scaling (IPOPT sees O(1) numbers): positions in km, speed in units of 10 m/s, thrust in
 units of 10 N, T in units of 100 s; angles in rad.
@@ -38,7 +43,6 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.polynomial import legendre
-from scipy.integrate import solve_ivp
 
 from bcbs_ros.core import bernstein, dynamics
 from bcbs_ros.core.errors import InvalidInputError
@@ -689,25 +693,35 @@ WARM_START_IPOPT_OPTIONS = {"mu_init": 1e-5, "bound_push": 1e-8, "bound_frac": 1
 
 
 def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
-                              **kwargs) -> CollocationResult:
+                              nodes: int = DEFAULT_COLLOCATION_NODES, separation_points: int = 0,
+                              dense_samples: int = DEFAULT_DENSE_SAMPLES,
+                              ipopt_options: dict | None = None, **limits) -> CollocationResult:
     """Collocation made separated between nodes: solve, check densely, add points, repeat.
 
     After each solve, every interval where the dense separation falls below E_d adds its
     minimum and both ends as separation points (``separation_tau``), and IPOPT starts
     again from the last solution. Stops when the dense separation holds or after
-    ``rounds`` solves.
+    ``rounds`` solves. ``limits``: ``max_iter``, ``max_wall_time_s``, ``tol`` of
+    :func:`solve_collocation` (per round).
 
     Returns
     -------
-    The last CollocationResult; ``solve_time_s`` and ``iterations`` are summed over the
-    rounds, ``stats["rounds"]`` is their number.
+    The last CollocationResult; ``solve_time_s``, ``setup_time_s`` and ``iterations`` are
+    summed over the rounds, ``stats["rounds"]`` is their number. Its report has
+    ``separated`` False if the rounds ran out first.
     """
-    kwargs.pop("separation_tau", None)
+    if isinstance(rounds, bool) or not isinstance(rounds, (int, np.integer)) or not 1 <= rounds <= 50:
+        raise InvalidInputError("rounds", rounds, "must be an integer in [1, 50]")
+    unknown = set(limits) - {"max_iter", "max_wall_time_s", "tol"}
+    if unknown:
+        raise InvalidInputError("limits", sorted(unknown), "unknown keyword(s)")
+    user_options = dict(ipopt_options or {})
+    kwargs = dict(limits, nodes=nodes, separation_points=separation_points)
+    samples = dense_samples
     tau_extra = np.zeros(0)
     solve_time = setup_time = 0.0
     iterations = 0
     result = None
-    user_options = dict(kwargs.pop("ipopt_options", None) or {})
     for r in range(int(rounds)):
         options = dict(user_options)
         if result is not None:
@@ -716,7 +730,9 @@ def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
             options = {**WARM_START_IPOPT_OPTIONS, **user_options}
         result = solve_collocation(problem, seed=seed if result is None else result,
                                    separation_tau=tau_extra if tau_extra.size else None,
-                                   verify=True, ipopt_options=options, **kwargs)
+                                   verify=False, ipopt_options=options, **kwargs)
+        result = replace(result, report=verify_collocation(result, problem, samples=samples,
+                                                           integrate=False))
         solve_time += result.solve_time_s
         setup_time += result.setup_time_s
         iterations += result.iterations
@@ -726,8 +742,10 @@ def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
         tau_extra = np.unique(np.concatenate((tau_extra, np.asarray(new) / result.T_s)))
         tau_extra = tau_extra[(tau_extra > 0.0) & (tau_extra < 1.0)]
     stats = dict(result.stats, rounds=r + 1)
+    # The open-loop integration only for the answer (it costs more than a small solve).
     return replace(result, solve_time_s=solve_time, setup_time_s=setup_time,
-                   iterations=iterations, stats=stats)
+                   iterations=iterations, stats=stats,
+                   report=verify_collocation(result, problem, samples=samples))
 
 
 def _time_split(ca, stats: dict, solve_time: float, nlp: dict) -> dict:
@@ -822,20 +840,42 @@ def _separation(problem, result, t, kin):
 SEPARATION_TOL_M = 1e-3
 
 
-def _integrate_end_error(problem, result) -> float:
-    """Open-loop Eq. (1) with the interpolated controls from the start state: end error, m."""
+#: RK4 steps of the open-loop check. For case 1 (K = 30 and 50) 4000 steps put the end
+#: error within 0.05 m of its 32000-step value; the figure is a diagnostic of tens of
+#: metres, not a precise number (the open-loop flight amplifies every difference).
+INTEGRATION_STEPS = 4000
+
+
+def _integrate_end_error(problem, result, steps: int = INTEGRATION_STEPS) -> float:
+    """Open-loop Eq. (1) with the interpolated controls from the start state: end error, m.
+
+    Classical RK4 on a fixed grid, so that the controls at every stage time are evaluated
+    in one vectorised call before the loop; UAVs with the same vehicle step together.
+    """
+    h = result.T_s / steps
+    stage_t = np.arange(2 * steps + 1) * (0.5 * h)  # t_k and the midpoints
+    groups: dict = {}
+    for k, u in enumerate(problem.uavs):
+        groups.setdefault(u.vehicle, []).append(k)
     worst = 0.0
-    for u, tr in zip(problem.uavs, result.trajectories):
-        def rhs(t, x, tr=tr, veh=u.vehicle):
-            thrust, alpha, phi = tr.control(t)[0]
-            return dynamics.point_mass_rhs(x, thrust, alpha, phi, veh)
-        sol = solve_ivp(rhs, (0.0, tr.T_s), tr.states[0], rtol=1e-9, atol=1e-6, method="DOP853")
-        worst = max(worst, float(np.linalg.norm(sol.y[:3, -1] - u.goal.position)))
+    for veh, members in groups.items():
+        U = np.stack([result.trajectories[k].control(stage_t) for k in members], axis=2)  # (2s+1, 3, g)
+        x = np.stack([result.trajectories[k].states[0] for k in members], axis=1)  # (6, g)
+        for q in range(steps):
+            a, b, c = U[2 * q], U[2 * q + 1], U[2 * q + 2]
+            k1 = dynamics.point_mass_rhs(x, *a, veh)
+            k2 = dynamics.point_mass_rhs(x + 0.5 * h * k1, *b, veh)
+            k3 = dynamics.point_mass_rhs(x + 0.5 * h * k2, *b, veh)
+            k4 = dynamics.point_mass_rhs(x + h * k3, *c, veh)
+            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        goals = np.stack([problem.uavs[k].goal.position for k in members], axis=1)
+        worst = max(worst, float(np.max(np.linalg.norm(x[:3] - goals, axis=0))))
     return worst
 
 
 def verify_collocation(result: CollocationResult, problem: Problem, *,
-                       samples: int = DEFAULT_DENSE_SAMPLES, integrate: bool = True) -> CollocationReport:
+                       samples: int = DEFAULT_DENSE_SAMPLES, integrate: bool = True,
+                       integration_steps: int = INTEGRATION_STEPS) -> CollocationReport:
     """Judge a collocation solution between its nodes (the treatment BCBS gets).
 
     On ``samples`` uniformly spaced t in [0, T]: every limit of Eq. (6) on the state and
@@ -847,6 +887,8 @@ def verify_collocation(result: CollocationResult, problem: Problem, *,
     error of integrating Eq. (1) open loop with the interpolated controls.
 
     Constraint names and tolerances are those of :mod:`bcbs_ros.core.verify`.
+    ``integrate=False`` skips the integration (``integration_end_error_m`` is nan);
+    ``integration_steps`` is its number of RK4 steps.
     """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2000:
         raise InvalidInputError("samples", samples, "must be an integer >= 2000")
@@ -879,4 +921,5 @@ def verify_collocation(result: CollocationResult, problem: Problem, *,
         separation_violations=sep[5], max_position_defect_mps=pos_defect,
         max_state_defect=dict(zip(("x_mps", "y_mps", "z_mps", "v_mps2", "gamma_radps", "psi_radps"),
                                   map(float, state_defect))),
-        integration_end_error_m=_integrate_end_error(problem, result) if integrate else float("nan"))
+        integration_end_error_m=_integrate_end_error(problem, result, integration_steps)
+        if integrate else float("nan"))
