@@ -153,6 +153,9 @@ class Follower(Node):
         except BcbsError as exc:
             self._refuse(str(exc))
             return
+        except Exception as exc:  # a hostile message must not take the follower down
+            self._refuse(f"unreadable ({exc!r})")
+            return
         if self.uav_id not in plan.uav_ids:
             return
         newest = self._pending or self._current

@@ -195,6 +195,10 @@ class Planner(Node):
         except BcbsError as exc:
             self._diag(ERROR, "trigger_refused", f"trigger {seq} refused: {exc}; plan in force kept", seq)
             return
+        except Exception as exc:  # a hostile message must not take the planner down
+            self._diag(ERROR, "trigger_refused", f"trigger {seq} refused: unreadable ({exc!r}); plan in force "
+                                                 "kept", seq)
+            return
         t0 = now + int(round(values["start_delay_s"] * 1e9))
         request = _Request(seq, trigger, now, t0, odometry, values)
         with self._lock:
