@@ -47,6 +47,9 @@ class SolverOptions:
     initial_guess : ``"offset"`` (default) or ``"paper"`` (Eq. (21)-(24)).
     fallback_guesses : starts tried in turn when a start gives no verified plan (within
         the budget); ``()`` for none.
+    fallback_degree_step : then, once more with every degree raised by this much (0: off).
+        A start near the edge of the envelope (a steep descent at high speed, say) can need
+        a pull-up that a degree-6 curve cannot draw; the result's degrees say what was used.
     ftol : SLSQP's tolerance on the objective and constraint violation.
     time_tol_s : the objective is scaled so that SLSQP's ``ftol`` on it is this change of T, s.
     row_margin : rows are imposed as ``g >= row_margin`` (scaled units).
@@ -64,6 +67,7 @@ class SolverOptions:
 
     initial_guess: str = "offset"
     fallback_guesses: tuple = ("paper",)
+    fallback_degree_step: int = 2
     ftol: float = 1e-5
     time_tol_s: float = 2e-3
     row_margin: float = 1e-4
@@ -90,7 +94,7 @@ class SolverOptions:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(name, v, "must be a finite number > 0")
-        for name, low in (("separation_nodes", 2), ("path_extra_nodes", 0), ("max_rounds", 1), ("max_iterations", 1),
+        for name, low in (("separation_nodes", 2), ("path_extra_nodes", 0), ("fallback_degree_step", 0), ("max_rounds", 1), ("max_iterations", 1),
                           ("verify_samples", 100)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -226,6 +230,7 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
     iterations = 0
     report = None
     last = None
+    best_violation = math.inf
     for rnd in range(opts.max_rounds):
         sel = Selection.from_flat(nlp, selected)
         stats.setdefault("working_set_rows", []).append(int(sel.size))
@@ -235,6 +240,12 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
         rows = nlp.all_rows(x)
         finite = np.all(np.isfinite(rows))
         violated = ~(rows >= -opts.ftol) & ~nlp.constant_rows
+        worst = -float(np.min(rows[~nlp.constant_rows])) if finite else math.inf
+        if violated.any() and last.status != 0 and worst > 0.9 * best_violation:
+            # SLSQP failed and the crossing did not shrink: more rounds would repeat this
+            # one. Give the remaining budget to another start instead.
+            break
+        best_violation = min(best_violation, worst)
         if violated.any():
             # Rows outside the working set were crossed. Add them (and those near them)
             # and restart from the last point that was feasible on every row: a point far
@@ -290,10 +301,11 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
                                           for u in problem.uavs))
         if i == 0:
             T0, cps0 = initial_guess(low, method=method)
-        nlp_l, x_l, _, it_l, _, _ = _solve_fixed_degree(low, cps0, T0, opts, clock, {})
+        nlp_l, x_l, _, it_l, rep_l, _ = _solve_fixed_degree(low, cps0, T0, opts, clock, {})
         iterations += it_l
         warm_its.append(it_l)
-        if not np.all(np.isfinite(x_l)):
+        if rep_l is None or not rep_l.ok:
+            # No verified plan at the lower degree: it is no start for the higher one.
             T0, cps0 = initial_guess(problem, method=method)
             break
         # Elevation keeps the curve: the next degree starts where this one ended.
@@ -335,17 +347,23 @@ def solve(problem: Problem, *, budget_s: float | None = None,
     stats: dict = {}
     iterations = 0
     nlp = x = last = report = None
-    methods = [opts.initial_guess] + [m for m in opts.fallback_guesses if m != opts.initial_guess]
+    attempts = [(opts.initial_guess, problem)]
+    attempts += [(m, problem) for m in opts.fallback_guesses if m != opts.initial_guess]
+    if opts.fallback_degree_step:
+        raised = replace(problem, uavs=tuple(
+            replace(u, degree=tuple(min(d + opts.fallback_degree_step, bernstein.MAX_DEGREE) for d in u.degree))
+            for u in problem.uavs))
+        attempts.append((opts.initial_guess, raised))
     try:
-        for attempt, method in enumerate(methods):
-            nlp, x, last, it, report = _attempt(problem, method, opts, clock, stats)
+        for k, (method, attempt_problem) in enumerate(attempts):
+            nlp, x, last, it, report = _attempt(attempt_problem, method, opts, clock, stats)
             iterations += it
             if report is not None and report.ok:
                 break
-            if attempt + 1 < len(methods):
-                _log.info("start %r gave no verified plan (%s); trying %r", method,
-                          _failure_message(report, last), methods[attempt + 1])
-                stats["restarts"] = attempt + 1
+            if k + 1 < len(attempts):
+                _log.info("attempt %d (start %r, degree %s) gave no verified plan: %s", k + 1, method,
+                          attempt_problem.uavs[0].degree, _failure_message(report, last))
+                stats["restarts"] = k + 1
     except _BudgetExceeded:
         elapsed = clock.elapsed()
         cps = tuple(nlp.control_points(x)) if nlp is not None and x is not None else ()
@@ -357,12 +375,15 @@ def solve(problem: Problem, *, budget_s: float | None = None,
     T = nlp.T_of(x)
     cps = tuple(nlp.control_points(x))
     ok = report is not None and report.ok
+    how = ""
+    if stats.get("restarts"):
+        how = f" (attempt {k + 1}: start {method!r}, degrees {[max(u.degree) for u in attempt_problem.uavs]})"
     if ok and last is not None and last.success:
-        status, message = SolveStatus.CONVERGED, f"converged and verified: T = {T:.3f} s"
+        status, message = SolveStatus.CONVERGED, f"converged and verified: T = {T:.3f} s{how}"
     elif ok:
         # A verified plan whose last SLSQP run stopped short of its optimality test:
         # safe to fly, possibly not minimum-time.
-        status, message = SolveStatus.CONVERGED, f"verified, optimality not confirmed (SLSQP: {last.message})"
+        status, message = SolveStatus.CONVERGED, f"verified, optimality not confirmed (SLSQP: {last.message}){how}"
     else:
         status, message = SolveStatus.INFEASIBLE, _failure_message(report, last)
     stats["slsqp_status"] = None if last is None else int(last.status)
