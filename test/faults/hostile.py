@@ -299,8 +299,13 @@ def hostile_triggers(draw, ids=None, max_mutations=3):
     """A trigger message: random valid base (1-4 UAVs), 0-3 mutations."""
     uav_ids = list(ids) if ids is not None else [f"uav{k + 1}" for k in range(draw(st.integers(1, 4)))]
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    pos = rng.uniform(-5e3, 5e3, size=(len(uav_ids), 3))
-    vel = rng.uniform(-30.0, 30.0, size=(len(uav_ids), 3))
+    pos = rng.uniform([-5e3, -5e3, 2e3], [5e3, 5e3, 5e3], size=(len(uav_ids), 3))
+    # Mostly within Table 2's speed and climb limits, so that well-formed triggers also
+    # reach the planner's solver, not only its reachability check.
+    speed = rng.uniform(15.0, 35.0, len(uav_ids))
+    gamma, heading = np.radians(rng.uniform(-25.0, 35.0, len(uav_ids))), rng.uniform(-np.pi, np.pi, len(uav_ids))
+    vel = speed[:, None] * np.stack([np.cos(gamma) * np.cos(heading), np.cos(gamma) * np.sin(heading),
+                                     np.sin(gamma)], axis=1)
     msg = build_trigger(uav_ids, pos, vel)
     count = draw(st.sampled_from([c for c in _MUTATION_COUNTS if c <= max_mutations]))
     for mutate in draw(st.lists(st.sampled_from(TRIGGER_MUTATIONS), min_size=count, max_size=count)):
