@@ -66,7 +66,7 @@ def plot(path, T, times, deltas):
     axes[0].set_xlabel("flight time T (s)")
     axes[0].set_ylabel("runs")
     axes[1].hist(np.asarray(times) * 1e3, bins=20, color="tab:orange")
-    axes[1].set_xlabel("BCBS solve time (ms)")
+    axes[1].set_xlabel("BCBS solve time, CPU (ms)")
     if deltas:
         axes[2].hist(deltas, bins=10, color="tab:green")
         axes[2].set_xlabel("Δ/GPM (%)")
@@ -99,18 +99,19 @@ def main(argv=None):
     runs = []
     for k in range(args.runs):
         problem = perturbed(base, rng, args)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = solve(problem)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         sep = res.report.separation if res.report is not None else None
         run = {"run": k, "status": res.status.value, "success": res.success, "safe": res.safe,
                "certificate": None if sep is None else sep.status,
                "min_sep_lower_m": None if sep is None else sep.min_lower_bound_m,
-               "T_s": res.T_s, "time_s": wall, "iterations": res.iterations, "message": res.message}
+               "T_s": res.T_s, "time_s": wall, "cpu_s": cpu, "iterations": res.iterations, "message": res.message}
         if k < args.baseline_runs and res.success:
             from bcbs_ros.baseline import solve_collocation
             g = solve_collocation(problem, nodes=args.baseline_nodes, seed=res)
             run.update(gpm_status=g.status.value, gpm_T_s=g.T_s, gpm_time_s=g.solve_time_s,
+                       gpm_cpu_s=g.stats["cpu_s"],
                        gpm_dense_min_sep_m=g.report.dense_min_separation_m,
                        delta_pct=100.0 * (res.T_s - g.T_s) / g.T_s if g.status.solved else None)
         runs.append(run)
@@ -132,17 +133,21 @@ def main(argv=None):
     print(f"| success (converged and verified) | {len(ok)} / {len(runs)} |")
     print(f"| certified-safe successes | {len(safe)} / {len(runs)} |")
     print(f"| T (s): min / p5 / median / p95 / max | {percentiles(T)} |")
-    print(f"| solve time (ms): min / p5 / median / p95 / max | {percentiles(np.asarray(times) * 1e3)} |")
+    print(f"| solve time, wall (ms): min / p5 / median / p95 / max | {percentiles(np.asarray(times) * 1e3)} |")
+    cpus = np.asarray([r["cpu_s"] for r in runs]) * 1e3
+    print(f"| solve time, CPU (ms): min / p5 / median / p95 / max | {percentiles(cpus)} |")
     print(f"| iterations: min / p5 / median / p95 / max | {percentiles([r['iterations'] for r in runs])} |")
     if deltas:
         print(f"| Δ/GPM (%), {len(deltas)} runs: min / p5 / median / p95 / max | {percentiles(deltas)} |")
         gt = [r["gpm_time_s"] for r in runs if "gpm_time_s" in r]
-        print(f"| GPM IPOPT time (s), {len(gt)} runs: min / p5 / median / p95 / max | {percentiles(gt)} |")
+        print(f"| GPM IPOPT time, wall (s), {len(gt)} runs: min / p5 / median / p95 / max | {percentiles(gt)} |")
+        gc = [r["gpm_cpu_s"] for r in runs if "gpm_cpu_s" in r]
+        print(f"| GPM IPOPT time, CPU (s), {len(gc)} runs: min / p5 / median / p95 / max | {percentiles(gc)} |")
     failed = [r for r in runs if not (r["success"] and r["safe"])]
     for r in failed:
         print(f"\nrun {r['run']}: {r['status']}: {r['message']}")
     if args.plot:
-        plot(args.plot, T, times, deltas)
+        plot(args.plot, T, [r["cpu_s"] for r in runs], deltas)
         print(f"\nplot: {args.plot}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:

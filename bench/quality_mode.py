@@ -6,11 +6,12 @@ paper's roots-only transcription (``GPM``) and the one refined until the separat
 between roots (``GPM+``, the optimum of a plan that is actually separated); the target
 is ``T <= 1.005 T_ref`` for a plan that :func:`bcbs_ros.core.solver.solve` verified.
 
-Candidates, each timed as a median of ``--repeats`` runs after a warm-up:
+Candidates, each timed (wall and process CPU) as a median of ``--repeats`` runs after a
+warm-up; "fastest" compares CPU times:
 
-- higher degree n, solved directly (``warm_start_degree=None``);
-- higher degree n, warm-started from the n = 6 plan (``warm_start_degree=6``, the solver's
-  default: solve n = 6, elevate, solve again);
+- higher degree n, solved directly (``warm_start_degrees=()``);
+- higher degree n, warm-started from the n = 6 plan (``(6,)``: solve n = 6, elevate,
+  solve again), or through n = 10 (``(6, 10)``);
 - each of those with fewer NLP nodes m (``--nodes-m``), since the cost per iteration
   grows with m.
 
@@ -29,16 +30,20 @@ from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.core.solver import SolverOptions, solve
 
 TARGET = 0.005
+#: Warm-start chains tried (``SolverOptions.warm_start_degrees``), each cut to the degrees
+#: below the target degree: none, from the n = 6 plan, and through n = 10.
+WARM_START_CHAINS = ((), (6,), (6, 10))
 
 
 def timed(problem, options, repeats):
     solve(problem, options=options)
-    times, res = [], None
+    times, cpus, res = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = solve(problem, options=options)
         times.append(time.perf_counter() - t0)
-    return res, statistics.median(times)
+        cpus.append(time.process_time() - c0)
+    return res, statistics.median(times), statistics.median(cpus)
 
 
 def main(argv=None):
@@ -63,34 +68,35 @@ def main(argv=None):
     ref_txt = ", ".join(f"{k} = {v:.3f} s (target {v * (1 + TARGET):.3f} s)" for k, v in refs.items())
     print(f"\n### Quality mode, case 1: reference {ref_txt}\n")
     cols = " | ".join(f"gap to {k}" for k in refs)
-    print(f"| degree | warm start | nodes m | T (s) | time (s) | iterations | verified | {cols} |")
+    print(f"| degree | warm start | nodes m | T (s) | time, wall (CPU) (s) | iterations | verified | {cols} |")
     print("|---|---|---|---|---|---|---|" + "---|" * len(refs))
     rows = []
     for n in args.degrees:
-        for wsd in (6, None):
+        chains = list(dict.fromkeys(tuple(d for d in chain if d < n) for chain in WARM_START_CHAINS))
+        for wsd in chains:
             for m in args.nodes_m:
                 print(f"[n = {n}, warm {wsd}, m = {m}] ...", file=sys.stderr, flush=True)
                 problem = base.with_changes(degree=n, nodes=m)
-                res, wall = timed(problem, SolverOptions(warm_start_degree=wsd), args.repeats)
+                res, wall, cpu = timed(problem, SolverOptions(warm_start_degrees=wsd), args.repeats)
                 gaps = {k: (res.T_s - v) / v for k, v in refs.items()}
-                rows.append({"degree": n, "warm_start_degree": wsd, "nodes": m, "T_s": res.T_s,
-                             "time_s": wall, "iterations": res.iterations, "success": res.success,
+                rows.append({"degree": n, "warm_start_degrees": wsd, "nodes": m, "T_s": res.T_s,
+                             "time_s": wall, "cpu_s": cpu, "iterations": res.iterations, "success": res.success,
                              "gaps": gaps})
                 g = " | ".join(f"{100 * x:+.2f} %" for x in gaps.values())
-                print(f"| {n} | {'n = 6' if wsd else 'none'} | {m} | {res.T_s:.3f} | {wall:.3f} "
+                print(f"| {n} | {' -> '.join(map(str, wsd)) or 'none'} | {m} | {res.T_s:.3f} | {wall:.3f} ({cpu:.3f}) "
                       f"| {res.iterations} | {res.success} | {g} |", flush=True)
     for k in refs:
         hits = [r for r in rows if r["success"] and r["gaps"][k] <= TARGET]
         if hits:
-            best = min(hits, key=lambda r: r["time_s"])
+            best = min(hits, key=lambda r: r["cpu_s"])
             print(f"\nFastest within 0.5 % of {k}: degree {best['degree']}, warm start "
-                  f"{best['warm_start_degree']}, m = {best['nodes']}: T = {best['T_s']:.3f} s "
-                  f"({100 * best['gaps'][k]:+.2f} %) in {best['time_s']:.3f} s.")
+                  f"{best['warm_start_degrees']}, m = {best['nodes']}: T = {best['T_s']:.3f} s "
+                  f"({100 * best['gaps'][k]:+.2f} %) in {best['time_s']:.3f} s wall, {best['cpu_s']:.3f} s CPU.")
         else:
             closest = min((r for r in rows if r["success"]), key=lambda r: r["gaps"][k], default=None)
             print(f"\nNo candidate within 0.5 % of {k}."
                   + (f" Closest: degree {closest['degree']}, m = {closest['nodes']}, "
-                     f"{100 * closest['gaps'][k]:+.2f} % in {closest['time_s']:.3f} s." if closest else ""))
+                     f"{100 * closest['gaps'][k]:+.2f} % in {closest['cpu_s']:.3f} s CPU." if closest else ""))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump({"references": refs, "rows": rows}, fh, indent=1, default=str)

@@ -11,9 +11,11 @@ with the BCBS plan as in the paper), measured here in one process.
   where the dense check finds a violation, re-solved until the dense separation holds:
   the reference optimum of a plan that is actually separated.
 
-Times are wall-clock medians over ``--repeats`` runs after a warm-up (BCBS: the whole
-``solve`` call including verification; baseline: the IPOPT call, plus its graph/solver
-construction reported apart). Delta/GPM = (T_BCBS - T_GPM) / T_GPM.
+Times are medians over ``--repeats`` runs after a warm-up, wall clock and process CPU
+time (BCBS: the whole ``solve`` call including verification; baseline: the IPOPT call,
+plus its graph/solver construction reported apart). On a machine shared with other work
+the wall time inflates and the CPU time does not, so the time ratio is taken on CPU time.
+Delta/GPM = (T_BCBS - T_GPM) / T_GPM.
 
 Usage: ``python bench/reproduce_paper.py [--cases case1 case5 ...] [--repeats 5]
 [--baseline-repeats 3] [--degrees 6 10 16 20] [--json out.json]``
@@ -50,20 +52,22 @@ PAPER_TABLE4 = {6: (0.5478, 197.8359), 10: (3.8892, 193.2861), 16: (11.0066, 192
 
 
 def _median_time(fn, repeats):
-    """(last result, median wall time of ``fn()`` over ``repeats`` calls, s)."""
-    times, out = [], None
+    """(last result, median wall time, median process CPU time of ``fn()``, s)."""
+    walls, cpus, out = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return out, statistics.median(times)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return out, statistics.median(walls), statistics.median(cpus)
 
 
 def run_bcbs(problem, repeats):
     solve(problem)  # warm-up: imports, cached bases
-    res, wall = _median_time(lambda: solve(problem), repeats)
+    res, wall, cpu = _median_time(lambda: solve(problem), repeats)
     sep = res.report.separation if res.report is not None else None
-    return {"status": res.status.value, "T_s": res.T_s, "time_s": wall, "iterations": res.iterations,
+    return {"status": res.status.value, "T_s": res.T_s, "time_s": wall, "cpu_s": cpu,
+            "iterations": res.iterations,
             "certified_min_sep_m": None if sep is None else sep.min_lower_bound_m,
             "certificate": None if sep is None else sep.status, "result": res}
 
@@ -75,6 +79,7 @@ def run_baseline(problem, seed, repeats, nodes):
     worst = min(rep.constraints, key=lambda c: c.margin / max(abs(c.limit), 1e-9))
     return {"status": r.status.value, "T_s": r.T_s, "iterations": r.iterations,
             "solve_time_s": statistics.median(x.solve_time_s for x in runs),
+            "cpu_s": statistics.median(x.stats["cpu_s"] for x in runs),
             "setup_time_s": statistics.median(x.setup_time_s for x in runs),
             "node_min_sep_m": rep.node_min_separation_m, "dense_min_sep_m": rep.dense_min_separation_m,
             "worst_path": f"{worst.name} {worst.margin:+.3g} {worst.unit}",
@@ -86,7 +91,7 @@ def run_refined(problem, seed, nodes):
     r = solve_collocation_refined(problem, nodes=nodes, seed=seed)
     wall = time.perf_counter() - t0
     return {"status": r.status.value, "T_s": r.T_s, "rounds": r.stats.get("rounds"),
-            "solve_time_s": r.solve_time_s, "wall_s": wall,
+            "solve_time_s": r.solve_time_s, "cpu_s": r.stats["cpu_s"], "wall_s": wall,
             "dense_min_sep_m": r.report.dense_min_separation_m,
             "separation_points": r.separation_points}
 
@@ -122,15 +127,17 @@ def table3(cases, repeats, baseline_repeats, nodes, refine, out):
               f"| {g['T_s']:.3f} | {_pct(b['T_s'], g['T_s']):.2f} % | {refined} | {d_ref} |")
 
     print("\n### Table 3: calculation time and separation\n")
+    print("Times: wall (CPU) medians, s; ratios of CPU times (robust to other load on the machine).\n")
     print("| case | paper BCBS (s) | paper GPM (s) | paper ratio | our BCBS (s) | our GPM IPOPT (s) "
-          "| GPM setup (s) | our ratio | BCBS certified min sep (m) | GPM min sep at roots / dense (m) "
+          "| GPM setup (s) | our ratio (CPU) | BCBS certified min sep (m) | GPM min sep at roots / dense (m) "
           "| GPM+ time (s), rounds |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, b, g, r in rows:
         p = PAPER_TABLE3[name]
-        ratio = 100.0 * b["time_s"] / g["solve_time_s"]
-        refined = f"{r['solve_time_s']:.1f}, {r['rounds']}" if r else "-"
-        print(f"| {name[4:]} | {p[5]:.3f} | {p[6]:.1f} | {p[7]:.2f} % | {b['time_s']:.3f} | {g['solve_time_s']:.2f} "
+        ratio = 100.0 * b["cpu_s"] / g["cpu_s"]
+        refined = f"{r['solve_time_s']:.1f} ({r['cpu_s']:.1f}), {r['rounds']}" if r else "-"
+        print(f"| {name[4:]} | {p[5]:.3f} | {p[6]:.1f} | {p[7]:.2f} % | {b['time_s']:.3f} ({b['cpu_s']:.3f}) "
+              f"| {g['solve_time_s']:.2f} ({g['cpu_s']:.2f}) "
               f"| {g['setup_time_s']:.2f} | {ratio:.2f} % | {b['certified_min_sep_m']:.1f} ({b['certificate']}) "
               f"| {g['node_min_sep_m']:.1f} / {g['dense_min_sep_m']:.1f} | {refined} |")
 
@@ -150,14 +157,16 @@ def table4(degrees, repeats, reference, out):
     ref_txt = ", ".join(f"{k} {v:.3f} s" for k, v in reference.items())
     print(f"Δ against the baseline optimum ({ref_txt}).\n")
     cols = " | ".join(f"Δ/{k}" for k in reference)
-    print(f"| degree | paper time (s) | paper T (s) | our time (s) | our T (s) | iterations | {cols} | certified min sep (m) |")
+    print(f"| degree | paper time (s) | paper T (s) | our time, wall (CPU) (s) | our T (s) | iterations | {cols} "
+          "| certified min sep (m) |")
     print("|---|---|---|---|---|---|" + "---|" * len(reference) + "---|")
     for n in degrees:
         print(f"[degree {n}] BCBS ...", file=sys.stderr, flush=True)
         b = run_bcbs(base.with_changes(degree=n), repeats)
         pt = PAPER_TABLE4.get(n, (float("nan"), float("nan")))
         deltas = " | ".join(f"{_pct(b['T_s'], v):.2f} %" for v in reference.values())
-        print(f"| {n} | {pt[0]:.4f} | {pt[1]:.4f} | {b['time_s']:.3f} | {b['T_s']:.3f} | {b['iterations']} "
+        print(f"| {n} | {pt[0]:.4f} | {pt[1]:.4f} | {b['time_s']:.3f} ({b['cpu_s']:.3f}) | {b['T_s']:.3f} "
+              f"| {b['iterations']} "
               f"| {deltas} | {b['certified_min_sep_m']:.1f} ({b['certificate']}) |")
         out.setdefault("table4", {})[n] = {k: v for k, v in b.items() if k != "result"}
 

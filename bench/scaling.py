@@ -35,13 +35,15 @@ from bcbs_ros.core.solver import solve
 
 def bcbs(problem, repeats):
     solve(problem)
-    times, res = [], None
+    times, cpus, res = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = solve(problem)
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
     sep = res.report.separation if res.report is not None else None
     return {"status": res.status.value, "T_s": res.T_s, "time_s": statistics.median(times),
+            "cpu_s": statistics.median(cpus),
             "iterations": res.iterations, "certificate": None if sep is None else sep.status,
             "min_sep_lower_m": None if sep is None else sep.min_lower_bound_m,
             "stats": {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str))}}, res
@@ -96,6 +98,7 @@ def main(argv=None):
     out = {"n": {}, "degree": {}, "nodes": {}}
 
     print("\n### Against the number of UAVs (circle, R = 3 km, E_d = 300 m)\n")
+    print("Times: wall (CPU), s.\n")
     print("| N | BCBS T (s) | BCBS time (s) | BCBS iterations | certificate (lower bound m) "
           "| GPM T (s) | GPM IPOPT time (s) | GPM iterations | GPM variables / constraints / Jacobian nnz "
           "| GPM eval / IPOPT-internal (s) | GPM dense min sep (m) |")
@@ -109,16 +112,16 @@ def main(argv=None):
             print(f"[N = {n}] baseline ...", file=sys.stderr, flush=True)
             g = baseline(problem, res, 50, args.baseline_max_wall_s)
         out["n"][n] = {"bcbs": b, "gpm": g}
-        gtxt = (f"{g['T_s']:.3f} ({g['status']}) | {g['solve_time_s']:.2f} | {g['iterations']} "
+        gtxt = (f"{g['T_s']:.3f} ({g['status']}) | {g['solve_time_s']:.2f} ({g['cpu_s']:.2f}) | {g['iterations']} "
                 f"| {g['variables']} / {g['constraints']} / {g['jac_nnz']} "
                 f"| {g['function_eval_s']:.2f} / {g['ipopt_internal_s']:.2f} | {g['dense_min_sep_m']:.1f}"
                 if g else "- | - | - | - | - | -")
-        print(f"| {n} | {b['T_s']:.3f} ({b['status']}) | {b['time_s']:.3f} | {b['iterations']} "
+        print(f"| {n} | {b['T_s']:.3f} ({b['status']}) | {b['time_s']:.3f} ({b['cpu_s']:.3f}) | {b['iterations']} "
               f"| {b['certificate']} ({b['min_sep_lower_m']:.1f}) | {gtxt} |", flush=True)
     ns = list(out["n"])
-    sb = slope(ns, [out["n"][n]["bcbs"]["time_s"] for n in ns])
-    sg = slope(ns, [out["n"][n]["gpm"]["solve_time_s"] if out["n"][n]["gpm"] else np.nan for n in ns])
-    print(f"\nGrowth: BCBS time ~ N^{sb:.2f}, baseline IPOPT time ~ N^{sg:.2f} (log-log least squares).")
+    sb = slope(ns, [out["n"][n]["bcbs"]["cpu_s"] for n in ns])
+    sg = slope(ns, [out["n"][n]["gpm"]["cpu_s"] if out["n"][n]["gpm"] else np.nan for n in ns])
+    print(f"\nGrowth (CPU time, log-log least squares): BCBS ~ N^{sb:.2f}, baseline IPOPT ~ N^{sg:.2f}.")
 
     base = load_scenario("case1")
     print("\n### Case 1 against the Bezier degree (BCBS)\n")
@@ -128,7 +131,8 @@ def main(argv=None):
         print(f"[degree {d}] BCBS ...", file=sys.stderr, flush=True)
         b, _ = bcbs(base.with_changes(degree=d), args.repeats)
         out["degree"][d] = b
-        print(f"| {d} | {b['T_s']:.3f} | {b['time_s']:.3f} | {b['iterations']} | {b['certificate']} |", flush=True)
+        print(f"| {d} | {b['T_s']:.3f} | {b['time_s']:.3f} ({b['cpu_s']:.3f}) | {b['iterations']} "
+              f"| {b['certificate']} |", flush=True)
 
     if not args.no_baseline:
         print("\n### Case 1 against the number of LG roots (baseline, seeded with BCBS n = 6)\n")
@@ -139,11 +143,12 @@ def main(argv=None):
             print(f"[K = {K}] baseline ...", file=sys.stderr, flush=True)
             g = baseline(base, seed, K, args.baseline_max_wall_s)
             out["nodes"][K] = g
-            print(f"| {K} | {g['T_s']:.3f} ({g['status']}) | {g['solve_time_s']:.2f} | {g['setup_time_s']:.2f} "
+            print(f"| {K} | {g['T_s']:.3f} ({g['status']}) | {g['solve_time_s']:.2f} ({g['cpu_s']:.2f}) "
+                  f"| {g['setup_time_s']:.2f} "
                   f"| {g['iterations']} | {g['function_eval_s']:.2f} / {g['ipopt_internal_s']:.2f} "
                   f"| {g['dense_min_sep_m']:.1f} |", flush=True)
         ks = list(out["nodes"])
-        print(f"\nGrowth: baseline IPOPT time ~ K^{slope(ks, [out['nodes'][k]['solve_time_s'] for k in ks]):.2f}.")
+        print(f"\nGrowth (CPU): baseline IPOPT time ~ K^{slope(ks, [out['nodes'][k]['cpu_s'] for k in ks]):.2f}.")
 
     if not args.no_profile:
         for n in (3, max(args.n)):
@@ -159,12 +164,12 @@ def main(argv=None):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(5.5, 4))
-        ax.loglog(ns, [out["n"][n]["bcbs"]["time_s"] for n in ns], "o-", label="BCBS (n = 6)")
+        ax.loglog(ns, [out["n"][n]["bcbs"]["cpu_s"] for n in ns], "o-", label="BCBS (n = 6)")
         gn = [n for n in ns if out["n"][n]["gpm"]]
         if gn:
-            ax.loglog(gn, [out["n"][n]["gpm"]["solve_time_s"] for n in gn], "s-", label="GPM baseline (50 LG)")
+            ax.loglog(gn, [out["n"][n]["gpm"]["cpu_s"] for n in gn], "s-", label="GPM baseline (50 LG)")
         ax.set_xlabel("number of UAVs N")
-        ax.set_ylabel("solve time (s)")
+        ax.set_ylabel("solve time, CPU (s)")
         ax.set_xticks(ns)
         ax.set_xticklabels([str(n) for n in ns])
         ax.grid(True, which="both", alpha=0.3)

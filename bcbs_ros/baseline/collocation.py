@@ -322,7 +322,8 @@ class CollocationResult:
     report : CollocationReport (``None`` if not verified).
     stats : where the solve time went, s: ``function_eval_s`` (CasADi evaluations of the
         NLP functions and derivatives) and ``ipopt_internal_s`` (the rest: mostly the
-        KKT factorisations), plus the NLP size ``variables``, ``constraints``, ``jac_nnz``.
+        KKT factorisations), ``cpu_s`` (process CPU time of the IPOPT call, all threads),
+        plus the NLP size ``variables``, ``constraints``, ``jac_nnz``.
     """
 
     status: BaselineStatus
@@ -655,10 +656,11 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
     solver = ca.nlpsol("gpm", "ipopt", nlp, opts)
     setup_time = time.perf_counter() - t_setup
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sol = solver(x0=np.concatenate(x0), lbx=np.concatenate(lbx), ubx=np.concatenate(ubx),
                  lbg=np.array(lbg), ubg=np.array(ubg))
     solve_time = time.perf_counter() - t0
+    solve_cpu = time.process_time() - c0
     stats = solver.stats()
     ipopt_status = str(stats.get("return_status", "unknown"))
     status = _IPOPT_STATUS.get(ipopt_status, BaselineStatus.FAILED)
@@ -682,7 +684,7 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
         uav_ids=problem.ids, T_s=T_s, nodes=K, trajectories=tuple(trajectories),
         iterations=int(stats.get("iter_count", -1)), solve_time_s=solve_time,
         setup_time_s=setup_time, seed=guess.kind, T0_s=guess.T_s, separation_points=extra,
-        stats=_time_split(ca, stats, solve_time, nlp))
+        stats=dict(_time_split(ca, stats, solve_time, nlp), cpu_s=solve_cpu))
     if verify:
         result = _with_report(result, verify_collocation(result, problem, samples=dense_samples))
     return result
@@ -719,7 +721,7 @@ def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
     kwargs = dict(limits, nodes=nodes, separation_points=separation_points)
     samples = dense_samples
     tau_extra = np.zeros(0)
-    solve_time = setup_time = 0.0
+    solve_time = setup_time = cpu = 0.0
     iterations = 0
     result = None
     for r in range(int(rounds)):
@@ -734,6 +736,7 @@ def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
         result = replace(result, report=verify_collocation(result, problem, samples=samples,
                                                            integrate=False))
         solve_time += result.solve_time_s
+        cpu += result.stats["cpu_s"]
         setup_time += result.setup_time_s
         iterations += result.iterations
         if not result.status.solved or result.report.separated:
@@ -741,7 +744,7 @@ def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
         new = [x for v in result.report.separation_violations for x in (v[1], v[3], v[2])]
         tau_extra = np.unique(np.concatenate((tau_extra, np.asarray(new) / result.T_s)))
         tau_extra = tau_extra[(tau_extra > 0.0) & (tau_extra < 1.0)]
-    stats = dict(result.stats, rounds=r + 1)
+    stats = dict(result.stats, rounds=r + 1, cpu_s=cpu)
     # The open-loop integration only for the answer (it costs more than a small solve).
     return replace(result, solve_time_s=solve_time, setup_time_s=setup_time,
                    iterations=iterations, stats=stats,
