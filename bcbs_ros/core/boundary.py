@@ -20,6 +20,11 @@ import numpy as np
 from .errors import InvalidInputError
 
 
+#: Largest |coordinate| of a boundary position, m: the same bound the plan message
+#: puts on control points (msg_schemas/), 1000 km, far past any radio range.
+MAX_COORDINATE_M = 1e6
+
+
 @dataclass(frozen=True)
 class BoundaryState:
     """Position and velocity of a UAV at one end of its trajectory.
@@ -44,6 +49,9 @@ class BoundaryState:
             raise InvalidInputError("position_m", self.position_m, "must be 3 numbers") from None
         if len(p) != 3 or not all(math.isfinite(c) for c in p):
             raise InvalidInputError("position_m", self.position_m, "must be 3 finite numbers")
+        if max(abs(c) for c in p) > MAX_COORDINATE_M:
+            raise InvalidInputError("position_m", self.position_m,
+                                    f"|coordinate| must be <= {MAX_COORDINATE_M:g} m (the plan message's bound)")
         object.__setattr__(self, "position_m", p)
         for name in ("speed_mps", "flight_path_angle_rad", "heading_rad"):
             value = getattr(self, name)

@@ -9,6 +9,18 @@ class BcbsError(Exception):
     """Base class of every error raised by bcbs_ros."""
 
 
+#: Longest rendering of an offending value in a message: a hostile input (a YAML alias
+#: bomb, a huge array) must not turn into a megabyte log line.
+MAX_VALUE_CHARS = 200
+
+
+def _short_repr(value) -> str:
+    text = repr(value)
+    if len(text) > MAX_VALUE_CHARS:
+        text = f"{text[:MAX_VALUE_CHARS]}... ({len(text)} characters)"
+    return text
+
+
 class InvalidInputError(BcbsError, ValueError):
     """An input value is out of its domain. The message names the field and the value."""
 
@@ -16,7 +28,7 @@ class InvalidInputError(BcbsError, ValueError):
         self.field = field
         self.value = value
         self.reason = reason
-        super().__init__(f"{field} = {value!r}: {reason}")
+        super().__init__(f"{field} = {_short_repr(value)}: {reason}")
 
 
 class ScenarioError(InvalidInputError):

@@ -59,7 +59,7 @@ import numpy as np
 import yaml
 
 from .bernstein import MAX_DEGREE
-from .boundary import BoundaryState
+from .boundary import MAX_COORDINATE_M, BoundaryState
 from .errors import InvalidInputError, ScenarioError
 from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
 from .vehicle import Vehicle
@@ -109,6 +109,18 @@ def _construct_mapping(loader, node, deep=False):
 
 
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _construct_int(loader, node):
+    # Python refuses int() of a string past its digit limit (4300); say where it was.
+    try:
+        return yaml.SafeLoader.construct_yaml_int(loader, node)
+    except ValueError as exc:
+        raise yaml.constructor.ConstructorError(
+            None, None, f"integer out of range ({exc})", node.start_mark) from None
+
+
+_Loader.add_constructor("tag:yaml.org,2002:int", _construct_int)
 # PyYAML's float pattern needs a dot and a signed exponent (1.0e+3); YAML 1.2 and every
 # person also write 1e3 and 1.5e3. Only exponent forms are added: plain ints stay ints.
 _Loader.add_implicit_resolver(
@@ -132,6 +144,11 @@ def _parse_yaml(text: str, where: str):
                             f"{problem}") from None
     except yaml.YAMLError as exc:
         raise ScenarioError(where, None, f"YAML error: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(where, None, "YAML nested too deeply to read") from None
+    except ValueError as exc:
+        # PyYAML's int() of a scalar past Python's int-string digit limit.
+        raise ScenarioError(where, None, f"YAML value out of range: {exc}") from None
 
 
 # ----------------------------------------------------------------------- validation
@@ -145,7 +162,10 @@ def _number(value, path: str, *, positive=False, non_negative=False) -> float:
     """A finite real number (YAML int or float), optionally > 0 or >= 0."""
     if not _is_number(value):
         raise ScenarioError(path, value, "must be a number")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:
+        raise ScenarioError(path, value, "is beyond the range of a float") from None
     if not math.isfinite(x):
         raise ScenarioError(path, value, "must be finite")
     if positive and x <= 0.0:
@@ -227,6 +247,10 @@ def _boundary(value, path: str, vehicle: Vehicle) -> BoundaryState:
     if not isinstance(pos, (list, tuple)) or len(pos) != 3:
         raise ScenarioError(f"{path}.position_m", pos, "must be a list of 3 numbers [x, y, z] (m)")
     position = tuple(_number(c, f"{path}.position_m[{k}]") for k, c in enumerate(pos))
+    for k, c in enumerate(position):
+        if abs(c) > MAX_COORDINATE_M:
+            raise ScenarioError(f"{path}.position_m[{k}]", pos[k],
+                                f"|coordinate| must be <= {MAX_COORDINATE_M:g} m (the plan message's bound)")
     speed = _number(data["speed_mps"], f"{path}.speed_mps", positive=True)
     # A boundary speed or climb angle outside the envelope has no feasible plan; saying
     # so here names the key, where the solver could only report "infeasible".

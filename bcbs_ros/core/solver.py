@@ -364,6 +364,11 @@ def solve(problem: Problem, *, budget_s: float | None = None,
                 _log.info("attempt %d (start %r, degree %s) gave no verified plan: %s", k + 1, method,
                           attempt_problem.uavs[0].degree, _failure_message(report, last))
                 stats["restarts"] = k + 1
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+        # Numerical failure is a status, never an exception out of solve().
+        elapsed = clock.elapsed()
+        return PlanResult(SolveStatus.INFEASIBLE, f"numerical failure: {type(exc).__name__}: {exc}",
+                          ids, math.nan, (), iterations, elapsed, None, stats.get("rounds", 0), stats)
     except _BudgetExceeded:
         elapsed = clock.elapsed()
         cps = tuple(nlp.control_points(x)) if nlp is not None and x is not None else ()

@@ -11,7 +11,7 @@ mapping). What it lacks, added here:
 - mappings holding what PyYAML can construct beyond JSON (dates, bytes, sets, huge ints
   within the float range, keys of any type) and numpy scalars, plus key insertion and
   renaming;
-- each hole found, as a strict xfail: integers beyond the float range, integers beyond
+- each hole found, now a regression test: integers beyond the float range, integers beyond
   Python's int-string limit, deep nesting, and alias expansion in error messages.
 """
 import collections
@@ -211,12 +211,10 @@ def test_hostile_mappings_build_or_raise_scenario_error():
     assert sum(outcomes.values()) >= 500 and outcomes["refused"] >= 300 and outcomes["built"] >= 10, outcomes
 
 
-# ------------------------------------------------------------- holes, as strict xfails
-# Each is a hostile input the loader lets escape as something other than ScenarioError
-# (or turns into an unbounded message). The fuzz above keeps off these inputs: the
-# generated integers are below 10**309 and the nesting is shallow. Fixes belong in
-# bcbs_ros/core/scenario.py and errors.py (the lead's files); when one lands, its xfail
-# turns into an XPASS failure, and the marker should go.
+# ------------------------------------------------------------- holes found by the fuzz
+# Regression tests: each was a hostile input the loader let escape as something other
+# than ScenarioError (or turned into an unbounded message), fixed in scenario.py,
+# errors.py and boundary.py.
 
 def _load_text(tmp_path, text):
     path = tmp_path / "s.yaml"
@@ -224,24 +222,18 @@ def _load_text(tmp_path, text):
     return load_scenario(path)
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError,
-                   reason="_number does float(value) on an int beyond the float range: OverflowError escapes")
 def test_integer_beyond_float_range_is_a_scenario_error(tmp_path):
     with pytest.raises(ScenarioError, match="separation_m"):
         _load_text(tmp_path, CASE1_TEXT.replace("separation_m: 300.0", "separation_m: " + "9" * 400))
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="PyYAML's int() of a > 4300-digit scalar raises ValueError (Python's int-string limit)")
 def test_integer_beyond_python_digit_limit_is_a_scenario_error(tmp_path):
     with pytest.raises(ScenarioError, match="name"):
         _load_text(tmp_path, CASE1_TEXT.replace("name: case1", "name: " + "9" * 5000))
 
 
-@pytest.mark.xfail(strict=True, raises=RecursionError,
-                   reason="PyYAML composes nested nodes recursively: 500 '[' raise RecursionError")
 def test_deeply_nested_yaml_is_a_scenario_error(tmp_path):
-    with pytest.raises(ScenarioError, match="uavs"):
+    with pytest.raises(ScenarioError, match="nested too deeply"):
         _load_text(tmp_path, "uavs: " + "[" * 500 + "]" * 500 + "\n")
 
 
@@ -253,9 +245,6 @@ def _alias_bomb(levels: int) -> str:
     return "uavs: [[" + ", ".join(items) + "]]\n"
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="InvalidInputError shows repr(value) in full: an alias bomb of 6 levels (300 bytes) "
-                          "gives a 5.8 MB message, x10 per level")
 def test_alias_bomb_does_not_blow_up_the_error_message(tmp_path):
     text = _alias_bomb(6)
     assert len(text) < 400
@@ -264,10 +253,6 @@ def test_alias_bomb_does_not_blow_up_the_error_message(tmp_path):
     assert len(str(info.value)) < 10_000, len(str(info.value))
 
 
-@pytest.mark.xfail(strict=True, raises=pytest.fail.Exception,
-                   reason="the loader bounds no coordinate: a position of 1e300 m loads (the plan codec refuses "
-                          "|coordinate| > 1e6 m), and solve() then raises ValueError('array must not contain "
-                          "infs or NaNs') instead of returning a status")
 def test_coordinates_beyond_the_codec_bound_are_refused(tmp_path):
     text = CASE1_TEXT.replace("position_m: [0.0, 3000.0, 3000.0]", "position_m: [0.0, 3000.0, 1.0e300]")
     with pytest.raises(ScenarioError, match=r"uavs\[0\]\.start\.position_m"):
