@@ -18,7 +18,7 @@ the wall time inflates and the CPU time does not, so the time ratio is taken on 
 Delta/GPM = (T_BCBS - T_GPM) / T_GPM.
 
 Usage: ``python bench/reproduce_paper.py [--cases case1 case5 ...] [--repeats 5]
-[--baseline-repeats 3] [--degrees 6 10 16 20] [--json out.json]``
+[--baseline-repeats 3] [--degrees 6 10 16 20] [--json out.json] [--plot sep.png]``
 """
 from __future__ import annotations
 
@@ -93,14 +93,53 @@ def run_refined(problem, seed, nodes):
     return {"status": r.status.value, "T_s": r.T_s, "rounds": r.stats.get("rounds"),
             "solve_time_s": r.solve_time_s, "cpu_s": r.stats["cpu_s"], "wall_s": wall,
             "dense_min_sep_m": r.report.dense_min_separation_m,
-            "separation_points": r.separation_points}
+            "separation_points": r.separation_points, "result": r}
+
+
+def plot_separation(path, problem, bcbs_result, gpm_result, refined_result=None):
+    """Closest pair distance against t for BCBS and the baseline(s), roots marked."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from bcbs_ros.core.trajectory import BezierTrajectory
+
+    def closest(positions):
+        n = len(positions)
+        return np.min([np.linalg.norm(positions[i] - positions[j], axis=1)
+                       for i in range(n) for j in range(i + 1, n)], axis=0)
+
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    t = np.linspace(0.0, bcbs_result.T_s, 4000)
+    bz = [BezierTrajectory(P, bcbs_result.T_s).sample(t)[0] for P in bcbs_result.control_points]
+    ax.plot(t, closest(bz), label=f"BCBS n = 6 (T = {bcbs_result.T_s:.2f} s)")
+    for res, style, name in ((gpm_result, "-", "GPM, separation at roots"),
+                             (refined_result, "--", "GPM+, refined")):
+        if res is None:
+            continue
+        tg = np.linspace(0.0, res.T_s, 4000)
+        ax.plot(tg, closest([tr.kinematics(tg)[0] for tr in res.trajectories]), style,
+                label=f"{name} (T = {res.T_s:.2f} s)")
+        if res is gpm_result:
+            tn = res.trajectories[0].node_times_s
+            ax.plot(tn, closest([tr.kinematics(tn)[0] for tr in res.trajectories]), "k.", ms=4,
+                    label="GPM at its LG roots")
+    ax.axhline(problem.separation_m, color="r", lw=0.8, label="E_d")
+    ax.set_xlim(70.0, 120.0)
+    ax.set_ylim(0.0, 3.0 * problem.separation_m)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("closest pair distance (m)")
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
 
 
 def _pct(a, b):
     return 100.0 * (a - b) / b
 
 
-def table3(cases, repeats, baseline_repeats, nodes, refine, out):
+def table3(cases, repeats, baseline_repeats, nodes, refine, out, plot_path=None):
     rows = []
     for name in cases:
         problem = load_scenario(name)
@@ -109,6 +148,10 @@ def table3(cases, repeats, baseline_repeats, nodes, refine, out):
         print(f"[{name}] baseline seeded with BCBS ...", file=sys.stderr, flush=True)
         g = run_baseline(problem, b["result"], baseline_repeats, nodes)
         r = run_refined(problem, b["result"], nodes) if refine else None
+        if plot_path and name == "case1":
+            plot_separation(plot_path, problem, b["result"], g["result"], r and r.pop("result"))
+        elif r:
+            r.pop("result")
         rows.append((name, b, g, r))
         out.setdefault("table3", {})[name] = {
             "bcbs": {k: v for k, v in b.items() if k != "result"},
@@ -181,13 +224,14 @@ def main(argv=None):
     ap.add_argument("--degrees", nargs="*", type=int, default=[6, 10, 16, 20])
     ap.add_argument("--no-refine", action="store_true", help="skip the separated baseline GPM+")
     ap.add_argument("--json", help="write all figures to this file")
+    ap.add_argument("--plot", help="case 1: closest-pair distance against t, BCBS and baseline (PNG)")
     args = ap.parse_args(argv)
     for name in args.cases:
         if name not in PAPER_TABLE3:
             ap.error(f"--cases: {name!r} is not one of {sorted(PAPER_TABLE3)}")
     out: dict = {"nodes": args.nodes}
-    rows = table3(args.cases, args.repeats, args.baseline_repeats, args.nodes, not args.no_refine, out) \
-        if args.cases else []
+    rows = table3(args.cases, args.repeats, args.baseline_repeats, args.nodes, not args.no_refine, out,
+                  args.plot) if args.cases else []
     if args.degrees:
         ref = {}
         for name, b, g, r in rows:
