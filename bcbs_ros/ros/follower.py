@@ -11,9 +11,13 @@ publishes
   the exact inversion of Eq. (1) (:func:`bcbs_ros.core.dynamics.invert`) at the setpoint,
 - ``/<uav_id>/command/mode`` (std_msgs/String, on change): ``hold``, ``plan`` or ``loiter``,
 - ``/diagnostics`` (status ``bcbs_follower/<uav_id>``) on every plan accepted or refused and
-  once a wall second: key-values ``event``, ``mode``, ``plan_stamp`` (epoch of the plan
-  flown or accepted, s) and ``time_into_plan_s``; WARN while it has no plan or loiters
-  past T, ERROR for a refused plan.
+  once a wall second (event ``heartbeat``): key-values ``event``, ``mode``, ``plan_stamp``
+  (epoch of the plan flown, s; for ``plan_accepted`` / ``plan_refused`` the plan in
+  question), ``time_into_plan_s`` (now - that epoch, s of ROS time), ``T_s`` (its flight
+  time), ``pending_plan_stamp`` (an accepted plan waiting for its epoch, s, or empty).
+  The heartbeat is WARN while it has no plan (holding straight flight, or waiting for
+  its first odometry) and while it loiters past t0 + T, OK while it flies a plan; a
+  refused plan is ERROR.
 
 What it commands:
 
@@ -34,7 +38,9 @@ taking it over now would move the commanded position by more than
 ``late_plan_max_jump_m``. A follower that flies no plan yet (it started late, or
 restarted) takes over the plan in force at once, whatever its epoch: the fleet's
 separation assumes every UAV flies it. A plan that does not name this UAV is not for it
-(ignored), and a plan with the stamp of the one held is a re-publication (ignored).
+(ignored). A plan with the stamp of the one held and the same content is a
+re-publication (a restarted planner sends the plan in force again for late joiners): it
+is logged at info level and ignored. The same stamp with other content is refused.
 """
 from __future__ import annotations
 
@@ -114,12 +120,17 @@ class Follower(Node):
     # ------------------------------------------------------------------ diagnostics
 
     def _diag(self, level, event, message, plan=None):
+        """Publish one status; ``plan`` (a FleetPlan) is the one the key-values describe,
+        by default the plan flown."""
         now = self.get_clock().now().nanoseconds
-        plan = plan or (self._pending or self._current)
-        plan = plan.plan if isinstance(plan, _Active) else plan
+        if plan is None and self._current is not None:
+            plan = self._current.plan
+        pending = self._pending.plan if self._pending is not None else None
         values = {"event": event, "mode": self._mode or "",
                   "plan_stamp": "" if plan is None else f"{plan.stamp_ns * 1e-9:.9f}",
-                  "time_into_plan_s": "" if plan is None else f"{plan.time_into_plan_s(now):.3f}"}
+                  "time_into_plan_s": "" if plan is None else f"{plan.time_into_plan_s(now):.3f}",
+                  "T_s": "" if plan is None else f"{plan.duration_s:.3f}",
+                  "pending_plan_stamp": "" if pending is None else f"{pending.stamp_ns * 1e-9:.9f}"}
         self._pub_diag.publish(codec.diagnostic_array(now, level, message, values, name=self._status_name))
 
     def _refuse(self, reason, plan=None):
@@ -128,12 +139,20 @@ class Follower(Node):
         self._diag(DiagnosticStatus.ERROR[0], "plan_refused", text, plan)
 
     def _heartbeat(self):
-        if self._current is None:
-            self._diag(DiagnosticStatus.WARN[0], "heartbeat", "no plan: holding straight flight")
+        WARN, OK = DiagnosticStatus.WARN[0], DiagnosticStatus.OK[0]
+        waiting = "" if self._pending is None else \
+            f"; plan with epoch {self._pending.plan.epoch_s:.3f} s accepted, takes over then"
+        if self._current is None and self._hold is None:
+            self._diag(WARN, "heartbeat", f"no plan and no odometry yet: publishing no setpoints{waiting}")
+        elif self._current is None:
+            self._diag(WARN, "heartbeat", f"no plan: holding straight flight{waiting}")
         elif self._mode == "loiter":
-            self._diag(DiagnosticStatus.WARN[0], "heartbeat", "past the plan's T: loitering")
+            over = self._current.plan.time_into_plan_s(self.get_clock().now().nanoseconds) \
+                - self._current.plan.duration_s
+            self._diag(WARN, "heartbeat", f"past the plan's T by {over:.1f} s: loitering on the hold circle"
+                                          f"{waiting}")
         else:
-            self._diag(DiagnosticStatus.OK[0], "heartbeat", "flying the plan")
+            self._diag(OK, "heartbeat", f"flying the plan{waiting}")
 
     # ------------------------------------------------------------------ inputs
 
@@ -161,15 +180,22 @@ class Follower(Node):
         newest = self._pending or self._current
         if newest is not None:
             if plan.stamp_ns == newest.plan.stamp_ns:
-                return  # the same plan published again (e.g. for late joiners)
+                held = newest.plan
+                if plan.uav_ids == held.uav_ids and plan.duration_s == held.duration_s \
+                        and np.array_equal(plan.control_points, held.control_points):
+                    self.log.info(f"plan with epoch {plan.epoch_s:.3f} s received again: already held, ignored")
+                    return
+                self._refuse(f"epoch {plan.epoch_s:.3f} s is that of the plan held but the content differs",
+                             plan)
+                return
             if plan.stamp_ns < newest.plan.stamp_ns:
                 self._refuse(f"epoch {plan.epoch_s:.3f} s is older than the plan held "
-                             f"({newest.plan.epoch_s:.3f} s)")
+                             f"({newest.plan.epoch_s:.3f} s)", plan)
                 return
         try:
             active = _Active(plan, self.uav_id, self.params.vehicle())
         except BcbsError as exc:
-            self._refuse(str(exc))
+            self._refuse(str(exc), plan)
             return
         now = self.get_clock().now().nanoseconds
         if plan.stamp_ns <= now and self._current is not None:
@@ -180,7 +206,7 @@ class Follower(Node):
             if jump > self.params["late_plan_max_jump_m"]:
                 self._refuse(f"it arrived {late:.3f} s after its epoch and taking it over now would move "
                              f"the setpoint by {jump:.2f} m (> late_plan_max_jump_m = "
-                             f"{self.params['late_plan_max_jump_m']:g})")
+                             f"{self.params['late_plan_max_jump_m']:g})", plan)
                 return
             self.log.warn(f"plan arrived {late:.3f} s after its epoch; taken over (jump {jump:.3f} m)")
         self._pending = active

@@ -3,31 +3,57 @@
 Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids`` (sensor-data QoS) and
 ``/fleet/replan`` (layout in ``msg_schemas/``). On a trigger it
 
-1. validates it (:func:`bcbs_ros.ros.codec.decode_trigger`; ids known; odometry of every
-   UAV to replan present and younger than ``max_odom_age_s``),
+1. validates it in the executor (:func:`bcbs_ros.ros.codec.decode_trigger`; ids known;
+   odometry of every UAV it names present and younger than ``max_odom_age_s``),
 2. fixes the plan epoch ``t0 = now + start_delay_s`` (ROS time),
-3. hands the request to a worker thread (the executor never blocks on a solve; at most
-   one request waits: a newer trigger replaces a waiting one, which is reported as
-   superseded), which predicts every UAV's state at t0 - from the plan it flies (its
-   curve, or its loiter circle after t0 + T) when it flies one and its odometry agrees
-   with that plan within ``max_plan_deviation_m``, otherwise from odometry by
-   straight-line flight - builds a :class:`bcbs_ros.core.problem.Problem` and calls
-   :func:`bcbs_ros.core.solver.solve`,
-4. publishes ``/fleet/plan`` (reliable, transient-local) and ``/fleet/plan_markers`` only
-   if the result is a certified-safe success *and* it is ready before t0.
+3. hands the request to a worker thread, so that the executor never blocks on a solve
+   and ``/diagnostics`` keeps coming while it runs. **At most one request waits, and the
+   latest wins**: a trigger that arrives while another waits replaces it, and the
+   replaced one is answered WARN ``superseded``. A trigger that arrives during a solve
+   waits for it; the solve in progress is never abandoned (its plan may already be the
+   one the operator wants, and a storm of triggers must not starve every solve),
+4. in the worker, builds the request for the **whole fleet**: every UAV the trigger
+   names gets the goal it gives; every other UAV of ``uav_ids`` that flies the newest
+   plan keeps that plan's final state as its goal (position and velocity at T). The
+   plan published therefore always covers every UAV flying a plan of this planner, and
+   its separation certificate is pairwise over all of them. A UAV neither named nor in
+   that plan is refused (ERROR) if its odometry is fresh - it flies, and no plan could
+   be certified against it without a goal - and left out (key ``left_out``) if the planner
+   has no fresh odometry of it (not flying as far as it knows). Every UAV in the request
+   needs fresh odometry.
+5. predicts every UAV's state at t0 - from the plan it flies (its curve, or its loiter
+   circle after t0 + T) when its odometry agrees with that plan within
+   ``max_plan_deviation_m``, otherwise from odometry by straight-line flight - builds a
+   :class:`bcbs_ros.core.problem.Problem` and calls :func:`bcbs_ros.core.solver.solve`
+   (budget ``solve_budget_s``),
+6. publishes ``/fleet/plan`` (reliable, transient-local) and ``/fleet/plan_markers`` only
+   if the result is a certified-safe success *and* it is ready before t0; with a
+   ``state_file`` it first writes the plan there (:mod:`bcbs_ros.ros.plan_store`).
 
 It always answers on ``/diagnostics`` (status ``bcbs_planner``): OK with what was
 published, or ERROR with a message naming the problem (bad trigger field, unknown id,
-missing or stale odometry, unreachable goal, failed solve, late solve); the plan in
-force then stays. Key-values: ``event``, ``trigger``, ``solve_time_ms``, ``T_s``,
-``certified_min_separation_m``, ``iterations``, ``plan_stamp`` (epoch of the plan in
-force, s), ``uav_ids``, and for a published plan ``handling_ms`` (wall time from the
-trigger's arrival to the plan's publication). A heartbeat status (``event`` = ``heartbeat``, with
-``fresh_odometry``: the ids whose odometry is younger than ``max_odom_age_s``) goes out
-once a wall second, also while a solve runs.
+missing or stale odometry, unreachable goal, an unnamed UAV it cannot cover, a failed
+solve - key ``cause``: ``infeasible``, ``budget_exceeded`` or ``invalid_input`` - or a
+late solve); the plan in force then stays. Key-values: ``event``, ``trigger``,
+``solve_time_ms``, ``T_s``, ``certified_min_separation_m``, ``iterations``, ``plan_stamp``
+(epoch of the newest plan, s), ``uav_ids`` (the UAVs of the request), ``named`` (those the
+trigger named), ``kept_goals``, ``left_out``, ``start_states``, and for a published plan
+``handling_ms`` (wall time from the trigger's arrival to the plan's publication).
 
-Only the UAVs a trigger names are replanned; the others keep their plans, and the
-separation certificate covers the replanned UAVs among themselves.
+A heartbeat status (``event`` = ``heartbeat``) goes out once a wall second, also while a
+solve runs: ``fresh_odometry`` (ids whose odometry is younger than ``max_odom_age_s``),
+``stale_odometry`` (the others, each with its age or ``none``), ``plan_stamp``, ``T_s`` and
+``certified_min_separation_m`` of the newest plan, ``plan_source`` (``published``,
+``recovered`` or empty) and ``busy``. It is WARN while any UAV's odometry is stale or
+missing, naming them, OK otherwise.
+
+Restart (``state_file``): every plan published is written to the file first (temporary
+file, fsync, rename). A planner that starts with an existing file loads its plans without
+solving, re-publishes the newest one unchanged (same stamp, so late joiners get it and
+followers already flying it ignore it), reports it (event ``plan_recovered``, then in
+every heartbeat), and predicts the next trigger's start states from it. A file it cannot
+read, or whose plans name UAVs outside ``uav_ids``, is reported ERROR and ignored (it is
+overwritten by the next plan).
 """
 from __future__ import annotations
 
@@ -48,12 +74,14 @@ from ..core.errors import BcbsError, InvalidInputError
 from ..core.loiter import loiter_circle
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
 from ..core.solver import solve
-from . import codec, qos, run_node
+from . import codec, plan_store, qos, run_node
 from .params import (DEGREE_PARAM_RANGE, Param, ParameterBlock, check_uav_id, validate_vehicle,
                      vehicle_from_values, vehicle_params)
 
 OK, WARN, ERROR = DiagnosticStatus.OK[0], DiagnosticStatus.WARN[0], DiagnosticStatus.ERROR[0]
-#: Plans remembered per UAV (the newest few; a trigger's t0 may fall before the newest epoch).
+#: Plans remembered (the newest few; a trigger's t0 or an odometry stamp may fall before
+#: the newest epoch, and the prediction needs the plan flown then). Also what the state
+#: file holds.
 PLAN_HISTORY = 4
 
 
@@ -72,6 +100,9 @@ def planner_params():
         Param("max_plan_deviation_m", 50.0,
               "A UAV whose odometry is further than this from the plan it flies is predicted from "
               "odometry instead, m.", 0.1, 1.0e5),
+        Param("state_file", "",
+              "Path of the file that keeps the plans in force across a restart (written atomically on "
+              "every publish, loaded at start); empty: off. One file per mission.", read_only=True),
         *vehicle_params(),
     ]
 
@@ -82,7 +113,23 @@ def _validate(values):
         check_uav_id(uid, f"uav_ids[{k}]")
     if len(set(ids)) != len(ids):
         raise InvalidInputError("uav_ids", ids, "ids must be unique")
+    if "\0" in values["state_file"]:
+        raise InvalidInputError("state_file", values["state_file"], "must not contain NUL")
     validate_vehicle(values)
+
+
+def _seconds(ns):
+    return "" if ns is None else f"{ns * 1e-9:.9f}"
+
+
+def final_state(plan: codec.FleetPlan, uav_id: str):
+    """(position (3,) m, velocity (3,) m/s) of ``uav_id`` at the end of ``plan`` (tau = 1).
+
+    Closed form of a Bezier curve's end: p(T) = P_n, p'(T) = n (P_n - P_{n-1}) / T.
+    """
+    P = plan.control_points_of(uav_id)
+    n = P.shape[0] - 1
+    return P[-1].copy(), n * (P[-1] - P[-2]) / plan.duration_s
 
 
 class _Request:
@@ -94,7 +141,7 @@ class _Request:
         self.trigger = trigger
         self.now_ns = now_ns
         self.t0_ns = t0_ns
-        self.odometry = odometry  # {id: OdometrySample}
+        self.odometry = odometry  # {id: OdometrySample or None} for every id of uav_ids
         self.values = values  # parameter snapshot
 
 
@@ -104,17 +151,21 @@ class Planner(Node):
         self.params = ParameterBlock(self, planner_params(), validate=_validate)
         self.log = self.get_logger()
         self.uav_ids = tuple(self.params["uav_ids"])
+        self._state_file = self.params["state_file"]
         self._lock = threading.Condition()
         self._odom: dict = {}
-        self._plans: dict = {uid: [] for uid in self.uav_ids}  # id -> [FleetPlan] by epoch
-        self._plan_stamp_ns = None  # epoch of the newest published plan
+        self._history: list = []  # [plan_store.StoredPlan], oldest first, <= PLAN_HISTORY
+        self._plan_source = ""
         self._pending: _Request | None = None
         self._solving = False
         self._seq = 0
         self._closing = False
+        self._startup_report = None  # (level, event, message, values) for the first heartbeat
         self._pub_plan = self.create_publisher(MultiDOFJointTrajectory, "/fleet/plan", qos.PLAN)
         self._pub_markers = self.create_publisher(MarkerArray, "/fleet/plan_markers", qos.MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
+        if self._state_file:
+            self._recover()
         for uid in self.uav_ids:
             self.create_subscription(Odometry, f"/{uid}/odom", lambda m, u=uid: self._on_odom(u, m), qos.ODOMETRY)
         self.create_subscription(MultiDOFJointTrajectory, "/fleet/replan", self._on_trigger, qos.TRIGGER)
@@ -122,7 +173,8 @@ class Planner(Node):
         self._worker = threading.Thread(target=self._work, name="bcbs_solver", daemon=True)
         self._worker.start()
         self.log.info(f"planner: uav_ids {list(self.uav_ids)}, E_d {self.params['separation_m']:g} m, "
-                      f"degree {self.params['degree']}, start_delay {self.params['start_delay_s']:g} s")
+                      f"degree {self.params['degree']}, start_delay {self.params['start_delay_s']:g} s, "
+                      f"state_file {self._state_file or '(off)'}")
 
     def close(self):
         with self._lock:
@@ -130,15 +182,52 @@ class Planner(Node):
             self._lock.notify_all()
         self._worker.join(timeout=5.0)
 
+    # ------------------------------------------------------------------ restart
+
+    def _recover(self):
+        """Load the state file; re-publish its newest plan unchanged. Never raises."""
+        path = self._state_file
+        try:
+            stored = plan_store.load_plans(path)
+            for item in stored:
+                foreign = [u for u in item.plan.uav_ids if u not in self.uav_ids]
+                if foreign:
+                    raise InvalidInputError(f"{path}: uav_ids", foreign,
+                                            f"not in this planner's uav_ids {list(self.uav_ids)}: a file of "
+                                            "another fleet or mission")
+        except BcbsError as exc:
+            text = f"state file refused, starting with no plan in force: {exc}"
+            self.log.error(text)
+            self._startup_report = (ERROR, "state_file_refused", text, {})
+            return
+        if not stored:
+            self.log.info(f"state file {path} does not exist yet: starting with no plan in force")
+            return
+        self._history = stored[-PLAN_HISTORY:]
+        self._plan_source = "recovered"
+        newest = self._history[-1]
+        plan = newest.plan
+        self._pub_plan.publish(codec.plan_to_msg(plan))
+        self._pub_markers.publish(codec.plan_markers(plan))
+        text = (f"plan recovered from {path} without solving: epoch {plan.epoch_s:.3f} s, "
+                f"T = {plan.duration_s:.3f} s, {len(plan.uav_ids)} UAVs; re-published unchanged")
+        self.log.info(text)
+        self._startup_report = (OK, "plan_recovered", text, {
+            "T_s": f"{plan.duration_s:.3f}", "uav_ids": ",".join(plan.uav_ids),
+            "certified_min_separation_m": f"{newest.certified_min_separation_m:.1f}"})
+
     # ------------------------------------------------------------------ diagnostics
 
     def _diag(self, level, event, message, seq=None, **values):
         with self._lock:
-            stamp = self._plan_stamp_ns
+            stamp = self._history[-1].plan.stamp_ns if self._history else None
         kv = {"event": event, "trigger": "" if seq is None else seq,
               "solve_time_ms": "", "T_s": "", "certified_min_separation_m": "", "iterations": "",
-              "plan_stamp": "" if stamp is None else f"{stamp * 1e-9:.9f}"}
-        kv.update({k: v for k, v in values.items()})
+              "plan_stamp": _seconds(stamp)}
+        kv.update(values)
+        if self._closing and event != "heartbeat":
+            self.log.info(f"(closing) {message}")
+            return
         self._pub_diag.publish(codec.diagnostic_array(self.get_clock().now().nanoseconds, level, message, kv))
         if level == ERROR:
             self.log.error(message)
@@ -148,16 +237,39 @@ class Planner(Node):
             self.log.info(message)
 
     def _heartbeat(self):
+        if self._startup_report is not None:
+            level, event, text, values = self._startup_report
+            self._startup_report = None
+            self._diag(level, event, text, **values)
         now = self.get_clock().now().nanoseconds
-        max_age_ns = self.params["max_odom_age_s"] * 1e9
+        max_age = self.params["max_odom_age_s"]
+        fresh, stale = [], []
         with self._lock:
             busy = self._solving or self._pending is not None
-            fresh = [u for u in self.uav_ids if u in self._odom and now - self._odom[u].stamp_ns <= max_age_ns]
-            stamp = self._plan_stamp_ns
-        self._pub_diag.publish(codec.diagnostic_array(
-            now, OK, "solving" if busy else "idle",
-            {"event": "heartbeat", "trigger": self._seq, "fresh_odometry": ",".join(fresh),
-             "plan_stamp": "" if stamp is None else f"{stamp * 1e-9:.9f}"}))
+            for u in self.uav_ids:
+                odom = self._odom.get(u)
+                if odom is None:
+                    stale.append(f"{u} none")
+                elif now - odom.stamp_ns > max_age * 1e9:
+                    stale.append(f"{u} {(now - odom.stamp_ns) * 1e-9:.2f} s")
+                else:
+                    fresh.append(u)
+            newest = self._history[-1] if self._history else None
+            source = self._plan_source
+        if stale:
+            level = WARN
+            text = (f"{'solving' if busy else 'idle'}; odometry older than max_odom_age_s = {max_age:g} s or "
+                    f"missing: {', '.join(stale)}")
+        else:
+            level, text = OK, "solving" if busy else "idle"
+        plan = None if newest is None else newest.plan
+        self._pub_diag.publish(codec.diagnostic_array(now, level, text, {
+            "event": "heartbeat", "trigger": self._seq, "fresh_odometry": ",".join(fresh),
+            "stale_odometry": ", ".join(stale), "busy": str(busy).lower(),
+            "plan_stamp": "" if plan is None else _seconds(plan.stamp_ns),
+            "T_s": "" if plan is None else f"{plan.duration_s:.3f}",
+            "certified_min_separation_m": "" if newest is None else f"{newest.certified_min_separation_m:.1f}",
+            "plan_source": source}))
 
     # ------------------------------------------------------------------ inputs
 
@@ -181,17 +293,10 @@ class Planner(Node):
                 raise InvalidInputError("joint_names", unknown,
                                         f"unknown UAV id; this planner commands {list(self.uav_ids)}")
             values = dict(self.params.values)
-            max_age = values["max_odom_age_s"]
             with self._lock:
-                odometry = {u: self._odom.get(u) for u in trigger.uav_ids}
-            for uid, odom in odometry.items():
-                if odom is None:
-                    raise InvalidInputError(f"/{uid}/odom", None, "no odometry received: cannot plan from an "
-                                                                  "unknown state")
-                age = (now - odom.stamp_ns) * 1e-9
-                if age > max_age:
-                    raise InvalidInputError(f"/{uid}/odom", f"{age:.3f} s old",
-                                            f"stale odometry (max_odom_age_s = {max_age:g})")
+                odometry = {u: self._odom.get(u) for u in self.uav_ids}
+            for uid in trigger.uav_ids:
+                self._check_fresh(uid, odometry[uid], now, values["max_odom_age_s"])
         except BcbsError as exc:
             self._diag(ERROR, "trigger_refused", f"trigger {seq} refused: {exc}; plan in force kept", seq)
             return
@@ -207,7 +312,17 @@ class Planner(Node):
             self._lock.notify_all()
         if replaced is not None:
             self._diag(WARN, "superseded", f"trigger {replaced.seq} superseded by trigger {seq} before its solve "
-                                           "started", replaced.seq)
+                                           "started (the latest trigger wins)", replaced.seq)
+
+    @staticmethod
+    def _check_fresh(uid, odom, now_ns, max_age, why=""):
+        if odom is None:
+            raise InvalidInputError(f"/{uid}/odom", None, f"no odometry received{why}: cannot plan from an "
+                                                          "unknown state")
+        age = (now_ns - odom.stamp_ns) * 1e-9
+        if age > max_age:
+            raise InvalidInputError(f"/{uid}/odom", f"{age:.3f} s old",
+                                    f"stale odometry (max_odom_age_s = {max_age:g}){why}")
 
     # ------------------------------------------------------------------ worker
 
@@ -223,17 +338,20 @@ class Planner(Node):
             try:
                 self._handle(request)
             except Exception as exc:  # a bug must not kill the worker: report and go on
-                self._diag(ERROR, "internal_error", f"trigger {request.seq}: internal error {exc!r}; plan in "
-                                                    "force kept", request.seq)
+                try:
+                    self._diag(ERROR, "internal_error", f"trigger {request.seq}: internal error {exc!r}; plan in "
+                                                        "force kept", request.seq)
+                except Exception:  # the node is being destroyed
+                    pass
             finally:
                 with self._lock:
                     self._solving = False
 
     def _plan_at(self, uid, t_ns):
-        """The newest plan of ``uid`` whose epoch is <= t_ns, or None."""
+        """The newest plan with ``uid`` whose epoch is <= t_ns, or None."""
         with self._lock:
-            plans = list(self._plans[uid])
-        flown = [p for p in plans if p.stamp_ns <= t_ns]
+            history = list(self._history)
+        flown = [s.plan for s in history if s.plan.stamp_ns <= t_ns and uid in s.plan.uav_ids]
         return flown[-1] if flown else None
 
     def _predict(self, uid, odom, t0_ns, vehicle, max_dev_m):
@@ -263,34 +381,72 @@ class Planner(Node):
         p, v, _ = loiter_circle(p_end[0], v_end[0], vehicle).sample(t - plan.duration_s)
         return p[0], v[0]
 
+    def _fleet_goals(self, req: _Request):
+        """({id: (goal position (3,), goal velocity (3,), field text)} in uav_ids order,
+        kept-goal ids, left-out ids); raises InvalidInputError for an unnamed UAV it
+        cannot cover."""
+        trig, max_age = req.trigger, req.values["max_odom_age_s"]
+        with self._lock:
+            newest = self._history[-1].plan if self._history else None
+        named = {uid: (trig.goal_positions[k], trig.goal_velocities[k], f"points[0].velocities[{k}].linear")
+                 for k, uid in enumerate(trig.uav_ids)}
+        goals, kept, left_out = {}, [], []
+        for uid in self.uav_ids:
+            if uid in named:
+                goals[uid] = named[uid]
+                continue
+            odom = req.odometry.get(uid)
+            if newest is not None and uid in newest.uav_ids:
+                self._check_fresh(uid, odom, req.now_ns, max_age,
+                                  f" ({uid} is not named but flies the plan in force, so the new plan must "
+                                  "cover it)")
+                p, v = final_state(newest, uid)
+                goals[uid] = (p, v, f"goal of {uid} kept from the plan in force")
+                kept.append(uid)
+            elif odom is not None and (req.now_ns - odom.stamp_ns) * 1e-9 <= max_age:
+                raise InvalidInputError(
+                    "joint_names", list(trig.uav_ids),
+                    f"{uid} flies (fresh odometry) but has no plan in force and no goal in this trigger: "
+                    "name it, so that the plan is certified against it")
+            else:
+                left_out.append(uid)
+        return goals, kept, left_out
+
     def _handle(self, req: _Request):
         values, trig = req.values, req.trigger
         try:
+            goals, kept, left_out = self._fleet_goals(req)
+        except BcbsError as exc:
+            self._diag(ERROR, "trigger_refused", f"trigger {req.seq} refused: {exc}; plan in force kept", req.seq)
+            return
+        try:
             vehicle = vehicle_from_values(values)
             uavs, sources = [], []
-            for k, uid in enumerate(trig.uav_ids):
+            for uid, (goal_p, goal_v, field) in goals.items():
                 p, v, src = self._predict(uid, req.odometry[uid], req.t0_ns, vehicle, values["max_plan_deviation_m"])
                 sources.append(f"{uid} from {src}")
                 start = BoundaryState.from_position_velocity(p, v, field=f"{uid} start velocity")
-                goal = BoundaryState.from_position_velocity(trig.goal_positions[k], trig.goal_velocities[k],
-                                                            field=f"points[0].velocities[{k}].linear")
-                self._check_reachable(uid, k, goal, vehicle)
+                goal = BoundaryState.from_position_velocity(goal_p, goal_v, field=field)
+                if uid in trig.uav_ids:
+                    self._check_reachable(uid, trig.uav_ids.index(uid), goal, vehicle)
                 uavs.append(UavSpec(id=uid, start=start, goal=goal, vehicle=vehicle, degree=values["degree"]))
             problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"])
         except BcbsError as exc:
             self._diag(ERROR, "trigger_refused", f"trigger {req.seq} refused: unreachable or invalid goal: {exc}; "
                                                  "plan in force kept", req.seq)
             return
+        ids = tuple(goals)
+        scope = dict(uav_ids=",".join(ids), named=",".join(trig.uav_ids), kept_goals=",".join(kept),
+                     left_out=",".join(left_out), start_states="; ".join(sources))
         budget = values["solve_budget_s"] or None
         result = solve(problem, budget_s=budget)
         cert = result.report.separation.min_lower_bound_m if result.report is not None else math.nan
         stats = dict(solve_time_ms=f"{result.solve_time_s * 1e3:.1f}", T_s=f"{result.T_s:.3f}",
-                     certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations,
-                     uav_ids=",".join(trig.uav_ids), start_states="; ".join(sources))
+                     certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations, **scope)
         if not result.success:
             self._diag(ERROR, "solve_failed", f"trigger {req.seq}: no certified-safe plan "
                                               f"({result.status.value}): {result.message}; plan in force kept",
-                       req.seq, **stats)
+                       req.seq, cause=result.status.value, **stats)
             return
         now = self.get_clock().now().nanoseconds
         if now >= req.t0_ns:
@@ -298,17 +454,33 @@ class Planner(Node):
                                       f"the plan epoch; raise start_delay_s ({values['start_delay_s']:g} s); "
                                       "plan in force kept", req.seq, **stats)
             return
-        plan = codec.make_plan(req.t0_ns, trig.uav_ids, result.control_points, result.T_s)
+        plan = codec.make_plan(req.t0_ns, ids, result.control_points, result.T_s)
+        stored = plan_store.StoredPlan(plan, float(cert))
+        with self._lock:
+            if self._closing:
+                return
+            history = (self._history + [stored])[-PLAN_HISTORY:]
+        # The file first: a crash between the two then leaves a planner that knows a plan
+        # the followers may not have yet, and its re-publication at restart delivers it;
+        # the other order could leave followers on a plan the restarted planner never knew.
+        file_note = ""
+        if self._state_file:
+            try:
+                plan_store.save_plans(self._state_file, history)
+            except OSError as exc:
+                file_note = f"; state file NOT written ({exc}): a restart would not know this plan"
         self._pub_plan.publish(codec.plan_to_msg(plan))
         stats["handling_ms"] = f"{(time.monotonic() - req.received) * 1e3:.1f}"
         self._pub_markers.publish(codec.plan_markers(plan))
         with self._lock:
-            for uid in plan.uav_ids:
-                self._plans[uid] = (self._plans[uid] + [plan])[-PLAN_HISTORY:]
-            self._plan_stamp_ns = plan.stamp_ns
-        self._diag(OK, "plan_published", f"trigger {req.seq}: plan published, T = {result.T_s:.3f} s, epoch "
-                                         f"{plan.epoch_s:.3f} s, solved in {result.solve_time_s * 1e3:.1f} ms",
-                   req.seq, **stats)
+            self._history = history
+            self._plan_source = "published"
+        kept_text = f"; goals kept for {', '.join(kept)}" if kept else ""
+        left_text = f"; left out (no plan, no fresh odometry): {', '.join(left_out)}" if left_out else ""
+        self._diag(ERROR if file_note else OK, "plan_published",
+                   f"trigger {req.seq}: plan published, T = {result.T_s:.3f} s, epoch {plan.epoch_s:.3f} s, "
+                   f"solved in {result.solve_time_s * 1e3:.1f} ms, {len(ids)} UAVs certified pairwise"
+                   f"{kept_text}{left_text}{file_note}", req.seq, **stats)
 
     @staticmethod
     def _check_reachable(uid, k, goal, vehicle):

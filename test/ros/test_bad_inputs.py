@@ -3,7 +3,7 @@ published, the plan in force kept, and the planner answers the next valid trigge
 import math
 
 import numpy as np
-from ros_fleet import Recorder, case1, fleet, goals_of
+from ros_fleet import Recorder, case1, fleet, goals_of, set_parameter
 
 from bcbs_ros.ros import codec
 
@@ -61,6 +61,9 @@ def test_each_bad_trigger_is_refused_by_name_and_the_plan_in_force_stays(launch,
                 assert w in message, (label, w, message)
             assert kv["plan_stamp"] == stamp, (label, kv)
         # Stale odometry: stop uav3's simulator and wait until the planner sees it stale.
+        # Sim time at x1 from here, so that the restarted simulator below resumes close to
+        # where uav3 was.
+        set_parameter(probe, "sim_clock", "speedup", 1.0)
         procs["sim_uav3"].stop()
         probe.wait_for(lambda: rec.heartbeats and "uav3" not in rec.heartbeats[-1][2]["fresh_odometry"],
                        30.0, "uav3 odometry stale")
@@ -69,13 +72,32 @@ def test_each_bad_trigger_is_refused_by_name_and_the_plan_in_force_stays(launch,
         level, message, kv = rec.wait_answer(seq)
         assert level == ERROR and "/uav3/odom" in message and "stale" in message, message
         assert kv["plan_stamp"] == stamp
-        assert len(rec.plans) == 1  # nothing was published for any bad trigger
-        # The planner still answers a valid trigger (the two UAVs that fly).
+        # A trigger that leaves uav3 out is refused too: uav3 flies the plan in force, so
+        # the new plan must cover it, and the planner does not know where it is.
         seq += 1
         rec.trigger(ids[:2], goals[:2], vels[:2])
         level, message, kv = rec.wait_answer(seq)
-        assert level == 0, message
-        second = probe.wait_for(lambda: len(rec.plans) == 2 and rec.plans, 30.0, "the second plan")[-1]
-        assert second.uav_ids == tuple(ids[:2]) and second.stamp_ns > plan.stamp_ns
-        assert kv["plan_stamp"] == f"{second.stamp_ns * 1e-9:.9f}"
-        assert procs["planner"].alive()
+        assert level == ERROR and "/uav3/odom" in message and "must cover it" in message, message
+        assert kv["plan_stamp"] == stamp
+        assert len(rec.plans) == 1  # nothing was published for any bad trigger
+        # The planner still answers a valid trigger once uav3 reports again: the plan
+        # covers all three, uav3 keeping its goal.
+        last = rec.odom["uav3"][-1]
+        v = last.velocity_mps
+        restart = {"use_sim_time": True, "uav_id": "uav3", "initial_position_m": [float(c) for c in last.position_m],
+                   "initial_speed_mps": float(np.linalg.norm(v)),
+                   "initial_flight_path_angle_deg": math.degrees(math.atan2(v[2], math.hypot(v[0], v[1]))),
+                   "initial_heading_deg": math.degrees(math.atan2(v[1], v[0])), "rate_hz": 10.0}
+        with launch("sim_uav", restart, name="sim_uav3_again"):
+            probe.wait_for(lambda: rec.heartbeats and "uav3" in rec.heartbeats[-1][2]["fresh_odometry"],
+                           60.0, "uav3 odometry fresh again")
+            seq += 1
+            rec.trigger(ids[:2], goals[:2], vels[:2])
+            level, message, kv = rec.wait_answer(seq)
+            assert level == 0, message
+            second = probe.wait_for(lambda: len(rec.plans) == 2 and rec.plans, 30.0, "the second plan")[-1]
+            assert second.uav_ids == tuple(ids) and second.stamp_ns > plan.stamp_ns
+            np.testing.assert_allclose(second.control_points_of("uav3")[-1], goals[2], atol=1e-6)
+            assert kv["plan_stamp"] == f"{second.stamp_ns * 1e-9:.9f}"
+            assert kv["kept_goals"] == "uav3" and kv["left_out"] == "uav4", kv
+            assert procs["planner"].alive()
