@@ -28,8 +28,14 @@ import subprocess
 
 TABLE = "bcbs_faults"
 CHAIN = "in"
-#: Environment every process in a namespace needs: UDP only, so the filter sees DDS.
-UDP_ONLY_ENV = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+#: Environment every process in a namespace needs, so that the filter sees all DDS
+#: traffic. ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` drops Fast DDS's shared-memory transport,
+#: but rmw_fastrtps ignores it under ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: it then
+#: builds its own transports, shared memory included (measured: /dev/shm/fastrtps_port*
+#: segments appear and a 30 % rule costs a topic nothing in most runs). Inside a private
+#: namespace SUBNET is the loopback alone (multicast switched on for discovery), so
+#: nothing leaves it.
+UDP_ONLY_ENV = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
 #: Seconds a process left in a namespace gets after SIGTERM before the namespace goes.
 STOP_TIMEOUT_S = 10.0
 _counter = itertools.count()
@@ -134,7 +140,8 @@ class Firewall:
 
 
 class NetNamespace:
-    """A private network namespace with ``lo`` up and an empty :class:`Firewall` chain."""
+    """A private network namespace with ``lo`` up (multicast on) and an empty
+    :class:`Firewall` chain."""
 
     def __init__(self, name: str):
         if not re.fullmatch(r"[A-Za-z0-9_]{1,40}", name):
@@ -153,7 +160,8 @@ class NetNamespace:
         _run(["ip", "netns", "add", self.name])
         self._created = True
         try:
-            _run(self.prefix + ["ip", "link", "set", "lo", "up"])
+            # Multicast on lo: SUBNET discovery (see UDP_ONLY_ENV) announces by multicast.
+            _run(self.prefix + ["ip", "link", "set", "lo", "up", "multicast", "on"])
             self.firewall.setup()
         except BaseException:
             self.delete()
@@ -195,17 +203,18 @@ def _terminate(pid: int) -> bool:
         os.close(fd)
 
 
-def udp_ports_of(pid: int, prefix=()) -> list:
+def udp_ports_of(pid: int, prefix=(), *, exclusive: bool = True) -> list:
     """Local UDP ports the process ``pid`` has bound, from ``ss -uanp`` (run with ``prefix``
-    to look inside a namespace)."""
+    to look inside a namespace). With ``exclusive``, ports that other processes have bound
+    too are left out: the DDS discovery multicast port is shared by every participant,
+    and a rule on it would cut them all."""
     out = _run(list(prefix) + ["ss", "-H", "-u", "-a", "-n", "-p"])
-    ports = set()
+    owners: dict = {}
     for line in out.splitlines():
-        if re.search(rf"pid={int(pid)},", line):
-            fields = line.split()
-            # State Recv-Q Send-Q Local:Port Peer:Port Process
-            local = fields[3] if len(fields) > 3 else ""
-            port = local.rsplit(":", 1)[-1]
-            if port.isdigit():
-                ports.add(int(port))
-    return sorted(ports)
+        fields = line.split()
+        # State Recv-Q Send-Q Local:Port Peer:Port Process
+        port = fields[3].rsplit(":", 1)[-1] if len(fields) > 3 else ""
+        if port.isdigit():
+            owners.setdefault(int(port), set()).update(int(p) for p in re.findall(r"pid=(\d+),", line))
+    return sorted(port for port, pids in owners.items()
+                  if int(pid) in pids and (not exclusive or pids == {int(pid)}))

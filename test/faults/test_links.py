@@ -1,0 +1,95 @@
+"""Lossy and broken links (issue 5, item 6): case 1 flown closed loop inside a private
+network namespace whose nftables rule drops UDP, every node its own process, Fast DDS on
+UDP only (:mod:`netns` says why).
+
+First the loss is proven to reach the DDS traffic; then the mission with 20 % loss; then
+a mid-flight reallocation while the planner's links are cut for 10 s, once with the plan
+delivered before its epoch and once with an epoch that passes during the cut (the
+follower's documented late-plan policy: take over if the setpoint jumps by at most
+``late_plan_max_jump_m`` = 1 m, else refuse with a logged reason and keep the plan in
+force). The missions run in :mod:`fault_mission`; here only the verdicts.
+"""
+import os
+import re
+
+#: E_d - 10 m, the issue's separation floor measured from odometry.
+SEPARATION_MARGIN_M = 10.0
+#: Commanded positions must lie on a verified plan (curve or loiter) to float rounding.
+ON_PLAN_TOLERANCE_M = 1e-6
+
+
+def _common_checks(r):
+    assert r["error"] is None, r.get("traceback", r["error"])
+    assert all(r["alive"].values()), r["alive"]
+    assert r["dropped_datagrams"] > 0
+    # No UAV ever commanded off a verified plan, and the fleet stayed separated.
+    assert r["off_plan_m"] < ON_PLAN_TOLERANCE_M, r["off_plan_m"]
+    assert r["min_separation_m"] >= r["separation_m"] - SEPARATION_MARGIN_M, r["min_separation_m"]
+    # Everyone reached the end of the plan it flies, on time and together.
+    assert max(r["miss_m"]) < 10.0, r["miss_m"]
+    assert max(abs(x) for x in r["arrival_late_s"]) < 1.0, r["arrival_late_s"]
+
+
+def test_udp_loss_rule_reaches_the_dds_traffic(run_driver):
+    r = run_driver("loss-probe", "--loss", "30", "--count", "300")
+    print(f"30 % rule: {r['received']} of {r['window']} best-effort samples arrived, "
+          f"{r['dropped_datagrams']} datagrams dropped")
+    assert r["sender_exit"] == 0
+    assert r["dropped_datagrams"] > 0
+    # Binomial(300, 0.3): the share lost is within 0.15-0.45 except with odds < 1e-9.
+    assert 0.15 <= r["lost_share"] <= 0.45, r
+
+
+def test_case1_arrives_separated_with_20_percent_udp_loss(run_driver):
+    r = run_driver("mission", "--loss", "20")
+    print({k: r.get(k) for k in ("dropped_datagrams", "min_separation_m", "tracking_error_m", "miss_m",
+                                 "arrival_spread_s", "followers", "wall_s")})
+    _common_checks(r)
+    # The plan arrived (reliable QoS) at every follower, once, and was flown.
+    assert all(c == {"accepted": 1, "refused": 0, "late_taken_over": 0} for c in r["followers"].values())
+    assert len(r["plans"]) == 1
+    assert r["arrival_spread_s"] < 1.0
+
+
+def test_reallocation_plan_survives_a_10_s_cut_of_the_planners_links(run_driver):
+    r = run_driver("mission", "--cut-s", "10")
+    print({k: r.get(k) for k in ("cut_sim_s", "answered_sim_s", "dropped_in_cut", "replan_received_s_after_epoch",
+                                 "min_separation_m", "switch_jump_m", "followers", "replan_answer_on_diagnostics")})
+    _common_checks(r)
+    cut_from, cut_to = r["cut_sim_s"]
+    assert cut_to - cut_from >= 10.0 - 0.2
+    # The planner solved and published inside the cut; nothing of it got out until the
+    # links came back, and then the plan did (reliable), before its epoch.
+    assert cut_from <= r["answered_sim_s"] <= cut_to, r
+    assert re.match(r"plan published", r["replan_answer_logged"]), r["replan_answer_logged"]
+    assert r["dropped_in_cut"] > 0 and r["plans_seen_in_cut"] == 0
+    assert r["replan_received_s_after_epoch"] < 0.0
+    assert all(c == {"accepted": 2, "refused": 0, "late_taken_over": 0} for c in r["followers"].values())
+    # Everyone flies the new plan (swapped goals), switched without a jump.
+    second = r["plans"][1]["stamp_s"]
+    assert all(abs(s - second) < 1e-6 for s in r["flown_plan_s"].values()), r["flown_plan_s"]
+    assert r["switch_jump_m"] < 1.0
+    assert r["arrival_spread_s"] < 1.0
+
+
+def test_plan_whose_epoch_passed_during_a_cut_follows_the_late_plan_policy(run_driver):
+    # Epoch 4 s after the trigger, links back 10 s after it: the plan arrives ~6 s late.
+    r = run_driver("mission", "--cut-s", "10", "--replan-delay-s", "4")
+    print({k: r.get(k) for k in ("replan_received_s_after_epoch", "followers", "flown_plan_s", "min_separation_m")})
+    _common_checks(r)
+    assert r["replan_received_s_after_epoch"] > 4.0
+    logs = {u: open(f"{r['_log_dir']}/{name}").read() for u, name in _follower_logs(r["_log_dir"]).items()}
+    for uid, counts in r["followers"].items():
+        assert counts["accepted"] + counts["refused"] == 2, (uid, counts)
+        if counts["refused"]:
+            # Refused by name, with the jump it would have caused; the first plan stays.
+            assert re.search(r"plan refused: it arrived [0-9.]+ s after its epoch and taking it over now would "
+                             r"move the setpoint by [0-9.]+ m \(> late_plan_max_jump_m = 1\)", logs[uid]), uid
+            assert abs(r["flown_plan_s"][uid] - r["plans"][0]["stamp_s"]) < 1e-6
+        else:
+            jump = float(re.search(r"taken over \(jump ([0-9.]+) m\)", logs[uid]).group(1))
+            assert jump <= 1.0, (uid, jump)
+
+
+def _follower_logs(log_dir):
+    return {re.search(r"follower_(\w+)\.log", f).group(1): f for f in os.listdir(log_dir) if "follower_" in f}
