@@ -21,6 +21,7 @@ def run_node(factory, args=None) -> int:
     from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                                   ParameterException)
     from rclpy.executors import ExternalShutdownException
+    from rclpy._rclpy_pybind11 import RCLError
 
     from ..core.errors import BcbsError
 
@@ -32,6 +33,12 @@ def run_node(factory, args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # rclpy's SIGINT/SIGTERM handler shuts the context down; if that lands between the
+        # executor's check of the context and its wait set, spin raises this instead of
+        # ExternalShutdownException (seen on SIGTERM). A stop, not a failure.
+        if rclpy.ok():
+            raise
     except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException,
             BcbsError) as exc:
         print(f"[bcbs_ros] refused to start: {exc}", file=sys.stderr)

@@ -40,8 +40,8 @@ late solve); the plan in force then stays. Key-values: ``event``, ``trigger``,
 trigger named), ``kept_goals``, ``left_out``, ``start_states``, and for a published plan
 ``handling_ms`` (wall time from the trigger's arrival to the plan's publication).
 
-A heartbeat status (``event`` = ``heartbeat``) goes out once a wall second, also while a
-solve runs: ``fresh_odometry`` (ids whose odometry is younger than ``max_odom_age_s``),
+A heartbeat status (``event`` = ``heartbeat``) goes out 0.3 s after start and then once a
+wall second, also while a solve runs: ``fresh_odometry`` (ids whose odometry is younger than ``max_odom_age_s``),
 ``stale_odometry`` (the others, each with its age or ``none``), ``plan_stamp``, ``T_s`` and
 ``certified_min_separation_m`` of the newest plan, ``plan_source`` (``published``,
 ``recovered`` or empty) and ``busy``. It is WARN while any UAV's odometry is stale or
@@ -73,7 +73,6 @@ from ..core.boundary import BoundaryState
 from ..core.errors import BcbsError, InvalidInputError
 from ..core.loiter import loiter_circle
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
-from ..core.solver import solve
 from . import codec, plan_store, qos, run_node
 from .params import (DEGREE_PARAM_RANGE, Param, ParameterBlock, check_uav_id, validate_vehicle,
                      vehicle_from_values, vehicle_params)
@@ -169,7 +168,11 @@ class Planner(Node):
         for uid in self.uav_ids:
             self.create_subscription(Odometry, f"/{uid}/odom", lambda m, u=uid: self._on_odom(u, m), qos.ODOMETRY)
         self.create_subscription(MultiDOFJointTrajectory, "/fleet/replan", self._on_trigger, qos.TRIGGER)
-        self.create_timer(1.0, self._heartbeat, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._heartbeat, clock=steady)
+        # One early heartbeat, once discovery has had a moment: a restarted planner reports
+        # its recovered plan without waiting for the first full period.
+        self._early = self.create_timer(0.3, self._early_heartbeat, clock=steady)
         self._worker = threading.Thread(target=self._work, name="bcbs_solver", daemon=True)
         self._worker.start()
         self.log.info(f"planner: uav_ids {list(self.uav_ids)}, E_d {self.params['separation_m']:g} m, "
@@ -213,7 +216,7 @@ class Planner(Node):
                 f"T = {plan.duration_s:.3f} s, {len(plan.uav_ids)} UAVs; re-published unchanged")
         self.log.info(text)
         self._startup_report = (OK, "plan_recovered", text, {
-            "T_s": f"{plan.duration_s:.3f}", "uav_ids": ",".join(plan.uav_ids),
+            "T_s": f"{plan.duration_s:.3f}", "plan_source": "recovered", "uav_ids": ",".join(plan.uav_ids),
             "certified_min_separation_m": f"{newest.certified_min_separation_m:.1f}"})
 
     # ------------------------------------------------------------------ diagnostics
@@ -236,8 +239,14 @@ class Planner(Node):
         else:
             self.log.info(message)
 
+    def _early_heartbeat(self):
+        self._early.cancel()
+        self._heartbeat()
+
     def _heartbeat(self):
-        if self._startup_report is not None:
+        # /diagnostics is volatile: the one-off start-up report waits until a reader has
+        # matched (the heartbeat's plan_stamp, T_s and plan_source carry it anyway).
+        if self._startup_report is not None and self._pub_diag.get_subscription_count() > 0:
             level, event, text, values = self._startup_report
             self._startup_report = None
             self._diag(level, event, text, **values)
@@ -327,6 +336,11 @@ class Planner(Node):
     # ------------------------------------------------------------------ worker
 
     def _work(self):
+        # scipy.optimize is imported here, in the worker, not at module import: it is half
+        # of the planner's import time (1.2 of 2.5 s measured on a loaded 2-core machine),
+        # and a restarted planner must be up and reporting its recovered plan first.
+        from ..core.solver import solve
+        self._solve = solve
         while True:
             with self._lock:
                 while self._pending is None and not self._closing:
@@ -390,7 +404,7 @@ class Planner(Node):
             newest = self._history[-1].plan if self._history else None
         named = {uid: (trig.goal_positions[k], trig.goal_velocities[k], f"points[0].velocities[{k}].linear")
                  for k, uid in enumerate(trig.uav_ids)}
-        goals, kept, left_out = {}, [], []
+        goals, kept, left_out, uncovered = {}, [], [], []
         for uid in self.uav_ids:
             if uid in named:
                 goals[uid] = named[uid]
@@ -404,12 +418,15 @@ class Planner(Node):
                 goals[uid] = (p, v, f"goal of {uid} kept from the plan in force")
                 kept.append(uid)
             elif odom is not None and (req.now_ns - odom.stamp_ns) * 1e-9 <= max_age:
-                raise InvalidInputError(
-                    "joint_names", list(trig.uav_ids),
-                    f"{uid} flies (fresh odometry) but has no plan in force and no goal in this trigger: "
-                    "name it, so that the plan is certified against it")
+                uncovered.append(uid)
             else:
                 left_out.append(uid)
+        if uncovered:
+            raise InvalidInputError(
+                "joint_names", list(trig.uav_ids),
+                f"{', '.join(uncovered)} {'fly' if len(uncovered) > 1 else 'flies'} (fresh odometry) with no plan "
+                "in force and no goal in this trigger: name every flying UAV, so that the plan is certified "
+                "against it")
         return goals, kept, left_out
 
     def _handle(self, req: _Request):
@@ -439,7 +456,7 @@ class Planner(Node):
         scope = dict(uav_ids=",".join(ids), named=",".join(trig.uav_ids), kept_goals=",".join(kept),
                      left_out=",".join(left_out), start_states="; ".join(sources))
         budget = values["solve_budget_s"] or None
-        result = solve(problem, budget_s=budget)
+        result = self._solve(problem, budget_s=budget)
         cert = result.report.separation.min_lower_bound_m if result.report is not None else math.nan
         stats = dict(solve_time_ms=f"{result.solve_time_s * 1e3:.1f}", T_s=f"{result.T_s:.3f}",
                      certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations, **scope)

@@ -247,3 +247,24 @@ def probe(ros_env):
     p = Probe()
     yield p
     p.close()
+
+
+@pytest.fixture
+def wall_probe(ros_env):
+    """A probe on wall time, for tests whose nodes run without /clock."""
+    p = Probe(use_sim_time=False)
+    yield p
+    p.close()
+
+
+@pytest.fixture
+def udp_transport(ros_env, monkeypatch):
+    """Fast DDS over UDPv4 only, for every node of the test and the probe.
+
+    Request it before ``probe`` / ``wall_probe`` in the test's arguments. A process
+    killed with SIGKILL cannot remove its shared-memory segments and locks in /dev/shm;
+    with the UDP transport alone it creates none.
+    """
+    ros_env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+    return ros_env

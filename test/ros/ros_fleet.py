@@ -223,3 +223,71 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
         params.update(planner_params or {})
         procs["planner"] = stack.enter_context(launch("planner", params))
         yield procs
+
+
+class StraightOdometry:
+    """The probe publishes ``/<id>/odom`` of UAVs in straight flight from their start
+    states, stamped with the probe's clock, every ``period_s`` wall seconds.
+
+    For tests of the planner alone (no simulator, no clock: run it and the probe on wall
+    time). With ``moving=False`` every sample is the start state itself (position and
+    velocity), stamped now: the planner then sees the same state at every trigger, so its
+    requests do not depend on how long the test took to get there. ``silence(uid)``
+    stops one UAV's odometry, so that it turns stale.
+    """
+
+    def __init__(self, probe, uavs, period_s=0.05, moving=True):
+        self.probe = probe
+        self.uavs = {u.id: u for u in uavs}
+        self.moving = moving
+        self.silent = set()
+        self.t_start_ns = probe.now_ns()
+        self._pubs = {uid: probe.publisher(f"/{uid}/odom", Odometry, qos.ODOMETRY) for uid in self.uavs}
+        self._timer = probe.node.create_timer(period_s, self.publish)
+
+    def state(self, uid, t_ns):
+        """(position (3,) m, velocity (3,) m/s) of ``uid`` published at ROS time ``t_ns``."""
+        s = self.uavs[uid].start
+        if not self.moving:
+            return s.position, s.velocity
+        return s.position + s.velocity * (t_ns - self.t_start_ns) * 1e-9, s.velocity
+
+    def publish(self):
+        now = self.probe.now_ns()
+        for uid in self.uavs:
+            if uid in self.silent:
+                continue
+            p, v = self.state(uid, now)
+            speed = float(np.linalg.norm(v))
+            gamma, psi = math.atan2(v[2], math.hypot(v[0], v[1])), math.atan2(v[1], v[0])
+            self._pubs[uid].publish(codec.encode_odometry(now, uid, [*p, speed, gamma, psi]))
+
+    def silence(self, uid):
+        self.silent.add(uid)
+
+    def resume(self, uid):
+        self.silent.discard(uid)
+
+    def close(self):
+        self._timer.cancel()
+
+
+class PlanOdometry(StraightOdometry):
+    """Odometry of UAVs that track perfectly: each flies the newest plan of ``plans``
+    (a list the caller keeps appending to, e.g. ``Recorder.plans``) whose epoch has
+    passed, held at its end state after T, and straight flight from its start state
+    before any. For tests of the planner's logic, where tracking is not the question
+    (the closed-loop tests fly the simulator)."""
+
+    def __init__(self, probe, uavs, plans, period_s=0.05):
+        self.plans = plans
+        super().__init__(probe, uavs, period_s)
+
+    def state(self, uid, t_ns):
+        flown = [p for p in self.plans if p.stamp_ns <= t_ns and uid in p.uav_ids]
+        if not flown:
+            return super().state(uid, t_ns)
+        plan = flown[-1]
+        t = min(plan.time_into_plan_s(t_ns), plan.duration_s)
+        p, v, _ = plan.trajectory_of(uid).sample(np.array([t]))
+        return p[0], v[0]

@@ -1,0 +1,333 @@
+"""The fleet keeps flying through planner faults (issue 5, items 1 and 2).
+
+- The state file (:mod:`bcbs_ros.ros.plan_store`): exact round trip, atomic under SIGKILL
+  of the writer, refusal of damaged files by field.
+- Planner crash and restart, multi-process: SIGTERM, and SIGKILL over the UDP transport
+  only, while case 1 is flown. The followers keep flying the plan in force; the restarted
+  planner reports it within 5 s without solving, re-publishes it unchanged (the followers
+  ignore it), and replans the next trigger from the states that plan predicts.
+- Solver failures: an infeasible request and an exceeded ``solve_budget_s`` are each
+  answered ERROR naming the cause, the plan in force stays, the next trigger is answered.
+"""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from ros_fleet import SPEEDUP, Recorder, StraightOdometry, case1, fleet, goals_of, set_parameter
+
+from bcbs_ros.core.errors import InvalidInputError
+from bcbs_ros.core.trajectory import BezierTrajectory
+from bcbs_ros.ros import codec, plan_store, qos
+
+ERROR = 2
+#: Recovery target of issue 5: the restarted planner reports the plan in force within this.
+RECOVERY_TARGET_S = 5.0
+
+
+def _plans(rng, k, ids=("uav1", "uav2", "uav3"), degree=6):
+    out, stamp = [], 10**9
+    for _ in range(k):
+        stamp += int(rng.integers(1, 10**12))
+        P = rng.normal(scale=3000.0, size=(len(ids), degree + 1, 3))
+        plan = codec.FleetPlan(stamp, ids, P, float(rng.uniform(1.0, 600.0)))
+        out.append(plan_store.StoredPlan(plan, float(rng.uniform(300.0, 900.0))))
+    return out
+
+
+def _same(a: codec.FleetPlan, b: codec.FleetPlan) -> bool:
+    return a.stamp_ns == b.stamp_ns and a.uav_ids == b.uav_ids and a.duration_s == b.duration_s \
+        and np.array_equal(a.control_points, b.control_points)
+
+
+# ------------------------------------------------------------------ state file
+
+
+def test_state_file_round_trip_is_exact_and_gives_the_identical_message(tmp_path):
+    rng = np.random.default_rng(12345)
+    stored = _plans(rng, 4)
+    path = tmp_path / "state.json"
+    plan_store.save_plans(path, stored)
+    back = plan_store.load_plans(path)
+    assert len(back) == 4
+    for a, b in zip(stored, back):
+        assert _same(a.plan, b.plan)
+        assert a.certified_min_separation_m == b.certified_min_separation_m
+        assert codec.plan_to_msg(a.plan) == codec.plan_to_msg(b.plan)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["state.json"]  # no temporary left
+    assert plan_store.load_plans(tmp_path / "absent.json") == []
+
+
+def test_an_unwritable_state_file_raises_and_leaves_the_old_one(tmp_path):
+    rng = np.random.default_rng(12345)
+    path = tmp_path / "state.json"
+    plan_store.save_plans(path, _plans(rng, 1))
+    before = path.read_bytes()
+    with pytest.raises(OSError):
+        plan_store.save_plans(tmp_path / "missing_dir" / "state.json", _plans(rng, 1))
+    assert path.read_bytes() == before
+
+
+_WRITER = """
+import sys, numpy as np
+from bcbs_ros.ros import codec, plan_store
+ids = ("uav1", "uav2", "uav3")
+big = [plan_store.StoredPlan(codec.FleetPlan(2 * 10**9, ids, np.full((3, 41, 3), 1234.5678), 100.0), 400.0)]
+small = [plan_store.StoredPlan(codec.FleetPlan(10**9, ids, np.zeros((3, 7, 3)), 50.0), 300.0)]
+print("ready", flush=True)
+k = 0
+while True:
+    plan_store.save_plans(sys.argv[1], big if k % 2 else small)
+    k += 1
+"""
+
+
+def test_state_file_survives_sigkill_of_the_writer_at_any_instant(tmp_path):
+    """A writer alternating two states as fast as it can is killed at seeded random
+    instants; every time the file is one whole state or the other."""
+    rng = np.random.default_rng(12345)
+    path = tmp_path / "state.json"
+    seen = set()
+    for _ in range(8):
+        proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(path)], stdout=subprocess.PIPE, text=True)
+        try:
+            assert proc.stdout.readline().strip() == "ready"
+            deadline = time.monotonic() + 30.0
+            while not path.exists() and time.monotonic() < deadline:
+                time.sleep(0.01)  # polling a file another process creates; no event to wait on
+            time.sleep(float(rng.uniform(0.0, 0.3)))
+        finally:
+            proc.send_signal(signal.SIGKILL)  # the point of the test: no chance to clean up
+            proc.wait(timeout=30.0)
+        stored = plan_store.load_plans(path)
+        assert len(stored) == 1
+        seen.add(stored[0].plan.degree)
+        for leftover in tmp_path.glob(".state.json.*.tmp"):
+            leftover.unlink()  # a killed writer may leave its temporary; never the file itself
+    assert seen <= {6, 40}
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda d: d.update(format="something else"), "format"),
+    (lambda d: d.update(version=2), "version"),
+    (lambda d: d["plans"][0]["control_points"][1][2].__setitem__(0, float("nan")), "control_points"),
+    (lambda d: d["plans"][0].update(stamp_ns=1.5e9), "header.stamp"),
+    (lambda d: d["plans"][1].update(stamp_ns=d["plans"][0]["stamp_ns"]), "plans[1].stamp_ns"),
+    (lambda d: d["plans"][0].update(uav_ids=["uav1", "uav1", "uav3"]), "joint_names"),
+    (lambda d: d["plans"][0].update(duration_s=-1.0), "T"),
+    (lambda d: d["plans"][0].update(certified_min_separation_m="far"), "certified_min_separation_m"),
+])
+def test_a_damaged_state_file_is_refused_by_field(tmp_path, edit, field):
+    path = tmp_path / "state.json"
+    plan_store.save_plans(path, _plans(np.random.default_rng(12345), 2))
+    data = json.loads(path.read_text())
+    edit(data)
+    path.write_text(json.dumps(data))
+    with pytest.raises(InvalidInputError) as info:
+        plan_store.load_plans(path)
+    assert field in info.value.field, info.value
+
+
+def test_a_state_file_that_is_not_json_is_refused(tmp_path):
+    path = tmp_path / "state.json"
+    path.write_text('{"format": "bcbs_ros planner state", "plans": [')
+    with pytest.raises(InvalidInputError, match="not readable JSON"):
+        plan_store.load_plans(path)
+
+
+# ------------------------------------------------------------------ crash and restart
+
+
+class PlannerStatuses:
+    """Every bcbs_planner status with its wall receive time, and the followers' events."""
+
+    def __init__(self, probe):
+        self.planner = []  # (monotonic s, level, message, kv)
+        self.followers = []  # (name, level, message, kv)
+        probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, self._on)
+
+    def _on(self, msg):
+        t = time.monotonic()
+        for st in msg.status:
+            kv = {v.key: v.value for v in st.values}
+            if st.name == codec.PLANNER_STATUS_NAME:
+                self.planner.append((t, codec.status_level(st), st.message, kv))
+            elif st.name.startswith("bcbs_follower/"):
+                self.followers.append((st.name, codec.status_level(st), st.message, kv))
+
+
+def _max_gap_s(setpoints, t_from_ns, t_to_ns):
+    stamps = sorted(s.stamp_ns for s in setpoints if t_from_ns <= s.stamp_ns <= t_to_ns)
+    assert len(stamps) > 2, "no setpoints in the window"
+    edges = [t_from_ns] + stamps + [t_to_ns]
+    return max(b - a for a, b in zip(edges, edges[1:])) * 1e-9
+
+
+def _off_curve_m(setpoints, plan, uid, t_from_ns, t_to_ns):
+    sps = [s for s in setpoints if t_from_ns <= s.stamp_ns < t_to_ns]
+    assert sps, "no setpoints in the window"
+    traj = BezierTrajectory(plan.control_points_of(uid), plan.duration_s)
+    p, _, _ = traj.sample(np.array([plan.time_into_plan_s(s.stamp_ns) for s in sps]))
+    return float(np.max(np.linalg.norm(p - np.array([s.position_m for s in sps]), axis=1)))
+
+
+def _crash_and_restart(launch, probe, tmp_path, sig):
+    problem = case1()
+    ids = [u.id for u in problem.uavs]
+    rec = Recorder(probe, ids)
+    statuses = PlannerStatuses(probe)
+    state = tmp_path / "planner_state.json"
+    params = {"use_sim_time": True, "uav_ids": ids, "separation_m": problem.separation_m,
+              "start_delay_s": 1.0, "state_file": str(state)}
+    with fleet(launch, problem, speedup=1.0, planner_params=params) as procs:
+        probe.wait_for(lambda: probe.node.count_subscribers("/fleet/replan") >= 1, 60.0, "planner up")
+        rec.wait_odometry()
+        goals, vels = goals_of(problem)
+        rec.trigger(ids, goals, vels)
+        assert rec.wait_answer(1)[0] == 0
+        plan_a = probe.wait_for(lambda: rec.plans, 30.0, "plan A")[-1]
+        set_parameter(probe, "sim_clock", "speedup", SPEEDUP)
+        # The file holds the plan as published: the message it gives is the one received.
+        assert _same(codec.decode_plan(codec.plan_to_msg(plan_store.load_plans(state)[-1].plan)), plan_a)
+        rec.wait_sim_time(plan_a.stamp_ns + 20_000_000_000, 60.0)
+
+        # The crash, mid-flight.
+        planner = procs["planner"]
+        planner.popen.send_signal(sig)
+        code = planner.popen.wait(timeout=30.0)
+        assert code == (0 if sig == signal.SIGTERM else -signal.SIGKILL), planner.output()[-2000:]
+        t_crash = rec.sim_time()
+        rec.wait_sim_time(t_crash + 10_000_000_000, 30.0)  # ten sim seconds with no planner
+
+        # The restart: same parameters, a longer start delay for the replan below. Sim
+        # time at x1 from here: the simulators and followers then load the two cores a
+        # fifth as much while the planner starts, and the solve below has wall time.
+        set_parameter(probe, "sim_clock", "speedup", 1.0)
+        n_plans, n_diags = len(rec.plans), len(rec.diags)
+        t_launch = time.monotonic()
+        with launch("planner", dict(params, start_delay_s=10.0), label="planner_restarted") as again:
+            def recovered():
+                return [s for s in statuses.planner if s[0] >= t_launch and s[3].get("plan_stamp")
+                        == f"{plan_a.stamp_ns * 1e-9:.9f}" and s[3].get("T_s") == f"{plan_a.duration_s:.3f}"]
+            first = probe.wait_for(recovered, 60.0, "the recovered plan on /diagnostics")[0]
+            recovery_s = first[0] - t_launch
+            assert first[3]["plan_source"] == "recovered", first
+            events = probe.wait_for(lambda: [s for s in statuses.planner if s[0] >= t_launch
+                                             and s[3]["event"] == "plan_recovered"], 30.0, "plan_recovered")
+            assert "without solving" in events[0][2] and events[0][1] == 0, events[0]
+            # Re-published unchanged, and every follower recognises it as the plan it flies.
+            again_plan = probe.wait_for(lambda: rec.plans[n_plans:], 30.0, "the re-published plan")[0]
+            assert _same(again_plan, plan_a)
+            for uid in ids:
+                f = procs[f"follower_{uid}"]
+                probe.wait_for(lambda: "received again: already held, ignored" in f.output(), 30.0,
+                               f"{uid} ignoring the re-publication")
+            # The next trigger is planned from the states plan A predicts at the new epoch.
+            rec.wait_odometry()
+            rec.trigger(ids, goals, vels)
+            answer = probe.wait_for(lambda: [d for d in rec.diags[n_diags:] if d[2]["trigger"] == "1"], 90.0,
+                                    "the restarted planner's answer")[-1]
+            assert answer[0] == 0, answer
+            assert answer[2]["start_states"] == "; ".join(f"{u} from plan" for u in ids), answer[2]
+            plan_b = probe.wait_for(lambda: [p for p in rec.plans if p.stamp_ns > plan_a.stamp_ns], 30.0,
+                                    "plan B")[0]
+            set_parameter(probe, "sim_clock", "speedup", SPEEDUP)
+            rec.wait_sim_time(plan_b.stamp_ns + 5_000_000_000, 60.0)
+            assert again.alive()
+            log = again.output()
+        for name, p in procs.items():
+            if name != "planner":
+                assert p.alive(), f"{name} died:\n{p.output()[-2000:]}"
+        follower_logs = {u: procs[f"follower_{u}"].output() for u in ids}
+
+    print(f"restart after {signal.Signals(sig).name}: recovered plan on /diagnostics {recovery_s:.2f} s after "
+          f"the restart was launched")
+    assert recovery_s <= RECOVERY_TARGET_S, recovery_s
+    assert "plan published" not in log.split("plan recovered")[0]  # nothing solved before the report
+    t_b = plan_b.stamp_ns
+    tau = plan_a.time_into_plan_s(t_b)
+    gaps, jumps = [], []
+    for uid in ids:
+        assert "plan refused" not in follower_logs[uid], follower_logs[uid][-2000:]
+        # B starts where A puts the UAV at B's epoch, with A's velocity there.
+        p_a, v_a, _ = BezierTrajectory(plan_a.control_points_of(uid), plan_a.duration_s).sample(tau)
+        P_b = plan_b.control_points_of(uid)
+        np.testing.assert_allclose(P_b[0], p_a[0], atol=1e-6)
+        np.testing.assert_allclose(plan_b.degree * (P_b[1] - P_b[0]) / plan_b.duration_s, v_a[0], atol=1e-6)
+        # The follower never stopped and flew A exactly until B's epoch, then B.
+        gaps.append(_max_gap_s(rec.setpoints[uid], plan_a.stamp_ns, t_b + 5_000_000_000))
+        assert _off_curve_m(rec.setpoints[uid], plan_a, uid, plan_a.stamp_ns, t_b) < 1e-6
+        assert _off_curve_m(rec.setpoints[uid], plan_b, uid, t_b, t_b + 5_000_000_000) < 1e-6
+        jumps.append(rec.switch_jump(uid, t_b))
+    print(f"  largest setpoint gap (sim s) {np.round(gaps, 2)}, switch jumps {np.round(jumps, 4)} m")
+    # The follower publishes every 0.2 sim s; a gap of 5 sim s would be a wall second at x5.
+    assert max(gaps) < 5.0, gaps
+    assert max(jumps) < 1.0, jumps
+
+
+def test_sigterm_planner_restarts_with_the_plan_in_force(launch, probe, tmp_path):
+    _crash_and_restart(launch, probe, tmp_path, signal.SIGTERM)
+
+
+def test_sigkill_planner_restarts_with_the_plan_in_force(udp_transport, launch, probe, tmp_path):
+    assert os.environ["FASTDDS_BUILTIN_TRANSPORTS"] == "UDPv4"
+    _crash_and_restart(launch, probe, tmp_path, signal.SIGKILL)
+
+
+# ------------------------------------------------------------------ solver failures
+
+
+def test_infeasible_request_and_exceeded_budget_keep_the_plan_in_force(launch, wall_probe):
+    probe = wall_probe
+    problem = case1()
+    ids = [u.id for u in problem.uavs]
+    rec = Recorder(probe, ids, commands=False)
+    odometry = StraightOdometry(probe, problem.uavs, moving=False)
+    delay = 5.0
+    params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": delay}
+    with launch("planner", params) as planner:
+        rec.wait_odometry()
+        goals, vels = goals_of(problem)
+        rec.trigger(ids, goals, vels)
+        assert rec.wait_answer(1)[0] == 0
+        plan_a = probe.wait_for(lambda: rec.plans, 30.0, "plan A")[-1]
+        stamp_a = f"{plan_a.stamp_ns * 1e-9:.9f}"
+
+        # Infeasible: one common T cannot take uav1 100 km ahead at <= 32 m/s and uav2
+        # 1 km ahead at >= 18 m/s (it would have to burn 59 km in loops of one curve).
+        far = goals.copy()
+        for k, dist in ((0, 100_000.0), (1, 1000.0)):
+            s = problem.uavs[k].start
+            far[k] = s.position + s.velocity * delay + s.velocity / s.speed_mps * dist
+        rec.trigger(ids, far, vels)
+        level, message, kv = rec.wait_answer(2, 180.0)
+        assert level == ERROR and kv["event"] == "solve_failed" and kv["cause"] == "infeasible", message
+        assert "infeasible" in message and "plan in force kept" in message
+        assert kv["plan_stamp"] == stamp_a
+
+        # Budget: 1 ms is less than one SLSQP round of case 1.
+        assert set_parameter(probe, "planner", "solve_budget_s", 0.001).successful
+        rec.trigger(ids, goals, vels)
+        level, message, kv = rec.wait_answer(3, 60.0)
+        assert level == ERROR and kv["event"] == "solve_failed" and kv["cause"] == "budget_exceeded", message
+        assert "solve_budget_s = 0.001 s exceeded" in message and "plan in force kept" in message
+        assert kv["plan_stamp"] == stamp_a
+        assert len(rec.plans) == 1
+
+        # The next trigger is answered with a plan.
+        assert set_parameter(probe, "planner", "solve_budget_s", 0.0).successful
+        rec.trigger(ids, goals, vels)
+        level, message, kv = rec.wait_answer(4, 120.0)
+        assert level == 0, message
+        plan_b = probe.wait_for(lambda: len(rec.plans) == 2 and rec.plans, 30.0, "plan B")[-1]
+        assert plan_b.stamp_ns > plan_a.stamp_ns and kv["plan_stamp"] == f"{plan_b.stamp_ns * 1e-9:.9f}"
+        assert planner.alive()
+    odometry.close()
+    print(f"infeasible request answered in {float(rec.answers(2)[-1][2]['solve_time_ms']) / 1e3:.2f} s of solve")
+    assert math.isfinite(float(rec.answers(3)[-1][2]["solve_time_ms"]))
