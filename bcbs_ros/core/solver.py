@@ -355,15 +355,23 @@ def solve(problem: Problem, *, budget_s: float | None = None,
             for u in problem.uavs))
         attempts.append((opts.initial_guess, raised))
     try:
+        first_failure = None
         for k, (method, attempt_problem) in enumerate(attempts):
             nlp, x, last, it, report = _attempt(attempt_problem, method, opts, clock, stats)
             iterations += it
             if report is not None and report.ok:
                 break
+            if first_failure is None and report is not None:
+                first_failure = (nlp, x, last, report, k, method, attempt_problem)
             if k + 1 < len(attempts):
                 _log.info("attempt %d (start %r, degree %s) gave no verified plan: %s", k + 1, method,
                           attempt_problem.uavs[0].degree, _failure_message(report, last))
                 stats["restarts"] = k + 1
+        else:
+            # Nothing verified: report the first attempt that got as far as a checked plan
+            # (the requested degree and start), not a later fallback's.
+            if first_failure is not None:
+                nlp, x, last, report, k, method, attempt_problem = first_failure
     except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
         # Numerical failure is a status, never an exception out of solve().
         elapsed = clock.elapsed()
