@@ -99,7 +99,8 @@ def fixed_control_points(start: BoundaryState, goal: BoundaryState, degree: int,
     Parameters
     ----------
     start, goal : boundary states.
-    degree : n >= 3, shared by the three axes here (see :func:`fixed_control_points_axis`).
+    degree : n >= 3, shared by the three axes here (see :func:`fixed_points_affine` for
+        per-axis degrees).
     T : flight time, s.
 
     Returns

@@ -90,10 +90,18 @@ class CooperativeNlp:
         # Basis matrices per degree on both grids, split into fixed and free columns.
         self._path_B = {}
         self._sep_B = {}
+        # The unrefined grids (LGL path nodes, uniform separation nodes) take the cached
+        # basis matrices: built once per (degree, nodes) for every solve of a session.
+        lgl = self.k >= 2 and np.array_equal(self.path_tau, bernstein.lgl_nodes(self.k))
+        uniform = self.ks >= 2 and np.array_equal(self.sep_tau, np.linspace(0.0, 1.0, self.ks))
         for n in self.degrees:
-            B1 = bernstein.basis_derivative(n, self.path_tau, 1)
-            B2 = bernstein.basis_derivative(n, self.path_tau, 2)
-            B0s = bernstein.basis(n, self.sep_tau)
+            if lgl:
+                Bp = bernstein.lgl_basis_matrices(n, self.k)
+                B1, B2 = Bp.B1, Bp.B2
+            else:
+                B1 = bernstein.basis_derivative(n, self.path_tau, 1)
+                B2 = bernstein.basis_derivative(n, self.path_tau, 2)
+            B0s = bernstein.uniform_basis_matrices(n, self.ks).B0 if uniform else bernstein.basis(n, self.sep_tau)
             self._path_B[n] = (_split(B1, n), _split(B2, n))
             self._sep_B[n] = _split(B0s, n)
         # Constant parts per curve: d = B'_fixed F, e = B''_fixed F, c = B_fixed F (at sep nodes).

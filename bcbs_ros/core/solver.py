@@ -62,6 +62,8 @@ class SolverOptions:
     max_iterations : SLSQP iterations per round.
     warm_start_degrees : degrees solved first, in order, when a UAV's degree is higher (empty: off).
     precondition : use the starting-curvature change of variables.
+    precondition_eps : the regularisation in M^T (J^T J + eps I) M = I (larger: fewer
+        iterations, T up to 0.3 % worse, measured).
     verify_samples : dense grid of the final check, per UAV.
     """
 
@@ -74,7 +76,6 @@ class SolverOptions:
     active_threshold: float = 0.1
     separation_threshold: float = 0.3
     separation_nodes: int = 200
-    path_extra_nodes: int = 0
     max_rounds: int = 12
     max_iterations: int = 400
     warm_start_degrees: tuple = (6, 10, 16)
@@ -94,7 +95,7 @@ class SolverOptions:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(name, v, "must be a finite number > 0")
-        for name, low in (("separation_nodes", 2), ("path_extra_nodes", 0), ("fallback_degree_step", 0), ("max_rounds", 1), ("max_iterations", 1),
+        for name, low in (("separation_nodes", 2), ("fallback_degree_step", 0), ("max_rounds", 1), ("max_iterations", 1),
                           ("verify_samples", 100)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -221,8 +222,6 @@ def _refine_grids(problem, nlp, x, opts):
 def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: _Clock, stats: dict):
     """Working-set loop at the problem's own degrees from control points x0_cps."""
     path_tau = bernstein.lgl_nodes(problem.nodes)
-    if opts.path_extra_nodes:
-        path_tau = np.union1d(path_tau, np.linspace(0.0, 1.0, opts.path_extra_nodes))
     sep_tau = np.linspace(0.0, 1.0, opts.separation_nodes)
     nlp = CooperativeNlp(problem, path_tau, sep_tau, T_ref=T0)
     x = nlp.pack(T0, x0_cps)
