@@ -52,7 +52,10 @@ class SolverOptions:
         a pull-up that a degree-6 curve cannot draw; the result's degrees say what was used.
     ftol : SLSQP's tolerance on the objective and constraint violation.
     time_tol_s : the objective is scaled so that SLSQP's ``ftol`` on it is this change of T, s.
-    row_margin : rows are imposed as ``g >= row_margin`` (scaled units).
+    row_margin : path rows are imposed as ``g >= row_margin`` (scaled units: 1e-4 of
+        v_max^2, of a_max^2, of alpha_max ...), so the plan keeps that room between nodes.
+    separation_margin : the same for separation rows, in units of E_d^2 (1e-4: 1.5 cm
+        at 300 m). 3e-3 saved a refinement round on some circles and cost one on others.
     active_threshold : path rows with scaled slack below it are in the working set.
     separation_threshold : the same for separation rows (0.3: closer than 1.14 E_d). Wider
         than the path band because a new degree of freedom that bends a path toward a
@@ -73,6 +76,7 @@ class SolverOptions:
     ftol: float = 1e-5
     time_tol_s: float = 2e-3
     row_margin: float = 1e-4
+    separation_margin: float = 1e-4
     active_threshold: float = 0.1
     separation_threshold: float = 0.3
     separation_nodes: int = 200
@@ -90,7 +94,8 @@ class SolverOptions:
             if g not in ("offset", "paper"):
                 raise InvalidInputError("fallback_guesses", self.fallback_guesses,
                                         "each must be 'offset' or 'paper'")
-        for name in ("ftol", "time_tol_s", "row_margin", "active_threshold", "separation_threshold",
+        for name in ("ftol", "time_tol_s", "row_margin", "separation_margin", "active_threshold",
+                     "separation_threshold",
                      "precondition_eps"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -159,6 +164,8 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
     else:
         M = np.eye(n)
     T_floor = 0.05  # x[0] = T / T_ref stays above 5 % of the start: T never reaches 0.
+    margins = np.full(sel.size, opts.row_margin)
+    margins[sel.n_path :] = opts.separation_margin
 
     def x_of(z):
         return x_start + M @ z
@@ -175,7 +182,7 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
     def cons(z):
         clock.check()
         x = x_of(z)
-        return np.concatenate((nlp.rows(x, sel) - opts.row_margin, [x[0] - T_floor]))
+        return np.concatenate((nlp.rows(x, sel) - margins, [x[0] - T_floor]))
 
     def cons_jac(z):
         clock.check()
