@@ -93,10 +93,10 @@ def make_launch(env: dict, log_dir: pathlib.Path, stopped: dict):
     return launch
 
 
-def _env():
+def _env(require_udp: bool = True):
     env = dict(os.environ)
     for k, v in UDP_ONLY_ENV.items():
-        if env.get(k) != v:
+        if require_udp and env.get(k) != v:
             raise SystemExit(f"{k}={v} is required: without it Fast DDS uses shared memory, "
                              "which no packet filter sees")
     env.pop("ROS_LOCALHOST_ONLY", None)
@@ -200,23 +200,45 @@ def perturbed_case1(seed: int):
     return replace(problem, uavs=tuple(uavs))
 
 
-def off_plan_m(setpoints, plans, uid, vehicle) -> float:
-    """Largest distance of a commanded position from every verified plan that could be in
-    force at its stamp (each plan's curve, and its loiter circle after T), m. Setpoints
-    before the first plan's epoch (hold) are left out."""
+#: A commanded position this close to a plan's curve (or loiter) is on it, m.
+ON_PLAN_M = 1e-6
+
+
+def off_plan(setpoints, plans, uid, vehicle):
+    """(largest distance of a commanded position from every verified plan that could be
+    in force at its stamp - each plan's curve, and its loiter circle after T - in m;
+    seconds from the first plan's epoch to the first setpoint on a plan).
+
+    Setpoints before that first on-plan setpoint are the hold before any plan, left out
+    of the distance: a follower that receives its first plan late (lossy link) holds
+    straight flight past the epoch, then takes the plan over at once, as it is designed
+    to; how late that was is the second value."""
     from bcbs_ros.ros.follower import _Active
     mine = sorted((p for p in plans if uid in p.uav_ids), key=lambda p: p.stamp_ns)
-    if not mine:
-        return math.nan
+    sps = sorted(setpoints, key=lambda s: s.stamp_ns)
+    if not mine or not sps:
+        return math.nan, math.nan
     actives = [(p.stamp_ns, _Active(p, uid, vehicle)) for p in mine]
-    worst = 0.0
-    for sp in setpoints:
+
+    def distance(sp):
         candidates = [a for stamp, a in actives if stamp <= sp.stamp_ns]
         if not candidates:
+            return None
+        return min(float(np.linalg.norm(a.command(sp.stamp_ns)[1] - sp.position_m)) for a in candidates)
+
+    worst, taken_over_ns = 0.0, None
+    for sp in sps:
+        d = distance(sp)
+        if d is None:
             continue
-        best = min(float(np.linalg.norm(a.command(sp.stamp_ns)[1] - sp.position_m)) for a in candidates)
-        worst = max(worst, best)
-    return worst
+        if taken_over_ns is None:
+            if d > ON_PLAN_M:
+                continue
+            taken_over_ns = sp.stamp_ns
+        worst = max(worst, d)
+    if taken_over_ns is None:
+        return math.inf, math.inf
+    return worst, (taken_over_ns - mine[0].stamp_ns) * 1e-9
 
 
 def tracking_worst(rec, uid, t_from_ns, t_to_ns):
@@ -236,6 +258,12 @@ def tracking_worst(rec, uid, t_from_ns, t_to_ns):
         if err > worst[0]:
             worst = (err, o.stamp_ns * 1e-9)
     return worst
+
+
+def _off_plan_results(rec, plans, ids, vehicle) -> dict:
+    per = {u: off_plan(rec.setpoints[u], plans, u, vehicle) for u in ids}
+    return {"off_plan_m": max(v[0] for v in per.values()),
+            "first_plan_taken_over_s_after_epoch": {u: v[1] for u, v in per.items()}}
 
 
 def flown_plan(follower_log: str, plans):
@@ -324,12 +352,15 @@ def cmd_mission(args) -> dict:
                 # /diagnostics keeps 10 samples and the 1 Hz heartbeat can push an answer
                 # published early in a 10 s cut out of the writer's history before the
                 # link is back, so the answer is read from the planner's log.
-                last = probe.wait_for(lambda: len(rec.plans) >= 2 and rec.plans, 90.0, "the second plan")[-1]
-                answer = re.search(r"trigger 2: (.*)", procs["planner"].output())
-                result["replan_answer_logged"] = answer.group(1) if answer else None
-                probe.wait_for(lambda: all_followers_saw(2), 60.0, "every follower's answer to the second plan")
-                arrivals = [t for t, stamp in received if stamp == last.stamp_ns]
-                result["replan_received_s_after_epoch"] = (min(arrivals) - last.stamp_ns) * 1e-9 if arrivals else None
+                answer = re.search(r"trigger 2: (.*)", procs["planner"].output()).group(1)
+                result["replan_answer_logged"] = answer
+                if answer.startswith("plan published"):
+                    last = probe.wait_for(lambda: len(rec.plans) >= 2 and rec.plans, 90.0, "the second plan")[-1]
+                    probe.wait_for(lambda: all_followers_saw(2), 60.0, "every follower's answer to the second plan")
+                    arrivals = [t for t, stamp in received if stamp == last.stamp_ns]
+                    result["replan_received_s_after_epoch"] = (min(arrivals) - last.stamp_ns) * 1e-9
+                # else the planner refused (e.g. a solve that ended after its epoch): the
+                # fleet flies the first plan on, which is what is then measured.
                 ros_fleet.set_parameter(probe, "sim_clock", "speedup", SPEEDUP)
             end = last.stamp_ns + int((last.duration_s + 5.0) * 1e9)
             rec.wait_sim_time(end, _wall((end - rec.sim_time()) * 1e-9 + 20.0))
@@ -374,11 +405,163 @@ def cmd_mission(args) -> dict:
             min_separation_m=rec.min_separation(first.stamp_ns, window_end),
             tracking_error_m=max(w[0] for w in worst.values()),
             tracking_error_at_s={u: w[1] for u, w in worst.items()},
-            off_plan_m=max(off_plan_m(rec.setpoints[u], plans_final, u, vehicle) for u in ids),
+            **_off_plan_results(rec, plans_final, ids, vehicle),
             setpoints=sum(len(rec.setpoints[u]) for u in ids), odometry=sum(len(rec.odom[u]) for u in ids),
             switch_jump_m=(max(rec.switch_jump(u, flown[u].stamp_ns) for u in ids)
                            if any(p is not first for p in flown.values()) else None))
     return result
+
+
+# ---------------------------------------------------------------------------- storm
+
+def _rss_mb(pid: int) -> float:
+    for line in pathlib.Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return math.nan
+
+
+def cmd_storm(args) -> dict:
+    """Issue 5 item 3 measured on the current planner: ``--valid`` valid triggers
+    interleaved with as many malformed ones at ``--rate-hz``, then ``--rss-triggers``
+    more for the memory growth. Needs no namespace (shared memory allowed)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import Odometry
+
+    from bcbs_ros.ros import codec, qos
+    env = _env(require_udp=False)
+    out_dir = pathlib.Path(args.log_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    problem = ros_fleet.case1()
+    ids = [u.id for u in problem.uavs]
+    probe = harness.Probe(use_sim_time=False)
+    rec = ros_fleet.Recorder(probe, ids, commands=False)
+    beats = []  # wall receipt times of planner heartbeats
+    first_answer = {}  # trigger seq -> wall receipt time of its first answer
+
+    def on_diag(msg):
+        now = time.monotonic()
+        for st in msg.status:
+            if st.name != codec.PLANNER_STATUS_NAME:
+                continue
+            kv = {v.key: v.value for v in st.values}
+            if kv.get("event") == "heartbeat":
+                beats.append(now)
+            elif kv.get("trigger", "").isdigit():
+                first_answer.setdefault(int(kv["trigger"]), now)
+    probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, on_diag)
+    odom_pubs = {u.id: probe.publisher(f"/{u.id}/odom", Odometry, qos.ODOMETRY) for u in problem.uavs}
+    t_start = probe.now_ns()
+
+    def publish_odometry():
+        now = probe.now_ns()
+        dt = (now - t_start) * 1e-9
+        for u in problem.uavs:
+            p = u.start.position + u.start.velocity * dt
+            odom_pubs[u.id].publish(codec.encode_odometry(
+                now, u.id, [*p, u.start.speed_mps, u.start.flight_path_angle_rad, u.start.heading_rad]))
+
+    probe.node.create_timer(0.05, publish_odometry)
+    positions, velocities = ros_fleet.goals_of(problem)
+
+    def valid(k):
+        return codec.encode_trigger(ids, positions + [[float(k), 0.0, 0.0]] * len(ids), velocities)
+
+    def malformed(k):
+        msg = valid(k)
+        kind = k % 4
+        if kind == 0:
+            msg.points[0].transforms[0].translation.x = math.nan
+        elif kind == 1:
+            msg.header.frame_id = "odom"
+        elif kind == 2:
+            msg.joint_names[1] = "uav9"
+        else:
+            msg.points[0].velocities.pop()
+        return msg
+
+    def burst(n_valid, start_seq):
+        """Send valid/malformed alternately; returns {seq: (kind, k, wall time sent)}."""
+        sent = {}
+        period = 1.0 / args.rate_hz
+        t0 = time.monotonic()
+        for i in range(2 * n_valid):
+            # Pacing a load generator, not synchronising: the storm's rate is the point.
+            delay = t0 + i * period - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            kind = "valid" if i % 2 == 0 else "malformed"
+            k = start_seq + i
+            rec.trigger_pub.publish(valid(k) if kind == "valid" else malformed(k))
+            sent[start_seq + i + 1] = (kind, k, time.monotonic())
+        return sent, time.monotonic() - t0
+
+    stopped = {}
+    launch = make_launch(env, out_dir, stopped)
+    result = {"scenario": "storm", "error": None}
+    params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 5.0}
+    try:
+        with launch("planner", params) as planner:
+            rec.wait_odometry()
+            beats_before = len(beats)
+            storm_t0 = time.monotonic()
+            sent, duration = burst(args.valid, 0)
+            last_seq = max(sent)
+
+            def answered():
+                return {int(d[2]["trigger"]) for d in rec.diags if d[2].get("trigger", "").isdigit()}
+            with contextlib.suppress(TimeoutError):
+                probe.wait_for(lambda: set(sent) <= answered() and not _busy(rec), 180.0, "answers to the storm")
+            storm_t1 = time.monotonic()
+            events = {}
+            for d in rec.diags:
+                events.setdefault(int(d[2]["trigger"]) if d[2].get("trigger", "").isdigit() else -1, []).append(
+                    d[2]["event"])
+            published = [d for d in rec.diags if d[2]["event"] == "plan_published"]
+            last_valid = max(q for q, v in sent.items() if v[0] == "valid")
+            gaps = np.diff([storm_t0] + [b for b in beats[beats_before:] if b <= storm_t1] + [storm_t1])
+            latencies = []
+            for q, (kind, _, t_sent) in sent.items():
+                if kind == "malformed" and q in first_answer:
+                    latencies.append(first_answer[q] - t_sent)
+            final = rec.plans[-1] if rec.plans else None
+            result.update(
+                valid_sent=args.valid, malformed_sent=args.valid, storm_s=duration,
+                answered=len(set(sent) & answered()), unanswered=sorted(set(sent) - answered())[:20],
+                events={e: sum(1 for v in events.values() for x in v if x == e)
+                        for e in {x for v in events.values() for x in v}},
+                plans_published=len(published), published_for=[int(d[2]["trigger"]) for d in published],
+                last_valid_trigger=last_valid, heartbeat_max_gap_s=float(gaps.max()),
+                heartbeats_during=int(len([b for b in beats[beats_before:] if b <= storm_t1])),
+                storm_to_quiet_s=storm_t1 - storm_t0,
+                refusal_latency_s=(dict(median=float(np.median(latencies)), max=float(np.max(latencies)))
+                                   if latencies else None),
+                final_plan_goal_uav1_x=(float(final.control_points_of("uav1")[-1][0]) if final else None),
+                last_valid_goal_uav1_x=float(positions[0][0] + sent[last_valid][1]))
+            # Memory: RSS before and after --rss-triggers more (half valid).
+            rss0 = _rss_mb(planner.popen.pid)
+            sent2, _ = burst(args.rss_triggers // 2, last_seq)
+            with contextlib.suppress(TimeoutError):
+                probe.wait_for(lambda: set(sent2) <= answered() and not _busy(rec), 300.0, "answers (memory run)")
+            # The planner numbers every trigger it receives; its heartbeat says how many.
+            probe.wait_for(lambda: rec.heartbeats and beats and beats[-1] > time.monotonic() - 1.5, 10.0,
+                           "a fresh heartbeat")
+            result.update(rss_before_mb=rss0, rss_after_mb=_rss_mb(planner.popen.pid),
+                          rss_triggers=len(sent2), rss_answered=len(set(sent2) & answered()),
+                          triggers_sent_total=len(sent) + len(sent2),
+                          triggers_received_by_planner=int(rec.heartbeats[-1][2]["trigger"]))
+            result["alive"] = planner.alive()
+    except Exception as exc:
+        result["error"] = f"{type(exc).__name__}: {exc}"
+        result["traceback"] = traceback.format_exc()
+    finally:
+        probe.close()
+    result["exit_codes"] = stopped
+    return result
+
+
+def _busy(rec) -> bool:
+    return bool(rec.heartbeats) and rec.heartbeats[-1][2].get("busy") == "true"
 
 
 # ------------------------------------------------------------------------------ main
@@ -405,10 +588,16 @@ def main(argv=None) -> int:
     m.add_argument("--seed", type=int, default=0)
     m.add_argument("--log-dir", required=True)
     m.add_argument("--out", required=True)
+    st = sub.add_parser("storm")
+    st.add_argument("--valid", type=int, default=50)
+    st.add_argument("--rate-hz", type=float, default=100.0)
+    st.add_argument("--rss-triggers", type=int, default=1000)
+    st.add_argument("--log-dir", required=True)
+    st.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     if args.cmd == "burst":
         return cmd_burst(args)
-    result = cmd_loss_probe(args) if args.cmd == "loss-probe" else cmd_mission(args)
+    result = {"loss-probe": cmd_loss_probe, "mission": cmd_mission, "storm": cmd_storm}[args.cmd](args)
     pathlib.Path(args.out).write_text(json.dumps(result, indent=1, default=float))
     summary = {k: v for k, v in result.items() if k not in ("traceback", "rules")}
     print(json.dumps(summary, default=float))

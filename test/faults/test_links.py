@@ -22,7 +22,9 @@ def _common_checks(r):
     assert r["error"] is None, r.get("traceback", r["error"])
     assert all(r["alive"].values()), r["alive"]
     assert r["dropped_datagrams"] > 0
-    # No UAV ever commanded off a verified plan, and the fleet stayed separated.
+    # Once on a verified plan, no UAV ever commanded off one (a first plan delivered late
+    # by the lossy link is taken over late: first_plan_taken_over_s_after_epoch, reported),
+    # and the fleet stayed separated.
     assert r["off_plan_m"] < ON_PLAN_TOLERANCE_M, r["off_plan_m"]
     assert r["min_separation_m"] >= r["separation_m"] - SEPARATION_MARGIN_M, r["min_separation_m"]
     # Everyone reached the end of the plan it flies, on time and together.
@@ -43,7 +45,7 @@ def test_udp_loss_rule_reaches_the_dds_traffic(run_driver):
 def test_case1_arrives_separated_with_20_percent_udp_loss(run_driver):
     r = run_driver("mission", "--loss", "20")
     print({k: r.get(k) for k in ("dropped_datagrams", "min_separation_m", "tracking_error_m", "miss_m",
-                                 "arrival_spread_s", "followers", "wall_s")})
+                                 "arrival_spread_s", "followers", "first_plan_taken_over_s_after_epoch", "wall_s")})
     _common_checks(r)
     # The plan arrived (reliable QoS) at every follower, once, and was flown.
     assert all(c == {"accepted": 1, "refused": 0, "late_taken_over": 0} for c in r["followers"].values())
@@ -73,11 +75,14 @@ def test_reallocation_plan_survives_a_10_s_cut_of_the_planners_links(run_driver)
 
 
 def test_plan_whose_epoch_passed_during_a_cut_follows_the_late_plan_policy(run_driver):
-    # Epoch 4 s after the trigger, links back 10 s after it: the plan arrives ~6 s late.
-    r = run_driver("mission", "--cut-s", "10", "--replan-delay-s", "4")
+    # Epoch 8 s after the trigger (solves take up to ~7 s on a loaded 2-core machine, and
+    # a solve that ends after its epoch is not published), links back 12 s after it: the
+    # plan arrives about 4 s late.
+    r = run_driver("mission", "--cut-s", "12", "--replan-delay-s", "8")
     print({k: r.get(k) for k in ("replan_received_s_after_epoch", "followers", "flown_plan_s", "min_separation_m")})
     _common_checks(r)
-    assert r["replan_received_s_after_epoch"] > 4.0
+    assert r["replan_answer_logged"].startswith("plan published"), r["replan_answer_logged"]
+    assert r["replan_received_s_after_epoch"] > 2.0
     logs = {u: open(f"{r['_log_dir']}/{name}").read() for u, name in _follower_logs(r["_log_dir"]).items()}
     for uid, counts in r["followers"].items():
         assert counts["accepted"] + counts["refused"] == 2, (uid, counts)
