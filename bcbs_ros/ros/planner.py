@@ -34,10 +34,12 @@ It always answers on ``/diagnostics`` (status ``bcbs_planner``): OK with what wa
 published, or ERROR with a message naming the problem (bad trigger field, unknown id,
 missing or stale odometry, unreachable goal, an unnamed UAV it cannot cover, a failed
 solve - key ``cause``: ``infeasible``, ``budget_exceeded`` or ``invalid_input`` - or a
-late solve); the plan in force then stays. Key-values: ``event``, ``trigger``,
-``solve_time_ms``, ``T_s``, ``certified_min_separation_m``, ``iterations``, ``plan_stamp``
-(epoch of the newest plan, s), ``uav_ids`` (the UAVs of the request), ``named`` (those the
-trigger named), ``kept_goals``, ``left_out``, ``start_states``, and for a published plan
+late solve); the plan in force then stays. Key-values: ``event``, ``trigger`` (the
+planner's count of triggers received, from 1), ``trigger_stamp`` (the trigger's header
+stamp, s, to match answers to triggers), ``solve_time_ms``, ``T_s``,
+``certified_min_separation_m``, ``iterations``, ``plan_stamp`` (epoch of the newest plan,
+s), ``uav_ids`` (the UAVs of the request), ``named`` (those the trigger named),
+``kept_goals``, ``left_out``, ``start_states``, and for a published plan
 ``handling_ms`` (wall time from the trigger's arrival to the plan's publication).
 
 A heartbeat status (``event`` = ``heartbeat``) goes out 0.3 s after start and then once a
@@ -58,6 +60,7 @@ overwritten by the next plan).
 from __future__ import annotations
 
 import math
+import sys
 import threading
 import time
 
@@ -65,6 +68,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -117,6 +121,23 @@ def _validate(values):
     validate_vehicle(values)
 
 
+def _log(logger, severity, message):
+    """``logger.log(message, severity)`` without rclpy's caller lookup.
+
+    rclpy finds the calling frame with ``inspect.getframeinfo`` on every call, which reads
+    source files: 1 ms of the 1.2 ms the executor spent on a refused trigger (measured),
+    enough for a storm of triggers to outrun it. The line goes to rcutils (console,
+    log file, /rosout) exactly as rclpy would send it, attributed to this function.
+    """
+    if not logger.is_enabled_for(severity):
+        return
+    try:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        rclpy_implementation.rclpy_logging_rcutils_log(severity, logger.name, message, "_log", __file__, 0)
+    except (ImportError, AttributeError, TypeError):  # another rclpy: its public path
+        logger.log(message, severity)
+
+
 def _seconds(ns):
     return "" if ns is None else f"{ns * 1e-9:.9f}"
 
@@ -134,9 +155,10 @@ def final_state(plan: codec.FleetPlan, uav_id: str):
 class _Request:
     """A validated trigger waiting for the worker."""
 
-    def __init__(self, seq, trigger, now_ns, t0_ns, odometry, values):
+    def __init__(self, seq, tag, trigger, now_ns, t0_ns, odometry, values):
         self.received = time.monotonic()
         self.seq = seq
+        self.tag = tag  # the trigger's header stamp, s, echoed as trigger_stamp
         self.trigger = trigger
         self.now_ns = now_ns
         self.t0_ns = t0_ns
@@ -221,10 +243,10 @@ class Planner(Node):
 
     # ------------------------------------------------------------------ diagnostics
 
-    def _diag(self, level, event, message, seq=None, **values):
+    def _diag(self, level, event, message, seq=None, trigger_stamp="", **values):
         with self._lock:
             stamp = self._history[-1].plan.stamp_ns if self._history else None
-        kv = {"event": event, "trigger": "" if seq is None else seq,
+        kv = {"event": event, "trigger": "" if seq is None else seq, "trigger_stamp": trigger_stamp,
               "solve_time_ms": "", "T_s": "", "certified_min_separation_m": "", "iterations": "",
               "plan_stamp": _seconds(stamp)}
         kv.update(values)
@@ -232,12 +254,8 @@ class Planner(Node):
             self.log.info(f"(closing) {message}")
             return
         self._pub_diag.publish(codec.diagnostic_array(self.get_clock().now().nanoseconds, level, message, kv))
-        if level == ERROR:
-            self.log.error(message)
-        elif level == WARN:
-            self.log.warn(message)
-        else:
-            self.log.info(message)
+        _log(self.log, {ERROR: LoggingSeverity.ERROR, WARN: LoggingSeverity.WARN}.get(level, LoggingSeverity.INFO),
+             message)
 
     def _early_heartbeat(self):
         self._early.cancel()
@@ -296,6 +314,10 @@ class Planner(Node):
         seq = self._seq
         now = self.get_clock().now().nanoseconds
         try:
+            tag = _seconds(codec.time_to_ns(msg.header.stamp))
+        except Exception:  # a message this broken still gets its answer
+            tag = ""
+        try:
             trigger = codec.decode_trigger(msg)
             unknown = [u for u in trigger.uav_ids if u not in self.uav_ids]
             if unknown:
@@ -307,21 +329,21 @@ class Planner(Node):
             for uid in trigger.uav_ids:
                 self._check_fresh(uid, odometry[uid], now, values["max_odom_age_s"])
         except BcbsError as exc:
-            self._diag(ERROR, "trigger_refused", f"trigger {seq} refused: {exc}; plan in force kept", seq)
+            self._diag(ERROR, "trigger_refused", f"trigger {seq} refused: {exc}; plan in force kept", seq, tag)
             return
         except Exception as exc:  # a hostile message must not take the planner down
             self._diag(ERROR, "trigger_refused", f"trigger {seq} refused: unreadable ({exc!r}); plan in force "
-                                                 "kept", seq)
+                                                 "kept", seq, tag)
             return
         t0 = now + int(round(values["start_delay_s"] * 1e9))
-        request = _Request(seq, trigger, now, t0, odometry, values)
+        request = _Request(seq, tag, trigger, now, t0, odometry, values)
         with self._lock:
             replaced = self._pending
             self._pending = request
             self._lock.notify_all()
         if replaced is not None:
             self._diag(WARN, "superseded", f"trigger {replaced.seq} superseded by trigger {seq} before its solve "
-                                           "started (the latest trigger wins)", replaced.seq)
+                                           "started (the latest trigger wins)", replaced.seq, replaced.tag)
 
     @staticmethod
     def _check_fresh(uid, odom, now_ns, max_age, why=""):
@@ -354,7 +376,7 @@ class Planner(Node):
             except Exception as exc:  # a bug must not kill the worker: report and go on
                 try:
                     self._diag(ERROR, "internal_error", f"trigger {request.seq}: internal error {exc!r}; plan in "
-                                                        "force kept", request.seq)
+                                                        "force kept", request.seq, request.tag)
                 except Exception:  # the node is being destroyed
                     pass
             finally:
@@ -434,7 +456,8 @@ class Planner(Node):
         try:
             goals, kept, left_out = self._fleet_goals(req)
         except BcbsError as exc:
-            self._diag(ERROR, "trigger_refused", f"trigger {req.seq} refused: {exc}; plan in force kept", req.seq)
+            self._diag(ERROR, "trigger_refused", f"trigger {req.seq} refused: {exc}; plan in force kept",
+                       req.seq, req.tag)
             return
         try:
             vehicle = vehicle_from_values(values)
@@ -450,7 +473,7 @@ class Planner(Node):
             problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"])
         except BcbsError as exc:
             self._diag(ERROR, "trigger_refused", f"trigger {req.seq} refused: unreachable or invalid goal: {exc}; "
-                                                 "plan in force kept", req.seq)
+                                                 "plan in force kept", req.seq, req.tag)
             return
         ids = tuple(goals)
         scope = dict(uav_ids=",".join(ids), named=",".join(trig.uav_ids), kept_goals=",".join(kept),
@@ -463,13 +486,13 @@ class Planner(Node):
         if not result.success:
             self._diag(ERROR, "solve_failed", f"trigger {req.seq}: no certified-safe plan "
                                               f"({result.status.value}): {result.message}; plan in force kept",
-                       req.seq, cause=result.status.value, **stats)
+                       req.seq, req.tag, cause=result.status.value, **stats)
             return
         now = self.get_clock().now().nanoseconds
         if now >= req.t0_ns:
             self._diag(ERROR, "late", f"trigger {req.seq}: the solve finished {(now - req.t0_ns) * 1e-9:.3f} s after "
                                       f"the plan epoch; raise start_delay_s ({values['start_delay_s']:g} s); "
-                                      "plan in force kept", req.seq, **stats)
+                                      "plan in force kept", req.seq, req.tag, **stats)
             return
         plan = codec.make_plan(req.t0_ns, ids, result.control_points, result.T_s)
         stored = plan_store.StoredPlan(plan, float(cert))
@@ -497,7 +520,7 @@ class Planner(Node):
         self._diag(ERROR if file_note else OK, "plan_published",
                    f"trigger {req.seq}: plan published, T = {result.T_s:.3f} s, epoch {plan.epoch_s:.3f} s, "
                    f"solved in {result.solve_time_s * 1e3:.1f} ms, {len(ids)} UAVs certified pairwise"
-                   f"{kept_text}{left_text}{file_note}", req.seq, **stats)
+                   f"{kept_text}{left_text}{file_note}", req.seq, req.tag, **stats)
 
     @staticmethod
     def _check_reachable(uid, k, goal, vehicle):
@@ -512,7 +535,15 @@ class Planner(Node):
                                     f"goal flight-path angle of {uid} outside [{lo:g}, {hi:g}] deg")
 
 
+#: Python's GIL hand-over interval in the planner process, s (CPython's default: 5 ms).
+#: While the worker solves in Python code, the executor thread waits up to this long for
+#: the GIL at every callback; at the default a burst of triggers outran the executor and
+#: the DDS reader dropped some (measured: 147 of 1100 at 200 triggers/s).
+SWITCH_INTERVAL_S = 0.0005
+
+
 def main(args=None):
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     return run_node(Planner, args)
 
 

@@ -188,6 +188,8 @@ def set_parameter(probe, node_name, name, value, timeout=30.0):
         pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
     elif isinstance(value, float):
         pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
+    elif isinstance(value, int):
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, value
     else:
         raise TypeError(value)
     future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)]))
