@@ -42,8 +42,9 @@ s), ``uav_ids`` (the UAVs of the request), ``named`` (those the trigger named),
 ``kept_goals``, ``left_out``, ``start_states``, and for a published plan
 ``handling_ms`` (wall time from the trigger's arrival to the plan's publication).
 
-A heartbeat status (``event`` = ``heartbeat``) goes out 0.3 s after start and then once a
-wall second, also while a solve runs: ``fresh_odometry`` (ids whose odometry is younger than ``max_odom_age_s``),
+A heartbeat status (``event`` = ``heartbeat``) goes out 0.3 s after start, then once a wall
+second (also while a solve runs), and at once to every new ``/diagnostics`` reader:
+``fresh_odometry`` (ids whose odometry is younger than ``max_odom_age_s``),
 ``stale_odometry`` (the others, each with its age or ``none``), ``plan_stamp``, ``T_s`` and
 ``certified_min_separation_m`` of the newest plan, ``plan_source`` (``published``,
 ``recovered`` or empty) and ``busy``. It is WARN while any UAV's odometry is stale or
@@ -68,6 +69,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -125,8 +127,9 @@ def _log(logger, severity, message):
     """``logger.log(message, severity)`` without rclpy's caller lookup.
 
     rclpy finds the calling frame with ``inspect.getframeinfo`` on every call, which reads
-    source files: 1 ms of the 1.2 ms the executor spent on a refused trigger (measured),
-    enough for a storm of triggers to outrun it. The line goes to rcutils (console,
+    source files: 1 ms of the 1.2 ms the executor spent on a refused trigger, and 0.54 s
+    for the first call of the process, on a restarted planner's path to its recovery
+    report (measured), enough for a storm of triggers to outrun the executor. The line goes to rcutils (console,
     log file, /rosout) exactly as rclpy would send it, attributed to this function.
     """
     if not logger.is_enabled_for(severity):
@@ -184,7 +187,12 @@ class Planner(Node):
         self._startup_report = None  # (level, event, message, values) for the first heartbeat
         self._pub_plan = self.create_publisher(MultiDOFJointTrajectory, "/fleet/plan", qos.PLAN)
         self._pub_markers = self.create_publisher(MarkerArray, "/fleet/plan_markers", qos.MARKERS)
-        self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
+        # A reader that matches gets a heartbeat at once (and the start-up report, if it
+        # still waits): a monitor, or the operator after a restart, learns the plan in
+        # force without waiting for the next period.
+        self._pub_diag = self.create_publisher(
+            DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS,
+            event_callbacks=PublisherEventCallbacks(matched=self._on_diag_matched))
         if self._state_file:
             self._recover()
         for uid in self.uav_ids:
@@ -197,9 +205,10 @@ class Planner(Node):
         self._early = self.create_timer(0.3, self._early_heartbeat, clock=steady)
         self._worker = threading.Thread(target=self._work, name="bcbs_solver", daemon=True)
         self._worker.start()
-        self.log.info(f"planner: uav_ids {list(self.uav_ids)}, E_d {self.params['separation_m']:g} m, "
-                      f"degree {self.params['degree']}, start_delay {self.params['start_delay_s']:g} s, "
-                      f"state_file {self._state_file or '(off)'}")
+        _log(self.log, LoggingSeverity.INFO,
+             f"planner: uav_ids {list(self.uav_ids)}, E_d {self.params['separation_m']:g} m, "
+             f"degree {self.params['degree']}, start_delay {self.params['start_delay_s']:g} s, "
+             f"state_file {self._state_file or '(off)'}")
 
     def close(self):
         with self._lock:
@@ -222,11 +231,12 @@ class Planner(Node):
                                             "another fleet or mission")
         except BcbsError as exc:
             text = f"state file refused, starting with no plan in force: {exc}"
-            self.log.error(text)
+            _log(self.log, LoggingSeverity.ERROR, text)
             self._startup_report = (ERROR, "state_file_refused", text, {})
             return
         if not stored:
-            self.log.info(f"state file {path} does not exist yet: starting with no plan in force")
+            _log(self.log, LoggingSeverity.INFO, f"state file {path} does not exist yet: starting with no plan "
+                                                 "in force")
             return
         self._history = stored[-PLAN_HISTORY:]
         self._plan_source = "recovered"
@@ -236,7 +246,7 @@ class Planner(Node):
         self._pub_markers.publish(codec.plan_markers(plan))
         text = (f"plan recovered from {path} without solving: epoch {plan.epoch_s:.3f} s, "
                 f"T = {plan.duration_s:.3f} s, {len(plan.uav_ids)} UAVs; re-published unchanged")
-        self.log.info(text)
+        _log(self.log, LoggingSeverity.INFO, text)
         self._startup_report = (OK, "plan_recovered", text, {
             "T_s": f"{plan.duration_s:.3f}", "plan_source": "recovered", "uav_ids": ",".join(plan.uav_ids),
             "certified_min_separation_m": f"{newest.certified_min_separation_m:.1f}"})
@@ -251,11 +261,15 @@ class Planner(Node):
               "plan_stamp": _seconds(stamp)}
         kv.update(values)
         if self._closing and event != "heartbeat":
-            self.log.info(f"(closing) {message}")
+            _log(self.log, LoggingSeverity.INFO, f"(closing) {message}")
             return
         self._pub_diag.publish(codec.diagnostic_array(self.get_clock().now().nanoseconds, level, message, kv))
         _log(self.log, {ERROR: LoggingSeverity.ERROR, WARN: LoggingSeverity.WARN}.get(level, LoggingSeverity.INFO),
              message)
+
+    def _on_diag_matched(self, info):
+        if info.current_count_change > 0:
+            self._heartbeat()
 
     def _early_heartbeat(self):
         self._early.cancel()
