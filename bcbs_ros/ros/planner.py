@@ -47,8 +47,9 @@ second (also while a solve runs), and at once to every new ``/diagnostics`` read
 ``fresh_odometry`` (ids whose odometry is younger than ``max_odom_age_s``),
 ``stale_odometry`` (the others, each with its age or ``none``), ``plan_stamp``, ``T_s`` and
 ``certified_min_separation_m`` of the newest plan, ``plan_source`` (``published``,
-``recovered`` or empty) and ``busy``. It is WARN while any UAV's odometry is stale or
-missing, naming them, OK otherwise.
+``recovered`` or empty), ``busy`` and ``state_file`` (empty when off, ``ok``, or what went
+wrong). It is WARN while any UAV's odometry is stale or missing, naming them, or while the
+state file was refused at start or its last write failed; OK otherwise.
 
 Restart (``state_file``): every plan published is written to the file first (temporary
 file, fsync, rename). A planner that starts with an existing file loads its plans without
@@ -185,6 +186,8 @@ class Planner(Node):
         self._seq = 0
         self._closing = False
         self._startup_report = None  # (level, event, message, values) for the first heartbeat
+        # What the heartbeat says of the state file: "" (off), "ok", or the problem (WARN).
+        self._state_problem = ""
         self._pub_plan = self.create_publisher(MultiDOFJointTrajectory, "/fleet/plan", qos.PLAN)
         self._pub_markers = self.create_publisher(MarkerArray, "/fleet/plan_markers", qos.MARKERS)
         # A reader that matches gets a heartbeat at once (and the start-up report, if it
@@ -231,6 +234,7 @@ class Planner(Node):
                                             "another fleet or mission")
         except BcbsError as exc:
             text = f"state file refused, starting with no plan in force: {exc}"
+            self._state_problem = f"refused at start: {exc}"
             _log(self.log, LoggingSeverity.ERROR, text)
             self._startup_report = (ERROR, "state_file_refused", text, {})
             return
@@ -297,12 +301,13 @@ class Planner(Node):
                     fresh.append(u)
             newest = self._history[-1] if self._history else None
             source = self._plan_source
+        level, text = OK, "solving" if busy else "idle"
         if stale:
             level = WARN
-            text = (f"{'solving' if busy else 'idle'}; odometry older than max_odom_age_s = {max_age:g} s or "
-                    f"missing: {', '.join(stale)}")
-        else:
-            level, text = OK, "solving" if busy else "idle"
+            text += f"; odometry older than max_odom_age_s = {max_age:g} s or missing: {', '.join(stale)}"
+        if self._state_problem:
+            level = WARN
+            text += f"; state file {self._state_problem}"
         plan = None if newest is None else newest.plan
         self._pub_diag.publish(codec.diagnostic_array(now, level, text, {
             "event": "heartbeat", "trigger": self._seq, "fresh_odometry": ",".join(fresh),
@@ -310,7 +315,8 @@ class Planner(Node):
             "plan_stamp": "" if plan is None else _seconds(plan.stamp_ns),
             "T_s": "" if plan is None else f"{plan.duration_s:.3f}",
             "certified_min_separation_m": "" if newest is None else f"{newest.certified_min_separation_m:.1f}",
-            "plan_source": source}))
+            "plan_source": source,
+            "state_file": "" if not self._state_file else (self._state_problem or "ok")}))
 
     # ------------------------------------------------------------------ inputs
 
@@ -521,8 +527,10 @@ class Planner(Node):
         if self._state_file:
             try:
                 plan_store.save_plans(self._state_file, history)
+                self._state_problem = ""
             except OSError as exc:
                 file_note = f"; state file NOT written ({exc}): a restart would not know this plan"
+                self._state_problem = f"not written: {exc}"
         self._pub_plan.publish(codec.plan_to_msg(plan))
         stats["handling_ms"] = f"{(time.monotonic() - req.received) * 1e3:.1f}"
         self._pub_markers.publish(codec.plan_markers(plan))

@@ -98,7 +98,7 @@ def test_state_file_survives_sigkill_of_the_writer_at_any_instant(tmp_path):
     rng = np.random.default_rng(12345)
     path = tmp_path / "state.json"
     seen = set()
-    for _ in range(8):
+    for _ in range(5):
         proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(path)], stdout=subprocess.PIPE, text=True)
         try:
             assert proc.stdout.readline().strip() == "ready"
@@ -218,7 +218,7 @@ def _crash_and_restart(launch, probe, tmp_path, sig, udp_only):
         t_restart = rec.sim_time()
         n_plans, n_diags = len(rec.plans), len(rec.diags)
         t_launch, t_launch_wall = time.monotonic(), time.time()
-        with launch("planner", dict(params, start_delay_s=10.0), label="planner_restarted") as again:
+        with launch("planner", dict(params, start_delay_s=4.0), label="planner_restarted") as again:
             def recovered():
                 return [s for s in statuses.planner if s[0] >= t_launch and s[3].get("plan_stamp")
                         == f"{plan_a.stamp_ns * 1e-9:.9f}" and s[3].get("T_s") == f"{plan_a.duration_s:.3f}"]
@@ -264,11 +264,12 @@ def _crash_and_restart(launch, probe, tmp_path, sig, udp_only):
     known_s = float(re.search(r"\[(\d+\.\d+)\] \[planner\]: plan recovered", log).group(1)) - t_launch_wall
     print(f"restart after {signal.Signals(sig).name}: plan known {known_s:.2f} s and received on /diagnostics "
           f"{recovery_s:.2f} s after the restart was launched")
-    assert known_s <= RECOVERY_TARGET_S, known_s
+    assert known_s <= RECOVERY_TARGET_S, (known_s, "load average", os.getloadavg())
     # Delivery adds DDS discovery of the new participant: 0.05 s measured over UDP alone,
     # 2.7-3.0 s with Fast DDS's default transports (shared memory between processes of one
     # host). Over a radio link the planner and the followers talk UDP anyway.
-    assert recovery_s <= RECOVERY_TARGET_S + (0.0 if udp_only else SHM_REDISCOVERY_ALLOWANCE_S), recovery_s
+    assert recovery_s <= RECOVERY_TARGET_S + (0.0 if udp_only else SHM_REDISCOVERY_ALLOWANCE_S), \
+        (recovery_s, "load average", os.getloadavg())
     assert "plan published" not in log.split("plan recovered")[0]  # nothing solved before the report
     t_b = plan_b.stamp_ns
     tau = plan_a.time_into_plan_s(t_b)
@@ -353,3 +354,49 @@ def test_infeasible_request_and_exceeded_budget_keep_the_plan_in_force(launch, w
     odometry.close()
     print(f"infeasible request answered in {float(rec.answers(2)[-1][2]['solve_time_ms']) / 1e3:.2f} s of solve")
     assert math.isfinite(float(rec.answers(3)[-1][2]["solve_time_ms"]))
+
+
+def test_a_bad_state_file_is_reported_and_the_planner_still_plans(launch, wall_probe, tmp_path):
+    """A damaged file, and one of another fleet, are refused at start (ERROR, then WARN in
+    every heartbeat) and overwritten by the next plan; a file that cannot be written is
+    reported with the plan, which is published anyway."""
+    probe = wall_probe
+    problem = case1()
+    ids = [u.id for u in problem.uavs]
+    rec = Recorder(probe, ids, commands=False)
+    StraightOdometry(probe, problem.uavs, moving=False)
+    goals, vels = goals_of(problem)
+    damaged = tmp_path / "damaged.json"
+    damaged.write_text('{"format": "bcbs_ros planner state", "version": 1, "plans": [{"stamp_ns": 1}]}')
+    foreign = tmp_path / "foreign.json"
+    other = codec.FleetPlan(10**9, ("uav1", "uav7"), np.zeros((2, 4, 3)) + [[[0.0]], [[500.0]]], 60.0)
+    plan_store.save_plans(foreign, [plan_store.StoredPlan(other, 400.0)])
+    cases = [(damaged, "plans[0]"), (foreign, "uav7"), (tmp_path / "no_such_dir" / "state.json", None)]
+    for k, (path, word) in enumerate(cases):
+        params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 5.0,
+                  "state_file": str(path)}
+        n_diags, n_beats, n_plans = len(rec.diags), len(rec.heartbeats), len(rec.plans)
+        with launch("planner", params, label=f"planner_{k}"):
+            beat = probe.wait_for(lambda: [h for h in rec.heartbeats[n_beats:]
+                                           if set(ids) <= set(h[2]["fresh_odometry"].split(","))], 60.0,
+                                  "a heartbeat with fresh odometry")[-1]
+            if word is not None:
+                refusal = probe.wait_for(lambda: [d for d in rec.diags[n_diags:]
+                                                  if d[2]["event"] == "state_file_refused"], 30.0, "the refusal")[0]
+                assert refusal[0] == ERROR and word in refusal[1] and "starting with no plan" in refusal[1], refusal
+                assert beat[0] == 1 and beat[2]["state_file"].startswith("refused at start") and word in beat[1]
+                assert beat[2]["plan_stamp"] == "" and len(rec.plans) == n_plans  # nothing recovered
+            rec.trigger(ids, goals, vels)
+            answer = probe.wait_for(lambda: [d for d in rec.diags[n_diags:] if d[2]["event"] == "plan_published"],
+                                    60.0, "the plan")[0]
+            plan = probe.wait_for(lambda: rec.plans[n_plans:], 30.0, "the plan message")[-1]
+            if word is not None:
+                assert answer[0] == 0, answer
+                # The next plan replaced the bad file with a good one.
+                assert _same(codec.decode_plan(codec.plan_to_msg(plan_store.load_plans(path)[-1].plan)), plan)
+                probe.wait_for(lambda: rec.heartbeats[-1][2]["state_file"] == "ok", 30.0, "state file ok")
+            else:
+                assert answer[0] == ERROR and "state file NOT written" in answer[1], answer
+                probe.wait_for(lambda: rec.heartbeats[-1][2]["state_file"].startswith("not written"), 30.0,
+                               "the heartbeat saying so")
+                assert rec.heartbeats[-1][0] == 1

@@ -121,8 +121,10 @@ def test_trigger_storm_latest_wins_heartbeats_flow_memory_bounded(launch, wall_p
                                                          for v in st.values)))
     odometry = StraightOdometry(probe, problem.uavs, moving=False)
     goals, vels = goals_of(problem)
+    # Odometry may be 5 s old: the probe that publishes it shares this process with the
+    # storm, and freshness is not what this test is about.
     params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 60.0,
-              "degree": 8, "nodes": 300}
+              "degree": 8, "nodes": 300, "max_odom_age_s": 5.0}
     with launch("planner", params) as planner:
         rec.wait_odometry()
         storm = Storm(probe, ids, goals, vels)
