@@ -220,8 +220,12 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
                 procs[f"follower_{u.id}"] = stack.enter_context(
                     launch("follower", {"use_sim_time": True, "uav_id": u.id, "rate_hz": FOLLOWER_HZ},
                            name=f"follower_{u.id}"))
+        # max_odom_age_s 2 (sim s): at the test speed-up, 0.5 s of sim time is 0.1 s of
+        # wall time, and a sim process starved that long on a busy 2-core machine tripped
+        # the staleness check mid-mission (seen in CI beside other suites). The check
+        # itself is tested at 0.5 s in test_health.py; tests may override.
         params = {"use_sim_time": True, "uav_ids": ids, "separation_m": problem.separation_m,
-                  "start_delay_s": 15.0}
+                  "start_delay_s": 15.0, "max_odom_age_s": 2.0}
         params.update(planner_params or {})
         procs["planner"] = stack.enter_context(launch("planner", params))
         yield procs
