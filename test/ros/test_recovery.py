@@ -30,9 +30,9 @@ from bcbs_ros.ros import codec, plan_store, qos
 ERROR = 2
 #: Recovery target of issue 5: the restarted planner reports the plan in force within this.
 RECOVERY_TARGET_S = 5.0
-#: Extra delivery time allowed with the default (shared-memory) transport: the measured
-#: rediscovery of a restarted participant there (2.7-3.0 s) plus 2 s of a loaded machine.
-SHM_REDISCOVERY_ALLOWANCE_S = 5.0
+#: Extra delivery time allowed for DDS discovery of the restarted participant: the
+#: largest measured (3.0 s) plus 2 s for a loaded machine.
+DISCOVERY_ALLOWANCE_S = 5.0
 
 
 def _plans(rng, k, ids=("uav1", "uav2", "uav3"), degree=6):
@@ -183,7 +183,7 @@ def _off_curve_m(setpoints, plan, uid, t_from_ns, t_to_ns):
     return float(np.max(np.linalg.norm(p - np.array([s.position_m for s in sps]), axis=1)))
 
 
-def _crash_and_restart(launch, probe, tmp_path, sig, udp_only):
+def _crash_and_restart(launch, probe, tmp_path, sig):
     problem = case1()
     ids = [u.id for u in problem.uavs]
     rec = Recorder(probe, ids)
@@ -265,12 +265,12 @@ def _crash_and_restart(launch, probe, tmp_path, sig, udp_only):
     print(f"restart after {signal.Signals(sig).name}: plan known {known_s:.2f} s and received on /diagnostics "
           f"{recovery_s:.2f} s after the restart was launched")
     assert known_s <= RECOVERY_TARGET_S, (known_s, "load average", os.getloadavg())
-    # Delivery adds DDS discovery of the new participant: 0.05 s measured over UDP alone,
-    # 2.7-3.0 s with Fast DDS's default transports (shared memory between processes of one
-    # host). Over a radio link the planner and the followers talk UDP anyway.
-    assert recovery_s <= RECOVERY_TARGET_S + (0.0 if udp_only else SHM_REDISCOVERY_ALLOWANCE_S), \
+    # Delivery adds DDS discovery of the new participant by the probe, which is not the
+    # planner's doing: measured 0.05-2.5 s over UDP alone, 2.7-3.0 s with Fast DDS's
+    # default transports (shared memory between the processes of one host).
+    assert recovery_s <= RECOVERY_TARGET_S + DISCOVERY_ALLOWANCE_S, \
         (recovery_s, "load average", os.getloadavg())
-    assert "plan published" not in log.split("plan recovered")[0]  # nothing solved before the report
+    assert log.count("plan published") == 1  # the answer to our trigger: nothing solved at start
     t_b = plan_b.stamp_ns
     tau = plan_a.time_into_plan_s(t_b)
     gaps, jumps = [], []
@@ -295,12 +295,12 @@ def _crash_and_restart(launch, probe, tmp_path, sig, udp_only):
 
 
 def test_sigterm_planner_restarts_with_the_plan_in_force(launch, probe, tmp_path):
-    _crash_and_restart(launch, probe, tmp_path, signal.SIGTERM, udp_only=False)
+    _crash_and_restart(launch, probe, tmp_path, signal.SIGTERM)
 
 
 def test_sigkill_planner_restarts_with_the_plan_in_force(udp_transport, launch, probe, tmp_path):
     assert os.environ["FASTDDS_BUILTIN_TRANSPORTS"] == "UDPv4"
-    _crash_and_restart(launch, probe, tmp_path, signal.SIGKILL, udp_only=True)
+    _crash_and_restart(launch, probe, tmp_path, signal.SIGKILL)
 
 
 # ------------------------------------------------------------------ solver failures
