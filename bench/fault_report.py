@@ -22,7 +22,9 @@ plan, separation from odometry >= E_d - 10 m, every UAV within 10 m of its plan'
 point and within 1 s of its end time); minimum separation (m, from odometry, over all
 runs); worst tracking error (m, commanded vs flown, over all runs); plans refused / lost
 (refusals logged by the followers / plans the planner published that a follower neither
-took nor refused).
+took nor refused); and how long after its epoch the last follower took its first plan
+over (a plan delayed by the lossy link: the follower holds straight flight until then and
+takes it over at once, so the worst tracking error is that late takeover's jump).
 
 Needs root (``ip netns``, nftables). Run from the repository root with the venv active:
 
@@ -126,7 +128,11 @@ def main(argv=None) -> int:
     ap.add_argument("--probe-runs", type=int, default=3, help="loss probes per rule (0, 20, 30 %%)")
     ap.add_argument("--json", help="write every run's measurements here")
     ap.add_argument("--work", help="folder for logs (default: a new temporary one)")
+    ap.add_argument("--from-json", help="print the report of a previous --json file, run nothing")
     args = ap.parse_args(argv)
+    if args.from_json:
+        print_report(json.loads(pathlib.Path(args.from_json).read_text()))
+        return 0
     reason = unavailable_reason()
     if reason:
         print(f"fault_report: {reason}", file=sys.stderr)
@@ -154,9 +160,21 @@ def main(argv=None) -> int:
         results["storm"] = [run_driver(["storm"], env, work, "storm", netns=False)]
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(results, indent=1, default=float))
+    print_report(results)
+    print(f"\n(logs: {work})")
+    return 0
 
-    print("\n| scenario | runs | safe arrivals | min separation (m) | worst tracking error (m) | plans refused / lost |")
-    print("|---|---|---|---|---|---|")
+
+def _late_takeover(r) -> float:
+    late = r.get("first_plan_taken_over_s_after_epoch") or {}
+    return max(late.values()) if late else float("nan")
+
+
+def print_report(results: dict) -> None:
+    """The table (markdown) and the probe and storm lines, from the runs' measurements."""
+    print("\n| scenario | runs | safe arrivals | min separation (m) | worst tracking error (m) "
+          "| plans refused / lost | latest first-plan takeover after its epoch (s) |")
+    print("|---|---|---|---|---|---|---|")
     for name, runs in results.items():
         if name in ("storm", "probe"):
             continue
@@ -165,7 +183,7 @@ def main(argv=None) -> int:
         rl = [refused_lost(r) for r in runs]
         print(f"| {name} | {len(runs)} | {sum(safe(r) for r in runs)} | "
               f"{min(seps) if seps else float('nan'):.1f} | {max(trk) if trk else float('nan'):.2f} | "
-              f"{sum(a for a, _ in rl)} / {sum(b for _, b in rl)} |")
+              f"{sum(a for a, _ in rl)} / {sum(b for _, b in rl)} | {max(_late_takeover(r) for r in runs):.1f} |")
     if results.get("probe"):
         print("\nloss probe (best-effort std_msgs/String, 300 samples at 100 Hz from the first one received):")
         for r in results["probe"]:
@@ -185,8 +203,6 @@ def main(argv=None) -> int:
               f"max {r['refusal_latency_s']['max'] * 1e3:.1f} ms; RSS {r['rss_before_mb']:.1f} -> "
               f"{r['rss_after_mb']:.1f} MB over {r['rss_triggers']} triggers ({r['rss_answered']} answered; the planner received "
               f"{r['triggers_received_by_planner']} of the {r['triggers_sent_total']} sent in all)")
-    print(f"\n(logs: {work})")
-    return 0
 
 
 if __name__ == "__main__":

@@ -241,6 +241,26 @@ def off_plan(setpoints, plans, uid, vehicle):
     return worst, (taken_over_ns - mine[0].stamp_ns) * 1e-9
 
 
+#: Attempts at a parameter service call over a lossy link (see :func:`set_parameter`).
+PARAMETER_ATTEMPTS = 3
+
+
+def set_parameter(probe, node_name, name, value, result):
+    """:func:`ros_fleet.set_parameter`, tried up to PARAMETER_ATTEMPTS times (each with a
+    new client). Setting a parameter is idempotent, and over a lossy link a call got no
+    response in 30 s although the service was ready (once in 20 missions at 20 % loss;
+    likely cause: the response writer had not matched the client's new reader when the
+    request came, a known race of ROS 2 services, which discovery under loss widens).
+    Retries are counted in ``result["parameter_retries"]``."""
+    for attempt in range(PARAMETER_ATTEMPTS):
+        try:
+            return ros_fleet.set_parameter(probe, node_name, name, value, timeout=15.0)
+        except TimeoutError:
+            result["parameter_retries"] = result.get("parameter_retries", 0) + 1
+            if attempt == PARAMETER_ATTEMPTS - 1:
+                raise
+
+
 def tracking_worst(rec, uid, t_from_ns, t_to_ns):
     """(largest |commanded - flown| position in m, its sim time in s) over the odometry
     in the window; the commanded position is the newest setpoint carried to the
@@ -272,6 +292,18 @@ def flown_plan(follower_log: str, plans):
     if not epochs or not plans:
         return None
     return min(plans, key=lambda p: abs(p.stamp_ns * 1e-9 - epochs[-1]))
+
+
+_LOG_TIME = r"^\[\w+\] \[(\d+\.\d+)\] "
+
+
+def plan_delivery_s(planner_log: str, follower_log: str) -> list:
+    """Wall seconds from each plan's publication (planner log) to the follower's answer
+    to it (accepted or refused, its log); both logs carry the same machine's wall clock.
+    Answers are matched to plans in order."""
+    published = [float(t) for t in re.findall(_LOG_TIME + r".*trigger \d+: plan published", planner_log, re.M)]
+    answered = [float(t) for t in re.findall(_LOG_TIME + r".*plan (?:accepted|refused)", follower_log, re.M)]
+    return [a - p for p, a in zip(published, answered)]
 
 
 def _follower_log_counts(text: str) -> dict:
@@ -319,12 +351,12 @@ def cmd_mission(args) -> dict:
                 counts = [_follower_log_counts(procs[f"follower_{u}"].output()) for u in ids]
                 return all(c["accepted"] + c["refused"] >= n for c in counts)
             probe.wait_for(lambda: all_followers_saw(1), 60.0, "every follower's answer to the first plan")
-            ros_fleet.set_parameter(probe, "sim_clock", "speedup", SPEEDUP)
+            set_parameter(probe, "sim_clock", "speedup", SPEEDUP, result)
             last = first
             if args.cut_s > 0:
                 rec.wait_sim_time(first.stamp_ns + int(REPLAN_AT_S * 1e9), _wall(REPLAN_AT_S + 20.0))
-                ros_fleet.set_parameter(probe, "sim_clock", "speedup", 1.0)
-                ros_fleet.set_parameter(probe, "planner", "start_delay_s", args.replan_delay_s)
+                set_parameter(probe, "sim_clock", "speedup", 1.0, result)
+                set_parameter(probe, "planner", "start_delay_s", args.replan_delay_s, result)
                 swapped_p, swapped_v = positions.copy(), velocities.copy()
                 swapped_p[[1, 2]], swapped_v[[1, 2]] = positions[[2, 1]], velocities[[2, 1]]
                 # The links fail as the trigger arrives: the cut is in place before the
@@ -361,7 +393,7 @@ def cmd_mission(args) -> dict:
                     result["replan_received_s_after_epoch"] = (min(arrivals) - last.stamp_ns) * 1e-9
                 # else the planner refused (e.g. a solve that ended after its epoch): the
                 # fleet flies the first plan on, which is what is then measured.
-                ros_fleet.set_parameter(probe, "sim_clock", "speedup", SPEEDUP)
+                set_parameter(probe, "sim_clock", "speedup", SPEEDUP, result)
             end = last.stamp_ns + int((last.duration_s + 5.0) * 1e9)
             rec.wait_sim_time(end, _wall((end - rec.sim_time()) * 1e-9 + 20.0))
             result["alive"] = {name: p.alive() for name, p in procs.items()}
@@ -380,6 +412,7 @@ def cmd_mission(args) -> dict:
         result["replan_answer_on_diagnostics"] = [a[1] for a in rec.answers(2)]
     result["followers"] = {u: _follower_log_counts(logs.get(f"follower_{u}", "")) for u in ids}
     planner_log = logs.get("planner", "")
+    result["plan_delivery_s"] = {u: plan_delivery_s(planner_log, logs.get(f"follower_{u}", "")) for u in ids}
     result["planner"] = {"published": planner_log.count("plan published"),
                          "refused_or_failed": planner_log.count("refused") + planner_log.count("no certified-safe")}
     result["plans"] = [{"stamp_s": p.stamp_ns * 1e-9, "T_s": p.duration_s, "uav_ids": list(p.uav_ids)}
