@@ -31,8 +31,9 @@ Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids`` (sensor-data QoS) and
    ``state_file`` it first writes the plan there (:mod:`bcbs_ros.ros.plan_store`).
 
 It always answers on ``/diagnostics`` (status ``bcbs_planner``): OK with what was
-published, or ERROR with a message naming the problem (bad trigger field, unknown id,
-missing or stale odometry, unreachable goal, an unnamed UAV it cannot cover, a failed
+published, or ERROR with a message naming the problem (no ROS time yet under
+``use_sim_time``, bad trigger field, unknown id, missing or stale odometry, or odometry
+stamped ahead of the planner's clock by more than ``max_odom_age_s``, unreachable goal, an unnamed UAV it cannot cover, a failed
 solve - key ``cause``: ``infeasible``, ``budget_exceeded`` or ``invalid_input`` - or a
 late solve); the plan in force then stays. Key-values: ``event``, ``trigger`` (the
 planner's count of triggers received, from 1), ``trigger_stamp`` (the trigger's header
@@ -297,6 +298,8 @@ class Planner(Node):
                     stale.append(f"{u} none")
                 elif now - odom.stamp_ns > max_age * 1e9:
                     stale.append(f"{u} {(now - odom.stamp_ns) * 1e-9:.2f} s")
+                elif odom.stamp_ns - now > max_age * 1e9:  # no /clock yet, or clocks that disagree
+                    stale.append(f"{u} {(now - odom.stamp_ns) * 1e-9:.2f} s (ahead of this clock)")
                 else:
                     fresh.append(u)
             newest = self._history[-1] if self._history else None
@@ -338,6 +341,11 @@ class Planner(Node):
         except Exception:  # a message this broken still gets its answer
             tag = ""
         try:
+            if now <= 0:
+                # use_sim_time before the first /clock message: every epoch and age
+                # computed now would be relative to t = 0.
+                raise InvalidInputError("ROS time", now, "the clock has not started (use_sim_time and no /clock "
+                                                         "received yet)")
             trigger = codec.decode_trigger(msg)
             unknown = [u for u in trigger.uav_ids if u not in self.uav_ids]
             if unknown:
@@ -374,6 +382,10 @@ class Planner(Node):
         if age > max_age:
             raise InvalidInputError(f"/{uid}/odom", f"{age:.3f} s old",
                                     f"stale odometry (max_odom_age_s = {max_age:g}){why}")
+        if age < -max_age:
+            raise InvalidInputError(f"/{uid}/odom", f"{-age:.3f} s ahead",
+                                    f"stamped ahead of this planner's ROS time ({now_ns * 1e-9:.3f} s) by more than "
+                                    f"max_odom_age_s = {max_age:g}: the clocks disagree{why}")
 
     # ------------------------------------------------------------------ worker
 

@@ -109,3 +109,27 @@ def test_planner_heartbeat_warns_of_stale_odometry(launch, wall_probe):
         assert level == OK and kv["fresh_odometry"] == "uav1,uav2,uav3", kv
         odometry.close()
         assert planner.alive()
+
+
+def test_planner_without_ros_time_refuses_to_plan(launch, wall_probe):
+    """Under use_sim_time with no /clock, ROS time is 0: the planner says its odometry
+    (stamped by wall time) is ahead of its clock, and refuses a trigger rather than plan
+    from t = 0 (a restarted planner whose /clock had not arrived once published a plan
+    whose epoch was 38 s in the past)."""
+    probe = wall_probe
+    problem = case1()
+    ids = [u.id for u in problem.uavs]
+    rec = Recorder(probe, ids, commands=False)
+    beats = Heartbeats(probe, codec.PLANNER_STATUS_NAME)
+    odometry = StraightOdometry(probe, problem.uavs)
+    with launch("planner", {"uav_ids": ids, "use_sim_time": True}) as planner:
+        level, message, kv, _ = beats.wait(probe, lambda h: "uav3" in h[2]["stale_odometry"]
+                                           and "ahead of this clock" in h[2]["stale_odometry"], "odometry ahead")
+        assert level == WARN and kv["fresh_odometry"] == "", kv
+        goals = np.array([u.goal.position for u in problem.uavs])
+        vels = np.array([u.goal.velocity for u in problem.uavs])
+        rec.trigger(ids, goals, vels)
+        level, message, kv = rec.wait_answer(1)
+        assert level == 2 and "the clock has not started" in message, message
+        assert not rec.plans and planner.alive()
+    odometry.close()
