@@ -33,9 +33,9 @@ Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids`` (sensor-data QoS) and
 It always answers on ``/diagnostics`` (status ``bcbs_planner``): OK with what was
 published, or ERROR with a message naming the problem (no ROS time yet under
 ``use_sim_time``, bad trigger field, unknown id, missing or stale odometry, or odometry
-stamped ahead of the planner's clock by more than ``max_odom_age_s``, unreachable goal, an unnamed UAV it cannot cover, a failed
-solve - key ``cause``: ``infeasible``, ``budget_exceeded`` or ``invalid_input`` - or a
-late solve); the plan in force then stays. Key-values: ``event``, ``trigger`` (the
+stamped ahead of the planner's clock by more than ``max_odom_age_s``, unreachable goal,
+an unnamed UAV it cannot cover, a failed solve - key ``cause``: ``infeasible``,
+``budget_exceeded`` or ``invalid_input`` - or a late solve); the plan in force then stays. Key-values: ``event``, ``trigger`` (the
 planner's count of triggers received, from 1), ``trigger_stamp`` (the trigger's header
 stamp, s, to match answers to triggers), ``solve_time_ms``, ``T_s``,
 ``certified_min_separation_m``, ``iterations``, ``plan_stamp`` (epoch of the newest plan,
@@ -48,7 +48,8 @@ second (also while a solve runs), and at once to every new ``/diagnostics`` read
 ``fresh_odometry`` (ids whose odometry is younger than ``max_odom_age_s``),
 ``stale_odometry`` (the others, each with its age or ``none``), ``plan_stamp``, ``T_s`` and
 ``certified_min_separation_m`` of the newest plan, ``plan_source`` (``published``,
-``recovered`` or empty), ``busy`` and ``state_file`` (empty when off, ``ok``, or what went
+``recovered`` or empty), ``busy`` (also true while the worker still imports the solver, in
+the first seconds: a trigger then waits for it) and ``state_file`` (empty when off, ``ok``, or what went
 wrong). It is WARN while any UAV's odometry is stale or missing, naming them, or while the
 state file was refused at start or its last write failed; OK otherwise.
 
@@ -184,6 +185,7 @@ class Planner(Node):
         self._plan_source = ""
         self._pending: _Request | None = None
         self._solving = False
+        self._solver_ready = False  # set by the worker once the solver is imported
         self._seq = 0
         self._closing = False
         self._startup_report = None  # (level, event, message, values) for the first heartbeat
@@ -291,7 +293,8 @@ class Planner(Node):
         max_age = self.params["max_odom_age_s"]
         fresh, stale = [], []
         with self._lock:
-            busy = self._solving or self._pending is not None
+            busy = self._solving or self._pending is not None or not self._solver_ready
+            loading = not self._solver_ready
             for u in self.uav_ids:
                 odom = self._odom.get(u)
                 if odom is None:
@@ -304,7 +307,7 @@ class Planner(Node):
                     fresh.append(u)
             newest = self._history[-1] if self._history else None
             source = self._plan_source
-        level, text = OK, "solving" if busy else "idle"
+        level, text = OK, "loading the solver" if loading else "solving" if busy else "idle"
         if stale:
             level = WARN
             text += f"; odometry older than max_odom_age_s = {max_age:g} s or missing: {', '.join(stale)}"
@@ -395,6 +398,8 @@ class Planner(Node):
         # and a restarted planner must be up and reporting its recovered plan first.
         from ..core.solver import solve
         self._solve = solve
+        with self._lock:
+            self._solver_ready = True
         while True:
             with self._lock:
                 while self._pending is None and not self._closing:

@@ -100,12 +100,14 @@ class Recorder:
                             timeout, f"sim time {t_ns * 1e-9:.1f} s")
 
     def wait_odometry(self, timeout=60.0, ids=None):
-        """Until the probe and the planner (its heartbeat) have odometry of every UAV."""
+        """Until the probe and the planner (its heartbeat) have odometry of every UAV, and
+        the planner is not busy (it loads its solver in its first seconds)."""
         ids = self.ids if ids is None else ids
         self.probe.wait_for(lambda: all(self.odom[u] for u in ids), timeout, "odometry from every UAV")
 
         def planner_has_all():
-            return self.heartbeats and set(ids) <= set(self.heartbeats[-1][2].get("fresh_odometry", "").split(","))
+            return self.heartbeats and set(ids) <= set(self.heartbeats[-1][2].get("fresh_odometry", "").split(",")) \
+                and self.heartbeats[-1][2].get("busy") != "true"
         self.probe.wait_for(planner_has_all, timeout, "planner heartbeat with fresh odometry of every UAV")
 
     def trigger(self, ids, positions, velocities, frame="map"):

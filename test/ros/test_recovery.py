@@ -242,8 +242,8 @@ def _crash_and_restart(launch, probe, tmp_path, sig):
             # The next trigger is planned from the states plan A predicts at the new epoch,
             # once the new planner has odometry of every UAV.
             probe.wait_for(lambda: [s for s in statuses.planner if s[0] >= t_launch and s[3]["event"] == "heartbeat"
-                                    and s[3]["fresh_odometry"] == ",".join(ids)], 60.0,
-                           "the restarted planner with fresh odometry")
+                                    and s[3]["fresh_odometry"] == ",".join(ids) and s[3]["busy"] == "false"], 60.0,
+                           "the restarted planner with fresh odometry and its solver loaded")
             rec.trigger(ids, goals, vels)
             answer = probe.wait_for(lambda: [d for d in rec.diags[n_diags:] if d[2]["trigger"] == "1"], 90.0,
                                     "the restarted planner's answer")[-1]
