@@ -35,12 +35,12 @@ published, or ERROR with a message naming the problem (no ROS time yet under
 ``use_sim_time``, bad trigger field, unknown id, missing or stale odometry, or odometry
 stamped ahead of the planner's clock by more than ``max_odom_age_s``, unreachable goal,
 an unnamed UAV it cannot cover, a failed solve - key ``cause``: ``infeasible``,
-``budget_exceeded`` or ``invalid_input`` - or a late solve); the plan in force then stays. Key-values: ``event``, ``trigger`` (the
-planner's count of triggers received, from 1), ``trigger_stamp`` (the trigger's header
-stamp, s, to match answers to triggers), ``solve_time_ms``, ``T_s``,
-``certified_min_separation_m``, ``iterations``, ``plan_stamp`` (epoch of the newest plan,
-s), ``uav_ids`` (the UAVs of the request), ``named`` (those the trigger named),
-``kept_goals``, ``left_out``, ``start_states``, and for a published plan
+``budget_exceeded`` or ``invalid_input`` - or a late solve); the plan in force then stays.
+Key-values: ``event``, ``trigger`` (the planner's count of triggers received, from 1),
+``trigger_stamp`` (the trigger's header stamp, s, to match answers to triggers),
+``solve_time_ms``, ``T_s``, ``certified_min_separation_m``, ``iterations``, ``plan_stamp``
+(epoch of the newest plan, s), ``uav_ids`` (the UAVs of the request), ``named`` (those the
+trigger named), ``kept_goals``, ``left_out``, ``start_states``, and for a published plan
 ``handling_ms`` (wall time from the trigger's arrival to the plan's publication).
 
 A heartbeat status (``event`` = ``heartbeat``) goes out 0.3 s after start, then once a wall
@@ -48,10 +48,11 @@ second (also while a solve runs), and at once to every new ``/diagnostics`` read
 ``fresh_odometry`` (ids whose odometry is younger than ``max_odom_age_s``),
 ``stale_odometry`` (the others, each with its age or ``none``), ``plan_stamp``, ``T_s`` and
 ``certified_min_separation_m`` of the newest plan, ``plan_source`` (``published``,
-``recovered`` or empty), ``busy`` (also true while the worker still imports the solver, in
-the first seconds: a trigger then waits for it) and ``state_file`` (empty when off, ``ok``, or what went
-wrong). It is WARN while any UAV's odometry is stale or missing, naming them, or while the
-state file was refused at start or its last write failed; OK otherwise.
+``recovered`` or empty), ``busy`` (true while a request is solved or waits, and while the
+worker still imports the solver in the first seconds: a trigger then waits for it) and
+``state_file`` (empty when off, ``ok``, or what went wrong). It is WARN while any UAV's
+odometry is stale or missing, naming them, or while the state file was refused at start
+or its last write failed; OK otherwise.
 
 Restart (``state_file``): every plan published is written to the file first (temporary
 file, fsync, rename). A planner that starts with an existing file loads its plans without
@@ -59,7 +60,7 @@ solving, re-publishes the newest one unchanged (same stamp, so late joiners get 
 followers already flying it ignore it), reports it (event ``plan_recovered``, then in
 every heartbeat), and predicts the next trigger's start states from it. A file it cannot
 read, or whose plans name UAVs outside ``uav_ids``, is reported ERROR and ignored (it is
-overwritten by the next plan).
+overwritten by the next plan). Why a file and not the followers: :mod:`.plan_store`.
 """
 from __future__ import annotations
 
