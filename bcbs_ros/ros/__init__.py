@@ -49,5 +49,11 @@ def run_node(factory, args=None) -> int:
             if close is not None:
                 close()
             node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            rclpy.try_shutdown()
+        except RCLError:
+            # The same race from the other side: the signal handler's shutdown landed
+            # between try_shutdown's check and its own shutdown ("already called").
+            if rclpy.ok():
+                raise
     return code
