@@ -3,8 +3,9 @@
 The gap this closes: replanning only the named UAVs certifies separation among them, not
 against the UAVs that keep flying their old plans. Here uav1 alone gets a new goal while
 case 1 is flown; replanned alone (what the planner used to do) its new path passes
-inside E_d of uav2 or uav3 on their old plans (114 m measured; computed below). The planner instead
-replans all three, uav2 and uav3 keeping their goals, and certifies every pair.
+inside E_d of uav2 or uav3 on their old plans (91-121 m measured with E_d = 300 m;
+computed below). The planner instead replans all three, uav2 and uav3 keeping their
+goals, and certifies every pair.
 """
 from dataclasses import replace
 
