@@ -201,8 +201,8 @@ def print_report(results: dict) -> None:
               f"last valid {r['last_valid_trigger']}; heartbeat max gap {r['heartbeat_max_gap_s']:.2f} s; "
               f"refusal latency median {r['refusal_latency_s']['median'] * 1e3:.1f} ms, "
               f"max {r['refusal_latency_s']['max'] * 1e3:.1f} ms; RSS {r['rss_before_mb']:.1f} -> "
-              f"{r['rss_after_mb']:.1f} MB over {r['rss_triggers']} triggers ({r['rss_answered']} answered; the planner received "
-              f"{r['triggers_received_by_planner']} of the {r['triggers_sent_total']} sent in all)")
+              f"{r['rss_after_mb']:.1f} MB over {r['rss_triggers']} triggers ({r['rss_answered']} answered; "
+              f"the planner received {r['triggers_received_by_planner']} of the {r['triggers_sent_total']} sent)")
 
 
 if __name__ == "__main__":

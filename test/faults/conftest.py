@@ -65,7 +65,8 @@ def run_driver(netns, ros_env, tmp_path):
                 pytest.fail(f"fault driver {args} did not finish in {timeout:g} s:\n"
                             f"{(tmp_path / f'driver{counter[0]}.log').read_text()[-3000:]}")
         if not out.exists():
-            pytest.fail(f"fault driver {args} wrote no result:\n{(tmp_path / f'driver{counter[0]}.log').read_text()[-3000:]}")
+            log = (tmp_path / f"driver{counter[0]}.log").read_text()
+            pytest.fail(f"fault driver {args} wrote no result:\n{log[-3000:]}")
         result = json.loads(out.read_text())
         result["_log_dir"] = str(tmp_path / f"driver{counter[0]}_logs")
         return result

@@ -274,6 +274,7 @@ TRIGGER_MUTATIONS = (m_frame, m_stamp, m_ids_replace, m_ids_duplicate, m_ids_emp
 # would leave most messages unmutated; about one in seven stays well-formed.
 _MUTATION_COUNTS = (0, 1, 1, 2, 2, 3, 3)
 
+
 @st.composite
 def hostile_plans(draw, ids=None, stamp_ns=None, max_mutations=3):
     """A plan message: random valid base (1-4 UAVs, degree 1-MAX_DEGREE), 0-3 mutations.

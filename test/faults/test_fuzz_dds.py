@@ -21,7 +21,7 @@ import re
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from hostile import build_plan, build_trigger, hostile_plans, hostile_triggers
+from hostile import hostile_plans, hostile_triggers
 from hypothesis import HealthCheck, Phase, given, settings
 from nav_msgs.msg import Odometry
 from ros_harness import harness, ros_fleet
