@@ -31,6 +31,7 @@ import time
 from bcbs_ros.baseline import solve_collocation, solve_collocation_refined
 from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.core.solver import solve
+from bcbs_ros.core.verify import VERIFY_RTOL
 
 #: Paper Table 3: case -> (changed parameter, value, T Bezier s, T GPM s, Delta/GPM %,
 #: time Bezier s, time GPM s, Bezier/GPM time %). MATLAB on an i7-10710U (ERRATA item 12).
@@ -76,13 +77,16 @@ def run_baseline(problem, seed, repeats, nodes):
     runs = [solve_collocation(problem, nodes=nodes, seed=seed) for _ in range(repeats)]
     r = runs[-1]
     rep = r.report
-    worst = min(rep.constraints, key=lambda c: c.margin / max(abs(c.limit), 1e-9))
+    # Violations past verify's tolerance (1e-6 of the limit, at least 1e-6 in its unit).
+    violated = sorted((c for c in rep.constraints if c.margin < -VERIFY_RTOL * max(abs(c.limit), 1.0)),
+                      key=lambda c: c.margin)
+    worst = ", ".join(f"{c.name} {c.violation:.3g} {c.unit}" for c in violated) or "none violated"
     return {"status": r.status.value, "T_s": r.T_s, "iterations": r.iterations,
             "solve_time_s": statistics.median(x.solve_time_s for x in runs),
             "cpu_s": statistics.median(x.stats["cpu_s"] for x in runs),
             "setup_time_s": statistics.median(x.setup_time_s for x in runs),
             "node_min_sep_m": rep.node_min_separation_m, "dense_min_sep_m": rep.dense_min_separation_m,
-            "worst_path": f"{worst.name} {worst.margin:+.3g} {worst.unit}",
+            "violated_between_roots": worst,
             "end_error_m": rep.integration_end_error_m, "result": r}
 
 
@@ -185,11 +189,11 @@ def table3(cases, repeats, baseline_repeats, nodes, refine, out, plot_path=None)
               f"| {g['node_min_sep_m']:.1f} / {g['dense_min_sep_m']:.1f} | {refined} |")
 
     print("\n### Baseline status and checks between roots\n")
-    print("| case | BCBS status | GPM status, iterations | GPM worst path margin between roots "
+    print("| case | BCBS status | GPM status, iterations | GPM limits violated between roots (by) "
           "| GPM open-loop end error (m) |")
     print("|---|---|---|---|---|")
     for name, b, g, r in rows:
-        print(f"| {name[4:]} | {b['status']} | {g['status']}, {g['iterations']} | {g['worst_path']} "
+        print(f"| {name[4:]} | {b['status']} | {g['status']}, {g['iterations']} | {g['violated_between_roots']} "
               f"| {g['end_error_m']:.1f} |")
     return rows
 
