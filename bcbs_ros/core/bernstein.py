@@ -28,7 +28,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import special
 
 from .errors import InvalidInputError
 
@@ -111,7 +110,11 @@ def basis_derivative(n: int, tau, order: int = 1) -> np.ndarray:
 def _lgl_nodes_cached(m: int) -> np.ndarray:
     # Interior LGL nodes are the roots of P'_{m-1}, i.e. the Gauss-Jacobi(1, 1) nodes:
     # a symmetric tridiagonal eigenproblem, accurate and O(m^2), unlike polynomial roots.
-    interior = special.roots_jacobi(m - 2, 1.0, 1.0)[0] if m > 2 else np.zeros(0)
+    # Imported here, not at module level: scipy.special costs 0.2-0.9 s of import time,
+    # and the follower and simulator (which never need nodes) must start fast.
+    from scipy.special import roots_jacobi
+
+    interior = roots_jacobi(m - 2, 1.0, 1.0)[0] if m > 2 else np.zeros(0)
     x = np.concatenate(([-1.0], np.sort(interior), [1.0]))
     nodes = 0.5 * (x + 1.0)
     nodes.setflags(write=False)

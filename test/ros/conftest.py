@@ -187,6 +187,7 @@ class Probe:
         self.executor.add_node(self.node)
         self.cond = threading.Condition()
         self.messages: dict = {}
+        self.subscriptions: dict = {}
         self.errors: list = []
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -211,7 +212,7 @@ class Probe:
                     self.errors.append((topic, exc))
                 self.cond.notify_all()
 
-        self.node.create_subscription(msg_type, topic, on_msg, qos)
+        self.subscriptions[topic] = self.node.create_subscription(msg_type, topic, on_msg, qos)
         return store
 
     def publisher(self, topic, msg_type, qos):

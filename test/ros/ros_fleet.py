@@ -7,6 +7,7 @@ import math
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock as ClockMsg
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -71,6 +72,14 @@ class Recorder:
         probe.record("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN, self._on_plan)
         probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, self._on_diag)
         self.trigger_pub = probe.publisher("/fleet/replan", MultiDOFJointTrajectory, qos.TRIGGER)
+
+    def release_clock_when_matched(self, sims, timeout=60.0):
+        """Once every ``/<id>/odom`` subscription of the probe matched its simulator,
+        add the one /clock subscription a held clock (``fleet(recorder=...)``) waits for."""
+        subs = [self.probe.subscriptions[f"/{u}/odom"] for u in sims]
+        self.probe.wait_for(lambda: all(s.get_publisher_count() >= 1 for s in subs), timeout,
+                            "the probe's odometry subscriptions matched every simulator")
+        self.probe.node.create_subscription(ClockMsg, "/clock", lambda _msg: None, qos.CLOCK)
 
     def _on_plan(self, msg):
         try:
@@ -201,15 +210,20 @@ def set_parameter(probe, node_name, name, value, timeout=30.0):
 
 @contextlib.contextmanager
 def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscribers=1,
-          sims=None, speedup=SPEEDUP):
+          sims=None, speedup=SPEEDUP, recorder=None):
     """Start sim_clock, a sim_uav and a follower per UAV, and the planner.
 
     The clock holds until every node (and ``extra_subscribers`` probes) subscribed to
-    /clock, so the mission starts from the scenario's start states.
+    /clock, so the mission starts from the scenario's start states. With a ``recorder``
+    it also holds until the recorder's odometry subscriptions matched every simulator:
+    a /clock subscription alone says nothing of /<id>/odom, and a best-effort sample
+    sent before the match is gone (CI once recorded a first sample 1 s into the flight).
     """
     ids = [u.id for u in problem.uavs]
     sims = ids if sims is None else sims
     n_nodes = len(sims) + (len(ids) if followers else 0) + 1 + extra_subscribers
+    if recorder is not None:
+        n_nodes += 1  # the gate subscription below
     with contextlib.ExitStack() as stack:
         clock = stack.enter_context(launch("sim_clock", {"speedup": speedup, "rate_hz": CLOCK_HZ,
                                                          "wait_for_subscribers": n_nodes}))
@@ -230,6 +244,8 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
                   "start_delay_s": 15.0, "max_odom_age_s": 2.0}
         params.update(planner_params or {})
         procs["planner"] = stack.enter_context(launch("planner", params))
+        if recorder is not None:
+            recorder.release_clock_when_matched(sims)
         yield procs
 
 

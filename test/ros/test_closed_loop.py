@@ -32,10 +32,11 @@ def test_case1_closed_loop_arrives_together_separated_and_tracked(launch, probe)
     markers_seen = probe.record("/fleet/plan_markers", MarkerArray, qos.MARKERS)
     # Real time until the plan is out (a 1 s start delay), then SPEEDUP: the plan starts
     # about a second of straight flight from the Table 1 states.
-    with fleet(launch, problem, speedup=1.0, planner_params={"start_delay_s": 1.0}) as procs:
+    with fleet(launch, problem, speedup=1.0, planner_params={"start_delay_s": 1.0},
+               recorder=rec) as procs:
         probe.wait_for(lambda: probe.node.count_subscribers("/fleet/replan") >= 1, 60.0, "planner up")
-        # The clock holds until every node is up; each simulator starts from its Table 1
-        # state at its first tick.
+        # The clock holds until every node is up and the probe hears every simulator; each
+        # simulator starts from its Table 1 state at its first tick.
         rec.wait_odometry()
         first = {u: rec.odom[u][0] for u in ids}
         for u in problem.uavs:
