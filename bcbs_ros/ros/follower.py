@@ -33,7 +33,9 @@ What it commands:
 
 A plan is refused, with a logged reason, and the current plan kept, when: it fails
 :func:`bcbs_ros.ros.codec.decode_plan` (malformed, wrong frame, bad times or sizes); it
-is older than the newest plan this follower holds; or it arrives after its epoch and
+is older than the newest plan this follower holds; its own row leaves this vehicle's
+speed or acceleration envelope by more than ``ENVELOPE_TOLERANCE`` (a plan for another
+airframe, or a corrupt one that still decodes); or it arrives after its epoch and
 taking it over now would move the commanded position by more than
 ``late_plan_max_jump_m``. A follower that flies no plan yet (it started late, or
 restarted) takes over the plan in force at once, whatever its epoch: the fleet's
@@ -54,7 +56,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..core.dynamics import invert
-from ..core.errors import BcbsError
+from ..core.errors import BcbsError, InvalidInputError
 from ..core.loiter import loiter_circle
 from . import codec, qos, run_node
 from .params import Param, ParameterBlock, check_uav_id, rate_param, uav_id_param, validate_vehicle, vehicle_params
@@ -76,12 +78,40 @@ def _validate(values):
     validate_vehicle(values)
 
 
+#: A plan row is refused when, at any of ENVELOPE_SAMPLES evenly spaced times, its speed
+#: leaves [v_min, v_max] or its |acceleration| exceeds a_max by more than this fraction.
+#: The planner verifies far tighter (2 001 samples, relative 1e-6); this slack only keeps
+#: rounding from refusing a verified plan, while a corrupt or foreign plan is caught.
+ENVELOPE_TOLERANCE = 0.02
+ENVELOPE_SAMPLES = 201
+
+
+def _check_flyable(trajectory, uav_id: str, vehicle) -> None:
+    """Raise InvalidInputError if ``trajectory`` leaves this vehicle's speed or
+    acceleration envelope (m/s, m/s^2) by more than ENVELOPE_TOLERANCE."""
+    t = np.linspace(0.0, trajectory.duration_s, ENVELOPE_SAMPLES)
+    _, v, a = trajectory.sample(t)
+    speed, accel = np.linalg.norm(v, axis=1), np.linalg.norm(a, axis=1)
+    tol = ENVELOPE_TOLERANCE
+    checks = (("speed", speed.min(), speed.min() < vehicle.v_min_mps * (1.0 - tol),
+               f">= v_min {vehicle.v_min_mps:g} m/s"),
+              ("speed", speed.max(), speed.max() > vehicle.v_max_mps * (1.0 + tol),
+               f"<= v_max {vehicle.v_max_mps:g} m/s"),
+              ("acceleration", accel.max(), accel.max() > vehicle.a_max_mps2 * (1.0 + tol),
+               f"<= a_max {vehicle.a_max_mps2:g} m/s^2"))
+    for name, value, bad, limit in checks:
+        if bad:
+            raise InvalidInputError(f"plan row {uav_id} {name}", round(float(value), 3),
+                                    f"this vehicle cannot fly it (needs {limit}, {tol:.0%} slack)")
+
+
 class _Active:
     """A plan this follower flies: its row, trajectory and loiter circle."""
 
     def __init__(self, plan: codec.FleetPlan, uav_id: str, vehicle):
         self.plan = plan
         self.trajectory = plan.trajectory_of(uav_id)
+        _check_flyable(self.trajectory, uav_id, vehicle)
         p_end, v_end, _ = self.trajectory.sample(plan.duration_s)
         self.loiter = loiter_circle(p_end[0], v_end[0], vehicle)
 

@@ -264,8 +264,14 @@ def udp_transport(ros_env, monkeypatch):
 
     Request it before ``probe`` / ``wall_probe`` in the test's arguments. A process
     killed with SIGKILL cannot remove its shared-memory segments and locks in /dev/shm;
-    with the UDP transport alone it creates none.
+    with the UDP transport alone it creates none. rmw_fastrtps ignores
+    ``FASTDDS_BUILTIN_TRANSPORTS`` under ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (it
+    then builds its own transports, shared memory included: measured with
+    :func:`ros_fleet.shared_memory_of`), and ``OFF`` with ``ROS_STATIC_PEERS=127.0.0.1`` does not
+    discover at all, so this uses ``SUBNET``; the test's unique domain id keeps it apart.
     """
-    ros_env["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
-    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+    for key, value in (("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4"), ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")):
+        ros_env[key] = value
+        monkeypatch.setenv(key, value)
     return ros_env
+

@@ -249,6 +249,12 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
         yield procs
 
 
+def shared_memory_of(pid: int) -> list:
+    """The Fast DDS shared-memory files (``/dev/shm/fastrtps_*``) process ``pid`` maps."""
+    with open(f"/proc/{pid}/maps") as f:
+        return sorted({line.split()[-1] for line in f if "/dev/shm/fastrtps" in line})
+
+
 class StraightOdometry:
     """The probe publishes ``/<id>/odom`` of UAVs in straight flight from their start
     states, stamped with the probe's clock, every ``period_s`` wall seconds.

@@ -21,7 +21,8 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from ros_fleet import SPEEDUP, Recorder, StraightOdometry, case1, fleet, goals_of, set_parameter
+from ros_fleet import (SPEEDUP, Recorder, StraightOdometry, case1, fleet, goals_of, set_parameter,
+                       shared_memory_of)
 
 from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.trajectory import BezierTrajectory
@@ -205,6 +206,8 @@ def _crash_and_restart(launch, probe, tmp_path, sig):
 
         # The crash, mid-flight.
         planner = procs["planner"]
+        if sig == signal.SIGKILL:  # it must not leave Fast DDS files behind in /dev/shm
+            assert shared_memory_of(planner.popen.pid) == []
         planner.popen.send_signal(sig)
         code = planner.popen.wait(timeout=30.0)
         assert code == (0 if sig == signal.SIGTERM else -signal.SIGKILL), planner.output()[-2000:]
