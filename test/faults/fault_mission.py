@@ -536,6 +536,7 @@ def cmd_storm(args) -> dict:
     try:
         with launch("planner", params) as planner:
             rec.wait_odometry()
+            rec.wait_planner_listening()
             beats_before = len(beats)
             storm_t0 = time.monotonic()
             sent, duration = burst(args.valid, 0)

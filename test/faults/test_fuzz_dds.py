@@ -168,6 +168,7 @@ def test_planner_answers_500_hostile_triggers_and_then_a_valid_one(launch, wall_
     params = {"uav_ids": ids, "separation_m": problem.separation_m, "solve_budget_s": 0.25, "start_delay_s": 5.0}
     with launch("planner", params) as planner:
         rec.wait_odometry()
+        rec.wait_planner_listening()
         answers = collections.Counter()
 
         @FUZZ

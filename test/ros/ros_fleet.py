@@ -119,7 +119,19 @@ class Recorder:
                 and self.heartbeats[-1][2].get("busy") != "true"
         self.probe.wait_for(planner_has_all, timeout, "planner heartbeat with fresh odometry of every UAV")
 
+    def wait_planner_listening(self, timeout=60.0):
+        """Until the planner's /fleet/replan reader matched the probe's trigger writer.
+
+        The trigger QoS is volatile: a sample written before the match is lost, and
+        neither the graph (``count_subscribers``) nor a planner heartbeat proves the
+        match (CI once lost the first trigger that way and waited 60 s for its answer).
+        """
+        self.probe.wait_for(lambda: self.trigger_pub.get_subscription_count() >= 1, timeout,
+                            "the planner's /fleet/replan subscription matching the probe")
+
     def trigger(self, ids, positions, velocities, frame="map"):
+        """Publish a trigger (see :meth:`wait_planner_listening`)."""
+        self.wait_planner_listening()
         msg = codec.encode_trigger(ids, positions, velocities, stamp=self.probe.now_ns())
         msg.header.frame_id = frame
         self.trigger_pub.publish(msg)
