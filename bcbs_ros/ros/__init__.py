@@ -33,10 +33,13 @@ def run_node(factory, args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
+    except RuntimeError:
         # rclpy's SIGINT/SIGTERM handler shuts the context down; if that lands between the
-        # executor's check of the context and its wait set, spin raises this instead of
-        # ExternalShutdownException (seen on SIGTERM). A stop, not a failure.
+        # executor's check of the context and its wait set, spin raises RCLError instead
+        # of ExternalShutdownException (seen on SIGTERM), or a plain RuntimeError from
+        # take_message on a subscription being torn down ("Unable to convert call
+        # argument '0' to Python object", once in more than 60 SIGINTs). A stop, not a
+        # failure, when the context is already shut down; anything else is raised.
         if rclpy.ok():
             raise
     except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException,
