@@ -458,3 +458,13 @@ def test_plan_is_much_smaller_on_the_wire_than_100_samples():
     assert _plan_bytes(7) - plan_bytes == 3 * 56 + 3 * 4 + 4 + 8 == 192
     assert plan_bytes == 60 + 7 * 192 == 1404
     assert samples_bytes == 60 + 100 * (192 + 2 * (3 * 48 + 4)) == 48860
+
+
+def test_follower_statuses_are_picked_out_of_a_diagnostics_message_by_name():
+    msg = codec.diagnostic_array(5, 2, "plan refused: late", {"event": "plan_refused", "plan_stamp": "20.0"},
+                                 name=codec.FOLLOWER_STATUS_PREFIX + "uav2")
+    other = codec.diagnostic_array(5, 0, "heartbeat", {"event": "heartbeat"})
+    bare = codec.diagnostic_array(5, 0, "x", {}, name=codec.FOLLOWER_STATUS_PREFIX)
+    msg.status += other.status + bare.status
+    assert codec.follower_statuses(msg) == [("uav2", 2, "plan refused: late",
+                                             {"event": "plan_refused", "plan_stamp": "20.0"})]

@@ -613,6 +613,21 @@ def status_level(status: DiagnosticStatus) -> int:
     return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)
 
 
+#: Status names of the followers: FOLLOWER_STATUS_PREFIX + uav id.
+FOLLOWER_STATUS_PREFIX = "bcbs_follower/"
+
+
+def follower_statuses(msg: DiagnosticArray):
+    """The follower statuses of a /diagnostics message: a list of
+    ``(uav_id, level, message, key-values dict)``; other statuses are skipped."""
+    out = []
+    for st in msg.status:
+        if st.name.startswith(FOLLOWER_STATUS_PREFIX) and len(st.name) > len(FOLLOWER_STATUS_PREFIX):
+            out.append((st.name[len(FOLLOWER_STATUS_PREFIX):], status_level(st), st.message,
+                        {kv.key: kv.value for kv in st.values}))
+    return out
+
+
 # --------------------------------------------------------------------------- markers
 
 #: One colour per UAV in RViz, cycled.

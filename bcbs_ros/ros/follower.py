@@ -140,7 +140,7 @@ class Follower(Node):
         self._pub_ff = self.create_publisher(JointState, f"{ns}/command/feedforward", qos.COMMAND)
         self._pub_mode = self.create_publisher(String, f"{ns}/command/mode", qos.MODE)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
-        self._status_name = f"bcbs_follower/{self.uav_id}"
+        self._status_name = codec.FOLLOWER_STATUS_PREFIX + self.uav_id
         self.create_timer(1.0, self._heartbeat, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(MultiDOFJointTrajectory, "/fleet/plan", self._on_plan, qos.PLAN)
         self.create_subscription(Odometry, f"{ns}/odom", self._on_odom, qos.ODOMETRY)

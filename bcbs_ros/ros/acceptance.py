@@ -1,0 +1,102 @@
+"""Which plan each follower holds, as the followers report it on ``/diagnostics``.
+
+A plan published is not a plan flown: a follower refuses a plan that arrives after its
+epoch when taking it over would move its setpoint by more than ``late_plan_max_jump_m``,
+and that rule is each follower's own, so after a late delivery some UAVs may fly the new
+plan and others the previous one - two plans never certified against each other. The
+planner reads the followers' statuses (``bcbs_follower/<uav_id>``, see
+:mod:`.follower`) into a :class:`FleetAcceptance` to know it, report it, and plan the
+next request from the plan each UAV really flies.
+
+Pure Python (no rclpy): it takes the decoded statuses of
+:func:`bcbs_ros.ros.codec.follower_statuses`. Plan stamps are integer nanoseconds of the
+plan epoch (``header.stamp`` of ``/fleet/plan``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Refusals remembered per plan stamp, and plan stamps remembered (the newest few).
+MAX_PLANS = 8
+
+
+def stamp_ns_of(text: str):
+    """A stamp key-value as the followers write it (seconds, 9 decimals) -> int ns, or
+    None for an empty or unreadable value."""
+    try:
+        whole, _, frac = text.strip().partition(".")
+        if not whole.isdigit() or (frac and not frac.isdigit()):
+            return None
+        return int(whole) * 1_000_000_000 + int((frac + "000000000")[:9])
+    except (AttributeError, ValueError):
+        return None
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """Follower ``uav_id`` refused the plan with epoch ``stamp_ns`` (ns) for ``reason``."""
+    uav_id: str
+    stamp_ns: int
+    reason: str
+
+
+class FleetAcceptance:
+    """What every follower said about the plans: accepted, refused, flying.
+
+    ``observe(uav_id, event, kv, message)`` takes one follower status (event
+    ``plan_accepted``, ``plan_refused`` or ``heartbeat``; ``kv`` its key-values). A
+    heartbeat names the plan flown (``plan_stamp``) and the one accepted and waiting for
+    its epoch (``pending_plan_stamp``).
+    """
+
+    def __init__(self):
+        self._refused: dict[int, dict] = {}
+        self._newest_held: dict[str, int] = {}
+
+    def observe(self, uav_id: str, event: str, kv: dict, message: str = "") -> Refusal | None:
+        """Record one status; returns the :class:`Refusal` if it is a new one, else None.
+
+        A refusal counts only for a plan newer than the newest one this follower holds:
+        a follower that refuses an unreadable message names the plan it flies in
+        ``plan_stamp``, and one that refuses an older plan keeps a newer one.
+        """
+        if event == "plan_accepted":
+            stamp = stamp_ns_of(kv.get("plan_stamp", ""))
+            if stamp is not None:
+                self._hold(uav_id, stamp)
+                self._refused.get(stamp, {}).pop(uav_id, None)
+        elif event == "plan_refused":
+            stamp = stamp_ns_of(kv.get("plan_stamp", ""))
+            if stamp is None or stamp <= self._newest_held.get(uav_id, -1):
+                return None
+            refusals = self._remember(self._refused, stamp)
+            if uav_id in refusals:
+                return None
+            refusals[uav_id] = Refusal(uav_id, stamp, message)
+            return refusals[uav_id]
+        elif event == "heartbeat":
+            for key in ("plan_stamp", "pending_plan_stamp"):
+                held = stamp_ns_of(kv.get(key, ""))
+                if held is not None:
+                    self._hold(uav_id, held)
+        return None
+
+    def refusals(self, stamp_ns: int) -> dict:
+        """{uav_id: Refusal} of the plan with epoch ``stamp_ns``."""
+        return dict(self._refused.get(stamp_ns, {}))
+
+    def newest_held(self, uav_id: str):
+        """Epoch (ns) of the newest plan ``uav_id`` said it flies or will fly, or None."""
+        return self._newest_held.get(uav_id)
+
+    def _hold(self, uav_id: str, stamp_ns: int) -> None:
+        if stamp_ns > self._newest_held.get(uav_id, -1):
+            self._newest_held[uav_id] = stamp_ns
+
+    @staticmethod
+    def _remember(table: dict, stamp_ns: int) -> dict:
+        if stamp_ns not in table:
+            table[stamp_ns] = {}
+            for old in sorted(table)[:-MAX_PLANS]:
+                del table[old]
+        return table[stamp_ns]
