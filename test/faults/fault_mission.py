@@ -459,7 +459,6 @@ def cmd_storm(args) -> dict:
     interleaved with as many malformed ones at ``--rate-hz``, then ``--rss-triggers``
     more for the memory growth. Needs no namespace (shared memory allowed)."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from nav_msgs.msg import Odometry
 
     from bcbs_ros.ros import codec, qos
     env = _env(require_udp=False)
@@ -483,18 +482,7 @@ def cmd_storm(args) -> dict:
             elif kv.get("trigger", "").isdigit():
                 first_answer.setdefault(int(kv["trigger"]), now)
     probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, on_diag)
-    odom_pubs = {u.id: probe.publisher(f"/{u.id}/odom", Odometry, qos.ODOMETRY) for u in problem.uavs}
-    t_start = probe.now_ns()
-
-    def publish_odometry():
-        now = probe.now_ns()
-        dt = (now - t_start) * 1e-9
-        for u in problem.uavs:
-            p = u.start.position + u.start.velocity * dt
-            odom_pubs[u.id].publish(codec.encode_odometry(
-                now, u.id, [*p, u.start.speed_mps, u.start.flight_path_angle_rad, u.start.heading_rad]))
-
-    probe.node.create_timer(0.05, publish_odometry)
+    ros_fleet.StraightOdometry(probe, problem.uavs)  # the planner's odometry stays fresh
     positions, velocities = ros_fleet.goals_of(problem)
 
     def valid(k):

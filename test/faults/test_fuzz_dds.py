@@ -150,19 +150,8 @@ def test_planner_answers_500_hostile_triggers_and_then_a_valid_one(launch, wall_
     problem = ros_fleet.case1()
     ids = [u.id for u in problem.uavs]
     rec = ros_fleet.Recorder(probe, ids, commands=False)
-    odom_pubs = {u.id: probe.publisher(f"/{u.id}/odom", Odometry, qos.ODOMETRY) for u in problem.uavs}
-    t_start = probe.now_ns()
-
-    def publish_odometry():
-        # Straight flight from the Table 1 states, stamped now: the planner's odometry stays fresh.
-        now = probe.now_ns()
-        dt = (now - t_start) * 1e-9
-        for u in problem.uavs:
-            p = u.start.position + u.start.velocity * dt
-            odom_pubs[u.id].publish(codec.encode_odometry(
-                now, u.id, [*p, u.start.speed_mps, u.start.flight_path_angle_rad, u.start.heading_rad]))
-
-    probe.node.create_timer(0.05, publish_odometry)
+    # Straight flight from the Table 1 states, stamped now: the planner's odometry stays fresh.
+    ros_fleet.StraightOdometry(probe, problem.uavs)
     # A short budget: well-formed triggers with reachable goals are solved, and a solve
     # that does not converge in it is answered as failed (the storm is item 3, not here).
     params = {"uav_ids": ids, "separation_m": problem.separation_m, "solve_budget_s": 0.25, "start_delay_s": 5.0}
