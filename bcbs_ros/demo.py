@@ -31,6 +31,8 @@ import time
 
 import numpy as np
 
+from . import flight_metrics
+
 SLOW = 0.05  # sim speed while a replan is being solved: 1 s start delay = 20 wall seconds
 
 
@@ -181,47 +183,6 @@ class Monitor:
         rclpy.try_shutdown()
 
 
-def _track(samples):
-    s = sorted(samples, key=lambda o: o.stamp_ns)
-    return np.array([o.stamp_ns for o in s], dtype=np.int64), np.array([o.position_m for o in s])
-
-
-def _min_separation(mon, t_from, t_to, step_ns=200_000_000):
-    grid = np.arange(t_from, t_to, step_ns, dtype=np.int64)
-    if grid.size == 0:
-        return math.inf
-    pos = []
-    for u in mon.ids:
-        t, p = _track(mon.odom[u])
-        pos.append(np.stack([np.interp(grid, t, p[:, i]) for i in range(3)], axis=1))
-    return min(float(np.linalg.norm(pos[i] - pos[j], axis=1).min())
-               for i in range(len(pos)) for j in range(i + 1, len(pos)))
-
-
-def _arrival(samples, goal, t_from, t_to):
-    t, p = _track([o for o in samples if t_from <= o.stamp_ns <= t_to])
-    best = (math.nan, math.inf)
-    for k in range(len(t) - 1):
-        d = p[k + 1] - p[k]
-        s = float(np.clip(np.dot(goal - p[k], d) / max(np.dot(d, d), 1e-12), 0.0, 1.0))
-        dist = float(np.linalg.norm(p[k] + s * d - goal))
-        if dist < best[1]:
-            best = ((t[k] + s * (t[k + 1] - t[k])) * 1e-9, dist)
-    return best
-
-
-def _tracking_error(mon, uid, t_from, t_to):
-    sps = sorted(mon.setpoints[uid], key=lambda s: s.stamp_ns)
-    stamps = np.array([s.stamp_ns for s in sps], dtype=np.int64)
-    worst = 0.0
-    for o in mon.odom[uid]:
-        if t_from <= o.stamp_ns <= t_to:
-            k = int(np.searchsorted(stamps, o.stamp_ns, side="right")) - 1
-            if k >= 0:
-                worst = max(worst, float(np.linalg.norm(sps[k].extrapolate(o.stamp_ns)[0] - o.position_m)))
-    return worst
-
-
 def _plot(mon, plans_flown, path):
     """3D view and top view: odometry (solid) against each plan over its whole T (plan 1
     dashed, so the part abandoned at the reallocation shows; plan 2 dotted)."""
@@ -236,7 +197,7 @@ def _plot(mon, plans_flown, path):
     colours = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange")
     for k, uid in enumerate(mon.ids):
         c = colours[k % len(colours)]
-        _, p = _track(mon.odom[uid])
+        _, p = flight_metrics.track(mon.odom[uid])
         ax3.plot(p[:, 0], p[:, 1], p[:, 2], color=c, lw=2.5, alpha=0.45, label=f"{uid} flown (odometry)")
         ax2.plot(p[:, 0], p[:, 1], color=c, lw=2.5, alpha=0.45)
         ax2.plot(*p[0, :2], "o", color=c)
@@ -354,7 +315,7 @@ def main(argv=None) -> int:
                     for k, uid in enumerate(ids):
                         g = (swapped_g if state["plan2"] else goals)[k]
                         togo.append(f"{uid} {np.linalg.norm(mon.odom[uid][-1].position_m - g) / 1000:5.2f} km")
-                    sep = _min_separation(mon, plan1.stamp_ns, now)
+                    sep = flight_metrics.min_separation(mon.odom, plan1.stamp_ns, now)
                 print(f"\rt = {now * 1e-9:6.1f} s (plan {'2' if active is not plan1 else '1'})  to go: "
                       f"{', '.join(togo)}  min separation so far {sep:6.1f} m", end="", flush=True)
             time.sleep(0.1)
@@ -363,10 +324,12 @@ def main(argv=None) -> int:
             plan2 = state["plan2"] or None
             final = plan2 or plan1
             final_goals = swapped_g if plan2 else goals
-            arrivals = [_arrival(mon.odom[u], final_goals[k], final.stamp_ns, final.end_ns + 5_000_000_000)
+            arrivals = [flight_metrics.closest_approach(mon.odom[u], final_goals[k], final.stamp_ns,
+                                                        final.end_ns + 5_000_000_000)
                         for k, u in enumerate(ids)]
-            sep = _min_separation(mon, plan1.stamp_ns, final.end_ns)
-            errors = {u: _tracking_error(mon, u, plan1.stamp_ns, final.end_ns) for u in ids}
+            sep = flight_metrics.min_separation(mon.odom, plan1.stamp_ns, final.end_ns)
+            errors = {u: flight_metrics.tracking_error(mon.setpoints[u], mon.odom[u], plan1.stamp_ns, final.end_ns)
+                      for u in ids}
             flown = [(plan1, plan1.stamp_ns, plan2.stamp_ns if plan2 else plan1.end_ns)]
             if plan2:
                 flown.append((plan2, plan2.stamp_ns, plan2.end_ns))

@@ -14,6 +14,7 @@ from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from bcbs_ros import flight_metrics
 from bcbs_ros.core.errors import BcbsError
 from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.ros import codec, qos
@@ -139,58 +140,22 @@ class Recorder:
     # ------------------------------------------------------------------ measures
 
     def track(self, uid, t_from_ns=None, t_to_ns=None):
-        """Odometry of one UAV as (t_s (k,), positions (k, 3)), sorted, optionally cut."""
-        samples = sorted(self.odom[uid], key=lambda o: o.stamp_ns)
-        t = np.array([o.stamp_ns for o in samples], dtype=np.int64)
-        p = np.array([o.position_m for o in samples])
-        keep = np.ones(len(t), bool)
-        if t_from_ns is not None:
-            keep &= t >= t_from_ns
-        if t_to_ns is not None:
-            keep &= t <= t_to_ns
-        return t[keep], p[keep]
+        """Odometry of one UAV as (t_ns (k,), positions (k, 3)), sorted, optionally cut."""
+        return flight_metrics.track(self.odom[uid], t_from_ns, t_to_ns)
 
     def min_separation(self, t_from_ns, t_to_ns, step_s=0.2):
         """Smallest pairwise distance of odometry interpolated on a common grid, m."""
-        grid = np.arange(t_from_ns, t_to_ns, int(step_s * 1e9), dtype=np.int64)
-        pos = []
-        for uid in self.ids:
-            t, p = self.track(uid)
-            pos.append(np.stack([np.interp(grid, t, p[:, i]) for i in range(3)], axis=1))
-        best = math.inf
-        for i in range(len(pos)):
-            for j in range(i + 1, len(pos)):
-                best = min(best, float(np.linalg.norm(pos[i] - pos[j], axis=1).min()))
-        return best
+        return flight_metrics.min_separation({u: self.odom[u] for u in self.ids}, t_from_ns, t_to_ns,
+                                             int(step_s * 1e9))
 
     def arrival(self, uid, goal, t_from_ns, t_to_ns):
         """(time s, distance m) of the closest approach of the odometry path to ``goal``
         within the window (the loiter after T passes the goal again every period)."""
-        t, p = self.track(uid, t_from_ns, t_to_ns)
-        best = (math.inf, math.inf)
-        for k in range(len(t) - 1):
-            a, b = p[k], p[k + 1]
-            d = b - a
-            s = float(np.clip(np.dot(goal - a, d) / max(np.dot(d, d), 1e-12), 0.0, 1.0))
-            dist = float(np.linalg.norm(a + s * d - goal))
-            if dist < best[1]:
-                best = ((t[k] + s * (t[k + 1] - t[k])) * 1e-9, dist)
-        return best
+        return flight_metrics.closest_approach(self.odom[uid], goal, t_from_ns, t_to_ns)
 
     def tracking_error(self, uid, t_from_ns, t_to_ns):
         """Largest |commanded - flown| position, m, over odometry stamps in the window."""
-        sps = sorted(self.setpoints[uid], key=lambda s: s.stamp_ns)
-        stamps = np.array([s.stamp_ns for s in sps], dtype=np.int64)
-        worst = 0.0
-        for o in self.odom[uid]:
-            if not t_from_ns <= o.stamp_ns <= t_to_ns:
-                continue
-            k = int(np.searchsorted(stamps, o.stamp_ns, side="right")) - 1
-            if k < 0:
-                continue
-            p_cmd, _ = sps[k].extrapolate(o.stamp_ns)
-            worst = max(worst, float(np.linalg.norm(p_cmd - o.position_m)))
-        return worst
+        return flight_metrics.tracking_error(self.setpoints[uid], self.odom[uid], t_from_ns, t_to_ns)
 
     def switch_jump(self, uid, t_switch_ns):
         """|first setpoint at or after the switch - the one before, carried to its stamp|, m."""
