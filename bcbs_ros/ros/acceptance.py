@@ -40,33 +40,47 @@ class Refusal:
     reason: str
 
 
+def match_stamp(stamp_ns, known, tolerance_ns: int = 1000):
+    """The stamp of ``known`` (iterable of int ns) nearest ``stamp_ns`` if within
+    ``tolerance_ns``, else ``stamp_ns`` itself (None stays None).
+
+    Stamps travel as text of seconds with 9 decimals formatted from a float: at wall-clock
+    magnitudes (1.7e9 s) that is off by up to a few hundred ns, so an exact match fails.
+    """
+    if stamp_ns is None:
+        return None
+    best = min(known, key=lambda k: abs(k - stamp_ns), default=None)
+    return best if best is not None and abs(best - stamp_ns) <= tolerance_ns else stamp_ns
+
+
 class FleetAcceptance:
     """What every follower said about the plans: accepted, refused, flying.
 
-    ``observe(uav_id, event, kv, message)`` takes one follower status (event
-    ``plan_accepted``, ``plan_refused`` or ``heartbeat``; ``kv`` its key-values). A
-    heartbeat names the plan flown (``plan_stamp``) and the one accepted and waiting for
-    its epoch (``pending_plan_stamp``).
+    ``observe(uav_id, event, plan_stamp_ns, pending_stamp_ns, message)`` takes one
+    follower status: its event (``plan_accepted``, ``plan_refused`` or ``heartbeat``),
+    its ``plan_stamp`` and ``pending_plan_stamp`` as int ns (None when empty; see
+    :func:`stamp_ns_of` and :func:`match_stamp`) and its message. A heartbeat names the
+    plan flown and the one accepted and waiting for its epoch; an accepted or refused
+    status names the plan in question.
     """
 
     def __init__(self):
         self._refused: dict[int, dict] = {}
         self._newest_held: dict[str, int] = {}
 
-    def observe(self, uav_id: str, event: str, kv: dict, message: str = "") -> Refusal | None:
+    def observe(self, uav_id: str, event: str, plan_stamp_ns, pending_stamp_ns=None,
+                message: str = "") -> Refusal | None:
         """Record one status; returns the :class:`Refusal` if it is a new one, else None.
 
         A refusal counts only for a plan newer than the newest one this follower holds:
-        a follower that refuses an unreadable message names the plan it flies in
-        ``plan_stamp``, and one that refuses an older plan keeps a newer one.
+        a follower that refuses an unreadable message names the plan it flies, and one
+        that refuses an older plan keeps a newer one.
         """
-        if event == "plan_accepted":
-            stamp = stamp_ns_of(kv.get("plan_stamp", ""))
-            if stamp is not None:
-                self._hold(uav_id, stamp)
-                self._refused.get(stamp, {}).pop(uav_id, None)
+        if event == "plan_accepted" and plan_stamp_ns is not None:
+            self._hold(uav_id, plan_stamp_ns)
+            self._refused.get(plan_stamp_ns, {}).pop(uav_id, None)
         elif event == "plan_refused":
-            stamp = stamp_ns_of(kv.get("plan_stamp", ""))
+            stamp = plan_stamp_ns
             if stamp is None or stamp <= self._newest_held.get(uav_id, -1):
                 return None
             refusals = self._remember(self._refused, stamp)
@@ -75,8 +89,7 @@ class FleetAcceptance:
             refusals[uav_id] = Refusal(uav_id, stamp, message)
             return refusals[uav_id]
         elif event == "heartbeat":
-            for key in ("plan_stamp", "pending_plan_stamp"):
-                held = stamp_ns_of(kv.get(key, ""))
+            for held in (plan_stamp_ns, pending_stamp_ns):
                 if held is not None:
                     self._hold(uav_id, held)
         return None
@@ -84,6 +97,10 @@ class FleetAcceptance:
     def refusals(self, stamp_ns: int) -> dict:
         """{uav_id: Refusal} of the plan with epoch ``stamp_ns``."""
         return dict(self._refused.get(stamp_ns, {}))
+
+    def refused(self, uav_id: str, stamp_ns: int) -> bool:
+        """Whether ``uav_id`` refused the plan with epoch ``stamp_ns`` (and holds none newer)."""
+        return uav_id in self._refused.get(stamp_ns, ())
 
     def newest_held(self, uav_id: str):
         """Epoch (ns) of the newest plan ``uav_id`` said it flies or will fly, or None."""

@@ -54,6 +54,20 @@ worker still imports the solver in the first seconds: a trigger then waits for i
 odometry is stale or missing, naming them, or while the state file was refused at start
 or its last write failed; OK otherwise.
 
+Followers (``/diagnostics``, statuses ``bcbs_follower/<uav_id>``, :mod:`.acceptance`): the
+planner reads which plan each follower accepted, flies or refused. A follower may refuse a
+plan the planner published (it arrived after its epoch and taking it over would jump more
+than that follower's ``late_plan_max_jump_m``, or its airframe cannot fly it), and that
+rule is each follower's own, so the fleet can end up on two plans never certified
+against each other. On a refusal of the newest plan the planner answers ERROR (event
+``plan_refused_by_follower``: who, why, what it flies instead; keys ``refused_by``,
+``refused_plan_stamp``), its heartbeat is WARN with ``refused_by`` until a newer plan,
+and it predicts that UAV from the plan it really flies (or from odometry). With
+``rejoin_on_refusal`` (default) it then replans the whole fleet once per trigger, toward
+the refused plan's goals, from the plan each UAV flies, with a new epoch now +
+``start_delay_s``: the answers of that rejoin carry ``rejoin_of`` (the trigger it follows)
+and an empty ``trigger``. A trigger that waits already replaces the rejoin.
+
 Restart (``state_file``): every plan published is written to the file first (temporary
 file, fsync, rename). A planner that starts with an existing file loads its plans without
 solving, re-publishes the newest one unchanged (same stamp, so late joiners get it and
@@ -84,6 +98,7 @@ from ..core.errors import BcbsError, InvalidInputError
 from ..core.loiter import loiter_circle
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
 from . import codec, plan_store, qos, run_node
+from .acceptance import FleetAcceptance, match_stamp, stamp_ns_of
 from .params import (DEGREE_PARAM_RANGE, Param, ParameterBlock, check_uav_id, validate_vehicle,
                      vehicle_from_values, vehicle_params)
 
@@ -109,6 +124,10 @@ def planner_params():
         Param("max_plan_deviation_m", 50.0,
               "A UAV whose odometry is further than this from the plan it flies is predicted from "
               "odometry instead, m.", 0.1, 1.0e5),
+        Param("rejoin_on_refusal", True,
+              "When a follower refuses the newest plan (it came after its epoch, or its airframe cannot fly "
+              "it), replan the whole fleet once, from the plan each UAV really flies, toward the newest "
+              "plan's goals (-).", read_only=False),
         Param("state_file", "",
               "Path of the file that keeps the plans in force across a restart (written atomically on "
               "every publish, loaded at start); empty: off. One file per mission.", read_only=True),
@@ -160,9 +179,10 @@ def final_state(plan: codec.FleetPlan, uav_id: str):
 
 
 class _Request:
-    """A validated trigger waiting for the worker."""
+    """A validated trigger waiting for the worker (``rejoin``: made by the planner itself
+    after a follower refused the newest plan; ``seq`` is then the trigger it answers)."""
 
-    def __init__(self, seq, tag, trigger, now_ns, t0_ns, odometry, values):
+    def __init__(self, seq, tag, trigger, now_ns, t0_ns, odometry, values, rejoin=False):
         self.received = time.monotonic()
         self.seq = seq
         self.tag = tag  # the trigger's header stamp, s, echoed as trigger_stamp
@@ -171,6 +191,17 @@ class _Request:
         self.t0_ns = t0_ns
         self.odometry = odometry  # {id: OdometrySample or None} for every id of uav_ids
         self.values = values  # parameter snapshot
+        self.rejoin = rejoin
+
+    @property
+    def label(self) -> str:
+        return f"rejoin after trigger {self.seq}" if self.rejoin else f"trigger {self.seq}"
+
+    @property
+    def answers(self) -> dict:
+        """The ``trigger`` key-value its answers carry (empty for a rejoin, which answers
+        no trigger of the operator's) and ``rejoin_of``."""
+        return {"seq": None if self.rejoin else self.seq, "rejoin_of": self.seq if self.rejoin else ""}
 
 
 class Planner(Node):
@@ -188,6 +219,11 @@ class Planner(Node):
         self._solving = False
         self._solver_ready = False  # set by the worker once the solver is imported
         self._seq = 0
+        # What the followers say they fly (their /diagnostics), and whether the automatic
+        # rejoin for the newest trigger was spent: one per trigger, so that a follower that
+        # can never fly this planner's plans does not make it replan forever.
+        self._acceptance = FleetAcceptance()
+        self._rejoin_spent = False
         self._closing = False
         self._startup_report = None  # (level, event, message, values) for the first heartbeat
         # What the heartbeat says of the state file: "" (off), "ok", or the problem (WARN).
@@ -205,6 +241,7 @@ class Planner(Node):
         for uid in self.uav_ids:
             self.create_subscription(Odometry, f"/{uid}/odom", lambda m, u=uid: self._on_odom(u, m), qos.ODOMETRY)
         self.create_subscription(MultiDOFJointTrajectory, "/fleet/replan", self._on_trigger, qos.TRIGGER)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, qos.DIAGNOSTICS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._heartbeat, clock=steady)
         # One early heartbeat, once discovery has had a moment: a restarted planner reports
@@ -286,7 +323,9 @@ class Planner(Node):
     def _heartbeat(self):
         # /diagnostics is volatile: the one-off start-up report waits until a reader has
         # matched (the heartbeat's plan_stamp, T_s and plan_source carry it anyway).
-        if self._startup_report is not None and self._pub_diag.get_subscription_count() > 0:
+        # The planner's own /diagnostics reader (the followers' statuses) matches its
+        # writer too: wait for one more, the monitor's.
+        if self._startup_report is not None and self._pub_diag.get_subscription_count() > 1:
             level, event, text, values = self._startup_report
             self._startup_report = None
             self._diag(level, event, text, **values)
@@ -308,6 +347,7 @@ class Planner(Node):
                     fresh.append(u)
             newest = self._history[-1] if self._history else None
             source = self._plan_source
+            refused_by = sorted(self._acceptance.refusals(newest.plan.stamp_ns)) if newest is not None else []
         level, text = OK, "loading the solver" if loading else "solving" if busy else "idle"
         if stale:
             level = WARN
@@ -315,6 +355,10 @@ class Planner(Node):
         if self._state_problem:
             level = WARN
             text += f"; state file {self._state_problem}"
+        if refused_by:
+            level = WARN
+            text += (f"; the newest plan was refused by {', '.join(refused_by)}: the fleet flies more than one "
+                     "plan")
         plan = None if newest is None else newest.plan
         self._pub_diag.publish(codec.diagnostic_array(now, level, text, {
             "event": "heartbeat", "trigger": self._seq, "fresh_odometry": ",".join(fresh),
@@ -322,7 +366,7 @@ class Planner(Node):
             "plan_stamp": "" if plan is None else _seconds(plan.stamp_ns),
             "T_s": "" if plan is None else f"{plan.duration_s:.3f}",
             "certified_min_separation_m": "" if newest is None else f"{newest.certified_min_separation_m:.1f}",
-            "plan_source": source,
+            "plan_source": source, "refused_by": ",".join(refused_by),
             "state_file": "" if not self._state_file else (self._state_problem or "ok")}))
 
     # ------------------------------------------------------------------ inputs
@@ -339,6 +383,7 @@ class Planner(Node):
     def _on_trigger(self, msg):
         self._seq += 1
         seq = self._seq
+        self._rejoin_spent = False
         now = self.get_clock().now().nanoseconds
         try:
             tag = _seconds(codec.time_to_ns(msg.header.stamp))
@@ -377,6 +422,72 @@ class Planner(Node):
             self._diag(WARN, "superseded", f"trigger {replaced.seq} superseded by trigger {seq} before its solve "
                                            "started (the latest trigger wins)", replaced.seq, replaced.tag)
 
+    def _on_diagnostics(self, msg):
+        """Follower statuses: which plan each UAV holds, and its refusals of our plans."""
+        try:
+            statuses = codec.follower_statuses(msg)
+        except Exception:  # a hostile message must not take the planner down
+            return
+        for uid, _level, message, kv in statuses:
+            if uid not in self.uav_ids:
+                continue
+            with self._lock:
+                known = [s.plan.stamp_ns for s in self._history]
+                stamps = [match_stamp(stamp_ns_of(kv.get(key, "")), known)
+                          for key in ("plan_stamp", "pending_plan_stamp")]
+                refusal = self._acceptance.observe(uid, kv.get("event", ""), *stamps, message=message)
+                plans = {s.plan.stamp_ns: s.plan for s in self._history}
+                newest = self._history[-1].plan if self._history else None
+            if refusal is not None and refusal.stamp_ns in plans:  # not a plan of ours: not our business
+                self._on_refusal(refusal, plans[refusal.stamp_ns], newest)
+
+    def _on_refusal(self, refusal, plan, newest):
+        """A follower refused one of our plans: say so, and rejoin the fleet if it is the newest."""
+        uid = refusal.uav_id
+        with self._lock:
+            held = self._plan_at(uid, plan.stamp_ns, lock=False)
+        stays = f"the plan with epoch {held.epoch_s:.3f} s" if held is not None else "straight flight (no plan)"
+        if plan is not newest:
+            self._diag(WARN, "plan_refused_by_follower",
+                       f"{uid} refused the plan with epoch {plan.epoch_s:.3f} s ({refusal.reason}); a newer plan "
+                       "has been published since", refused_by=uid, refused_plan_stamp=_seconds(plan.stamp_ns))
+            return
+        split = (f"{uid} refused the newest plan (epoch {plan.epoch_s:.3f} s): {refusal.reason}. It stays on "
+                 f"{stays}, so the fleet no longer flies one plan certified as a whole")
+        if not self.params["rejoin_on_refusal"]:
+            self._diag(ERROR, "plan_refused_by_follower", f"{split}; rejoin_on_refusal is off: send a trigger",
+                       refused_by=uid, refused_plan_stamp=_seconds(plan.stamp_ns))
+            return
+        if self._rejoin_spent:
+            self._diag(ERROR, "plan_refused_by_follower", f"{split}; the automatic rejoin for this trigger was "
+                       "already spent: send a trigger", refused_by=uid, refused_plan_stamp=_seconds(plan.stamp_ns))
+            return
+        self._rejoin_spent = True
+        self._diag(ERROR, "plan_refused_by_follower", f"{split}; replanning the fleet from the plan each UAV "
+                   "flies toward the same goals (rejoin)", refused_by=uid, refused_plan_stamp=_seconds(plan.stamp_ns))
+        self._enqueue_rejoin(plan)
+
+    def _enqueue_rejoin(self, plan):
+        """A request toward ``plan``'s goals for every UAV in it, from now + start_delay_s,
+        unless a trigger already waits (it replans the whole fleet anyway)."""
+        now = self.get_clock().now().nanoseconds
+        values = dict(self.params.values)
+        goals = [final_state(plan, u) for u in plan.uav_ids]
+        try:
+            trigger = codec.ReplanRequest(now, tuple(plan.uav_ids), np.array([g[0] for g in goals]),
+                                          np.array([g[1] for g in goals]))
+        except BcbsError as exc:
+            self._diag(ERROR, "rejoin_refused", f"rejoin after trigger {self._seq} impossible: {exc}",
+                       rejoin_of=self._seq)
+            return
+        with self._lock:
+            if self._pending is not None:
+                return
+            odometry = {u: self._odom.get(u) for u in self.uav_ids}
+            self._pending = _Request(self._seq, "", trigger, now, now + int(round(values["start_delay_s"] * 1e9)),
+                                     odometry, values, rejoin=True)
+            self._lock.notify_all()
+
     @staticmethod
     def _check_fresh(uid, odom, now_ns, max_age, why=""):
         if odom is None:
@@ -413,28 +524,40 @@ class Planner(Node):
                 self._handle(request)
             except Exception as exc:  # a bug must not kill the worker: report and go on
                 try:
-                    self._diag(ERROR, "internal_error", f"trigger {request.seq}: internal error {exc!r}; plan in "
-                                                        "force kept", request.seq, request.tag)
+                    self._diag(ERROR, "internal_error", f"{request.label}: internal error {exc!r}; plan in "
+                                                        "force kept", trigger_stamp=request.tag,
+                               **request.answers)
                 except Exception:  # the node is being destroyed
                     pass
             finally:
                 with self._lock:
                     self._solving = False
 
-    def _plan_at(self, uid, t_ns):
-        """The newest plan with ``uid`` whose epoch is <= t_ns, or None."""
-        with self._lock:
-            history = list(self._history)
-        flown = [s.plan for s in history if s.plan.stamp_ns <= t_ns and uid in s.plan.uav_ids]
+    def _plan_at(self, uid, t_ns, lock=True):
+        """The plan ``uid`` flies at ``t_ns``: the newest with ``uid`` whose epoch is <= t_ns
+        and that its follower did not refuse, or None. ``lock=False``: the caller holds it."""
+        if lock:
+            with self._lock:
+                return self._plan_at(uid, t_ns, lock=False)
+        flown = [s.plan for s in self._history if s.plan.stamp_ns <= t_ns and uid in s.plan.uav_ids
+                 and not self._acceptance.refused(uid, s.plan.stamp_ns)]
         return flown[-1] if flown else None
 
     def _predict(self, uid, odom, t0_ns, vehicle, max_dev_m):
         """(position (3,), velocity (3,), source text) of ``uid`` at t0."""
         plan_then = self._plan_at(uid, t0_ns)
         plan_now = self._plan_at(uid, odom.stamp_ns)
-        if plan_then is not None and plan_now is not None:
-            p_odom_plan = self._plan_state(plan_now, uid, odom.stamp_ns, vehicle)[0]
-            dev = float(np.linalg.norm(p_odom_plan - odom.position_m))
+        if plan_then is not None:
+            if plan_now is not None:
+                p_odom_plan = self._plan_state(plan_now, uid, odom.stamp_ns, vehicle)[0]
+                dev = float(np.linalg.norm(p_odom_plan - odom.position_m))
+            else:
+                # No plan in force yet at the odometry's stamp (a trigger between a plan's
+                # publication and its epoch): the UAV holds straight flight until then,
+                # so that is where the plan must start.
+                dt = (plan_then.stamp_ns - odom.stamp_ns) * 1e-9
+                p_hold = odom.position_m + odom.velocity_mps * dt
+                dev = float(np.linalg.norm(plan_then.control_points_of(uid)[0] - p_hold))
             if dev <= max_dev_m:
                 p, v = self._plan_state(plan_then, uid, t0_ns, vehicle)
                 return p, v, "plan"
@@ -494,8 +617,8 @@ class Planner(Node):
         try:
             goals, kept, left_out = self._fleet_goals(req)
         except BcbsError as exc:
-            self._diag(ERROR, "trigger_refused", f"trigger {req.seq} refused: {exc}; plan in force kept",
-                       req.seq, req.tag)
+            self._diag(ERROR, "trigger_refused", f"{req.label} refused: {exc}; plan in force kept",
+                       trigger_stamp=req.tag, **req.answers)
             return
         try:
             vehicle = vehicle_from_values(values)
@@ -510,8 +633,8 @@ class Planner(Node):
                 uavs.append(UavSpec(id=uid, start=start, goal=goal, vehicle=vehicle, degree=values["degree"]))
             problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"])
         except BcbsError as exc:
-            self._diag(ERROR, "trigger_refused", f"trigger {req.seq} refused: unreachable or invalid goal: {exc}; "
-                                                 "plan in force kept", req.seq, req.tag)
+            self._diag(ERROR, "trigger_refused", f"{req.label} refused: unreachable or invalid goal: {exc}; "
+                                                 "plan in force kept", trigger_stamp=req.tag, **req.answers)
             return
         ids = tuple(goals)
         scope = dict(uav_ids=",".join(ids), named=",".join(trig.uav_ids), kept_goals=",".join(kept),
@@ -522,15 +645,15 @@ class Planner(Node):
         stats = dict(solve_time_ms=f"{result.solve_time_s * 1e3:.1f}", T_s=f"{result.T_s:.3f}",
                      certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations, **scope)
         if not result.success:
-            self._diag(ERROR, "solve_failed", f"trigger {req.seq}: no certified-safe plan "
+            self._diag(ERROR, "solve_failed", f"{req.label}: no certified-safe plan "
                                               f"({result.status.value}): {result.message}; plan in force kept",
-                       req.seq, req.tag, cause=result.status.value, **stats)
+                       trigger_stamp=req.tag, **req.answers, cause=result.status.value, **stats)
             return
         now = self.get_clock().now().nanoseconds
         if now >= req.t0_ns:
-            self._diag(ERROR, "late", f"trigger {req.seq}: the solve finished {(now - req.t0_ns) * 1e-9:.3f} s after "
+            self._diag(ERROR, "late", f"{req.label}: the solve finished {(now - req.t0_ns) * 1e-9:.3f} s after "
                                       f"the plan epoch; raise start_delay_s ({values['start_delay_s']:g} s); "
-                                      "plan in force kept", req.seq, req.tag, **stats)
+                                      "plan in force kept", trigger_stamp=req.tag, **req.answers, **stats)
             return
         plan = codec.make_plan(req.t0_ns, ids, result.control_points, result.T_s)
         stored = plan_store.StoredPlan(plan, float(cert))
@@ -558,9 +681,9 @@ class Planner(Node):
         kept_text = f"; goals kept for {', '.join(kept)}" if kept else ""
         left_text = f"; left out (no plan, no fresh odometry): {', '.join(left_out)}" if left_out else ""
         self._diag(ERROR if file_note else OK, "plan_published",
-                   f"trigger {req.seq}: plan published, T = {result.T_s:.3f} s, epoch {plan.epoch_s:.3f} s, "
+                   f"{req.label}: plan published, T = {result.T_s:.3f} s, epoch {plan.epoch_s:.3f} s, "
                    f"solved in {result.solve_time_s * 1e3:.1f} ms, {len(ids)} UAVs certified pairwise"
-                   f"{kept_text}{left_text}{file_note}", req.seq, req.tag, **stats)
+                   f"{kept_text}{left_text}{file_note}", trigger_stamp=req.tag, **req.answers, **stats)
 
     @staticmethod
     def _check_reachable(uid, k, goal, vehicle):

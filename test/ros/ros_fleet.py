@@ -187,7 +187,7 @@ def set_parameter(probe, node_name, name, value, timeout=30.0):
 
 @contextlib.contextmanager
 def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscribers=1,
-          sims=None, speedup=SPEEDUP, recorder=None):
+          sims=None, speedup=SPEEDUP, recorder=None, follower_params=None):
     """Start sim_clock, a sim_uav and a follower per UAV, and the planner.
 
     The clock holds until every node (and ``extra_subscribers`` probes) subscribed to
@@ -195,6 +195,7 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
     it also holds until the recorder's odometry subscriptions matched every simulator:
     a /clock subscription alone says nothing of /<id>/odom, and a best-effort sample
     sent before the match is gone (CI once recorded a first sample 1 s into the flight).
+    ``follower_params``: {uav id: extra parameters of that follower}.
     """
     ids = [u.id for u in problem.uavs]
     sims = ids if sims is None else sims
@@ -211,7 +212,8 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
                     launch("sim_uav", sim_params(u), name=f"sim_{u.id}"))
             if followers:
                 procs[f"follower_{u.id}"] = stack.enter_context(
-                    launch("follower", {"use_sim_time": True, "uav_id": u.id, "rate_hz": FOLLOWER_HZ},
+                    launch("follower", {"use_sim_time": True, "uav_id": u.id, "rate_hz": FOLLOWER_HZ,
+                                        **(follower_params or {}).get(u.id, {})},
                            name=f"follower_{u.id}"))
         # max_odom_age_s 2 (sim s): at the test speed-up, 0.5 s of sim time is 0.1 s of
         # wall time, and a sim process starved that long on a busy 2-core machine tripped
