@@ -4,17 +4,25 @@
 1. N UAVs on the circle scenario (:func:`bcbs_ros.core.scenario.circle_problem`: R = 3 km,
    every path crosses the centre), N in ``--n`` (default 3 6 10 16 24): BCBS (median of
    ``--repeats`` runs after a warm-up) and the collocation baseline seeded with the BCBS
-   plan (50 LG roots; up to ``--baseline-max-n`` UAVs). The growth exponent is the
-   least-squares slope of log(time) against log(N).
+   plan (50 LG roots; up to ``--baseline-max-n`` UAVs; a straight-line seed where BCBS gave
+   no verified plan). IPOPT is capped at ``--baseline-max-wall-s`` of wall time: a capped
+   run is printed as ``limit_reached`` and its time is a lower bound. A BCBS solve whose
+   warm-up takes longer than ``--single-run-above-s`` is timed by that one run only (the
+   table says how many runs each median is of). ``--bcbs-budget-s`` caps one BCBS solve.
+   The growth exponent is the least-squares slope of log(CPU time) against log(N), over
+   all N and over N >= 6 (successful runs only).
 2. Case 1 against the Bezier degree n (BCBS) and against the number of LG roots K (baseline).
-3. Where the time goes: BCBS's own counters (``PlanResult.stats``) plus a cProfile of one
-   solve (top functions by own time); the baseline's split between CasADi function
-   evaluations and IPOPT's internal work (KKT factorisation), and its NLP size.
+3. Where the time goes: BCBS's own counters (``PlanResult.stats``: working-set rows per
+   round, rounds, restarts) plus a cProfile of one solve for each N in ``--profile-n``
+   (own time by module, C built-ins such as SLSQP's Fortran by name); the baseline's split
+   between CasADi function evaluations and IPOPT's internal work (KKT factorisation), and
+   its NLP size.
 
 ``--plot`` writes solve time against N on log axes.
 
 Usage: ``python bench/scaling.py [--n 3 6 10 16 24] [--degrees 6 8 10 12]
-[--nodes 20 30 40 50] [--plot scaling.png] [--json out.json]``
+[--nodes 20 30 40 50] [--baseline-max-wall-s 600] [--profile-n 3 10] [--plot scaling.png]
+[--json out.json]``
 """
 from __future__ import annotations
 
@@ -33,34 +41,41 @@ from bcbs_ros.core.scenario import circle_problem, load_scenario
 from bcbs_ros.core.solver import solve
 
 
-def bcbs(problem, repeats):
-    solve(problem)
-    times, cpus, res = [], [], None
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        res = solve(problem)
-        times.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
+def bcbs(problem, repeats, single_above_s=30.0, budget_s=None):
+    """Median wall and CPU time of ``solve`` after a warm-up; the warm-up alone when it
+    took longer than ``single_above_s`` (one run of a long solve is not worth three)."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    res = solve(problem, budget_s=budget_s)
+    times, cpus = [time.perf_counter() - t0], [time.process_time() - c0]
+    if times[0] <= single_above_s:
+        times, cpus = [], []
+        for _ in range(repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            res = solve(problem, budget_s=budget_s)
+            times.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
     sep = res.report.separation if res.report is not None else None
-    return {"status": res.status.value, "T_s": res.T_s, "time_s": statistics.median(times),
-            "cpu_s": statistics.median(cpus),
+    ws = res.stats.get("working_set_rows") or [0]
+    return {"status": res.status.value, "success": res.success, "T_s": res.T_s,
+            "time_s": statistics.median(times), "cpu_s": statistics.median(cpus), "runs": len(times),
             "iterations": res.iterations, "certificate": None if sep is None else sep.status,
             "min_sep_lower_m": None if sep is None else sep.min_lower_bound_m,
-            "stats": {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str))}}, res
+            "max_working_set_rows": int(max(ws)), "message": res.message,
+            "stats": {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str, list))}}, res
 
 
 def baseline(problem, seed, nodes, max_wall_time_s):
     from bcbs_ros.baseline import solve_collocation
 
     r = solve_collocation(problem, nodes=nodes, seed=seed, max_wall_time_s=max_wall_time_s)
-    return {"status": r.status.value, "T_s": r.T_s, "solve_time_s": r.solve_time_s,
+    return {"status": r.status.value, "T_s": r.T_s, "solve_time_s": r.solve_time_s, "seed": r.seed,
             "setup_time_s": r.setup_time_s, "iterations": r.iterations,
             "dense_min_sep_m": r.report.dense_min_separation_m, **r.stats}
 
 
-def slope(ns, ts):
+def slope(ns, ts, min_n=0):
     ns, ts = np.asarray(ns, float), np.asarray(ts, float)
-    ok = np.isfinite(ts) & (ts > 0)
+    ok = np.isfinite(ts) & (ts > 0) & (ns >= min_n)
     if ok.sum() < 2:
         return float("nan")
     return float(np.polyfit(np.log(ns[ok]), np.log(ts[ok]), 1)[0])
@@ -82,46 +97,72 @@ def profile_bcbs(problem, top=8):
     return total, [(name, tt, 100.0 * tt / total) for name, tt in rows]
 
 
+def _ok(entry):
+    return entry is not None and entry.get("status") in ("converged", "acceptable")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", nargs="*", type=int, default=[3, 6, 10, 16, 24])
     ap.add_argument("--degrees", nargs="*", type=int, default=[6, 8, 10, 12])
     ap.add_argument("--nodes", nargs="*", type=int, default=[20, 30, 40, 50])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--single-run-above-s", type=float, default=30.0,
+                    help="a BCBS solve whose warm-up took longer is timed by that run alone")
+    ap.add_argument("--bcbs-budget-s", type=float, default=None, help="wall-time cap of one BCBS solve")
     ap.add_argument("--baseline-max-n", type=int, default=24)
-    ap.add_argument("--baseline-max-wall-s", type=float, default=1800.0)
+    ap.add_argument("--baseline-max-wall-s", type=float, default=600.0,
+                    help="IPOPT wall-time cap (max_wall_time) of one baseline solve")
     ap.add_argument("--no-baseline", action="store_true")
-    ap.add_argument("--no-profile", action="store_true")
+    ap.add_argument("--profile-n", nargs="*", type=int, default=[3, 10],
+                    help="N of the circle solves profiled with cProfile (none: no profile)")
     ap.add_argument("--plot")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
-    out = {"n": {}, "degree": {}, "nodes": {}}
+    out = {"n": {}, "degree": {}, "nodes": {}, "baseline_max_wall_s": args.baseline_max_wall_s}
+
+    def dump():
+        if args.json:
+            with open(args.json, "w", encoding="utf-8") as fh:
+                json.dump(out, fh, indent=1, default=str)
 
     print("\n### Against the number of UAVs (circle, R = 3 km, E_d = 300 m)\n")
-    print("Times: wall (CPU), s.\n")
-    print("| N | BCBS T (s) | BCBS time (s) | BCBS iterations | certificate (lower bound m) "
+    print(f"Times: wall (CPU), s; BCBS median of the runs shown. Baseline IPOPT capped at "
+          f"{args.baseline_max_wall_s:g} s wall.\n")
+    print("| N | BCBS T (s) | BCBS time (s), runs | BCBS iterations | largest working set (rows) "
+          "| certificate (lower bound m) "
           "| GPM T (s) | GPM IPOPT time (s) | GPM iterations | GPM variables / constraints / Jacobian nnz "
           "| GPM eval / IPOPT-internal (s) | GPM dense min sep (m) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.n:
         print(f"[N = {n}] BCBS ...", file=sys.stderr, flush=True)
         problem = circle_problem(n)
-        b, res = bcbs(problem, args.repeats)
+        b, res = bcbs(problem, args.repeats, args.single_run_above_s, args.bcbs_budget_s)
         g = None
-        if not args.no_baseline and n <= args.baseline_max_n and res.success:
+        if not args.no_baseline and n <= args.baseline_max_n:
             print(f"[N = {n}] baseline ...", file=sys.stderr, flush=True)
-            g = baseline(problem, res, 50, args.baseline_max_wall_s)
+            g = baseline(problem, res if res.success else "straight_line", 50, args.baseline_max_wall_s)
         out["n"][n] = {"bcbs": b, "gpm": g}
-        gtxt = (f"{g['T_s']:.3f} ({g['status']}) | {g['solve_time_s']:.2f} ({g['cpu_s']:.2f}) | {g['iterations']} "
-                f"| {g['variables']} / {g['constraints']} / {g['jac_nnz']} "
+        dump()
+        gtxt = (f"{g['T_s']:.3f} ({g['status']}, seed {g['seed']}) | {g['solve_time_s']:.2f} ({g['cpu_s']:.2f}) "
+                f"| {g['iterations']} | {g['variables']} / {g['constraints']} / {g['jac_nnz']} "
                 f"| {g['function_eval_s']:.2f} / {g['ipopt_internal_s']:.2f} | {g['dense_min_sep_m']:.1f}"
                 if g else "- | - | - | - | - | -")
-        print(f"| {n} | {b['T_s']:.3f} ({b['status']}) | {b['time_s']:.3f} ({b['cpu_s']:.3f}) | {b['iterations']} "
-              f"| {b['certificate']} ({b['min_sep_lower_m']:.1f}) | {gtxt} |", flush=True)
+        sep_txt = "-" if b["min_sep_lower_m"] is None else f"{b['min_sep_lower_m']:.2f}"
+        print(f"| {n} | {b['T_s']:.3f} ({b['status']}) | {b['time_s']:.3f} ({b['cpu_s']:.3f}), {b['runs']} "
+              f"| {b['iterations']} | {b['max_working_set_rows']} | {b['certificate']} ({sep_txt}) | {gtxt} |",
+              flush=True)
+        if not b["success"]:
+            print(f"  BCBS N = {n}: {b['message']}", flush=True)
     ns = list(out["n"])
-    sb = slope(ns, [out["n"][n]["bcbs"]["cpu_s"] for n in ns])
-    sg = slope(ns, [out["n"][n]["gpm"]["cpu_s"] if out["n"][n]["gpm"] else np.nan for n in ns])
-    print(f"\nGrowth (CPU time, log-log least squares): BCBS ~ N^{sb:.2f}, baseline IPOPT ~ N^{sg:.2f}.")
+    bt = [out["n"][n]["bcbs"]["cpu_s"] if out["n"][n]["bcbs"]["success"] else np.nan for n in ns]
+    gt = [out["n"][n]["gpm"]["cpu_s"] if _ok(out["n"][n]["gpm"]) else np.nan for n in ns]
+    print(f"\nGrowth (CPU time, log-log least squares over the successful runs): "
+          f"BCBS ~ N^{slope(ns, bt):.2f} (N >= 6: N^{slope(ns, bt, 6):.2f}), "
+          f"baseline IPOPT ~ N^{slope(ns, gt):.2f} (N >= 6: N^{slope(ns, gt, 6):.2f}).")
+    out["growth"] = {"bcbs": slope(ns, bt), "bcbs_n6": slope(ns, bt, 6),
+                     "gpm": slope(ns, gt), "gpm_n6": slope(ns, gt, 6)}
+    dump()
 
     base = load_scenario("case1")
     print("\n### Case 1 against the Bezier degree (BCBS)\n")
@@ -134,7 +175,7 @@ def main(argv=None):
         print(f"| {d} | {b['T_s']:.3f} | {b['time_s']:.3f} ({b['cpu_s']:.3f}) | {b['iterations']} "
               f"| {b['certificate']} |", flush=True)
 
-    if not args.no_baseline:
+    if not args.no_baseline and args.nodes:
         print("\n### Case 1 against the number of LG roots (baseline, seeded with BCBS n = 6)\n")
         print("| K | T (s) | IPOPT time (s) | setup (s) | iterations | eval / internal (s) | dense min sep (m) |")
         print("|---|---|---|---|---|---|---|")
@@ -150,36 +191,42 @@ def main(argv=None):
         ks = list(out["nodes"])
         print(f"\nGrowth (CPU): baseline IPOPT time ~ K^{slope(ks, [out['nodes'][k]['cpu_s'] for k in ks]):.2f}.")
 
-    if not args.no_profile:
-        for n in (3, max(args.n)):
-            total, rows = profile_bcbs(circle_problem(n))
-            print(f"\n### Where BCBS spends its time: one solve, N = {n} (cProfile, {total:.3f} s own time)\n")
-            print("| module or built-in | own time (s) | share |")
-            print("|---|---|---|")
-            for name, tt, share in rows:
-                print(f"| `{name}` | {tt:.3f} | {share:.0f} % |")
+    for n in args.profile_n:
+        print(f"[profile N = {n}] ...", file=sys.stderr, flush=True)
+        total, rows = profile_bcbs(circle_problem(n))
+        out.setdefault("profile", {})[n] = {"total_s": total, "rows": rows}
+        print(f"\n### Where BCBS spends its time: one solve, N = {n} (cProfile, {total:.3f} s own time)\n")
+        print("| module or built-in | own time (s) | share |")
+        print("|---|---|---|")
+        for name, tt, share in rows:
+            print(f"| `{name}` | {tt:.3f} | {share:.0f} % |")
+        dump()
 
     if args.plot:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(5.5, 4))
-        ax.loglog(ns, [out["n"][n]["bcbs"]["cpu_s"] for n in ns], "o-", label="BCBS (n = 6)")
-        gn = [n for n in ns if out["n"][n]["gpm"]]
-        if gn:
-            ax.loglog(gn, [out["n"][n]["gpm"]["cpu_s"] for n in gn], "s-", label="GPM baseline (50 LG)")
-        ax.set_xlabel("number of UAVs N")
+        for key, style, color, label in (("bcbs", "o-", "C0", "BCBS (n = 6), verified"),
+                                          ("gpm", "s-", "C1", "GPM baseline (50 LG roots)")):
+            pts = [(n, out["n"][n][key]) for n in ns if out["n"][n][key] is not None]
+            good = [(n, e["cpu_s"]) for n, e in pts if (e["success"] if key == "bcbs" else _ok(e))]
+            bad = [(n, e["cpu_s"]) for n, e in pts if not (e["success"] if key == "bcbs" else _ok(e))]
+            if good:
+                ax.loglog(*zip(*good), style, color=color, label=label)
+            if bad:
+                ax.loglog(*zip(*bad), style[0], mfc="none", color=color, ms=9,
+                          label=f"{label.split(' (')[0]}: no result, time is a lower bound")
         ax.set_ylabel("solve time, CPU (s)")
+        ax.set_xlabel("number of UAVs N")
         ax.set_xticks(ns)
         ax.set_xticklabels([str(n) for n in ns])
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(loc="upper left")
+        ax.legend(loc="upper left", fontsize=8)
         fig.tight_layout()
-        fig.savefig(args.plot, dpi=120)
+        fig.savefig(args.plot, dpi=90)
         print(f"\nplot: {args.plot}")
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(out, fh, indent=1, default=str)
+    dump()
 
 
 if __name__ == "__main__":
