@@ -394,8 +394,16 @@ def cmd_mission(args) -> dict:
                 # else the planner refused (e.g. a solve that ended after its epoch): the
                 # fleet flies the first plan on, which is what is then measured.
                 set_parameter(probe, "sim_clock", "speedup", SPEEDUP, result)
-            end = last.stamp_ns + int((last.duration_s + 5.0) * 1e9)
-            rec.wait_sim_time(end, _wall((end - rec.sim_time()) * 1e-9 + 20.0))
+            # Until 5 s after the end of the newest plan; a newer one may come meanwhile
+            # (the planner's rejoin after followers refused a late plan), so look again.
+            end = 0
+            while True:
+                newest = max(rec.plans, key=lambda p: p.stamp_ns)
+                new_end = newest.stamp_ns + int((newest.duration_s + 5.0) * 1e9)
+                if new_end <= end:
+                    break
+                end = new_end
+                rec.wait_sim_time(end, _wall((end - rec.sim_time()) * 1e-9 + 20.0))
             result["alive"] = {name: p.alive() for name, p in procs.items()}
             plans_final = list(rec.plans)
     except Exception as exc:  # reported in the JSON: the caller decides
