@@ -5,7 +5,13 @@ Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids`` (sensor-data QoS) and
 
 1. validates it in the executor (:func:`bcbs_ros.ros.codec.decode_trigger`; ids known;
    odometry of every UAV it names present and younger than ``max_odom_age_s``),
-2. fixes the plan epoch ``t0 = now + start_delay_s`` (ROS time),
+2. fixes the plan epoch ``t0 = now + start_delay_s`` (ROS time), and at least
+   ``EPOCH_STEP_NS`` (1 ms) after the newest plan's epoch and that of the request being
+   solved, so that every plan published is newer than every earlier one: under
+   ``use_sim_time`` two triggers within one ``/clock`` tick (or while the clock stalls)
+   would otherwise get one epoch, and the followers refuse a second plan with the
+   stamp of the one they hold ("same stamp, other content") while the planner takes it
+   for the plan in force (seen in the latency bench at load 7),
 3. hands the request to a worker thread, so that the executor never blocks on a solve
    and ``/diagnostics`` keeps coming while it runs. **At most one request waits, and the
    latest wins**: a trigger that arrives while another waits replaces it, and the
@@ -29,6 +35,9 @@ Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids`` (sensor-data QoS) and
 6. publishes ``/fleet/plan`` (reliable, transient-local) and ``/fleet/plan_markers`` only
    if the result is a certified-safe success *and* it is ready before t0; with a
    ``state_file`` it first writes the plan there (:mod:`bcbs_ros.ros.plan_store`).
+   Until every matched ``/fleet/plan`` reader has acknowledged the plan, it publishes the
+   same message again (same stamp and content) every ``plan_repeat_period_s`` wall
+   seconds, for at most ``plan_repeat_for_s`` (below: "Repeats").
 
 It always answers on ``/diagnostics`` (status ``bcbs_planner``): OK with what was
 published, or ERROR with a message naming the problem (no ROS time yet under
@@ -68,6 +77,15 @@ the refused plan's goals, from the plan each UAV flies, with a new epoch now +
 ``start_delay_s``: the answers of that rejoin carry ``rejoin_of`` (the trigger it follows)
 and an empty ``trigger``. A trigger that waits already replaces the rejoin.
 
+Repeats: a reliable sample lost on a lossy link waits for the writer's next heartbeat
+before it is sent again (1-3 s steps measured at 20 % UDP loss). A new sample of the same
+plan goes out at once, and with history depth 1 it replaces the lost one in every reader
+that missed it; the followers ignore a plan they already hold (same stamp, same
+content). The worker checks ``wait_for_all_acked`` (no wait) every period and stops as
+soon as every reader acknowledged, so on a sound link (acknowledged within ~10 ms) no
+message is repeated; a newer plan replaces the one being repeated. Heartbeat key
+``plan_repeats``: how many times the newest plan has been sent again.
+
 Restart (``state_file``): every plan published is written to the file first (temporary
 file, fsync, rename). A planner that starts with an existing file loads its plans without
 solving, re-publishes the newest one unchanged (same stamp, so late joiners get it and
@@ -87,6 +105,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
@@ -107,6 +126,9 @@ OK, WARN, ERROR = DiagnosticStatus.OK[0], DiagnosticStatus.WARN[0], DiagnosticSt
 #: the newest epoch, and the prediction needs the plan flown then). Also what the state
 #: file holds.
 PLAN_HISTORY = 4
+#: Smallest gap between the epochs of two requests, ns (1 ms: distinct in every
+#: ``plan_stamp`` text, whose 9 decimals of a float keep 0.2 us at ROS wall time).
+EPOCH_STEP_NS = 1_000_000
 
 
 def planner_params():
@@ -128,6 +150,13 @@ def planner_params():
               "When a follower refuses the newest plan (it came after its epoch, or its airframe cannot fly "
               "it), replan the whole fleet once, from the plan each UAV really flies, toward the newest "
               "plan's goals (-).", read_only=False),
+        Param("plan_repeat_period_s", 0.1,
+              "Until every /fleet/plan reader acknowledged the newest plan, publish it again (same stamp) "
+              "every this many wall seconds, s (0: never; a lost reliable sample otherwise waits for the "
+              "DDS heartbeat).", 0.0, 60.0),
+        Param("plan_repeat_for_s", 5.0,
+              "Stop repeating a plan that is still not acknowledged this many wall seconds after it was "
+              "published, s.", 0.0, 600.0),
         Param("state_file", "",
               "Path of the file that keeps the plans in force across a restart (written atomically on "
               "every publish, loaded at start); empty: off. One file per mission.", read_only=True),
@@ -178,6 +207,19 @@ def final_state(plan: codec.FleetPlan, uav_id: str):
     return P[-1].copy(), n * (P[-1] - P[-2]) / plan.duration_s
 
 
+class _Repeat:
+    """The newest plan message, sent again until every reader acknowledged it."""
+
+    def __init__(self, msg, period_s, for_s):
+        now = time.monotonic()
+        self.msg = msg
+        self.period_s = period_s
+        self.published = now
+        self.until = now + for_s
+        self.due = now + period_s
+        self.count = 0  # re-publications so far
+
+
 class _Request:
     """A validated trigger waiting for the worker (``rejoin``: made by the planner itself
     after a follower refused the newest plan; ``seq`` is then the trigger it answers)."""
@@ -224,6 +266,10 @@ class Planner(Node):
         # can never fly this planner's plans does not make it replan forever.
         self._acceptance = FleetAcceptance()
         self._rejoin_spent = False
+        # Epoch of the request the worker solves (it may still be published), ns.
+        self._inflight_t0_ns = None
+        self._repeat: _Repeat | None = None  # the plan being repeated, see "Repeats"
+        self._repeats_of_newest = 0
         self._closing = False
         self._startup_report = None  # (level, event, message, values) for the first heartbeat
         # What the heartbeat says of the state file: "" (off), "ok", or the problem (WARN).
@@ -287,7 +333,9 @@ class Planner(Node):
         self._plan_source = "recovered"
         newest = self._history[-1]
         plan = newest.plan
-        self._pub_plan.publish(codec.plan_to_msg(plan))
+        msg = codec.plan_to_msg(plan)
+        self._pub_plan.publish(msg)
+        self._start_repeat(msg, self.params.values)
         self._pub_markers.publish(codec.plan_markers(plan))
         text = (f"plan recovered from {path} without solving: epoch {plan.epoch_s:.3f} s, "
                 f"T = {plan.duration_s:.3f} s, {len(plan.uav_ids)} UAVs; re-published unchanged")
@@ -348,6 +396,7 @@ class Planner(Node):
             newest = self._history[-1] if self._history else None
             source = self._plan_source
             refused_by = sorted(self._acceptance.refusals(newest.plan.stamp_ns)) if newest is not None else []
+            repeats = self._repeats_of_newest
         level, text = OK, "loading the solver" if loading else "solving" if busy else "idle"
         if stale:
             level = WARN
@@ -366,7 +415,7 @@ class Planner(Node):
             "plan_stamp": "" if plan is None else _seconds(plan.stamp_ns),
             "T_s": "" if plan is None else f"{plan.duration_s:.3f}",
             "certified_min_separation_m": "" if newest is None else f"{newest.certified_min_separation_m:.1f}",
-            "plan_source": source, "refused_by": ",".join(refused_by),
+            "plan_source": source, "refused_by": ",".join(refused_by), "plan_repeats": repeats,
             "state_file": "" if not self._state_file else (self._state_problem or "ok")}))
 
     # ------------------------------------------------------------------ inputs
@@ -412,7 +461,8 @@ class Planner(Node):
             self._diag(ERROR, "trigger_refused", f"trigger {seq} refused: unreadable ({exc!r}); plan in force "
                                                  "kept", seq, tag)
             return
-        t0 = now + int(round(values["start_delay_s"] * 1e9))
+        with self._lock:
+            t0 = self._next_epoch_locked(now, values)
         request = _Request(seq, tag, trigger, now, t0, odometry, values)
         with self._lock:
             replaced = self._pending
@@ -484,9 +534,19 @@ class Planner(Node):
             if self._pending is not None:
                 return
             odometry = {u: self._odom.get(u) for u in self.uav_ids}
-            self._pending = _Request(self._seq, "", trigger, now, now + int(round(values["start_delay_s"] * 1e9)),
+            self._pending = _Request(self._seq, "", trigger, now, self._next_epoch_locked(now, values),
                                      odometry, values, rejoin=True)
             self._lock.notify_all()
+
+    def _next_epoch_locked(self, now_ns, values):
+        """Epoch of a new request, ns: now + start_delay_s, and at least EPOCH_STEP_NS after
+        the newest plan's epoch and the epoch of the request being solved (point 2 above).
+        Call with the lock held."""
+        t0 = now_ns + int(round(values["start_delay_s"] * 1e9))
+        earlier = [s.plan.stamp_ns for s in self._history[-1:]]
+        if self._inflight_t0_ns is not None:
+            earlier.append(self._inflight_t0_ns)
+        return max([t0] + [e + EPOCH_STEP_NS for e in earlier])
 
     @staticmethod
     def _check_fresh(uid, odom, now_ns, max_age, why=""):
@@ -510,16 +570,38 @@ class Planner(Node):
         # and a restarted planner must be up and reporting its recovered plan first.
         from ..core.solver import solve
         self._solve = solve
+        self._warm_up()
         with self._lock:
             self._solver_ready = True
         while True:
+            repeat = None
             with self._lock:
                 while self._pending is None and not self._closing:
-                    self._lock.wait()
+                    repeat = self._repeat
+                    if repeat is None:
+                        self._lock.wait()
+                        continue
+                    wait_s = repeat.due - time.monotonic()
+                    if wait_s <= 0.0:
+                        break
+                    self._lock.wait(wait_s)
+                    repeat = None
                 if self._closing:
                     return
-                request, self._pending = self._pending, None
-                self._solving = True
+                if self._pending is not None:
+                    repeat = None
+                    request, self._pending = self._pending, None
+                    self._solving = True
+                    self._inflight_t0_ns = request.t0_ns
+            if repeat is not None:
+                try:
+                    self._repeat_step(repeat)
+                except Exception as exc:  # never let a DDS hiccup kill the worker
+                    with self._lock:
+                        if self._repeat is repeat:
+                            self._repeat = None
+                    _log(self.log, LoggingSeverity.WARN, f"plan re-publication stopped: {exc!r}")
+                continue
             try:
                 self._handle(request)
             except Exception as exc:  # a bug must not kill the worker: report and go on
@@ -532,6 +614,61 @@ class Planner(Node):
             finally:
                 with self._lock:
                     self._solving = False
+                    self._inflight_t0_ns = None
+
+    def _warm_up(self):
+        """One case-1 solve and the plan path after it (plan, message, markers, the
+        prediction on it), nothing published: the first trigger of a process otherwise pays
+        for every first call (measured at load 7: 172 ms against a 110 ms median, 17 ms of
+        it before the solve and 20 ms between the solve and the publication). Never raises."""
+        try:
+            from ..core.scenario import load_scenario
+            problem = load_scenario("case1")
+            result = self._solve(problem, budget_s=5.0)
+            if not result.success:
+                return
+            ids = tuple(u.id for u in problem.uavs)
+            plan = codec.make_plan(10**9, ids, result.control_points, result.T_s)
+            codec.plan_to_msg(plan)
+            codec.plan_markers(plan)
+            vehicle = problem.uavs[0].vehicle
+            for t_ns in (10**9, 10**9 + int(2 * result.T_s * 1e9)):
+                self._plan_state(plan, ids[0], t_ns, vehicle)
+            final_state(plan, ids[0])
+        except Exception as exc:  # a warm-up must never stop the planner
+            _log(self.log, LoggingSeverity.WARN, f"solver warm-up failed (the first trigger will be slower): {exc!r}")
+
+    def _start_repeat(self, msg, values):
+        """After publishing ``msg``: repeat it until acknowledged (see "Repeats")."""
+        period = values["plan_repeat_period_s"]
+        with self._lock:
+            self._repeats_of_newest = 0
+            self._repeat = _Repeat(msg, period, values["plan_repeat_for_s"]) if period > 0.0 else None
+            self._lock.notify_all()
+
+    def _repeat_step(self, repeat: _Repeat):
+        """One period of the repetition, in the worker: done if every reader acknowledged,
+        given up after ``plan_repeat_for_s``, else the same message once more."""
+        now = time.monotonic()
+        if self._pub_plan.wait_for_all_acked(Duration(seconds=0)):
+            done = ""
+        elif now >= repeat.until:
+            done = (f"plan with epoch {codec.time_to_ns(repeat.msg.header.stamp) * 1e-9:.3f} s still not "
+                    f"acknowledged by every reader {now - repeat.published:.1f} s after it was published "
+                    f"({repeat.count} re-publications): left to DDS's own retransmission")
+        else:
+            self._pub_plan.publish(repeat.msg)
+            with self._lock:
+                repeat.count += 1
+                repeat.due = time.monotonic() + repeat.period_s
+                if self._repeat is repeat:
+                    self._repeats_of_newest = repeat.count
+            return
+        with self._lock:
+            if self._repeat is repeat:
+                self._repeat = None
+        if done:
+            _log(self.log, LoggingSeverity.WARN, done)
 
     def _plan_at(self, uid, t_ns, lock=True):
         """The plan ``uid`` flies at ``t_ns``: the newest with ``uid`` whose epoch is <= t_ns
@@ -672,7 +809,9 @@ class Planner(Node):
             except OSError as exc:
                 file_note = f"; state file NOT written ({exc}): a restart would not know this plan"
                 self._state_problem = f"not written: {exc}"
-        self._pub_plan.publish(codec.plan_to_msg(plan))
+        msg = codec.plan_to_msg(plan)
+        self._pub_plan.publish(msg)
+        self._start_repeat(msg, values)
         stats["handling_ms"] = f"{(time.monotonic() - req.received) * 1e3:.1f}"
         self._pub_markers.publish(codec.plan_markers(plan))
         with self._lock:
