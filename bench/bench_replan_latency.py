@@ -273,8 +273,8 @@ def main(argv=None) -> int:
             sent.append((seq, t_pub, t_sys, kv))
             t_next = time.monotonic() + args.gap
             previous = sent[-2][3]["plan_stamp"] if len(sent) > 1 else None
-            if previous is not None and all(f"{u} from plan" in kv.get("start_states", "") for u in ids):
-                same = _same_problem(problem, decoded[previous], decoded[plan_stamp].stamp_ns)
+            if previous in decoded and all(f"{u} from plan" in kv.get("start_states", "") for u in ids):
+                same = _same_problem(problem, decoded[previous], int(round(float(plan_stamp) * 1e9)))
                 res = solve(same)
                 reference.append((res.solve_time_s * 1e3, res.iterations))
             else:

@@ -82,9 +82,10 @@ before it is sent again (1-3 s steps measured at 20 % UDP loss). A new sample of
 plan goes out at once, and with history depth 1 it replaces the lost one in every reader
 that missed it; the followers ignore a plan they already hold (same stamp, same
 content). The worker checks ``wait_for_all_acked`` (no wait) every period and stops as
-soon as every reader acknowledged, so on a sound link (acknowledged within ~10 ms) no
-message is repeated; a newer plan replaces the one being repeated. Heartbeat key
-``plan_repeats``: how many times the newest plan has been sent again.
+soon as every reader acknowledged, so on a sound link (three readers acknowledged a plan
+in 7 ms, median of 5, measured) no message is repeated; a newer plan replaces the one
+being repeated. Heartbeat key ``plan_repeats``: how many times the newest plan has been
+sent again. What it bought at 20 % loss: ``msg_schemas/README.md``.
 
 Restart (``state_file``): every plan published is written to the file first (temporary
 file, fsync, rename). A planner that starts with an existing file loads its plans without
