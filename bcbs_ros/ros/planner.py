@@ -620,8 +620,9 @@ class Planner(Node):
     def _warm_up(self):
         """One case-1 solve and the plan path after it (plan, message, markers, the
         prediction on it), nothing published: the first trigger of a process otherwise pays
-        for every first call (measured at load 7: 172 ms against a 110 ms median, 17 ms of
-        it before the solve and 20 ms between the solve and the publication). Never raises."""
+        for the first calls (measured in three fresh processes at load 6-7: the first case-1
+        solve 24-43 ms, the next two 20-29 ms; the plan path after it 1.7-6.2 ms, then
+        0.8-5.5 ms). Never raises."""
         try:
             from ..core.scenario import load_scenario
             problem = load_scenario("case1")
