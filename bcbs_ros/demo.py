@@ -107,7 +107,7 @@ class Monitor:
                                           lambda m, u=u: self._add(self.setpoints[u], codec.decode_setpoint(m)),
                                           qos.COMMAND)
         self.node.create_subscription(MultiDOFJointTrajectory, "/fleet/plan",
-                                      lambda m: self._add(self.plans, codec.decode_plan(m)), qos.PLAN)
+                                      lambda m: self._add_plan(codec.decode_plan(m)), qos.PLAN)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, qos.DIAGNOSTICS)
         self.trigger_pub = self.node.create_publisher(MultiDOFJointTrajectory, "/fleet/replan", qos.TRIGGER)
         self.executor = SingleThreadedExecutor()
@@ -129,6 +129,14 @@ class Monitor:
         with self.lock:
             store.append(item)
             self.lock.notify_all()
+
+    def _add_plan(self, plan):
+        # The planner may send the newest plan again until every reader acknowledged it:
+        # a copy is not a new plan.
+        with self.lock:
+            if not (self.plans and self.plans[-1].same_as(plan)):
+                self.plans.append(plan)
+                self.lock.notify_all()
 
     def _on_diag(self, msg):
         for st in msg.status:

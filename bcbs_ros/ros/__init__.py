@@ -60,3 +60,23 @@ def run_node(factory, args=None) -> int:
             if rclpy.ok():
                 raise
     return code
+
+
+def fast_log(logger, severity, message):
+    """``logger.log(message, severity)`` without rclpy's caller lookup (``severity`` an
+    ``rclpy.logging.LoggingSeverity``).
+
+    rclpy finds the calling frame with ``inspect.getframeinfo`` on every call, which reads
+    source files: 1 ms of the 1.2 ms the executor spent on a refused trigger, and 0.54 s
+    for the first call of the process, on a restarted planner's path to its recovery
+    report (measured), enough for a storm of triggers to outrun the executor; 0.5-1.5 ms of
+    a follower's path from a plan to its acceptance. The line goes to rcutils (console,
+    log file, /rosout) exactly as rclpy would send it, attributed to this function.
+    """
+    if not logger.is_enabled_for(severity):
+        return
+    try:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        rclpy_implementation.rclpy_logging_rcutils_log(severity, logger.name, message, "_log", __file__, 0)
+    except (ImportError, AttributeError, TypeError):  # another rclpy: its public path
+        logger.log(message, severity)

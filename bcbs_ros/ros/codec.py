@@ -216,6 +216,13 @@ class FleetPlan:
         """(now - t0) in seconds, exact in the integer difference."""
         return (int(now_ns) - self.stamp_ns) * 1e-9
 
+    def same_as(self, other) -> bool:
+        """Whether ``other`` is this very plan: same epoch, ids, T and control points (a
+        copy the planner sends again, or a re-publication after its restart)."""
+        return (isinstance(other, FleetPlan) and other.stamp_ns == self.stamp_ns
+                and other.uav_ids == self.uav_ids and other.duration_s == self.duration_s
+                and np.array_equal(other.control_points, self.control_points))
+
 
 def make_plan(stamp, uav_ids, control_points, duration_s: float) -> FleetPlan:
     """A :class:`FleetPlan` from per-UAV control points of possibly different degrees.

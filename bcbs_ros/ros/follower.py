@@ -50,6 +50,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -58,7 +59,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..core.dynamics import invert
 from ..core.errors import BcbsError, InvalidInputError
 from ..core.loiter import loiter_circle
-from . import codec, qos, run_node
+from . import codec, fast_log, qos, run_node
 from .params import Param, ParameterBlock, check_uav_id, rate_param, uav_id_param, validate_vehicle, vehicle_params
 
 
@@ -165,7 +166,7 @@ class Follower(Node):
 
     def _refuse(self, reason, plan=None):
         text = f"plan refused: {reason}; keeping the current plan"
-        self.log.error(text)
+        fast_log(self.log, LoggingSeverity.ERROR, text)
         self._diag(DiagnosticStatus.ERROR[0], "plan_refused", text, plan)
 
     def _heartbeat(self):
@@ -210,10 +211,9 @@ class Follower(Node):
         newest = self._pending or self._current
         if newest is not None:
             if plan.stamp_ns == newest.plan.stamp_ns:
-                held = newest.plan
-                if plan.uav_ids == held.uav_ids and plan.duration_s == held.duration_s \
-                        and np.array_equal(plan.control_points, held.control_points):
-                    self.log.info(f"plan with epoch {plan.epoch_s:.3f} s received again: already held, ignored")
+                if plan.same_as(newest.plan):
+                    fast_log(self.log, LoggingSeverity.INFO,
+                             f"plan with epoch {plan.epoch_s:.3f} s received again: already held, ignored")
                     return
                 self._refuse(f"epoch {plan.epoch_s:.3f} s is that of the plan held but the content differs",
                              plan)
@@ -238,11 +238,12 @@ class Follower(Node):
                              f"the setpoint by {jump:.2f} m (> late_plan_max_jump_m = "
                              f"{self.params['late_plan_max_jump_m']:g})", plan)
                 return
-            self.log.warn(f"plan arrived {late:.3f} s after its epoch; taken over (jump {jump:.3f} m)")
+            fast_log(self.log, LoggingSeverity.WARN,
+                     f"plan arrived {late:.3f} s after its epoch; taken over (jump {jump:.3f} m)")
         self._pending = active
         text = (f"plan accepted: epoch {plan.epoch_s:.3f} s, T = {plan.duration_s:.3f} s, "
                 f"degree {plan.degree}, {len(plan.uav_ids)} UAVs")
-        self.log.info(text)
+        fast_log(self.log, LoggingSeverity.INFO, text)
         self._diag(DiagnosticStatus.OK[0], "plan_accepted", text, plan)
 
     # ------------------------------------------------------------------ output

@@ -117,7 +117,7 @@ from ..core.boundary import BoundaryState
 from ..core.errors import BcbsError, InvalidInputError
 from ..core.loiter import loiter_circle
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
-from . import codec, plan_store, qos, run_node
+from . import codec, fast_log, plan_store, qos, run_node
 from .acceptance import FleetAcceptance, match_stamp, stamp_ns_of
 from .params import (DEGREE_PARAM_RANGE, Param, ParameterBlock, check_uav_id, validate_vehicle,
                      vehicle_from_values, vehicle_params)
@@ -174,24 +174,6 @@ def _validate(values):
     if "\0" in values["state_file"]:
         raise InvalidInputError("state_file", values["state_file"], "must not contain NUL")
     validate_vehicle(values)
-
-
-def _log(logger, severity, message):
-    """``logger.log(message, severity)`` without rclpy's caller lookup.
-
-    rclpy finds the calling frame with ``inspect.getframeinfo`` on every call, which reads
-    source files: 1 ms of the 1.2 ms the executor spent on a refused trigger, and 0.54 s
-    for the first call of the process, on a restarted planner's path to its recovery
-    report (measured), enough for a storm of triggers to outrun the executor. The line goes to rcutils (console,
-    log file, /rosout) exactly as rclpy would send it, attributed to this function.
-    """
-    if not logger.is_enabled_for(severity):
-        return
-    try:
-        from rclpy.impl.implementation_singleton import rclpy_implementation
-        rclpy_implementation.rclpy_logging_rcutils_log(severity, logger.name, message, "_log", __file__, 0)
-    except (ImportError, AttributeError, TypeError):  # another rclpy: its public path
-        logger.log(message, severity)
 
 
 def _seconds(ns):
@@ -296,7 +278,7 @@ class Planner(Node):
         self._early = self.create_timer(0.3, self._early_heartbeat, clock=steady)
         self._worker = threading.Thread(target=self._work, name="bcbs_solver", daemon=True)
         self._worker.start()
-        _log(self.log, LoggingSeverity.INFO,
+        fast_log(self.log, LoggingSeverity.INFO,
              f"planner: uav_ids {list(self.uav_ids)}, E_d {self.params['separation_m']:g} m, "
              f"degree {self.params['degree']}, start_delay {self.params['start_delay_s']:g} s, "
              f"state_file {self._state_file or '(off)'}")
@@ -323,11 +305,11 @@ class Planner(Node):
         except BcbsError as exc:
             text = f"state file refused, starting with no plan in force: {exc}"
             self._state_problem = f"refused at start: {exc}"
-            _log(self.log, LoggingSeverity.ERROR, text)
+            fast_log(self.log, LoggingSeverity.ERROR, text)
             self._startup_report = (ERROR, "state_file_refused", text, {})
             return
         if not stored:
-            _log(self.log, LoggingSeverity.INFO, f"state file {path} does not exist yet: starting with no plan "
+            fast_log(self.log, LoggingSeverity.INFO, f"state file {path} does not exist yet: starting with no plan "
                                                  "in force")
             return
         self._history = stored[-PLAN_HISTORY:]
@@ -340,7 +322,7 @@ class Planner(Node):
         self._pub_markers.publish(codec.plan_markers(plan))
         text = (f"plan recovered from {path} without solving: epoch {plan.epoch_s:.3f} s, "
                 f"T = {plan.duration_s:.3f} s, {len(plan.uav_ids)} UAVs; re-published unchanged")
-        _log(self.log, LoggingSeverity.INFO, text)
+        fast_log(self.log, LoggingSeverity.INFO, text)
         self._startup_report = (OK, "plan_recovered", text, {
             "T_s": f"{plan.duration_s:.3f}", "plan_source": "recovered", "uav_ids": ",".join(plan.uav_ids),
             "certified_min_separation_m": f"{newest.certified_min_separation_m:.1f}"})
@@ -355,10 +337,10 @@ class Planner(Node):
               "plan_stamp": _seconds(stamp)}
         kv.update(values)
         if self._closing and event != "heartbeat":
-            _log(self.log, LoggingSeverity.INFO, f"(closing) {message}")
+            fast_log(self.log, LoggingSeverity.INFO, f"(closing) {message}")
             return
         self._pub_diag.publish(codec.diagnostic_array(self.get_clock().now().nanoseconds, level, message, kv))
-        _log(self.log, {ERROR: LoggingSeverity.ERROR, WARN: LoggingSeverity.WARN}.get(level, LoggingSeverity.INFO),
+        fast_log(self.log, {ERROR: LoggingSeverity.ERROR, WARN: LoggingSeverity.WARN}.get(level, LoggingSeverity.INFO),
              message)
 
     def _on_diag_matched(self, info):
@@ -601,7 +583,7 @@ class Planner(Node):
                     with self._lock:
                         if self._repeat is repeat:
                             self._repeat = None
-                    _log(self.log, LoggingSeverity.WARN, f"plan re-publication stopped: {exc!r}")
+                    fast_log(self.log, LoggingSeverity.WARN, f"plan re-publication stopped: {exc!r}")
                 continue
             try:
                 self._handle(request)
@@ -638,7 +620,7 @@ class Planner(Node):
                 self._plan_state(plan, ids[0], t_ns, vehicle)
             final_state(plan, ids[0])
         except Exception as exc:  # a warm-up must never stop the planner
-            _log(self.log, LoggingSeverity.WARN, f"solver warm-up failed (the first trigger will be slower): {exc!r}")
+            fast_log(self.log, LoggingSeverity.WARN, f"solver warm-up failed (the first trigger will be slower): {exc!r}")
 
     def _start_repeat(self, msg, values):
         """After publishing ``msg``: repeat it until acknowledged (see "Repeats")."""
@@ -670,7 +652,7 @@ class Planner(Node):
             if self._repeat is repeat:
                 self._repeat = None
         if done:
-            _log(self.log, LoggingSeverity.WARN, done)
+            fast_log(self.log, LoggingSeverity.WARN, done)
 
     def _plan_at(self, uid, t_ns, lock=True):
         """The plan ``uid`` flies at ``t_ns``: the newest with ``uid`` whose epoch is <= t_ns

@@ -70,6 +70,8 @@ class Recorder:
                 probe.record(f"/{u}/command/mode", String, qos.MODE,
                              lambda m, u=u: self.modes[u].append(m.data))
         self.bad_plans = []
+        #: Every plan sample received, copies included; ``plans`` holds each plan once.
+        self.plan_samples = []
         probe.record("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN, self._on_plan)
         probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, self._on_diag)
         self.trigger_pub = probe.publisher("/fleet/replan", MultiDOFJointTrajectory, qos.TRIGGER)
@@ -84,9 +86,15 @@ class Recorder:
 
     def _on_plan(self, msg):
         try:
-            self.plans.append(codec.decode_plan(msg))
+            plan = codec.decode_plan(msg)
         except BcbsError as exc:  # tests publish malformed plans on purpose
             self.bad_plans.append(exc)
+            return
+        self.plan_samples.append(plan)
+        # The planner sends the newest plan again until every reader acknowledged it
+        # (msg_schemas/README.md): a copy is not a new plan.
+        if not (self.plans and self.plans[-1].same_as(plan)):
+            self.plans.append(plan)
 
     def _on_diag(self, msg):
         for st in msg.status:

@@ -219,7 +219,7 @@ def _crash_and_restart(launch, probe, tmp_path, sig):
         # fifth as much while the planner starts, and the solve below has wall time.
         set_parameter(probe, "sim_clock", "speedup", 1.0)
         t_restart = rec.sim_time()
-        n_plans, n_diags = len(rec.plans), len(rec.diags)
+        n_samples, n_diags = len(rec.plan_samples), len(rec.diags)
         t_launch, t_launch_wall = time.monotonic(), time.time()
         with launch("planner", dict(params, start_delay_s=4.0), label="planner_restarted") as again:
             def recovered():
@@ -236,7 +236,8 @@ def _crash_and_restart(launch, probe, tmp_path, sig):
                                        if kv["event"] == "plan_recovered"], 30.0, "plan_recovered")
             assert "without solving" in events[0][1] and events[0][0] == 0, events[0]
             # Re-published unchanged, and every follower recognises it as the plan it flies.
-            again_plan = probe.wait_for(lambda: rec.plans[n_plans:], 30.0, "the re-published plan")[0]
+            # (rec.plans holds each plan once: the re-publication is among the samples.)
+            again_plan = probe.wait_for(lambda: rec.plan_samples[n_samples:], 30.0, "the re-published plan")[0]
             assert _same(again_plan, plan_a)
             for uid in ids:
                 f = procs[f"follower_{uid}"]
