@@ -13,10 +13,16 @@ warm-up; "fastest" compares CPU times:
 - higher degree n, warm-started from the n = 6 plan (``(6,)``: solve n = 6, elevate,
   solve again), or through n = 10 (``(6, 10)``);
 - each of those with fewer NLP nodes m (``--nodes-m``), since the cost per iteration
-  grows with m.
+  grows with m;
+- ``--variants``: further candidates as JSON objects, each with ``degree`` and ``nodes``
+  and any :class:`~bcbs_ros.core.solver.SolverOptions` fields, e.g. an iteration budget
+  (``max_iterations``), a looser stop on T (``time_tol_s``) or another warm-start chain.
+
+It ends with the trade-off: for each CPU-time class, the lowest verified T reached.
 
 Usage: ``python bench/quality_mode.py [--degrees 8 10 12 14 16] [--nodes-m 60 100]
-[--reference-s 190.996] [--json out.json]``
+[--reference-s 190.918 190.996 [--reference-names GPM GPM+]] [--variants '{"degree": 16, "nodes": 40, "warm_start_degrees": [6, 10]}']
+[--json out.json]``
 """
 from __future__ import annotations
 
@@ -53,12 +59,17 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--reference-s", type=float, nargs="*",
                     help="reference optimum T, s (default: solve the baseline here)")
+    ap.add_argument("--reference-names", nargs="*", default=["GPM", "GPM+"],
+                    help="names of the --reference-s values, in order")
+    ap.add_argument("--variants", nargs="*", type=json.loads, default=[],
+                    help="extra candidates: JSON objects with degree, nodes and SolverOptions fields")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
 
     base = load_scenario("case1")
     if args.reference_s:
-        refs = {f"given {i + 1}": t for i, t in enumerate(args.reference_s)}
+        names = list(args.reference_names) + [f"given {i + 1}" for i in range(len(args.reference_s))]
+        refs = {names[i]: t for i, t in enumerate(args.reference_s)}
     else:
         from bcbs_ros.baseline import solve_collocation, solve_collocation_refined
         print("baseline reference ...", file=sys.stderr, flush=True)
@@ -68,35 +79,63 @@ def main(argv=None):
     ref_txt = ", ".join(f"{k} = {v:.3f} s (target {v * (1 + TARGET):.3f} s)" for k, v in refs.items())
     print(f"\n### Quality mode, case 1: reference {ref_txt}\n")
     cols = " | ".join(f"gap to {k}" for k in refs)
-    print(f"| degree | warm start | nodes m | T (s) | time, wall (CPU) (s) | iterations | verified | {cols} |")
-    print("|---|---|---|---|---|---|---|" + "---|" * len(refs))
-    rows = []
+    print(f"| degree | warm start | nodes m | other options | T (s) | time, wall (CPU) (s) | iterations "
+          f"| verified | {cols} |")
+    print("|---|---|---|---|---|---|---|---|" + "---|" * len(refs))
+    candidates = []
     for n in args.degrees:
         chains = list(dict.fromkeys(tuple(d for d in chain if d < n) for chain in WARM_START_CHAINS))
         for wsd in chains:
             for m in args.nodes_m:
-                print(f"[n = {n}, warm {wsd}, m = {m}] ...", file=sys.stderr, flush=True)
-                problem = base.with_changes(degree=n, nodes=m)
-                res, wall, cpu = timed(problem, SolverOptions(warm_start_degrees=wsd), args.repeats)
-                gaps = {k: (res.T_s - v) / v for k, v in refs.items()}
-                rows.append({"degree": n, "warm_start_degrees": wsd, "nodes": m, "T_s": res.T_s,
-                             "time_s": wall, "cpu_s": cpu, "iterations": res.iterations, "success": res.success,
-                             "gaps": gaps})
-                g = " | ".join(f"{100 * x:+.2f} %" for x in gaps.values())
-                print(f"| {n} | {' -> '.join(map(str, wsd)) or 'none'} | {m} | {res.T_s:.3f} | {wall:.3f} ({cpu:.3f}) "
-                      f"| {res.iterations} | {res.success} | {g} |", flush=True)
+                candidates.append({"degree": n, "nodes": m, "warm_start_degrees": wsd})
+    for v in args.variants:
+        v = dict(v)
+        if "warm_start_degrees" in v:
+            v["warm_start_degrees"] = tuple(v["warm_start_degrees"])
+        candidates.append(v)
+    rows = []
+    for c in candidates:
+        n, m = c["degree"], c["nodes"]
+        extra = {k: v for k, v in c.items() if k not in ("degree", "nodes")}
+        opts = SolverOptions(**extra)
+        wsd = tuple(d for d in opts.warm_start_degrees if d < n)
+        other = ", ".join(f"{k} = {v}" for k, v in extra.items() if k != "warm_start_degrees") or "-"
+        print(f"[n = {n}, warm {wsd}, m = {m}, {other}] ...", file=sys.stderr, flush=True)
+        problem = base.with_changes(degree=n, nodes=m)
+        res, wall, cpu = timed(problem, opts, args.repeats)
+        gaps = {k: (res.T_s - v) / v for k, v in refs.items()}
+        rows.append({"degree": n, "warm_start_degrees": wsd, "nodes": m, "options": extra, "T_s": res.T_s,
+                     "time_s": wall, "cpu_s": cpu, "iterations": res.iterations, "success": res.success,
+                     "message": res.message, "gaps": gaps})
+        g = " | ".join(f"{100 * x:+.2f} %" for x in gaps.values())
+        print(f"| {n} | {' -> '.join(map(str, wsd)) or 'none'} | {m} | {other} | {res.T_s:.3f} "
+              f"| {wall:.3f} ({cpu:.3f}) | {res.iterations} | {res.success} | {g} |", flush=True)
     for k in refs:
         hits = [r for r in rows if r["success"] and r["gaps"][k] <= TARGET]
         if hits:
             best = min(hits, key=lambda r: r["cpu_s"])
             print(f"\nFastest within 0.5 % of {k}: degree {best['degree']}, warm start "
-                  f"{best['warm_start_degrees']}, m = {best['nodes']}: T = {best['T_s']:.3f} s "
+                  f"{best['warm_start_degrees']}, m = {best['nodes']}, options {best['options']}: T = {best['T_s']:.3f} s "
                   f"({100 * best['gaps'][k]:+.2f} %) in {best['time_s']:.3f} s wall, {best['cpu_s']:.3f} s CPU.")
         else:
             closest = min((r for r in rows if r["success"]), key=lambda r: r["gaps"][k], default=None)
             print(f"\nNo candidate within 0.5 % of {k}."
                   + (f" Closest: degree {closest['degree']}, m = {closest['nodes']}, "
                      f"{100 * closest['gaps'][k]:+.2f} % in {closest['cpu_s']:.3f} s CPU." if closest else ""))
+    ok = [r for r in rows if r["success"]]
+    if ok:
+        print("\n### Trade-off: lowest verified T within a CPU time\n")
+        print("| CPU time up to (s) | T (s) | " + " | ".join(f"gap to {k}" for k in refs) + " | candidate |")
+        print("|---|---|" + "---|" * len(refs) + "---|")
+        for limit in (0.05, 0.1, 0.25, 0.5, 1.0, 2.0, 5.0, 20.0):
+            within = [r for r in ok if r["cpu_s"] <= limit]
+            if not within:
+                continue
+            r = min(within, key=lambda r: r["T_s"])
+            extra = ", ".join(f"{k} = {v}" for k, v in r["options"].items() if k != "warm_start_degrees")
+            print(f"| {limit:g} | {r['T_s']:.3f} | " + " | ".join(f"{100 * x:+.2f} %" for x in r["gaps"].values())
+                  + f" | n = {r['degree']}, warm {' -> '.join(map(str, r['warm_start_degrees'])) or 'none'}, "
+                  f"m = {r['nodes']}{', ' + extra if extra else ''}, {r['cpu_s']:.3f} s |")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump({"references": refs, "rows": rows}, fh, indent=1, default=str)
