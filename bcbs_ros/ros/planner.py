@@ -75,7 +75,10 @@ and it predicts that UAV from the plan it really flies (or from odometry). With
 ``rejoin_on_refusal`` (default) it then replans the whole fleet once per trigger, toward
 the refused plan's goals, from the plan each UAV flies, with a new epoch now +
 ``start_delay_s``: the answers of that rejoin carry ``rejoin_of`` (the trigger it follows)
-and an empty ``trigger``. A trigger that waits already replaces the rejoin.
+and an empty ``trigger``. A rejoin whose solve fails or ends after its epoch is tried again
+with twice the delay, up to ``MAX_REJOIN_ATTEMPTS`` in all (then ERROR
+``rejoin_abandoned``); a refusal of a published rejoin plan ends it. A trigger replaces a
+waiting rejoin.
 
 Repeats: a reliable sample lost on a lossy link waits for the writer's next heartbeat
 before it is sent again (1-3 s steps measured at 20 % UDP loss). A new sample of the same
@@ -123,6 +126,9 @@ from .params import (DEGREE_PARAM_RANGE, Param, ParameterBlock, check_uav_id, va
                      vehicle_from_values, vehicle_params)
 
 OK, WARN, ERROR = DiagnosticStatus.OK[0], DiagnosticStatus.WARN[0], DiagnosticStatus.ERROR[0]
+#: Rejoin solves per trigger that may publish nothing (failed, or late: each next one with
+#: twice the start delay) before the planner gives up and asks for a trigger.
+MAX_REJOIN_ATTEMPTS = 3
 #: Plans remembered (the newest few; a trigger's t0 or an odometry stamp may fall before
 #: the newest epoch, and the prediction needs the plan flown then). Also what the state
 #: file holds.
@@ -207,7 +213,7 @@ class _Request:
     """A validated trigger waiting for the worker (``rejoin``: made by the planner itself
     after a follower refused the newest plan; ``seq`` is then the trigger it answers)."""
 
-    def __init__(self, seq, tag, trigger, now_ns, t0_ns, odometry, values, rejoin=False):
+    def __init__(self, seq, tag, trigger, now_ns, t0_ns, odometry, values, rejoin_target=None, attempt=0):
         self.received = time.monotonic()
         self.seq = seq
         self.tag = tag  # the trigger's header stamp, s, echoed as trigger_stamp
@@ -216,7 +222,12 @@ class _Request:
         self.t0_ns = t0_ns
         self.odometry = odometry  # {id: OdometrySample or None} for every id of uav_ids
         self.values = values  # parameter snapshot
-        self.rejoin = rejoin
+        self.rejoin_target = rejoin_target  # the refused plan whose goals a rejoin flies to
+        self.attempt = attempt  # rejoin attempts before this one
+
+    @property
+    def rejoin(self) -> bool:
+        return self.rejoin_target is not None
 
     @property
     def label(self) -> str:
@@ -452,8 +463,9 @@ class Planner(Node):
             self._pending = request
             self._lock.notify_all()
         if replaced is not None:
-            self._diag(WARN, "superseded", f"trigger {replaced.seq} superseded by trigger {seq} before its solve "
-                                           "started (the latest trigger wins)", replaced.seq, replaced.tag)
+            self._diag(WARN, "superseded", f"{replaced.label} superseded by trigger {seq} before its solve "
+                                           "started (the latest trigger wins)", trigger_stamp=replaced.tag,
+                       **replaced.answers)
 
     def _on_diagnostics(self, msg):
         """Follower statuses: which plan each UAV holds, and its refusals of our plans."""
@@ -500,11 +512,12 @@ class Planner(Node):
                    "flies toward the same goals (rejoin)", refused_by=uid, refused_plan_stamp=_seconds(plan.stamp_ns))
         self._enqueue_rejoin(plan)
 
-    def _enqueue_rejoin(self, plan):
-        """A request toward ``plan``'s goals for every UAV in it, from now + start_delay_s,
-        unless a trigger already waits (it replans the whole fleet anyway)."""
+    def _enqueue_rejoin(self, plan, attempt=0):
+        """A request toward ``plan``'s goals for every UAV in it, epoch now + start_delay_s
+        * 2**attempt, unless a trigger already waits (it replans the whole fleet anyway)."""
         now = self.get_clock().now().nanoseconds
         values = dict(self.params.values)
+        values["start_delay_s"] *= 2 ** attempt
         goals = [final_state(plan, u) for u in plan.uav_ids]
         try:
             trigger = codec.ReplanRequest(now, tuple(plan.uav_ids), np.array([g[0] for g in goals]),
@@ -518,8 +531,26 @@ class Planner(Node):
                 return
             odometry = {u: self._odom.get(u) for u in self.uav_ids}
             self._pending = _Request(self._seq, "", trigger, now, self._next_epoch_locked(now, values),
-                                     odometry, values, rejoin=True)
+                                     odometry, values, rejoin_target=plan, attempt=attempt)
             self._lock.notify_all()
+
+    def _retry_rejoin(self, req):
+        """After a rejoin that published nothing (its solve failed or ended after its
+        epoch): again with twice the start delay, up to MAX_REJOIN_ATTEMPTS in all, while
+        its plan is still the newest and still refused."""
+        with self._lock:
+            newest = self._history[-1].plan if self._history else None
+            current = newest is not None and newest.stamp_ns == req.rejoin_target.stamp_ns \
+                and bool(self._acceptance.refusals(newest.stamp_ns))
+        if not current:
+            return
+        if req.attempt + 1 >= MAX_REJOIN_ATTEMPTS:
+            self._diag(ERROR, "rejoin_abandoned", f"{req.label}: no rejoin plan after {MAX_REJOIN_ATTEMPTS} "
+                       "attempts; the fleet still flies more than one plan: send a trigger", rejoin_of=req.seq)
+            return
+        fast_log(self.log, LoggingSeverity.WARN, f"{req.label}: trying again with start_delay_s "
+                 f"{req.values['start_delay_s'] * 2:g} s (attempt {req.attempt + 2} of {MAX_REJOIN_ATTEMPTS})")
+        self._enqueue_rejoin(req.rejoin_target, req.attempt + 1)
 
     def _next_epoch_locked(self, now_ns, values):
         """Epoch of a new request, ns: now + start_delay_s, and at least EPOCH_STEP_NS after
@@ -586,7 +617,9 @@ class Planner(Node):
                     fast_log(self.log, LoggingSeverity.WARN, f"plan re-publication stopped: {exc!r}")
                 continue
             try:
-                self._handle(request)
+                published = self._handle(request)
+                if request.rejoin and not published:
+                    self._retry_rejoin(request)
             except Exception as exc:  # a bug must not kill the worker: report and go on
                 try:
                     self._diag(ERROR, "internal_error", f"{request.label}: internal error {exc!r}; plan in "
@@ -734,6 +767,7 @@ class Planner(Node):
         return goals, kept, left_out
 
     def _handle(self, req: _Request):
+        """Solve one request and publish its plan; True if a plan was published."""
         values, trig = req.values, req.trigger
         try:
             goals, kept, left_out = self._fleet_goals(req)
@@ -793,20 +827,23 @@ class Planner(Node):
             except OSError as exc:
                 file_note = f"; state file NOT written ({exc}): a restart would not know this plan"
                 self._state_problem = f"not written: {exc}"
+        # Known before it is out: a follower's answer can come back within milliseconds,
+        # and a refusal of a plan not yet in the history would be taken for someone else's.
+        with self._lock:
+            self._history = history
+            self._plan_source = "published"
         msg = codec.plan_to_msg(plan)
         self._pub_plan.publish(msg)
         self._start_repeat(msg, values)
         stats["handling_ms"] = f"{(time.monotonic() - req.received) * 1e3:.1f}"
         self._pub_markers.publish(codec.plan_markers(plan))
-        with self._lock:
-            self._history = history
-            self._plan_source = "published"
         kept_text = f"; goals kept for {', '.join(kept)}" if kept else ""
         left_text = f"; left out (no plan, no fresh odometry): {', '.join(left_out)}" if left_out else ""
         self._diag(ERROR if file_note else OK, "plan_published",
                    f"{req.label}: plan published, T = {result.T_s:.3f} s, epoch {plan.epoch_s:.3f} s, "
                    f"solved in {result.solve_time_s * 1e3:.1f} ms, {len(ids)} UAVs certified pairwise"
                    f"{kept_text}{left_text}{file_note}", trigger_stamp=req.tag, **req.answers, **stats)
+        return True
 
     @staticmethod
     def _check_reachable(uid, k, goal, vehicle):
