@@ -6,15 +6,19 @@
    few percent of all rows), with their exact Jacobian. After each SLSQP run every row
    is re-checked; violated or nearly active rows join and SLSQP runs again from there.
 3. Starting curvature: SLSQP starts its quasi-Newton matrix at the identity; solving in
-   ``z`` with ``x = x0 + M z``, ``M^T (J^T J + eps I) M = I`` (J: the working set's
-   Jacobian) makes that identity mean the Gauss-Newton curvature of the rows.
+   ``z`` with ``x = x0 + M z``, ``M^T (c J^T J + eps I) M = I`` (J: the working set's
+   Jacobian) makes that identity mean the Gauss-Newton curvature of the rows, scaled
+   down by c to the size of the Lagrangian's curvature.
 4. Rows are shifted by ``row_margin`` so that the answer satisfies them with room for
    SLSQP's own tolerance.
 5. Verification (:mod:`bcbs_ros.core.verify`) on a dense grid and the separation
    certificate. Where it finds a violation between nodes, that tau joins the grids and
    the loop goes on. Only a verified plan is a success.
-6. Degree above 6: solve at 6 first (then 10, 16 on the way to a higher degree),
+6. Degree above 6: solve at 6 first (then 10 on the way to a higher degree),
    elevate, solve again: each step starts from a plan already near its optimum.
+7. A round that crossed unseen rows far restarts part of the way back along its step
+   (not at its start), and an SLSQP run whose T has stalled is stopped (``stall_*``
+   options): at high degree both cut hundreds of iterations of slow creep.
 """
 from __future__ import annotations
 
@@ -36,6 +40,9 @@ from .result import PlanResult, SolveStatus
 from .verify import DEFAULT_SAMPLES, dense_margins, verify, VERIFY_RTOL
 
 _log = logging.getLogger(__name__)
+
+#: Fractions of a crossing round's step tried, largest first, before reverting to its start.
+BACKTRACK_STEPS = (0.5, 0.25, 0.125)
 
 
 @dataclass(frozen=True)
@@ -64,9 +71,27 @@ class SolverOptions:
     max_rounds : working-set / refinement rounds before giving up.
     max_iterations : SLSQP iterations per round.
     warm_start_degrees : degrees solved first, in order, when a UAV's degree is higher (empty: off).
+        (6, 10): n = 20 straight from the n = 10 plan took 202 iterations, through n = 16
+        as well 318 (bench/bench_solver.py, with the stall rule below).
     precondition : use the starting-curvature change of variables.
-    precondition_eps : the regularisation in M^T (J^T J + eps I) M = I (larger: fewer
+    precondition_eps : the regularisation in M^T (c J^T J + eps I) M = I (larger: fewer
         iterations, T up to 0.3 % worse, measured).
+    precondition_scale : c in that formula. The rows' Gauss-Newton curvature J^T J is far
+        larger than the curvature of the Lagrangian SLSQP's quasi-Newton matrix stands for
+        (the active rows' multipliers are small), so c = 1 made its first steps short:
+        0.03 measured 6 instead of 12 iterations on case 1, 13 instead of 40 on the
+        10-UAV circle, 74 instead of 132 at n = 10.
+    backtrack_steps : after a round that crossed unseen rows by more than 10 % of a limit,
+        the next round starts at the largest of these fractions of that round's step whose
+        crossing is below 10 % (else at the round's start).
+    stall_window, stall_time_s : an SLSQP run stops once T has fallen by less than
+        ``stall_time_s`` over the last ``stall_window`` iterates that (nearly) satisfy the
+        working set (0: off). At degrees 16-20 SLSQP creeps along the speed limits with a
+        fraction of a millisecond of T per iteration for hundreds of iterations; the rule
+        cuts that tail (n = 20: T 191.65 s instead of 191.56 s, 202 instead of 976
+        iterations). Every plan is still verified; a stalled run's message says so.
+    stall_feasibility : iterates whose working-set rows miss their margin by more than this
+        (scaled units) do not count for the stall rule (SLSQP is still repairing them).
     verify_samples : dense grid of the final check, per UAV.
     """
 
@@ -82,9 +107,14 @@ class SolverOptions:
     separation_nodes: int = 200
     max_rounds: int = 12
     max_iterations: int = 400
-    warm_start_degrees: tuple = (6, 10, 16)
+    warm_start_degrees: tuple = (6, 10)
     precondition: bool = True
     precondition_eps: float = 1e-3
+    precondition_scale: float = 0.03
+    backtrack_steps: tuple = BACKTRACK_STEPS
+    stall_window: int = 10
+    stall_time_s: float = 0.01
+    stall_feasibility: float = 1e-3
     verify_samples: int = DEFAULT_SAMPLES
 
     def __post_init__(self):
@@ -96,15 +126,19 @@ class SolverOptions:
                                         "each must be 'offset' or 'paper'")
         for name in ("ftol", "time_tol_s", "row_margin", "separation_margin", "active_threshold",
                      "separation_threshold",
-                     "precondition_eps"):
+                     "precondition_eps", "precondition_scale", "stall_time_s", "stall_feasibility"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(name, v, "must be a finite number > 0")
-        for name, low in (("separation_nodes", 2), ("fallback_degree_step", 0), ("max_rounds", 1), ("max_iterations", 1),
-                          ("verify_samples", 100)):
+        for name, low in (("separation_nodes", 2), ("fallback_degree_step", 0), ("max_rounds", 1),
+                          ("max_iterations", 1), ("stall_window", 0), ("verify_samples", 100)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise InvalidInputError(name, v, f"must be an integer >= {low}")
+        steps = self.backtrack_steps
+        if not isinstance(steps, tuple) or not all(
+                isinstance(t, (int, float)) and not isinstance(t, bool) and 0 < t < 1 for t in steps):
+            raise InvalidInputError("backtrack_steps", steps, "must be a tuple of fractions in (0, 1)")
 
 
 #: A round that crosses an unseen row by more than this (scaled units: 10 % of a limit,
@@ -158,7 +192,7 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
     n = nlp.n_vars
     if opts.precondition and sel.size:
         J0 = nlp.jacobian(x_start, sel)
-        H = J0.T @ J0 + opts.precondition_eps * np.eye(n)
+        H = opts.precondition_scale * (J0.T @ J0) + opts.precondition_eps * np.eye(n)
         L = scipy.linalg.cholesky(H, lower=True)
         M = scipy.linalg.solve_triangular(L, np.eye(n), lower=True).T  # M = L^-T
     else:
@@ -189,10 +223,48 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
         J = nlp.jacobian(x_of(z), sel) @ M
         return np.vstack((J, M[0:1]))
 
+    history = []  # T of the iterates whose working-set rows hold, s
+    stalled = []
+
+    def callback(zk):
+        # Stop once T has improved by less than stall_time_s over the last stall_window
+        # iterates that satisfy the working set: the tail of a slow creep along the limits.
+        x = x_of(zk)
+        if np.min(nlp.rows(x, sel) - margins) < -opts.stall_feasibility:
+            return
+        history.append(nlp.T_of(x))
+        w = opts.stall_window
+        if len(history) > w and history[-w - 1] - history[-1] < opts.stall_time_s:
+            stalled.append(zk.copy())
+            raise StopIteration
+
     res = minimize(fun, np.zeros(n), jac=lambda z: grad, method="SLSQP",
                    constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                   callback=callback if opts.stall_window else None,
                    options={"ftol": opts.ftol, "maxiter": opts.max_iterations})
+    if stalled:
+        res.x = stalled[0]
+        res.status, res.success, res.message = 0, True, f"T stalled, improved by < {opts.stall_time_s:g} s " \
+            f"over {opts.stall_window} iterations"
+        res.stalled = True
     return x_of(res.x), res
+
+
+def _backtrack(nlp: CooperativeNlp, x_prev: np.ndarray, x_end: np.ndarray, opts: SolverOptions) -> np.ndarray:
+    """The start of the next round after a round from ``x_prev`` ended at ``x_end`` far
+    across rows it did not see: the point ``x_prev + t (x_end - x_prev)`` with the largest
+    ``t`` of ``BACKTRACK_STEPS`` whose every row is finite and crossed by at most
+    ``REVERT_VIOLATION``, else ``x_prev``. A long round at a high degree makes most of its
+    progress in directions the crossed rows do not limit: reverting all of it threw away
+    hundreds of iterations (bench/bench_solver.py, n = 16 and 20).
+    """
+    keep = ~nlp.constant_rows
+    for t in opts.backtrack_steps:
+        x_t = x_prev + t * (x_end - x_prev)
+        rows = nlp.all_rows(x_t)[keep]
+        if np.all(np.isfinite(rows)) and rows.min() >= -REVERT_VIOLATION:
+            return x_t
+    return x_prev
 
 
 def _refine_grids(problem, nlp, x, opts):
@@ -260,7 +332,7 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
                 else np.flatnonzero(violated & ~nlp.constant_rows)
             selected = np.union1d(selected, grow)
             if not finite or rows[~nlp.constant_rows].min() < -REVERT_VIOLATION:
-                x = x_prev
+                x = _backtrack(nlp, x_prev, x, opts)
             continue
         grids, report = _refine_grids(problem, nlp, x, opts)
         if grids is None:
@@ -398,6 +470,8 @@ def solve(problem: Problem, *, budget_s: float | None = None,
     if stats.get("restarts"):
         how = f" (attempt {k + 1}: start {method!r}, degrees {[max(u.degree) for u in attempt_problem.uavs]})"
     if ok and last is not None and last.success:
+        if getattr(last, "stalled", False):
+            how += f" (SLSQP stopped: {last.message})"
         status, message = SolveStatus.CONVERGED, f"converged and verified: T = {T:.3f} s{how}"
     elif ok:
         # A verified plan whose last SLSQP run stopped short of its optimality test:

@@ -75,10 +75,17 @@ def test_not_a_problem_is_invalid_input():
     assert r.status is SolveStatus.INVALID_INPUT and "problem" in r.message
 
 
-def test_unflyable_climb_is_infeasible_with_a_reason():
-    # 8 km of climb over 1 km of ground at gamma_max = 30 deg needs a helix of many turns,
-    # which a degree-6 curve cannot draw. (2 km it can: one loop, T = 261 s.)
-    uav = UavSpec("steep", BoundaryState((0, 0, 1000), 25.0, 0.0, 0.0), BoundaryState((1000, 0, 9000), 25.0, 0.0, 0.0))
+def test_unflyable_mission_is_infeasible_with_a_reason():
+    # No curve of any degree flies this: with F_Tmax = 0.5 N below the zero-lift drag at
+    # v_min (1/2 rho v_min^2 S C_D0 = 0.84 N), the energy rate (F_T cos(alpha) - D) v is
+    # negative everywhere, so the UAV cannot end at its start altitude and speed.
+    # (An 8 km climb over 1 km of ground, used here before, is flyable: one wide loop,
+    # T = 1135 s, verified at 200 001 samples; the solver found it once it got faster.)
+    vehicle = Vehicle(thrust_max_n=0.5)
+    drag_floor = 0.5 * vehicle.air_density * vehicle.v_min_mps**2 * vehicle.wing_area_m2 * vehicle.cd0
+    assert vehicle.thrust_max_n < drag_floor
+    uav = UavSpec("weak", BoundaryState((0, 0, 1000), 25.0, 0.0, 0.0), BoundaryState((4000, 0, 1000), 25.0, 0.0, 0.0),
+                  vehicle=vehicle)
     r = solve(Problem((uav,)), options=SolverOptions(max_rounds=4))
     assert r.status is SolveStatus.INFEASIBLE and not r.success
     assert "violated" in r.message
@@ -131,7 +138,9 @@ def test_nlp_pack_and_unpack_round_trip(case1_problem, case1_result):
         np.testing.assert_allclose(a, b, atol=1e-9)
 
 
-@pytest.mark.parametrize("bad", [dict(initial_guess="magic"), dict(ftol=0.0), dict(max_rounds=0)])
+@pytest.mark.parametrize("bad", [dict(initial_guess="magic"), dict(ftol=0.0), dict(max_rounds=0),
+                                 dict(precondition_scale=0.0), dict(stall_window=-1), dict(stall_time_s=math.inf),
+                                 dict(backtrack_steps=(0.5, 1.0))])
 def test_bad_solver_options_name_the_field(bad):
     name = next(iter(bad))
     with pytest.raises(InvalidInputError, match=name):
@@ -143,3 +152,33 @@ def test_vehicle_validation_names_field_and_value():
         Vehicle(mass_kg=-1)
     with pytest.raises(InvalidInputError, match="v_max_mps"):
         Vehicle(v_min_mps=30, v_max_mps=20)
+
+
+def test_backtrack_keeps_part_of_a_step_that_crossed_far(case1_problem, case1_result):
+    from bcbs_ros.core import solver as S
+    nlp = CooperativeNlp(case1_problem, bernstein.lgl_nodes(100), np.linspace(0.0, 1.0, 200), T_ref=200.0)
+    keep = ~nlp.constant_rows
+    x_prev = nlp.pack(case1_result.T_s, case1_result.control_points)
+    assert nlp.all_rows(x_prev)[keep].min() >= -1e-6  # a verified plan: on the right side
+    # The same curves 10 % faster: v^2 grows by 1/0.81, the speed rows are crossed by 23 %.
+    x_end = x_prev.copy()
+    x_end[0] *= 0.9
+    assert nlp.all_rows(x_end)[keep].min() < -S.REVERT_VIOLATION
+    x = S._backtrack(nlp, x_prev, x_end, SolverOptions())
+    t = (x[0] - x_prev[0]) / (x_end[0] - x_prev[0])
+    assert any(t == pytest.approx(step) for step in S.BACKTRACK_STEPS)
+    np.testing.assert_allclose(x, x_prev + t * (x_end - x_prev), rtol=0, atol=1e-12)
+    assert nlp.all_rows(x)[keep].min() >= -S.REVERT_VIOLATION
+    # With no fraction allowed it falls back to the start of the round.
+    np.testing.assert_array_equal(S._backtrack(nlp, x_prev, x_end, SolverOptions(backtrack_steps=())), x_prev)
+
+
+def test_a_stalled_run_is_stopped_said_and_still_verified():
+    p = make_case1(degree=10)
+    full = solve(p, options=SolverOptions(stall_window=0))
+    # A coarse rule (T down by < 50 ms over 5 iterates) stops the n = 10 stage early.
+    r = solve(p, options=SolverOptions(stall_window=5, stall_time_s=0.05))
+    assert full.success and r.success, (full.message, r.message)
+    assert "stalled" in r.message and "stalled" not in full.message
+    assert verify(p, r.T_s, r.control_points).ok
+    assert r.iterations < full.iterations
