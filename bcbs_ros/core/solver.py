@@ -76,20 +76,28 @@ class SolverOptions:
     precondition : use the starting-curvature change of variables.
     precondition_eps : the regularisation in M^T (c J^T J + eps I) M = I (larger: fewer
         iterations, T up to 0.3 % worse, measured).
-    precondition_scale : c in that formula. The rows' Gauss-Newton curvature J^T J is far
-        larger than the curvature of the Lagrangian SLSQP's quasi-Newton matrix stands for
-        (the active rows' multipliers are small), so c = 1 made its first steps short:
-        0.03 measured 6 instead of 12 iterations on case 1, 13 instead of 40 on the
-        10-UAV circle, 74 instead of 132 at n = 10.
+    precondition_scale : c in that formula. SLSQP's quasi-Newton matrix stands for the
+        Hessian of the Lagrangian, whose largest eigenvalue measured about 3 on case 1 and
+        n = 10 (finite differences, multipliers from NNLS) against 470-1 140 for J^T J of
+        the same working sets; with c = 1 its first steps were short. 0.03 measured 6
+        instead of 12 iterations on case 1, 13 instead of 40 on the 10-UAV circle, 80
+        instead of 132 at n = 10 (same T to 5 ms). A finite-difference Lagrangian Hessian in
+        its place (tried at n = 16, once per round and at every iteration) still crept
+        along the speed limits, at the cost of n_vars Jacobians per use.
     backtrack_steps : after a round that crossed unseen rows by more than 10 % of a limit,
         the next round starts at the largest of these fractions of that round's step whose
-        crossing is below 10 % (else at the round's start).
+        crossing is below 10 % (else at the round's start). Reverting all the way threw
+        away long rounds at high degree: 710 -> 533 iterations at n = 16, 1388 -> 976 at
+        n = 20 (same T to 7 ms).
     stall_window, stall_time_s : an SLSQP run stops once T has fallen by less than
         ``stall_time_s`` over the last ``stall_window`` iterates that (nearly) satisfy the
         working set (0: off). At degrees 16-20 SLSQP creeps along the speed limits with a
         fraction of a millisecond of T per iteration for hundreds of iterations; the rule
-        cuts that tail (n = 20: T 191.65 s instead of 191.56 s, 202 instead of 976
-        iterations). Every plan is still verified; a stalled run's message says so.
+        cuts that tail: n = 16 217 instead of 428 iterations, T 191.865 s instead of
+        191.821 s; n = 20 (through 16) 318 instead of 974, T 191.652 s instead of 191.559 s.
+        Case 1 and the circles never stall; n = 10 74 instead of 80 iterations, same T to
+        1 ms. Every plan is still verified; the result's message says when the last SLSQP
+        run stopped on a stall.
     stall_feasibility : iterates whose working-set rows miss their margin by more than this
         (scaled units) do not count for the stall rule (SLSQP is still repairing them).
     verify_samples : dense grid of the final check, per UAV.
