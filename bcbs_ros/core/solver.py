@@ -37,7 +37,7 @@ from .guess import initial_guess
 from .nlp import CooperativeNlp, Selection
 from .problem import Problem
 from .result import PlanResult, SolveStatus
-from .verify import DEFAULT_SAMPLES, dense_margins, verify, VERIFY_RTOL
+from .verify import DEFAULT_SAMPLES, verify, verify_with_margins, VERIFY_RTOL
 
 _log = logging.getLogger(__name__)
 
@@ -280,11 +280,10 @@ def _refine_grids(problem, nlp, x, opts):
     found a violation, or None when the plan verifies. Also returns the report."""
     T = nlp.T_of(x)
     cps = nlp.control_points(x)
-    report = verify(problem, T, cps, samples=opts.verify_samples)
+    report, (tau, margins, _, scales) = verify_with_margins(problem, T, cps, samples=opts.verify_samples)
     if report.ok:
         return None, report
     path_tau, sep_tau = nlp.path_tau, nlp.sep_tau
-    tau, margins, _, scales = dense_margins(problem, T, cps, opts.verify_samples)
     bad = np.any(margins < -VERIFY_RTOL * scales[:, None, :] * 0.5, axis=2)  # (N, samples)
     new_path = tau[np.any(bad, axis=0)]
     if new_path.size:

@@ -197,12 +197,25 @@ def verify(problem: Problem, T: float, control_points, *, samples: int = DEFAULT
     VerificationReport; ``ok`` only if every margin >= -VERIFY_RTOL * scale and the
     separation is certified.
     """
+    return verify_with_margins(problem, T, control_points, samples=samples)[0]
+
+
+def verify_with_margins(problem: Problem, T: float, control_points, *, samples: int = DEFAULT_SAMPLES):
+    """:func:`verify`, and the dense margins it judged.
+
+    Returns
+    -------
+    (VerificationReport, (tau, margins, limits, scales)) with the second part as
+    :func:`dense_margins` returns it, so a caller that refines on the violations need not
+    invert every curve again.
+    """
     if not (isinstance(T, (int, float, np.floating)) and math.isfinite(T) and T > 0):
         raise InvalidInputError("T", T, "must be a finite number of seconds > 0")
     if len(control_points) != len(problem.uavs):
         raise InvalidInputError("control_points", len(control_points),
                                 f"need one (n+1, 3) array per UAV ({len(problem.uavs)})")
-    tau, margins, limits, scales = dense_margins(problem, T, control_points, samples)
+    dense = dense_margins(problem, T, control_points, samples)
+    tau, margins, limits, scales = dense
     ok = True
     checks = []
     ids = problem.ids
@@ -222,4 +235,5 @@ def verify(problem: Problem, T: float, control_points, *, samples: int = DEFAULT
             ok = False
     cert = certify_separation(control_points, T, problem.separation_m, ids)
     ok = ok and cert.certified
-    return VerificationReport(ok=ok, samples_per_uav=int(samples), constraints=tuple(checks), separation=cert)
+    report = VerificationReport(ok=ok, samples_per_uav=int(samples), constraints=tuple(checks), separation=cert)
+    return report, dense

@@ -91,3 +91,18 @@ def test_flying_the_same_curves_faster_breaks_the_speed_limit(case1_problem, cas
     speed = next(c for c in report.constraints if c.name == "speed_max")
     assert speed.margin < -1.0 and speed.unit == "m/s"
     assert report.max_violation["speed_max"] == pytest.approx(-speed.margin)
+
+
+def test_verify_with_margins_is_verify_plus_the_margins_it_judged(case1_problem, case1_result):
+    from bcbs_ros.core.verify import dense_margins, verify_with_margins
+    r = case1_result
+    # A plan 1 % too fast fails its speed limit: the margins must show where.
+    for T in (r.T_s, 0.99 * r.T_s):
+        report, (tau, margins, limits, scales) = verify_with_margins(case1_problem, T, r.control_points)
+        assert report == verify(case1_problem, T, r.control_points)
+        ref = dense_margins(case1_problem, T, r.control_points)
+        for got, want in zip((tau, margins, limits, scales), ref):
+            np.testing.assert_array_equal(got, want)
+        worst = {c.name: c.margin for c in report.constraints}
+        assert worst["speed_max"] == pytest.approx(margins[:, :, CONSTRAINT_NAMES.index("speed_max")].min())
+    assert not report.ok and worst["speed_max"] < 0
