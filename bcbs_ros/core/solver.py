@@ -72,7 +72,7 @@ class SolverOptions:
     max_iterations : SLSQP iterations per round.
     warm_start_degrees : degrees solved first, in order, when a UAV's degree is higher (empty: off).
         (6, 10): n = 20 straight from the n = 10 plan took 202 iterations, through n = 16
-        as well 318 (bench/bench_solver.py, with the stall rule below).
+        as well 302, same T to 1 ms (with the stall rule below).
     precondition : use the starting-curvature change of variables.
     precondition_eps : the regularisation in M^T (c J^T J + eps I) M = I (larger: fewer
         iterations, T up to 0.3 % worse, measured).
@@ -93,10 +93,9 @@ class SolverOptions:
         ``stall_time_s`` over the last ``stall_window`` iterates that (nearly) satisfy the
         working set (0: off). At degrees 16-20 SLSQP creeps along the speed limits with a
         fraction of a millisecond of T per iteration for hundreds of iterations; the rule
-        cuts that tail: n = 16 217 instead of 428 iterations, T 191.865 s instead of
-        191.821 s; n = 20 (through 16) 318 instead of 974, T 191.652 s instead of 191.559 s.
-        Case 1 and the circles never stall; n = 10 74 instead of 80 iterations, same T to
-        1 ms. Every plan is still verified; the result's message says when the last SLSQP
+        cuts that tail: n = 16 206 instead of 428 iterations, T 191.866 s instead of
+        191.821 s; n = 20 202 instead of 652, T 191.654 s instead of 191.568 s. Case 1
+        and the circles never stall; n = 10 74 instead of 80 iterations, same T to 1 ms. Every plan is still verified; the result's message says when the last SLSQP
         run stopped on a stall.
     stall_feasibility : iterates whose working-set rows miss their margin by more than this
         (scaled units) do not count for the stall rule (SLSQP is still repairing them).
@@ -284,11 +283,16 @@ def _refine_grids(problem, nlp, x, opts):
     if report.ok:
         return None, report
     path_tau, sep_tau = nlp.path_tau, nlp.sep_tau
-    bad = np.any(margins < -VERIFY_RTOL * scales[:, None, :] * 0.5, axis=2)  # (N, samples)
-    new_path = tau[np.any(bad, axis=0)]
+    violated = margins < -VERIFY_RTOL * scales[:, None, :] * 0.5  # (N, samples, constraints)
+    new_path = tau[np.any(violated, axis=(0, 2))]
     if new_path.size:
         # Only the worst few per stretch: neighbours of a dense violation are redundant.
         new_path = new_path[:: max(1, new_path.size // 20)]
+        # And the deepest point of every violated stretch, which a subsample can miss
+        # (n = 16: one refinement round fewer).
+        padded = np.pad(margins, ((0, 0), (1, 1), (0, 0)), mode="edge")
+        deepest = (margins <= padded[:, :-2]) & (margins <= padded[:, 2:]) & violated
+        new_path = np.union1d(new_path, tau[np.any(deepest, axis=(0, 2))])
     new_sep = []
     if not report.separation.certified:
         new_sep.append(report.separation.t_s / T)
