@@ -95,8 +95,9 @@ class SolverOptions:
         fraction of a millisecond of T per iteration for hundreds of iterations; the rule
         cuts that tail: n = 16 206 instead of 428 iterations, T 191.866 s instead of
         191.821 s; n = 20 202 instead of 652, T 191.654 s instead of 191.568 s. Case 1
-        and the circles never stall; n = 10 74 instead of 80 iterations, same T to 1 ms. Every plan is still verified; the result's message says when the last SLSQP
-        run stopped on a stall.
+        and the circles never stall; n = 10 74 instead of 80 iterations, same T to 1 ms.
+        Every plan is still verified; the result's message says when the last SLSQP run
+        stopped on a stall.
     stall_feasibility : iterates whose working-set rows miss their margin by more than this
         (scaled units) do not count for the stall rule (SLSQP is still repairing them).
     verify_samples : dense grid of the final check, per UAV.
@@ -230,12 +231,12 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
         J = nlp.jacobian(x_of(z), sel) @ M
         return np.vstack((J, M[0:1]))
 
-    history = []  # T of the iterates whose working-set rows hold, s
+    history = []  # T of the iterates that (nearly) satisfy the working set, s
     stalled = []
 
     def callback(zk):
         # Stop once T has improved by less than stall_time_s over the last stall_window
-        # iterates that satisfy the working set: the tail of a slow creep along the limits.
+        # such iterates: the tail of a slow creep along the limits.
         x = x_of(zk)
         if np.min(nlp.rows(x, sel) - margins) < -opts.stall_feasibility:
             return
@@ -260,7 +261,7 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
 def _backtrack(nlp: CooperativeNlp, x_prev: np.ndarray, x_end: np.ndarray, opts: SolverOptions) -> np.ndarray:
     """The start of the next round after a round from ``x_prev`` ended at ``x_end`` far
     across rows it did not see: the point ``x_prev + t (x_end - x_prev)`` with the largest
-    ``t`` of ``BACKTRACK_STEPS`` whose every row is finite and crossed by at most
+    ``t`` of ``opts.backtrack_steps`` whose every row is finite and crossed by at most
     ``REVERT_VIOLATION``, else ``x_prev``. A long round at a high degree makes most of its
     progress in directions the crossed rows do not limit: reverting all of it threw away
     hundreds of iterations (bench/bench_solver.py, n = 16 and 20).
