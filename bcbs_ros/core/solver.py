@@ -376,13 +376,51 @@ def _failure_message(report, last):
     return "; ".join(parts) or "no feasible plan found"
 
 
-def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, stats: dict):
+def _check_warm_start(problem: Problem, warm_start):
+    """``warm_start`` as (T s, [per UAV (n+1, 3) array or None]); raises InvalidInputError."""
+    try:
+        T, rows = warm_start
+        T = float(T)
+    except (TypeError, ValueError):
+        raise InvalidInputError("warm_start", warm_start, "must be (T_s, [control points per UAV or None])") from None
+    if not math.isfinite(T) or T <= 0.0:
+        raise InvalidInputError("warm_start T_s", T, "must be finite and > 0 s")
+    rows = list(rows)
+    if len(rows) != len(problem.uavs):
+        raise InvalidInputError("warm_start control points", len(rows), f"need one entry per UAV "
+                                                                         f"({len(problem.uavs)})")
+    out = []
+    for u, P in zip(problem.uavs, rows):
+        if P is None:
+            out.append(None)
+            continue
+        P = np.asarray(P, dtype=float)
+        n = max(u.degree)
+        if u.degree != (n, n, n) or P.shape != (n + 1, 3) or not np.all(np.isfinite(P)):
+            raise InvalidInputError(f"warm_start control points of {u.id}", P.shape,
+                                    f"must be finite, shape ({n + 1}, 3), for a UAV of one degree on every axis "
+                                    f"(its degrees: {u.degree})")
+        out.append(P)
+    if all(P is None for P in out):
+        return None
+    return T, out
+
+
+def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, stats: dict, warm=None):
     """One full solve from the start ``method``: the degree chain, then the target degree.
+    With ``warm`` (checked by :func:`_check_warm_start`): its T and curves, the others
+    from ``method``, at the target degree at once (a warm curve is already there).
 
     Returns (nlp, x, last SLSQP result, iterations, report).
     """
     iterations = 0
     T0, cps0 = initial_guess(problem, method=method)
+    if warm is not None:
+        T0 = warm[0]
+        cps0 = [list(cps0[k]) if P is None else [P[:, 0], P[:, 1], P[:, 2]] for k, P in enumerate(warm[1])]
+        stats["warm_start"] = [P is not None for P in warm[1]]
+        nlp, x, last, it, report, _ = _solve_fixed_degree(problem, cps0, T0, opts, clock, stats)
+        return nlp, x, last, it, report
     top = max(max(u.degree) for u in problem.uavs)
     chain = [d for d in opts.warm_start_degrees if d < top]
     warm_its = []
@@ -410,7 +448,7 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
 
 
 def solve(problem: Problem, *, budget_s: float | None = None,
-          options: SolverOptions | None = None) -> PlanResult:
+          options: SolverOptions | None = None, warm_start=None) -> PlanResult:
     """Minimum-time cooperative trajectories for ``problem``, verified.
 
     Parameters
@@ -419,6 +457,12 @@ def solve(problem: Problem, *, budget_s: float | None = None,
     budget_s : wall-time budget, s (None: unlimited). When it runs out the result has
         status BUDGET_EXCEEDED and is never a success.
     options : SolverOptions (defaults measured best).
+    warm_start : optional ``(T_s, rows)``: a starting T (s) and, per UAV, its starting
+        control points, ndarray (n+1, 3) at the UAV's degree, or None for the usual start.
+        A replan whose goals did not change starts well from the rest of the plan in
+        force (:func:`bcbs_ros.core.bernstein.subdivide` at the new epoch, T the time
+        left): the first attempt then skips the degree chain; the fallbacks start as
+        usual. Only the start changes: the result is verified like any other.
 
     Returns
     -------
@@ -431,6 +475,7 @@ def solve(problem: Problem, *, budget_s: float | None = None,
         if not isinstance(problem, Problem):
             raise InvalidInputError("problem", type(problem).__name__, "must be a Problem")
         budget_s = _check_budget(budget_s)
+        warm = None if warm_start is None else _check_warm_start(problem, warm_start)
     except InvalidInputError as exc:
         return PlanResult(SolveStatus.INVALID_INPUT, str(exc), ids, math.nan, (), 0, 0.0)
     clock = _Clock(budget_s)
@@ -447,7 +492,8 @@ def solve(problem: Problem, *, budget_s: float | None = None,
     try:
         first_failure = None
         for k, (method, attempt_problem) in enumerate(attempts):
-            nlp, x, last, it, report = _attempt(attempt_problem, method, opts, clock, stats)
+            nlp, x, last, it, report = _attempt(attempt_problem, method, opts, clock, stats,
+                                                warm if k == 0 else None)
             iterations += it
             if report is not None and report.ok:
                 break

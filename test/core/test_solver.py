@@ -9,6 +9,7 @@ from bcbs_ros.core import BoundaryState, Problem, SolveStatus, UavSpec, Vehicle,
 from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.nlp import CooperativeNlp, Selection
 from bcbs_ros.core.solver import SolverOptions, solve
+from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.core.verify import verify
 
 from core_cases import make_case1
@@ -182,3 +183,41 @@ def test_a_stalled_run_is_stopped_said_and_still_verified():
     assert "stalled" in r.message and "stalled" not in full.message
     assert verify(p, r.T_s, r.control_points).ok
     assert r.iterations < full.iterations
+
+
+def _replan_from(problem, result, fraction):
+    """``problem`` restarted at ``fraction`` of ``result``'s flight, same goals, and the rest
+    of each curve there (the warm start a planner has for an unchanged mission)."""
+    t = fraction * result.T_s
+    uavs, rest = [], []
+    for u, P in zip(problem.uavs, result.control_points):
+        p, v, _ = BezierTrajectory(P, result.T_s).sample(t)
+        uavs.append(replace(u, start=BoundaryState.from_position_velocity(p[0], v[0])))
+        rest.append(bernstein.subdivide(P, fraction)[1])
+    return replace(problem, uavs=tuple(uavs)), (result.T_s * (1.0 - fraction), rest)
+
+
+def test_warm_start_from_the_rest_of_the_plan_in_force_converges_faster_to_the_same_T(case1_problem, case1_result):
+    problem, result = case1_problem, case1_result
+    replan, warm = _replan_from(problem, result, 0.3)
+    cold = solve(replan)
+    hot = solve(replan, warm_start=warm)
+    assert cold.success and hot.success, (cold.message, hot.message)
+    assert hot.stats["warm_start"] == [True, True, True]
+    assert hot.T_s == pytest.approx(cold.T_s, rel=1e-3)
+    assert hot.iterations < cold.iterations, (hot.iterations, cold.iterations)
+    # Partly warm (one UAV from the usual start) is still a verified plan.
+    part = solve(replan, warm_start=(warm[0], [warm[1][0], None, warm[1][2]]))
+    assert part.success and part.stats["warm_start"] == [True, False, True]
+
+
+@pytest.mark.parametrize("warm, words", [
+    ((float("nan"), [None, None, None]), "warm_start T_s"),
+    ((100.0, [None]), "one entry per UAV"),
+    ((100.0, [np.zeros((5, 3)), None, None]), "warm_start control points of uav1"),
+    ("not a pair", "warm_start"),
+])
+def test_a_bad_warm_start_is_invalid_input_naming_it(case1_problem, warm, words):
+    problem = case1_problem
+    res = solve(problem, warm_start=warm)
+    assert res.status.value == "invalid_input" and words in res.message, res.message

@@ -326,17 +326,17 @@ def test_infeasible_request_and_exceeded_budget_keep_the_plan_in_force(launch, w
         plan_a = probe.wait_for(lambda: rec.plans, 30.0, "plan A")[-1]
         stamp_a = f"{plan_a.stamp_ns * 1e-9:.9f}"
 
-        # Infeasible: one common T cannot take uav1 100 km ahead at <= 32 m/s and uav2
-        # 1 km ahead at >= 18 m/s (it would have to burn 59 km in loops of one curve).
-        far = goals.copy()
-        for k, dist in ((0, 100_000.0), (1, 1000.0)):
-            s = problem.uavs[k].start
-            far[k] = s.position + s.velocity * delay + s.velocity / s.speed_mps * dist
-        rec.trigger(ids, far, vels)
+        # Infeasible: with the thrust limit at 0.5 N, below the zero-lift drag at v_min
+        # (0.84 N), no curve of any degree flies the mission (the energy argument of
+        # test/core/test_solver.py). (The request used here before - uav1 100 km ahead,
+        # uav2 1 km - is flyable: the faster solver found a verified 3243 s plan of loops.)
+        assert set_parameter(probe, "planner", "thrust_max_n", 0.5).successful
+        rec.trigger(ids, goals, vels)
         level, message, kv = rec.wait_answer(2, 180.0)
         assert level == ERROR and kv["event"] == "solve_failed" and kv["cause"] == "infeasible", message
         assert "infeasible" in message and "plan in force kept" in message
         assert kv["plan_stamp"] == stamp_a
+        assert set_parameter(probe, "planner", "thrust_max_n", 10.0).successful
 
         # Budget: 1 ms is less than one SLSQP round of case 1.
         assert set_parameter(probe, "planner", "solve_budget_s", 0.001).successful
