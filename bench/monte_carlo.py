@@ -26,11 +26,11 @@ import sys
 import time
 from dataclasses import replace
 
-import numpy as np
-
 from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.core.solver import solve
+
+import numpy as np  # noqa: E402  (after bcbs_ros: it sets one BLAS thread before numpy loads)
 
 
 def perturbed(problem, rng, args):

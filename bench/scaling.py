@@ -35,23 +35,23 @@ import statistics
 import sys
 import time
 
-import numpy as np
-
 from bcbs_ros.core.scenario import circle_problem, load_scenario
-from bcbs_ros.core.solver import solve
+from bcbs_ros.core.solver import SolverOptions, solve
+
+import numpy as np  # noqa: E402  (after bcbs_ros: it sets one BLAS thread before numpy loads)
 
 
-def bcbs(problem, repeats, single_above_s=30.0, budget_s=None):
+def bcbs(problem, repeats, single_above_s=30.0, budget_s=None, options=None):
     """Median wall and CPU time of ``solve`` after a warm-up; the warm-up alone when it
     took longer than ``single_above_s`` (one run of a long solve is not worth three)."""
     t0, c0 = time.perf_counter(), time.process_time()
-    res = solve(problem, budget_s=budget_s)
+    res = solve(problem, budget_s=budget_s, options=options)
     times, cpus = [time.perf_counter() - t0], [time.process_time() - c0]
     if times[0] <= single_above_s:
         times, cpus = [], []
         for _ in range(repeats):
             t0, c0 = time.perf_counter(), time.process_time()
-            res = solve(problem, budget_s=budget_s)
+            res = solve(problem, budget_s=budget_s, options=options)
             times.append(time.perf_counter() - t0)
             cpus.append(time.process_time() - c0)
     sep = res.report.separation if res.report is not None else None
@@ -81,10 +81,10 @@ def slope(ns, ts, min_n=0):
     return float(np.polyfit(np.log(ns[ok]), np.log(ts[ok]), 1)[0])
 
 
-def profile_bcbs(problem, top=8):
+def profile_bcbs(problem, top=8, options=None):
     prof = cProfile.Profile()
     prof.enable()
-    solve(problem)
+    solve(problem, options=options)
     prof.disable()
     st = pstats.Stats(prof, stream=io.StringIO())
     total = sum(v[2] for v in st.stats.values())
@@ -94,7 +94,20 @@ def profile_bcbs(problem, top=8):
         key = func if where == "~" else where  # C built-ins (SLSQP's Fortran) by name
         by_module[key] = by_module.get(key, 0.0) + tt
     rows = sorted(by_module.items(), key=lambda kv: -kv[1])[:top]
-    return total, [(name, tt, 100.0 * tt / total) for name, tt in rows]
+    # Stages by cumulative time (they nest: SLSQP's QP calls neither rows nor Jacobian).
+    stage_of = {("nlp.py", "rows"): "working-set rows", ("nlp.py", "jacobian"): "working-set Jacobian",
+                ("nlp.py", "all_rows"): "all rows (re-check after a round)",
+                ("solver.py", "_working_set"): "working-set selection",
+                ("verify.py", "verify"): "verification (dense check + certificate)",
+                ("guess.py", "initial_guess"): "start",
+                ("~", "<built-in method scipy.optimize._slsqplib.slsqp>"): "SLSQP's own QP (Fortran)"}
+    stages = {}
+    for (fname, _line, func), (_cc, _nc, _tt, ct, _) in st.stats.items():
+        key = stage_of.get((fname.rsplit("/", 1)[-1], func))
+        if key:
+            stages[key] = stages.get(key, 0.0) + ct
+    return total, [(name, tt, 100.0 * tt / total) for name, tt in rows], \
+        [(name, ct, 100.0 * ct / total) for name, ct in sorted(stages.items(), key=lambda kv: -kv[1])]
 
 
 def _ok(entry):
@@ -110,16 +123,30 @@ def main(argv=None):
     ap.add_argument("--single-run-above-s", type=float, default=30.0,
                     help="a BCBS solve whose warm-up took longer is timed by that run alone")
     ap.add_argument("--bcbs-budget-s", type=float, default=None, help="wall-time cap of one BCBS solve")
+    ap.add_argument("--alt-options", type=json.loads, default=None,
+                    help='second BCBS variant on the N sweep: SolverOptions fields as JSON, '
+                         'e.g. \'{"separation_threshold": 3.0}\'')
     ap.add_argument("--baseline-max-n", type=int, default=24)
     ap.add_argument("--baseline-max-wall-s", type=float, default=600.0,
                     help="IPOPT wall-time cap (max_wall_time) of one baseline solve")
     ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--baseline-json", help="take the baseline rows (N and K sweeps) from this saved --json "
+                                            "output instead of solving them again")
     ap.add_argument("--profile-n", nargs="*", type=int, default=[3, 10],
                     help="N of the circle solves profiled with cProfile (none: no profile)")
     ap.add_argument("--plot")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
-    out = {"n": {}, "degree": {}, "nodes": {}, "baseline_max_wall_s": args.baseline_max_wall_s}
+    out = {"n": {}, "degree": {}, "nodes": {}, "baseline_max_wall_s": args.baseline_max_wall_s,
+           "alt_options": args.alt_options}
+    alt = SolverOptions(**args.alt_options) if args.alt_options else None
+    saved = None
+    if args.baseline_json:
+        with open(args.baseline_json, encoding="utf-8") as fh:
+            saved = json.load(fh)
+        out["baseline_from"] = args.baseline_json
+        out["baseline_max_wall_s"] = saved.get("baseline_max_wall_s")
+    alt_name = ", ".join(f"{k} = {v}" for k, v in (args.alt_options or {}).items())
 
     def dump():
         if args.json:
@@ -128,7 +155,8 @@ def main(argv=None):
 
     print("\n### Against the number of UAVs (circle, R = 3 km, E_d = 300 m)\n")
     print(f"Times: wall (CPU), s; BCBS median of the runs shown. Baseline IPOPT capped at "
-          f"{args.baseline_max_wall_s:g} s wall.\n")
+          f"{out['baseline_max_wall_s']:g} s wall"
+          + (f" (baseline rows from {args.baseline_json})" if saved is not None else "") + ".\n")
     print("| N | BCBS T (s) | BCBS time (s), runs | BCBS iterations | largest working set (rows) "
           "| certificate (lower bound m) "
           "| GPM T (s) | GPM IPOPT time (s) | GPM iterations | GPM variables / constraints / Jacobian nnz "
@@ -138,11 +166,19 @@ def main(argv=None):
         print(f"[N = {n}] BCBS ...", file=sys.stderr, flush=True)
         problem = circle_problem(n)
         b, res = bcbs(problem, args.repeats, args.single_run_above_s, args.bcbs_budget_s)
+        a = None
+        if alt is not None:
+            print(f"[N = {n}] BCBS, {alt_name} ...", file=sys.stderr, flush=True)
+            a, res_a = bcbs(problem, args.repeats, args.single_run_above_s, args.bcbs_budget_s, alt)
+            if not res.success and res_a.success:
+                res = res_a
         g = None
-        if not args.no_baseline and n <= args.baseline_max_n:
+        if saved is not None:
+            g = saved["n"].get(str(n), {}).get("gpm")
+        elif not args.no_baseline and n <= args.baseline_max_n:
             print(f"[N = {n}] baseline ...", file=sys.stderr, flush=True)
             g = baseline(problem, res if res.success else "straight_line", 50, args.baseline_max_wall_s)
-        out["n"][n] = {"bcbs": b, "gpm": g}
+        out["n"][n] = {"bcbs": b, "bcbs_alt": a, "gpm": g}
         dump()
         gtxt = (f"{g['T_s']:.3f} ({g['status']}, seed {g['seed']}) | {g['solve_time_s']:.2f} ({g['cpu_s']:.2f}) "
                 f"| {g['iterations']} | {g['variables']} / {g['constraints']} / {g['jac_nnz']} "
@@ -152,9 +188,24 @@ def main(argv=None):
         print(f"| {n} | {b['T_s']:.3f} ({b['status']}) | {b['time_s']:.3f} ({b['cpu_s']:.3f}), {b['runs']} "
               f"| {b['iterations']} | {b['max_working_set_rows']} | {b['certificate']} ({sep_txt}) | {gtxt} |",
               flush=True)
-        if not b["success"]:
-            print(f"  BCBS N = {n}: {b['message']}", flush=True)
+        for label, e in (("default options", b), (alt_name, a)):
+            if e is not None and not e["success"]:
+                print(f"  BCBS N = {n}, {label}: {e['status']}: {e['message']}", flush=True)
     ns = list(out["n"])
+    if alt is not None:
+        print(f"\n### BCBS with {alt_name} (everything else default)\n")
+        print("| N | T (s) | time (s), runs | iterations | largest working set (rows) | rounds "
+              "| certificate (lower bound m) |")
+        print("|---|---|---|---|---|---|---|")
+        for n in ns:
+            a = out["n"][n]["bcbs_alt"]
+            sep_txt = "-" if a["min_sep_lower_m"] is None else f"{a['min_sep_lower_m']:.2f}"
+            print(f"| {n} | {a['T_s']:.3f} ({a['status']}) | {a['time_s']:.3f} ({a['cpu_s']:.3f}), {a['runs']} "
+                  f"| {a['iterations']} | {a['max_working_set_rows']} | {a['stats'].get('rounds')} "
+                  f"| {a['certificate']} ({sep_txt}) |")
+        at = [out["n"][n]["bcbs_alt"]["cpu_s"] if out["n"][n]["bcbs_alt"]["success"] else np.nan for n in ns]
+        out["growth_alt"] = {"bcbs": slope(ns, at), "bcbs_n6": slope(ns, at, 6)}
+        print(f"\nGrowth (CPU), {alt_name}: BCBS ~ N^{slope(ns, at):.2f} (N >= 6: N^{slope(ns, at, 6):.2f}).")
     bt = [out["n"][n]["bcbs"]["cpu_s"] if out["n"][n]["bcbs"]["success"] else np.nan for n in ns]
     gt = [out["n"][n]["gpm"]["cpu_s"] if _ok(out["n"][n]["gpm"]) else np.nan for n in ns]
     print(f"\nGrowth (CPU time, log-log least squares over the successful runs): "
@@ -179,10 +230,15 @@ def main(argv=None):
         print("\n### Case 1 against the number of LG roots (baseline, seeded with BCBS n = 6)\n")
         print("| K | T (s) | IPOPT time (s) | setup (s) | iterations | eval / internal (s) | dense min sep (m) |")
         print("|---|---|---|---|---|---|---|")
-        seed = solve(base)
+        seed = solve(base) if saved is None else None
         for K in args.nodes:
-            print(f"[K = {K}] baseline ...", file=sys.stderr, flush=True)
-            g = baseline(base, seed, K, args.baseline_max_wall_s)
+            if saved is not None:
+                g = saved["nodes"].get(str(K))
+                if g is None:
+                    continue
+            else:
+                print(f"[K = {K}] baseline ...", file=sys.stderr, flush=True)
+                g = baseline(base, seed, K, args.baseline_max_wall_s)
             out["nodes"][K] = g
             print(f"| {K} | {g['T_s']:.3f} ({g['status']}) | {g['solve_time_s']:.2f} ({g['cpu_s']:.2f}) "
                   f"| {g['setup_time_s']:.2f} "
@@ -192,14 +248,22 @@ def main(argv=None):
         print(f"\nGrowth (CPU): baseline IPOPT time ~ K^{slope(ks, [out['nodes'][k]['cpu_s'] for k in ks]):.2f}.")
 
     for n in args.profile_n:
+        entry = out["n"].get(n, {})
+        use_alt = alt is not None and entry and not entry["bcbs"]["success"] and entry["bcbs_alt"]["success"]
         print(f"[profile N = {n}] ...", file=sys.stderr, flush=True)
-        total, rows = profile_bcbs(circle_problem(n))
-        out.setdefault("profile", {})[n] = {"total_s": total, "rows": rows}
-        print(f"\n### Where BCBS spends its time: one solve, N = {n} (cProfile, {total:.3f} s own time)\n")
+        total, rows, stages = profile_bcbs(circle_problem(n), options=alt if use_alt else None)
+        out.setdefault("profile", {})[n] = {"total_s": total, "rows": rows, "stages": stages,
+                                            "alt_options": bool(use_alt)}
+        how = f", {alt_name}" if use_alt else ""
+        print(f"\n### Where BCBS spends its time: one solve, N = {n}{how} (cProfile, {total:.3f} s own time)\n")
         print("| module or built-in | own time (s) | share |")
         print("|---|---|---|")
         for name, tt, share in rows:
             print(f"| `{name}` | {tt:.3f} | {share:.0f} % |")
+        print("\n| stage (cumulative) | time (s) | share |")
+        print("|---|---|---|")
+        for name, ct, share in stages:
+            print(f"| {name} | {ct:.3f} | {share:.0f} % |")
         dump()
 
     if args.plot:
@@ -207,11 +271,14 @@ def main(argv=None):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(5.5, 4))
-        for key, style, color, label in (("bcbs", "o-", "C0", "BCBS (n = 6), verified"),
-                                          ("gpm", "s-", "C1", "GPM baseline (50 LG roots)")):
+        series = [("bcbs", "o-", "C0", "BCBS (n = 6, defaults), verified")]
+        if alt is not None:
+            series.append(("bcbs_alt", "^-", "C2", f"BCBS ({alt_name}), verified"))
+        series.append(("gpm", "s-", "C1", "GPM baseline (50 LG roots)"))
+        for key, style, color, label in series:
             pts = [(n, out["n"][n][key]) for n in ns if out["n"][n][key] is not None]
-            good = [(n, e["cpu_s"]) for n, e in pts if (e["success"] if key == "bcbs" else _ok(e))]
-            bad = [(n, e["cpu_s"]) for n, e in pts if not (e["success"] if key == "bcbs" else _ok(e))]
+            good = [(n, e["cpu_s"]) for n, e in pts if (e["success"] if key != "gpm" else _ok(e))]
+            bad = [(n, e["cpu_s"]) for n, e in pts if not (e["success"] if key != "gpm" else _ok(e))]
             if good:
                 ax.loglog(*zip(*good), style, color=color, label=label)
             if bad:
