@@ -2,8 +2,9 @@
 
 A plan published is not a plan flown: a follower refuses a plan that arrives after its
 epoch when taking it over would move its setpoint by more than ``late_plan_max_jump_m``,
-and that rule is each follower's own, so after a late delivery some UAVs may fly the new
-plan and others the previous one - two plans never certified against each other. The
+or whose row its airframe cannot fly (its own vehicle limits), and those rules are each
+follower's own, so some UAVs may fly the new plan and others the previous one - two
+plans never certified against each other. The
 planner reads the followers' statuses (``bcbs_follower/<uav_id>``, see
 :mod:`.follower`) into a :class:`FleetAcceptance` to know it, report it, and plan the
 next request from the plan each UAV really flies.
