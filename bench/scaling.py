@@ -99,6 +99,7 @@ def profile_bcbs(problem, top=8, options=None):
                 ("nlp.py", "all_rows"): "all rows (re-check after a round)",
                 ("solver.py", "_working_set"): "working-set selection",
                 ("verify.py", "verify"): "verification (dense check + certificate)",
+                ("verify.py", "verify_with_margins"): "verification (dense check + certificate)",
                 ("guess.py", "initial_guess"): "start",
                 ("~", "<built-in method scipy.optimize._slsqplib.slsqp>"): "SLSQP's own QP (Fortran)"}
     stages = {}
@@ -112,6 +113,41 @@ def profile_bcbs(problem, top=8, options=None):
 
 def _ok(entry):
     return entry is not None and entry.get("status") in ("converged", "acceptable")
+
+
+def plot(out, path):
+    """Solve time (CPU) against N on log axes, from the ``out`` dict (or a saved --json)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
+
+    ns = sorted(int(n) for n in out["n"])
+    row = {int(n): v for n, v in out["n"].items()}
+    alt_name = ", ".join(f"{k} = {v}" for k, v in (out.get("alt_options") or {}).items())
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    series = [("bcbs", "o-", "C0", "BCBS (n = 6, defaults), verified")]
+    if out.get("alt_options"):
+        series.append(("bcbs_alt", "^-", "C2", f"BCBS ({alt_name}), verified"))
+    series.append(("gpm", "s-", "C1", "GPM baseline (50 LG roots), converged"))
+    for key, style, color, label in series:
+        pts = [(n, row[n][key]) for n in ns if row[n].get(key) is not None]
+        good = [(n, e["cpu_s"]) for n, e in pts if (e["success"] if key != "gpm" else _ok(e))]
+        bad = [(n, e["cpu_s"]) for n, e in pts if not (e["success"] if key != "gpm" else _ok(e))]
+        if good:
+            ax.loglog(*zip(*good), style, color=color, label=label)
+        if bad:
+            ax.loglog(*zip(*bad), style[0], mfc="none", color=color, ms=9,
+                      label=f"{label.split(' (')[0]}: stopped by its cap, no result")
+    ax.set_xlabel("number of UAVs N")
+    ax.set_ylabel("solve time, CPU (s)")
+    ax.set_xticks(ns)
+    ax.set_xticklabels([str(n) for n in ns])
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=7.5, ncol=2, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
 
 
 def main(argv=None):
@@ -135,8 +171,13 @@ def main(argv=None):
     ap.add_argument("--profile-n", nargs="*", type=int, default=[3, 10],
                     help="N of the circle solves profiled with cProfile (none: no profile)")
     ap.add_argument("--plot")
+    ap.add_argument("--plot-from", help="only redraw --plot from a saved --json output")
     ap.add_argument("--json")
     args = ap.parse_args(argv)
+    if args.plot_from:
+        with open(args.plot_from, encoding="utf-8") as fh:
+            plot(json.load(fh), args.plot or "scaling.png")
+        return
     out = {"n": {}, "degree": {}, "nodes": {}, "baseline_max_wall_s": args.baseline_max_wall_s,
            "alt_options": args.alt_options}
     alt = SolverOptions(**args.alt_options) if args.alt_options else None
@@ -267,31 +308,7 @@ def main(argv=None):
         dump()
 
     if args.plot:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(5.5, 4))
-        series = [("bcbs", "o-", "C0", "BCBS (n = 6, defaults), verified")]
-        if alt is not None:
-            series.append(("bcbs_alt", "^-", "C2", f"BCBS ({alt_name}), verified"))
-        series.append(("gpm", "s-", "C1", "GPM baseline (50 LG roots)"))
-        for key, style, color, label in series:
-            pts = [(n, out["n"][n][key]) for n in ns if out["n"][n][key] is not None]
-            good = [(n, e["cpu_s"]) for n, e in pts if (e["success"] if key != "gpm" else _ok(e))]
-            bad = [(n, e["cpu_s"]) for n, e in pts if not (e["success"] if key != "gpm" else _ok(e))]
-            if good:
-                ax.loglog(*zip(*good), style, color=color, label=label)
-            if bad:
-                ax.loglog(*zip(*bad), style[0], mfc="none", color=color, ms=9,
-                          label=f"{label.split(' (')[0]}: no result, time is a lower bound")
-        ax.set_ylabel("solve time, CPU (s)")
-        ax.set_xlabel("number of UAVs N")
-        ax.set_xticks(ns)
-        ax.set_xticklabels([str(n) for n in ns])
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8)
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=90)
+        plot(out, args.plot)
         print(f"\nplot: {args.plot}")
     dump()
 
