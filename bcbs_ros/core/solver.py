@@ -67,6 +67,12 @@ class SolverOptions:
     separation_threshold : the same for separation rows (0.3: closer than 1.14 E_d). Wider
         than the path band because a new degree of freedom that bends a path toward a
         neighbour is invisible to SLSQP until a separation row sees it.
+    large_fleet_uavs, large_fleet_separation_threshold : with at least that many UAVs the
+        separation band is the second value (3.0: closer than 2 E_d) from the first round.
+        At 0.3 SLSQP steered unwatched pairs of the N = 24 circle through each other round
+        after round, each working set rebuilt from the point just reached, and gave no
+        plan in 300-600 s; at 3.0 a certified plan in 8.6 s CPU. For N <= 16 the wide band
+        cost 1.6-2.9x, so it is kept for large fleets (measured 2026-12-15, bench/scaling.py).
     separation_nodes : uniform tau of the separation rows before refinement.
     max_rounds : working-set / refinement rounds before giving up.
     max_iterations : SLSQP iterations per round.
@@ -112,6 +118,8 @@ class SolverOptions:
     separation_margin: float = 1e-4
     active_threshold: float = 0.1
     separation_threshold: float = 0.3
+    large_fleet_uavs: int = 20
+    large_fleet_separation_threshold: float = 3.0
     separation_nodes: int = 200
     max_rounds: int = 12
     max_iterations: int = 400
@@ -133,12 +141,13 @@ class SolverOptions:
                 raise InvalidInputError("fallback_guesses", self.fallback_guesses,
                                         "each must be 'offset' or 'paper'")
         for name in ("ftol", "time_tol_s", "row_margin", "separation_margin", "active_threshold",
-                     "separation_threshold",
+                     "separation_threshold", "large_fleet_separation_threshold",
                      "precondition_eps", "precondition_scale", "stall_time_s", "stall_feasibility"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(name, v, "must be a finite number > 0")
         for name, low in (("separation_nodes", 2), ("fallback_degree_step", 0), ("max_rounds", 1),
+                          ("large_fleet_uavs", 2),
                           ("max_iterations", 1), ("stall_window", 0), ("verify_samples", 100)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -181,17 +190,24 @@ def _check_budget(budget_s):
     return float(budget_s)
 
 
+def _separation_band(problem: Problem, opts: "SolverOptions") -> float:
+    """The separation row band of the working set for this fleet size."""
+    if len(problem.uavs) >= opts.large_fleet_uavs:
+        return opts.large_fleet_separation_threshold
+    return opts.separation_threshold
+
+
 def _working_set(nlp: CooperativeNlp, rows: np.ndarray, opts: "SolverOptions") -> np.ndarray:
     """Flat indices of the rows SLSQP sees at a point whose rows are ``rows``: every path
     row with scaled slack below ``active_threshold``, every separation row below
-    ``separation_threshold``, except the constants fixed by the boundary.
+    :func:`_separation_band`, except the constants fixed by the boundary.
 
     A band, not just the nearest rows: thinning it to the local minima of each row
     (tried) let SLSQP cross the rows it did not see and cost more rounds.
     """
     keep = np.empty(rows.shape, dtype=bool)
     keep[: nlp.n_path_rows] = rows[: nlp.n_path_rows] < opts.active_threshold
-    keep[nlp.n_path_rows :] = rows[nlp.n_path_rows :] < opts.separation_threshold
+    keep[nlp.n_path_rows :] = rows[nlp.n_path_rows :] < _separation_band(nlp.problem, opts)
     return np.flatnonzero(keep & ~nlp.constant_rows)
 
 

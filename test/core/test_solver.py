@@ -221,3 +221,14 @@ def test_a_bad_warm_start_is_invalid_input_naming_it(case1_problem, warm, words)
     problem = case1_problem
     res = solve(problem, warm_start=warm)
     assert res.status.value == "invalid_input" and words in res.message, res.message
+
+
+def test_regression_24_uav_circle_is_certified_with_default_options():
+    """Guards the large-fleet separation band: with the 0.3 band of small fleets the
+    N = 24 circle gave no plan in 300-600 s (SLSQP steered unwatched pairs through each
+    other round after round); with 3.0 from the first round, T = 215.081 s in ~9 s."""
+    from bcbs_ros.core.scenario import circle_problem
+    r = solve(circle_problem(24), budget_s=120.0)
+    assert r.success, r.message
+    assert r.report.separation.certified and r.report.separation.min_lower_bound_m >= 300.0
+    assert r.T_s == pytest.approx(215.081, abs=0.05)

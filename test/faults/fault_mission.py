@@ -389,7 +389,10 @@ def cmd_mission(args) -> dict:
                 if answer.startswith("plan published"):
                     last = probe.wait_for(lambda: len(rec.plans) >= 2 and rec.plans, 90.0, "the second plan")[-1]
                     probe.wait_for(lambda: all_followers_saw(2), 60.0, "every follower's answer to the second plan")
-                    arrivals = [t for t, stamp in received if stamp == last.stamp_ns]
+                    # ``received`` is filled by a second subscription of the probe, which
+                    # the executor may serve after the recorder's: wait for it too.
+                    arrivals = probe.wait_for(lambda: [t for t, stamp in received if stamp == last.stamp_ns],
+                                              30.0, "the second plan's arrival time")
                     result["replan_received_s_after_epoch"] = (min(arrivals) - last.stamp_ns) * 1e-9
                 # else the planner refused (e.g. a solve that ended after its epoch): the
                 # fleet flies the first plan on, which is what is then measured.
