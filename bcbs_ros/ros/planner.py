@@ -73,13 +73,19 @@ against each other. On a refusal of the newest plan the planner answers ERROR (e
 ``plan_refused_by_follower``: who, why, what it flies instead; keys ``refused_by``,
 ``refused_plan_stamp``), its heartbeat is WARN with ``refused_by`` until a newer plan,
 and it predicts that UAV from the plan it really flies (or from odometry). With
-``rejoin_on_refusal`` (default) it then replans the whole fleet once per trigger, toward
+``rejoin_on_refusal`` (off by default) it then replans the whole fleet once per trigger, toward
 the refused plan's goals, from the plan each UAV flies, with a new epoch now +
 ``start_delay_s``: the answers of that rejoin carry ``rejoin_of`` (the trigger it follows)
 and an empty ``trigger``. A rejoin whose solve fails or ends after its epoch is tried again
 with twice the delay, up to ``MAX_REJOIN_ATTEMPTS`` in all (then ERROR
 ``rejoin_abandoned``); a refusal of a published rejoin plan ends it. A trigger replaces a
-waiting rejoin.
+waiting rejoin. Why it is off by default: measured in the
+late-plan cut test (sim time at x5, 2026-12-15), the followers' refusals reached the
+planner up to 2.3 s apart (DDS retransmission after the cut), so a rejoin solved at the
+first refusal planned the others from the plan they were about to refuse; with the wait
+for every answer (``REJOIN_WAIT_S``) the rejoin solves took 1.5-3 s of wall time under
+load, more than the 8 s of sim time its epoch allowed at x5. At x1 (real flight) both
+are far inside ``start_delay_s``, but that is not yet measured here.
 
 Repeats: a reliable sample lost on a lossy link waits for the writer's next heartbeat
 before it is sent again (1-3 s steps measured at 20 % UDP loss). A new sample of the same
@@ -131,6 +137,9 @@ OK, WARN, ERROR = DiagnosticStatus.OK[0], DiagnosticStatus.WARN[0], DiagnosticSt
 #: Rejoin solves per trigger that may publish nothing (failed, or late: each next one with
 #: twice the start delay) before the planner gives up and asks for a trigger.
 MAX_REJOIN_ATTEMPTS = 3
+#: Wall seconds a rejoin waits, after the first refusal, for every follower of the refused
+#: plan to answer it (accepted or refused), so that each UAV is planned from what it flies.
+REJOIN_WAIT_S = 3.0
 #: Plans remembered (the newest few; a trigger's t0 or an odometry stamp may fall before
 #: the newest epoch, and the prediction needs the plan flown then). Also what the state
 #: file holds.
@@ -155,10 +164,10 @@ def planner_params():
         Param("max_plan_deviation_m", 50.0,
               "A UAV whose odometry is further than this from the plan it flies is predicted from "
               "odometry instead, m.", 0.1, 1.0e5),
-        Param("rejoin_on_refusal", True,
+        Param("rejoin_on_refusal", False,
               "When a follower refuses the newest plan (it came after its epoch, or its airframe cannot fly "
               "it), replan the whole fleet once, from the plan each UAV really flies, toward the newest "
-              "plan's goals (-).", read_only=False),
+              "plan's goals (-). Off by default: see the module docstring.", read_only=False),
         Param("plan_repeat_period_s", 0.1,
               "Until every /fleet/plan reader acknowledged the newest plan, publish it again (same stamp) "
               "every this many wall seconds, s (0: never; a lost reliable sample otherwise waits for the "
@@ -262,6 +271,7 @@ class Planner(Node):
         # can never fly this planner's plans does not make it replan forever.
         self._acceptance = FleetAcceptance()
         self._rejoin_spent = False
+        self._rejoin_due = None  # (refused plan, monotonic deadline) until its rejoin is enqueued
         # Epoch of the request the worker solves (it may still be published), ns.
         self._inflight_t0_ns = None
         self._repeat: _Repeat | None = None  # the plan being repeated, see "Repeats"
@@ -289,6 +299,7 @@ class Planner(Node):
         # One early heartbeat, once discovery has had a moment: a restarted planner reports
         # its recovered plan without waiting for the first full period.
         self._early = self.create_timer(0.3, self._early_heartbeat, clock=steady)
+        self.create_timer(0.05, self._rejoin_when_answered, clock=steady)
         self._worker = threading.Thread(target=self._work, name="bcbs_solver", daemon=True)
         self._worker.start()
         fast_log(self.log, LoggingSeverity.INFO,
@@ -429,6 +440,7 @@ class Planner(Node):
         self._seq += 1
         seq = self._seq
         self._rejoin_spent = False
+        self._rejoin_due = None  # this trigger replans the whole fleet anyway
         now = self.get_clock().now().nanoseconds
         try:
             tag = _seconds(codec.time_to_ns(msg.header.stamp))
@@ -512,7 +524,24 @@ class Planner(Node):
         self._rejoin_spent = True
         self._diag(ERROR, "plan_refused_by_follower", f"{split}; replanning the fleet from the plan each UAV "
                    "flies toward the same goals (rejoin)", refused_by=uid, refused_plan_stamp=_seconds(plan.stamp_ns))
-        self._enqueue_rejoin(plan)
+        # Not at once: the other followers' answers to the same late plan come within a
+        # few hundred ms, and a UAV not heard from yet would be predicted on the refused
+        # plan (CI: a rejoin refused because two such starts were 291 m apart).
+        self._rejoin_due = (plan, time.monotonic() + REJOIN_WAIT_S)
+
+    def _rejoin_when_answered(self):
+        """Timer: enqueue the due rejoin once every UAV of its plan answered it, or after
+        REJOIN_WAIT_S."""
+        due = self._rejoin_due
+        if due is None:
+            return
+        plan, deadline = due
+        with self._lock:
+            answered = all(self._acceptance.refused(u, plan.stamp_ns)
+                           or (self._acceptance.newest_held(u) or -1) >= plan.stamp_ns for u in plan.uav_ids)
+        if answered or time.monotonic() >= deadline:
+            self._rejoin_due = None
+            self._enqueue_rejoin(plan)
 
     def _enqueue_rejoin(self, plan, attempt=0):
         """A request toward ``plan``'s goals for every UAV in it, epoch now + start_delay_s

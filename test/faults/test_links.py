@@ -7,8 +7,8 @@ a mid-flight reallocation while the planner's links are cut for 10 s, once with 
 delivered before its epoch and once with an epoch that passes during the cut (the
 follower's documented late-plan policy: take over if the setpoint jumps by at most
 ``late_plan_max_jump_m`` = 1 m, else refuse with a logged reason and keep the plan in
-force; the planner then rejoins the fleet on one plan). The missions run in
-:mod:`fault_mission`; here only the verdicts.
+force; the planner reports each refusal). The missions run in :mod:`fault_mission`;
+here only the verdicts.
 """
 import os
 import re
@@ -87,22 +87,22 @@ def test_plan_whose_epoch_passed_during_a_cut_follows_the_late_plan_policy(run_d
     logs = {u: open(f"{r['_log_dir']}/{name}").read() for u, name in _follower_logs(r["_log_dir"]).items()}
     refusers = sorted(u for u, c in r["followers"].items() if c["refused"])
     for uid, counts in r["followers"].items():
+        assert counts["accepted"] + counts["refused"] == 2, (uid, counts)
         if uid in refusers:
-            # Refused by name, with the jump it would have caused.
+            # Refused by name, with the jump it would have caused; the first plan stays.
             assert re.search(r"plan refused: it arrived [0-9.]+ s after its epoch and taking it over now would "
                              r"move the setpoint by [0-9.]+ m \(> late_plan_max_jump_m = 1\)", logs[uid]), uid
+            assert abs(r["flown_plan_s"][uid] - r["plans"][0]["stamp_s"]) < 1e-6
         else:
             jump = float(re.search(r"taken over \(jump ([0-9.]+) m\)", logs[uid]).group(1))
             assert jump <= 1.0, (uid, jump)
-    # Whatever each follower decided, the fleet ends on one plan: with a refusal the
-    # planner heard it (the followers' /diagnostics) and rejoined the fleet once, toward
-    # the same goals from the plan each UAV flew, and everyone took that third plan.
-    n_plans = 3 if refusers else 2
-    assert len(r["plans"]) == n_plans, (refusers, r["plans"])
-    for uid, counts in r["followers"].items():
-        assert counts["refused"] <= 1 and counts["accepted"] + counts["refused"] == n_plans, (uid, counts)
-    last = r["plans"][-1]["stamp_s"]
-    assert all(abs(s - last) < 1e-6 for s in r["flown_plan_s"].values()), r["flown_plan_s"]
+    # The planner heard every refusal on /diagnostics and said so (rejoin_on_refusal is
+    # off by default: the fleet stays on the plans its followers chose).
+    planner_log = open(os.path.join(r["_log_dir"], next(f for f in os.listdir(r["_log_dir"])
+                                                        if f.endswith("_planner.log")))).read()
+    for uid in refusers:
+        assert f"{uid} refused the newest plan" in planner_log, uid
+    assert len(r["plans"]) == 2, r["plans"]
 
 
 def _follower_logs(log_dir):

@@ -14,7 +14,7 @@ def test_a_refused_plan_is_reported_rejoined_once_and_the_refuser_planned_from_w
     problem = case1()
     ids = [u.id for u in problem.uavs]
     rec = Recorder(probe, ids)
-    with fleet(launch, problem, speedup=1.0, planner_params={"start_delay_s": 3.0},
+    with fleet(launch, problem, speedup=1.0, planner_params={"start_delay_s": 3.0, "rejoin_on_refusal": True},
                follower_params={"uav2": {"v_max_mps": 25.0}}) as procs:
         rec.wait_odometry()
         goals, vels = goals_of(problem)
