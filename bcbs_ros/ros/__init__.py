@@ -7,7 +7,9 @@ packages; :mod:`bcbs_ros.core` never does.
 """
 from __future__ import annotations
 
+import os
 import sys
+import threading
 
 
 def run_node(factory, args=None) -> int:
@@ -47,11 +49,12 @@ def run_node(factory, args=None) -> int:
         print(f"[bcbs_ros] refused to start: {exc}", file=sys.stderr)
         code = 2
     finally:
+        hung = False
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
                 close()
-            node.destroy_node()
+            hung = not _destroy_within(node, DESTROY_TIMEOUT_S)
         try:
             rclpy.try_shutdown()
         except RCLError:
@@ -59,7 +62,26 @@ def run_node(factory, args=None) -> int:
             # between try_shutdown's check and its own shutdown ("already called").
             if rclpy.ok():
                 raise
+        if hung:
+            # rclpy's destroy_node once spun at 100 % CPU for over an hour in its loop over
+            # the node's timers (a sim_clock after SIGINT, SIGTERM ignored): leave without
+            # the interpreter's clean-up rather than never.
+            print(f"[bcbs_ros] destroy_node did not return within {DESTROY_TIMEOUT_S:g} s; exiting",
+                  file=sys.stderr, flush=True)
+            os._exit(code)
     return code
+
+
+#: Seconds a node's destruction may take at exit before the process leaves without it.
+DESTROY_TIMEOUT_S = 5.0
+
+
+def _destroy_within(node, timeout_s: float) -> bool:
+    """``node.destroy_node()`` in a daemon thread; False if it did not return in time."""
+    done = threading.Thread(target=node.destroy_node, name="destroy_node", daemon=True)
+    done.start()
+    done.join(timeout_s)
+    return not done.is_alive()
 
 
 def fast_log(logger, severity, message):

@@ -299,7 +299,8 @@ class Planner(Node):
         # One early heartbeat, once discovery has had a moment: a restarted planner reports
         # its recovered plan without waiting for the first full period.
         self._early = self.create_timer(0.3, self._early_heartbeat, clock=steady)
-        self.create_timer(0.05, self._rejoin_when_answered, clock=steady)
+        # The deadline of a due rejoin; the answers themselves are checked as they come.
+        self.create_timer(0.5, self._rejoin_when_answered, clock=steady)
         self._worker = threading.Thread(target=self._work, name="bcbs_solver", daemon=True)
         self._worker.start()
         fast_log(self.log, LoggingSeverity.INFO,
@@ -499,6 +500,8 @@ class Planner(Node):
                 newest = self._history[-1].plan if self._history else None
             if refusal is not None and refusal.stamp_ns in plans:  # not a plan of ours: not our business
                 self._on_refusal(refusal, plans[refusal.stamp_ns], newest)
+        if self._rejoin_due is not None:
+            self._rejoin_when_answered()
 
     def _on_refusal(self, refusal, plan, newest):
         """A follower refused one of our plans: say so, and rejoin the fleet if it is the newest."""
