@@ -488,16 +488,16 @@ class Planner(Node):
             statuses = codec.follower_statuses(msg)
         except Exception:  # a hostile message must not take the planner down
             return
+        with self._lock:
+            plans = {s.plan.stamp_ns: s.plan for s in self._history}
+            newest = self._history[-1].plan if self._history else None
         for uid, _level, message, kv in statuses:
             if uid not in self.uav_ids:
                 continue
+            stamps = [match_stamp(stamp_ns_of(kv.get(key, "")), plans)
+                      for key in ("plan_stamp", "pending_plan_stamp")]
             with self._lock:
-                known = [s.plan.stamp_ns for s in self._history]
-                stamps = [match_stamp(stamp_ns_of(kv.get(key, "")), known)
-                          for key in ("plan_stamp", "pending_plan_stamp")]
                 refusal = self._acceptance.observe(uid, kv.get("event", ""), *stamps, message=message)
-                plans = {s.plan.stamp_ns: s.plan for s in self._history}
-                newest = self._history[-1].plan if self._history else None
             if refusal is not None and refusal.stamp_ns in plans:  # not a plan of ours: not our business
                 self._on_refusal(refusal, plans[refusal.stamp_ns], newest)
         if self._rejoin_due is not None:
@@ -516,17 +516,18 @@ class Planner(Node):
             return
         split = (f"{uid} refused the newest plan (epoch {plan.epoch_s:.3f} s): {refusal.reason}. It stays on "
                  f"{stays}, so the fleet no longer flies one plan certified as a whole")
-        if not self.params["rejoin_on_refusal"]:
-            self._diag(ERROR, "plan_refused_by_follower", f"{split}; rejoin_on_refusal is off: send a trigger",
-                       refused_by=uid, refused_plan_stamp=_seconds(plan.stamp_ns))
-            return
-        if self._rejoin_spent:
-            self._diag(ERROR, "plan_refused_by_follower", f"{split}; the automatic rejoin for this trigger was "
-                       "already spent: send a trigger", refused_by=uid, refused_plan_stamp=_seconds(plan.stamp_ns))
+        rejoin = self.params["rejoin_on_refusal"] and not self._rejoin_spent
+        if rejoin:
+            then = "replanning the fleet from the plan each UAV flies toward the same goals (rejoin)"
+        elif not self.params["rejoin_on_refusal"]:
+            then = "rejoin_on_refusal is off: send a trigger"
+        else:
+            then = "the automatic rejoin for this trigger was already spent: send a trigger"
+        self._diag(ERROR, "plan_refused_by_follower", f"{split}; {then}", refused_by=uid,
+                   refused_plan_stamp=_seconds(plan.stamp_ns))
+        if not rejoin:
             return
         self._rejoin_spent = True
-        self._diag(ERROR, "plan_refused_by_follower", f"{split}; replanning the fleet from the plan each UAV "
-                   "flies toward the same goals (rejoin)", refused_by=uid, refused_plan_stamp=_seconds(plan.stamp_ns))
         # Not at once: the other followers' answers to the same late plan come within a
         # few hundred ms, and a UAV not heard from yet would be predicted on the refused
         # plan (CI: a rejoin refused because two such starts were 291 m apart).
