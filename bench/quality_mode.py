@@ -16,7 +16,10 @@ warm-up; "fastest" compares CPU times:
   grows with m;
 - ``--variants``: further candidates as JSON objects, each with ``degree`` and ``nodes``
   and any :class:`~bcbs_ros.core.solver.SolverOptions` fields, e.g. an iteration budget
-  (``max_iterations``), a looser stop on T (``time_tol_s``) or another warm-start chain.
+  (``max_iterations``), a looser stop on T (``time_tol_s``) or another warm-start chain;
+  ``budget_s`` is passed to ``solve`` (wall time, s): with ``anytime`` (the default) a
+  budget that runs out returns the chain's last verified plan, and the degree column
+  shows the degree that plan has (``16 -> 10``: 16 asked, 10 delivered).
 
 It ends with the trade-off: for each CPU-time class, the lowest verified T reached.
 
@@ -41,12 +44,12 @@ TARGET = 0.005
 WARM_START_CHAINS = ((), (6,), (6, 10))
 
 
-def timed(problem, options, repeats):
-    solve(problem, options=options)
+def timed(problem, options, repeats, budget_s=None):
+    solve(problem, options=options, budget_s=budget_s)
     times, cpus, res = [], [], None
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
-        res = solve(problem, options=options)
+        res = solve(problem, options=options, budget_s=budget_s)
         times.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
     return res, statistics.median(times), statistics.median(cpus)
@@ -97,30 +100,33 @@ def main(argv=None):
     for c in candidates:
         n, m = c["degree"], c["nodes"]
         extra = {k: v for k, v in c.items() if k not in ("degree", "nodes")}
-        opts = SolverOptions(**extra)
+        budget = extra.get("budget_s")
+        opts = SolverOptions(**{k: v for k, v in extra.items() if k != "budget_s"})
         wsd = tuple(d for d in opts.warm_start_degrees if d < n)
         other = ", ".join(f"{k} = {v}" for k, v in extra.items() if k != "warm_start_degrees") or "-"
         print(f"[n = {n}, warm {wsd}, m = {m}, {other}] ...", file=sys.stderr, flush=True)
         problem = base.with_changes(degree=n, nodes=m)
-        res, wall, cpu = timed(problem, opts, args.repeats)
+        res, wall, cpu = timed(problem, opts, args.repeats, budget)
+        delivered = res.stats.get("anytime_degree", n)
         gaps = {k: (res.T_s - v) / v for k, v in refs.items()}
-        rows.append({"degree": n, "warm_start_degrees": wsd, "nodes": m, "options": extra, "T_s": res.T_s,
+        rows.append({"degree": n, "delivered_degree": delivered, "warm_start_degrees": wsd, "nodes": m, "options": extra, "T_s": res.T_s,
                      "time_s": wall, "cpu_s": cpu, "iterations": res.iterations, "success": res.success,
                      "message": res.message, "gaps": gaps})
         g = " | ".join(f"{100 * x:+.2f} %" for x in gaps.values())
-        print(f"| {n} | {' -> '.join(map(str, wsd)) or 'none'} | {m} | {other} | {res.T_s:.3f} "
+        shown = str(n) if delivered == n else f"{n} -> {delivered}"
+        print(f"| {shown} | {' -> '.join(map(str, wsd)) or 'none'} | {m} | {other} | {res.T_s:.3f} "
               f"| {wall:.3f} ({cpu:.3f}) | {res.iterations} | {res.success} | {g} |", flush=True)
     for k in refs:
         hits = [r for r in rows if r["success"] and r["gaps"][k] <= TARGET]
         if hits:
             best = min(hits, key=lambda r: r["cpu_s"])
-            print(f"\nFastest within 0.5 % of {k}: degree {best['degree']}, warm start "
+            print(f"\nFastest within 0.5 % of {k}: degree {best['delivered_degree']}, warm start "
                   f"{best['warm_start_degrees']}, m = {best['nodes']}, options {best['options']}: T = {best['T_s']:.3f} s "
                   f"({100 * best['gaps'][k]:+.2f} %) in {best['time_s']:.3f} s wall, {best['cpu_s']:.3f} s CPU.")
         else:
             closest = min((r for r in rows if r["success"]), key=lambda r: r["gaps"][k], default=None)
             print(f"\nNo candidate within 0.5 % of {k}."
-                  + (f" Closest: degree {closest['degree']}, m = {closest['nodes']}, "
+                  + (f" Closest: degree {closest['delivered_degree']}, m = {closest['nodes']}, "
                      f"{100 * closest['gaps'][k]:+.2f} % in {closest['cpu_s']:.3f} s CPU." if closest else ""))
     ok = [r for r in rows if r["success"]]
     if ok:
@@ -134,7 +140,7 @@ def main(argv=None):
             r = min(within, key=lambda r: r["T_s"])
             extra = ", ".join(f"{k} = {v}" for k, v in r["options"].items() if k != "warm_start_degrees")
             print(f"| {limit:g} | {r['T_s']:.3f} | " + " | ".join(f"{100 * x:+.2f} %" for x in r["gaps"].values())
-                  + f" | n = {r['degree']}, warm {' -> '.join(map(str, r['warm_start_degrees'])) or 'none'}, "
+                  + f" | n = {r['delivered_degree']}, warm {' -> '.join(map(str, r['warm_start_degrees'])) or 'none'}, "
                   f"m = {r['nodes']}{', ' + extra if extra else ''}, {r['cpu_s']:.3f} s |")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:

@@ -19,6 +19,9 @@
 7. A round that crossed unseen rows far restarts part of the way back along its step
    (not at its start), and an SLSQP run whose T has stalled is stopped (``stall_*``
    options): at high degree both cut hundreds of iterations of slow creep.
+8. A budget that runs out after a degree of the chain gave a verified plan returns that
+   plan (``anytime``): a planner asked for degree 16 flies a verified degree-10 plan
+   rather than none.
 """
 from __future__ import annotations
 
@@ -107,6 +110,11 @@ class SolverOptions:
     stall_feasibility : iterates whose working-set rows miss their margin by more than this
         (scaled units) do not count for the stall rule (SLSQP is still repairing them).
     verify_samples : dense grid of the final check, per UAV.
+    anytime : when ``budget_s`` runs out after a lower degree of the warm-start chain gave
+        a verified plan, return that plan (elevated to the requested degree: the same
+        curve, so the same verification) as a success instead of nothing. Case 1 at
+        n = 16 with a 0.25 s budget then flies the verified n = 10 plan, 0.7 % longer
+        than the n = 16 one, instead of keeping the old plan (bench/quality_mode.py).
     """
 
     initial_guess: str = "offset"
@@ -132,6 +140,7 @@ class SolverOptions:
     stall_time_s: float = 0.01
     stall_feasibility: float = 1e-3
     verify_samples: int = DEFAULT_SAMPLES
+    anytime: bool = True
 
     def __post_init__(self):
         if self.initial_guess not in ("offset", "paper"):
@@ -152,6 +161,9 @@ class SolverOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise InvalidInputError(name, v, f"must be an integer >= {low}")
+        for name in ("precondition", "anytime"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidInputError(name, getattr(self, name), "must be True or False")
         steps = self.backtrack_steps
         if not isinstance(steps, tuple) or not all(
                 isinstance(t, (int, float)) and not isinstance(t, bool) and 0 < t < 1 for t in steps):
@@ -422,10 +434,23 @@ def _check_warm_start(problem: Problem, warm_start):
     return T, out
 
 
-def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, stats: dict, warm=None):
+@dataclass
+class _Verified:
+    """The last verified plan of a warm-start chain, kept for an ``anytime`` result."""
+
+    degree: int
+    T_s: float
+    control_points: list  # per UAV (n_low+1, 3), m
+    report: object
+    iterations: int
+
+
+def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, stats: dict, warm=None,
+             verified: list | None = None):
     """One full solve from the start ``method``: the degree chain, then the target degree.
     With ``warm`` (checked by :func:`_check_warm_start`): its T and curves, the others
     from ``method``, at the target degree at once (a warm curve is already there).
+    Each verified plan of the chain is appended to ``verified`` (a :class:`_Verified`).
 
     Returns (nlp, x, last SLSQP result, iterations, report).
     """
@@ -452,6 +477,8 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
             # No verified plan at the lower degree: it is no start for the higher one.
             T0, cps0 = initial_guess(problem, method=method)
             break
+        if verified is not None:
+            verified.append(_Verified(d, nlp_l.T_of(x_l), nlp_l.control_points(x_l), rep_l, iterations))
         # Elevation keeps the curve: the next degree starts where this one ended.
         T0 = nlp_l.T_of(x_l)
         nxt = chain[i + 1] if i + 1 < len(chain) else top
@@ -463,6 +490,18 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
     return nlp, x, last, iterations + it, report
 
 
+def _anytime_result(problem: Problem, best: _Verified, ids, budget_s, elapsed, stats) -> PlanResult:
+    """The chain's verified plan, elevated to each UAV's requested degree (exact: the
+    same curve, so its verification report holds), as the result of a spent budget."""
+    cps = tuple(bernstein.elevate(P, max(u.degree)) for P, u in zip(best.control_points, problem.uavs))
+    requested = max(max(u.degree) for u in problem.uavs)
+    stats["anytime_degree"] = best.degree
+    message = (f"verified degree-{best.degree} plan of the warm-start chain, T = {best.T_s:.3f} s: "
+               f"solve_budget_s = {budget_s:g} s ran out after {elapsed:.3f} s at degree {requested}")
+    return PlanResult(SolveStatus.CONVERGED, message, ids, best.T_s, cps, best.iterations, elapsed,
+                      best.report, stats.get("rounds", 0), stats)
+
+
 def solve(problem: Problem, *, budget_s: float | None = None,
           options: SolverOptions | None = None, warm_start=None) -> PlanResult:
     """Minimum-time cooperative trajectories for ``problem``, verified.
@@ -471,7 +510,10 @@ def solve(problem: Problem, *, budget_s: float | None = None,
     ----------
     problem : the UAVs, their boundary states and vehicles, E_d, nodes.
     budget_s : wall-time budget, s (None: unlimited). When it runs out the result has
-        status BUDGET_EXCEEDED and is never a success.
+        status BUDGET_EXCEEDED and is never a success, unless ``options.anytime`` (the
+        default) and a lower degree of the warm-start chain already gave a verified plan:
+        then that plan is the result (CONVERGED, ``stats["anytime_degree"]`` its degree,
+        the message says the budget ran out).
     options : SolverOptions (defaults measured best).
     warm_start : optional ``(T_s, rows)``: a starting T (s) and, per UAV, its starting
         control points, ndarray (n+1, 3) at the UAV's degree, or None for the usual start.
@@ -498,6 +540,7 @@ def solve(problem: Problem, *, budget_s: float | None = None,
     stats: dict = {}
     iterations = 0
     nlp = x = last = report = None
+    verified: list = []
     attempts = [(opts.initial_guess, problem)]
     attempts += [(m, problem) for m in opts.fallback_guesses if m != opts.initial_guess]
     if opts.fallback_degree_step:
@@ -509,7 +552,7 @@ def solve(problem: Problem, *, budget_s: float | None = None,
         first_failure = None
         for k, (method, attempt_problem) in enumerate(attempts):
             nlp, x, last, it, report = _attempt(attempt_problem, method, opts, clock, stats,
-                                                warm if k == 0 else None)
+                                                warm if k == 0 else None, verified)
             iterations += it
             if report is not None and report.ok:
                 break
@@ -531,6 +574,8 @@ def solve(problem: Problem, *, budget_s: float | None = None,
                           ids, math.nan, (), iterations, elapsed, None, stats.get("rounds", 0), stats)
     except _BudgetExceeded:
         elapsed = clock.elapsed()
+        if opts.anytime and verified:
+            return _anytime_result(problem, verified[-1], ids, budget_s, elapsed, stats)
         cps = tuple(nlp.control_points(x)) if nlp is not None and x is not None else ()
         return PlanResult(SolveStatus.BUDGET_EXCEEDED,
                           f"solve_budget_s = {budget_s:g} s exceeded after {elapsed:.3f} s",

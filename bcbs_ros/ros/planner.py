@@ -46,6 +46,9 @@ published, or ERROR with a message naming the problem (no ROS time yet under
 stamped ahead of the planner's clock by more than ``max_odom_age_s``, unreachable goal,
 an unnamed UAV it cannot cover, a failed solve - key ``cause``: ``infeasible``,
 ``budget_exceeded`` or ``invalid_input`` - or a late solve); the plan in force then stays.
+A solve whose ``solve_budget_s`` ran out after a lower degree of the solver's warm-start
+chain was verified publishes that plan (elevated to ``degree``: the same curve) and says
+so: ``plan_published`` at WARN, key ``anytime_degree``.
 Key-values: ``event``, ``trigger`` (the planner's count of triggers received, from 1),
 ``trigger_stamp`` (the trigger's header stamp, s, to match answers to triggers),
 ``solve_time_ms``, ``T_s``, ``certified_min_separation_m``, ``iterations``, ``plan_stamp``
@@ -909,7 +912,13 @@ class Planner(Node):
         self._pub_markers.publish(codec.plan_markers(plan))
         kept_text = f"; goals kept for {', '.join(kept)}" if kept else ""
         left_text = f"; left out (no plan, no fresh odometry): {', '.join(left_out)}" if left_out else ""
-        self._diag(ERROR if file_note else OK, "plan_published",
+        level = ERROR if file_note else OK
+        if "anytime_degree" in result.stats:
+            stats["anytime_degree"] = result.stats["anytime_degree"]
+            left_text += (f"; solve_budget_s ran out: the verified degree-{result.stats['anytime_degree']} plan "
+                          f"of the warm-start chain (degree {values['degree']} not reached)")
+            level = max(level, WARN)
+        self._diag(level, "plan_published",
                    f"{req.label}: plan published, T = {result.T_s:.3f} s, epoch {plan.epoch_s:.3f} s, "
                    f"solved in {result.solve_time_s * 1e3:.1f} ms, {len(ids)} UAVs certified pairwise"
                    f"{kept_text}{left_text}{file_note}", trigger_stamp=req.tag, **req.answers, **stats)

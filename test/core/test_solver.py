@@ -65,6 +65,53 @@ def test_tiny_budget_is_reported_and_never_a_success(case1_problem):
     assert "solve_budget_s" in r.message
 
 
+def _budget_runs_out_at_the_top_degree(monkeypatch, top: int):
+    """Make the budget run out as the top degree's phase starts, after the chain's lower
+    degrees finished: deterministic, unlike a wall-time budget on a shared machine."""
+    from bcbs_ros.core import solver as solver_module
+
+    real = solver_module._solve_fixed_degree
+
+    def phase(problem, *args, **kwargs):
+        if max(problem.uavs[0].degree) == top:
+            raise solver_module._BudgetExceeded
+        return real(problem, *args, **kwargs)
+
+    monkeypatch.setattr(solver_module, "_solve_fixed_degree", phase)
+
+
+def test_spent_budget_returns_the_chains_verified_lower_degree_plan(case1_problem, monkeypatch):
+    # Regression guard for the anytime result: a budget that ran out at degree 12 used to
+    # return no plan although the chain had a verified degree-10 plan of the same mission.
+    direct = solve(case1_problem.with_changes(degree=10))
+    problem = case1_problem.with_changes(degree=12)
+    _budget_runs_out_at_the_top_degree(monkeypatch, 12)
+    r = solve(problem, budget_s=600.0)
+    assert r.success and r.safe and r.stats["anytime_degree"] == 10
+    assert "degree-10" in r.message and "solve_budget_s = 600 s ran out" in r.message
+    # Elevated to the requested degree: same layout as a degree-12 plan, same curve.
+    assert r.degrees == (12, 12, 12)
+    assert r.T_s == pytest.approx(direct.T_s, abs=1e-9)
+    tau = np.linspace(0.0, 1.0, 201)
+    for P, Q in zip(r.control_points, direct.control_points):
+        np.testing.assert_allclose(bernstein.evaluate(P, tau), bernstein.evaluate(Q, tau), atol=1e-7)
+    assert verify(problem, r.T_s, r.control_points).ok
+
+
+def test_spent_budget_without_anytime_returns_no_plan(case1_problem, monkeypatch):
+    _budget_runs_out_at_the_top_degree(monkeypatch, 12)
+    r = solve(case1_problem.with_changes(degree=12), budget_s=600.0,
+              options=SolverOptions(anytime=False))
+    assert r.status is SolveStatus.BUDGET_EXCEEDED and not r.success and "anytime_degree" not in r.stats
+
+
+def test_spent_budget_before_any_verified_plan_returns_no_plan(case1_problem, monkeypatch):
+    # Degree 6 has no chain: nothing verified to fall back on.
+    _budget_runs_out_at_the_top_degree(monkeypatch, 6)
+    r = solve(case1_problem, budget_s=600.0)
+    assert r.status is SolveStatus.BUDGET_EXCEEDED and not r.success
+
+
 @pytest.mark.parametrize("budget", [0.0, -1.0, math.nan, "1"])
 def test_bad_budget_is_invalid_input_naming_it(case1_problem, budget):
     r = solve(case1_problem, budget_s=budget)
@@ -141,7 +188,7 @@ def test_nlp_pack_and_unpack_round_trip(case1_problem, case1_result):
 
 @pytest.mark.parametrize("bad", [dict(initial_guess="magic"), dict(ftol=0.0), dict(max_rounds=0),
                                  dict(precondition_scale=0.0), dict(stall_window=-1), dict(stall_time_s=math.inf),
-                                 dict(backtrack_steps=(0.5, 1.0))])
+                                 dict(backtrack_steps=(0.5, 1.0)), dict(anytime="yes"), dict(precondition=1)])
 def test_bad_solver_options_name_the_field(bad):
     name = next(iter(bad))
     with pytest.raises(InvalidInputError, match=name):

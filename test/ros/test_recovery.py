@@ -29,6 +29,7 @@ from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.ros import codec, plan_store, qos
 
 ERROR = 2
+WARN = 1
 #: Recovery target of issue 5: the restarted planner reports the plan in force within this.
 RECOVERY_TARGET_S = 5.0
 #: Extra delivery time allowed for DDS discovery of the restarted participant: the
@@ -359,6 +360,18 @@ def test_infeasible_request_and_exceeded_budget_keep_the_plan_in_force(launch, w
         assert level == 0, message
         plan_b = probe.wait_for(lambda: len(rec.plans) == 2 and rec.plans, 30.0, "plan B")[-1]
         assert plan_b.stamp_ns > plan_a.stamp_ns and kv["plan_stamp"] == f"{plan_b.stamp_ns * 1e-9:.9f}"
+
+        # A budget that runs out after the chain's degree 10 (about 0.2 s on a quiet
+        # machine, 1 s loaded) and long before degree 40 (degree 20 alone takes 1.3 s):
+        # the verified degree-10 plan flies, elevated to degree 40, and the answer says so.
+        assert set_parameter(probe, "planner", "degree", 40).successful
+        assert set_parameter(probe, "planner", "solve_budget_s", 3.0).successful
+        rec.trigger(ids, goals, vels)
+        level, message, kv = rec.wait_answer(5, 60.0)
+        assert level == WARN and kv["event"] == "plan_published" and kv["anytime_degree"] == "10", message
+        assert "degree-10 plan of the warm-start chain (degree 40 not reached)" in message
+        plan_c = probe.wait_for(lambda: len(rec.plans) == 3 and rec.plans, 30.0, "plan C")[-1]
+        assert plan_c.degree == 40 and kv["plan_stamp"] == f"{plan_c.stamp_ns * 1e-9:.9f}"
         assert planner.alive()
     odometry.close()
     print(f"infeasible request answered in {float(rec.answers(2)[-1][2]['solve_time_ms']) / 1e3:.2f} s of solve")
