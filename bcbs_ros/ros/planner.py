@@ -160,7 +160,9 @@ def planner_params():
         Param("degree", DEFAULT_DEGREE, "Bezier degree n of every axis (-).", *DEGREE_PARAM_RANGE),
         Param("nodes", DEFAULT_NODES, "LGL nodes m at which the NLP imposes the path constraints (-).", 10, 2000),
         Param("max_odom_age_s", 0.5, "Odometry older than this (ROS time) at a trigger is stale, s.", 0.001, 3600.0),
-        Param("solve_budget_s", 0.0, "Wall-time budget of one solve, s (0: none).", 0.0, 600.0),
+        Param("solve_budget_s", 0.0, "Wall-time budget of one solve, s (0: none). When it runs out after a "
+              "lower degree of the solver's warm-start chain was verified, that plan is published (WARN, "
+              "anytime_degree); otherwise no plan and the plan in force stays.", 0.0, 600.0),
         Param("start_delay_s", 2.0,
               "Plan epoch t0 = trigger time + this, s of ROS time: long enough to solve and deliver.",
               0.01, 600.0),
