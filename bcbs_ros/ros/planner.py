@@ -400,6 +400,12 @@ class Planner(Node):
                 odom = self._odom.get(u)
                 if odom is None:
                     stale.append(f"{u} none")
+                elif now <= 0:
+                    # Under use_sim_time before the first /clock, the age of early odometry
+                    # (stamps below max_odom_age_s) looked fresh, and a client that waited for
+                    # fresh odometry sent a trigger the planner had to refuse (fault report,
+                    # 20 % loss: /clock's reader matched seconds after odometry's).
+                    stale.append(f"{u} (no ROS time yet: no /clock received)")
                 elif now - odom.stamp_ns > max_age * 1e9:
                     stale.append(f"{u} {(now - odom.stamp_ns) * 1e-9:.2f} s")
                 elif odom.stamp_ns - now > max_age * 1e9:  # no /clock yet, or clocks that disagree

@@ -8,6 +8,7 @@
   older than ``max_odom_age_s``, and OK again once it reports.
 """
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from ros_fleet import Recorder, StraightOdometry, case1
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -111,21 +112,38 @@ def test_planner_heartbeat_warns_of_stale_odometry(launch, wall_probe):
         assert planner.alive()
 
 
-def test_planner_without_ros_time_refuses_to_plan(launch, wall_probe):
-    """Under use_sim_time with no /clock, ROS time is 0: the planner says its odometry
-    (stamped by wall time) is ahead of its clock, and refuses a trigger rather than plan
-    from t = 0 (a restarted planner whose /clock had not arrived once published a plan
-    whose epoch was 38 s in the past)."""
+class EarlySimOdometry(StraightOdometry):
+    """Odometry stamped 0.2 s, as a simulator's first samples are: younger than
+    max_odom_age_s even against a clock still at 0."""
+
+    def publish(self):
+        for uid, u in self.uavs.items():
+            s = u.start
+            self._pubs[uid].publish(codec.encode_odometry(
+                200_000_000, uid, [*s.position, s.speed_mps, s.flight_path_angle_rad, s.heading_rad]))
+
+
+@pytest.mark.parametrize("stamps", ["wall", "early_sim"])
+def test_planner_without_ros_time_refuses_to_plan(launch, wall_probe, stamps):
+    """Under use_sim_time with no /clock, ROS time is 0: the planner's heartbeat calls
+    every UAV's odometry stale (no ROS time yet), and it refuses a trigger rather than
+    plan from t = 0 (a restarted planner whose /clock had not arrived once published a
+    plan whose epoch was 38 s in the past). Regression guard for ``early_sim``: odometry
+    stamped 0.2 s used to count as fresh against a clock at 0, and the fault report's
+    mission driver, waiting for fresh odometry, sent a trigger the planner refused (20 %
+    loss: the planner's /clock reader matched seconds after its odometry readers)."""
     probe = wall_probe
     problem = case1()
     ids = [u.id for u in problem.uavs]
     rec = Recorder(probe, ids, commands=False)
     beats = Heartbeats(probe, codec.PLANNER_STATUS_NAME)
-    odometry = StraightOdometry(probe, problem.uavs)
+    odometry = (StraightOdometry if stamps == "wall" else EarlySimOdometry)(probe, problem.uavs)
     with launch("planner", {"uav_ids": ids, "use_sim_time": True}) as planner:
+        rec.wait_planner_listening()
         level, message, kv, _ = beats.wait(probe, lambda h: "uav3" in h[2]["stale_odometry"]
-                                           and "ahead of this clock" in h[2]["stale_odometry"], "odometry ahead")
+                                           and "no ROS time yet" in h[2]["stale_odometry"], "no ROS time")
         assert level == WARN and kv["fresh_odometry"] == "", kv
+        assert all(f"{u} (no ROS time yet: no /clock received)" in kv["stale_odometry"] for u in ids), kv
         goals = np.array([u.goal.position for u in problem.uavs])
         vels = np.array([u.goal.velocity for u in problem.uavs])
         rec.trigger(ids, goals, vels)
