@@ -29,6 +29,7 @@ takes it over at once, so the worst tracking error is that late takeover's jump)
 Needs root (``ip netns``, nftables). Run from the repository root with the venv active:
 
     python bench/fault_report.py [--runs 20] [--cut-runs 5] [--json results.json]
+        [--scenarios loss20,cut10,cut12_late] [--planner-param rejoin_on_refusal=true]
 """
 from __future__ import annotations
 
@@ -129,6 +130,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="write every run's measurements here")
     ap.add_argument("--work", help="folder for logs (default: a new temporary one)")
     ap.add_argument("--from-json", help="print the report of a previous --json file, run nothing")
+    ap.add_argument("--planner-param", action="append", default=[], metavar="NAME=JSON",
+                    help="a planner parameter for every mission, e.g. rejoin_on_refusal=true (repeatable)")
     args = ap.parse_args(argv)
     if args.from_json:
         print_report(json.loads(pathlib.Path(args.from_json).read_text()))
@@ -150,7 +153,8 @@ def main(argv=None) -> int:
         runs = args.runs if name == "loss20" else args.cut_runs
         results[name] = []
         for seed in range(runs):
-            r = run_driver(SCENARIOS[name] + ["--seed", str(seed)], env, work, f"{name}_{seed}")
+            extra = [a for kv in args.planner_param for a in ("--planner-param", kv)]
+            r = run_driver(SCENARIOS[name] + ["--seed", str(seed)] + extra, env, work, f"{name}_{seed}")
             results[name].append(r)
             print(f"[{time.monotonic() - t0:6.0f} s] {name} seed {seed}: {'safe' if safe(r) else 'NOT SAFE'}"
                   f" sep {r.get('min_separation_m', float('nan')):.1f} m,"

@@ -337,7 +337,8 @@ def cmd_mission(args) -> dict:
     plans_final = None
     try:
         with ros_fleet.fleet(launch, problem, speedup=1.0,
-                             planner_params={"start_delay_s": FIRST_START_DELAY_S}) as procs:
+                             planner_params={"start_delay_s": FIRST_START_DELAY_S,
+                                             **dict(args.planner_param)}) as procs:
             probe.wait_for(lambda: probe.node.count_subscribers("/fleet/replan") >= 1, 90.0, "planner up")
             rec.wait_odometry(timeout=120.0)
             positions, velocities = ros_fleet.goals_of(problem)
@@ -397,12 +398,13 @@ def cmd_mission(args) -> dict:
                 # else the planner refused (e.g. a solve that ended after its epoch): the
                 # fleet flies the first plan on, which is what is then measured.
                 set_parameter(probe, "sim_clock", "speedup", SPEEDUP, result)
-            # Until 5 s after the end of the newest plan; a newer one may come meanwhile
-            # (the planner's rejoin after followers refused a late plan), so look again.
+            # Until 5 s after the end of the plan that ends last: the newest one, or an
+            # older one that followers kept when they refused the newest (cut12_late seed 3
+            # of 2026-12-15 ended the recording 5.5 s before the end of the plan flown).
+            # A newer plan may come meanwhile (the planner's rejoin), so look again.
             end = 0
             while True:
-                newest = max(rec.plans, key=lambda p: p.stamp_ns)
-                new_end = newest.stamp_ns + int((newest.duration_s + 5.0) * 1e9)
+                new_end = max(p.stamp_ns + int((p.duration_s + 5.0) * 1e9) for p in rec.plans)
                 if new_end <= end:
                     break
                 end = new_end
@@ -454,6 +456,17 @@ def cmd_mission(args) -> dict:
             switch_jump_m=(max(rec.switch_jump(u, flown[u].stamp_ns) for u in ids)
                            if any(p is not first for p in flown.values()) else None))
     return result
+
+
+def _key_value(text: str):
+    """``NAME=JSON`` -> (name, value), for ``--planner-param``."""
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"--planner-param {text!r}: need NAME=JSON_VALUE")
+    try:
+        return name, json.loads(value)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"--planner-param {text!r}: value is not JSON ({exc})") from None
 
 
 # ---------------------------------------------------------------------------- storm
@@ -619,6 +632,8 @@ def main(argv=None) -> int:
     m.add_argument("--replan-delay-s", type=float, default=REPLAN_START_DELAY_S,
                    help="start_delay_s of the reallocation (below --cut-s: its epoch passes during the cut)")
     m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--planner-param", type=_key_value, action="append", default=[], metavar="NAME=JSON",
+                   help="a planner parameter for the mission, e.g. rejoin_on_refusal=true (repeatable)")
     m.add_argument("--log-dir", required=True)
     m.add_argument("--out", required=True)
     st = sub.add_parser("storm")

@@ -140,8 +140,9 @@ def test_planner_without_ros_time_refuses_to_plan(launch, wall_probe, stamps):
     odometry = (StraightOdometry if stamps == "wall" else EarlySimOdometry)(probe, problem.uavs)
     with launch("planner", {"uav_ids": ids, "use_sim_time": True}) as planner:
         rec.wait_planner_listening()
-        level, message, kv, _ = beats.wait(probe, lambda h: "uav3" in h[2]["stale_odometry"]
-                                           and "no ROS time yet" in h[2]["stale_odometry"], "no ROS time")
+        # Every UAV's odometry received, none of it fresh without a clock.
+        level, message, kv, _ = beats.wait(probe, lambda h: "none" not in h[2]["stale_odometry"],
+                                           "odometry of every UAV")
         assert level == WARN and kv["fresh_odometry"] == "", kv
         assert all(f"{u} (no ROS time yet: no /clock received)" in kv["stale_odometry"] for u in ids), kv
         goals = np.array([u.goal.position for u in problem.uavs])
