@@ -76,19 +76,19 @@ against each other. On a refusal of the newest plan the planner answers ERROR (e
 ``plan_refused_by_follower``: who, why, what it flies instead; keys ``refused_by``,
 ``refused_plan_stamp``), its heartbeat is WARN with ``refused_by`` until a newer plan,
 and it predicts that UAV from the plan it really flies (or from odometry). With
-``rejoin_on_refusal`` (off by default) it then replans the whole fleet once per trigger, toward
+``rejoin_on_refusal`` (on by default) it then replans the whole fleet once per trigger, toward
 the refused plan's goals, from the plan each UAV flies, with a new epoch now +
 ``start_delay_s``: the answers of that rejoin carry ``rejoin_of`` (the trigger it follows)
 and an empty ``trigger``. A rejoin whose solve fails or ends after its epoch is tried again
 with twice the delay, up to ``MAX_REJOIN_ATTEMPTS`` in all (then ERROR
 ``rejoin_abandoned``); a refusal of a published rejoin plan ends it. A trigger replaces a
-waiting rejoin. Why it is off by default: measured in the
-late-plan cut test (sim time at x5, 2026-12-15), the followers' refusals reached the
-planner up to 2.3 s apart (DDS retransmission after the cut), so a rejoin solved at the
-first refusal planned the others from the plan they were about to refuse; with the wait
-for every answer (``REJOIN_WAIT_S``) the rejoin solves took 1.5-3 s of wall time under
-load, more than the 8 s of sim time its epoch allowed at x5. At x1 (real flight) both
-are far inside ``start_delay_s``, but that is not yet measured here.
+waiting rejoin. Why it is on by default: in the fault report's late-plan missions
+(2026-12-15, ``bench/fault_report.py --scenarios cut12_late``) one follower of seed 0
+took the late plan over (a jump of 0.54 m) and two refused it; with the rejoin off the
+fleet flew the two plans to the end and came within 285.5 m (E_d = 300 m). With it on,
+5 of 5 seeds ended with every UAV on the rejoin plan, 300.2-329.1 m apart. (It had been
+off since the late-plan cut test at sim x5 saw refusals reach the planner up to 2.3 s
+apart and rejoin solves of 1.5-3 s under load, beyond that test's 8 s epoch at x5.)
 
 Repeats: a reliable sample lost on a lossy link waits for the writer's next heartbeat
 before it is sent again (1-3 s steps measured at 20 % UDP loss). A new sample of the same
@@ -169,10 +169,11 @@ def planner_params():
         Param("max_plan_deviation_m", 50.0,
               "A UAV whose odometry is further than this from the plan it flies is predicted from "
               "odometry instead, m.", 0.1, 1.0e5),
-        Param("rejoin_on_refusal", False,
+        Param("rejoin_on_refusal", True,
               "When a follower refuses the newest plan (it came after its epoch, or its airframe cannot fly "
               "it), replan the whole fleet once, from the plan each UAV really flies, toward the newest "
-              "plan's goals (-). Off by default: see the module docstring.", read_only=False),
+              "plan's goals (-). Off: the fleet may fly plans never certified against each other.",
+              read_only=False),
         Param("plan_repeat_period_s", 0.1,
               "Until every /fleet/plan reader acknowledged the newest plan, publish it again (same stamp) "
               "every this many wall seconds, s (0: never; a lost reliable sample otherwise waits for the "

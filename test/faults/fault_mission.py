@@ -395,6 +395,18 @@ def cmd_mission(args) -> dict:
                     arrivals = probe.wait_for(lambda: [t for t, stamp in received if stamp == last.stamp_ns],
                                               30.0, "the second plan's arrival time")
                     result["replan_received_s_after_epoch"] = (min(arrivals) - last.stamp_ns) * 1e-9
+                    # A follower that refused the late plan makes the planner rejoin the
+                    # fleet (rejoin_on_refusal, on by default): it waits for every answer,
+                    # solves, and sets the epoch start_delay_s ahead. Real flight is x1;
+                    # at x5 that epoch is 1.6 s of wall time, which a loaded machine's
+                    # solve can miss. So the clock stays at x1 until the rejoin plan is out.
+                    refused = any(_follower_log_counts(procs[f"follower_{u}"].output())["refused"] for u in ids)
+                    if refused and dict(args.planner_param).get("rejoin_on_refusal", True):
+                        try:
+                            probe.wait_for(lambda: len(rec.plans) >= 3, 30.0, "the planner's rejoin plan")
+                            result["rejoin_plan_seen"] = True
+                        except TimeoutError:
+                            result["rejoin_plan_seen"] = False
                 # else the planner refused (e.g. a solve that ended after its epoch): the
                 # fleet flies the first plan on, which is what is then measured.
                 set_parameter(probe, "sim_clock", "speedup", SPEEDUP, result)

@@ -86,23 +86,32 @@ def test_plan_whose_epoch_passed_during_a_cut_follows_the_late_plan_policy(run_d
     assert r["replan_received_s_after_epoch"] > 2.0
     logs = {u: open(f"{r['_log_dir']}/{name}").read() for u, name in _follower_logs(r["_log_dir"]).items()}
     refusers = sorted(u for u, c in r["followers"].items() if c["refused"])
+    # uav2 and uav3 swap goals: taking the late plan over would move their setpoints by
+    # tens of metres, so at least they refuse it.
+    assert {"uav2", "uav3"} <= set(refusers), r["followers"]
     for uid, counts in r["followers"].items():
-        assert counts["accepted"] + counts["refused"] == 2, (uid, counts)
+        # The first plan, the late one (taken over or refused), the rejoin plan.
+        assert counts["accepted"] + counts["refused"] == 3 and counts["refused"] <= 1, (uid, counts)
         if uid in refusers:
-            # Refused by name, with the jump it would have caused; the first plan stays.
+            # Refused by name, with the jump it would have caused.
             assert re.search(r"plan refused: it arrived [0-9.]+ s after its epoch and taking it over now would "
                              r"move the setpoint by [0-9.]+ m \(> late_plan_max_jump_m = 1\)", logs[uid]), uid
-            assert abs(r["flown_plan_s"][uid] - r["plans"][0]["stamp_s"]) < 1e-6
         else:
             jump = float(re.search(r"taken over \(jump ([0-9.]+) m\)", logs[uid]).group(1))
             assert jump <= 1.0, (uid, jump)
-    # The planner heard every refusal on /diagnostics and said so (rejoin_on_refusal is
-    # off by default: the fleet stays on the plans its followers chose).
+    # The planner heard every refusal on /diagnostics, said so, and (rejoin_on_refusal,
+    # on by default) replanned the whole fleet toward the late plan's goals from what each
+    # UAV flies: the fleet ends on one plan, certified as a whole. Regression guard: with
+    # the rejoin off, fault-report seed 0 flew two plans to the end, 285.5 m apart.
     planner_log = open(os.path.join(r["_log_dir"], next(f for f in os.listdir(r["_log_dir"])
                                                         if f.endswith("_planner.log")))).read()
     for uid in refusers:
         assert f"{uid} refused the newest plan" in planner_log, uid
-    assert len(r["plans"]) == 2, r["plans"]
+    assert "rejoin after trigger 2: plan published" in planner_log
+    assert len(r["plans"]) == 3, r["plans"]
+    rejoin = r["plans"][2]["stamp_s"]
+    assert all(abs(s - rejoin) < 1e-6 for s in r["flown_plan_s"].values()), r["flown_plan_s"]
+    assert r["arrival_spread_s"] < 1.0, r
 
 
 def _follower_logs(log_dir):
