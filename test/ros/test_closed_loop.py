@@ -40,8 +40,18 @@ def test_case1_closed_loop_arrives_together_separated_and_tracked(launch, probe)
         rec.wait_odometry()
         first = {u: rec.odom[u][0] for u in ids}
         for u in problem.uavs:
-            np.testing.assert_array_equal(first[u.id].position_m, u.start.position)
-            assert first[u.id].stamp_ns <= 1_000_000_000
+            # On the straight line from the Table 1 state, no further along it than the
+            # sample's time allows. (Usually the first tick's sample, the state itself; but
+            # the gate matches the probe's reader only, and a simulator's writer that had
+            # not yet matched it sent its first best-effort samples to nobody: a full-suite
+            # run's first sample was 2.6 m along.)
+            sample = first[u.id]
+            assert sample.stamp_ns <= 1_000_000_000
+            offset = sample.position_m - u.start.position
+            along = float(offset @ u.start.velocity) / u.start.speed_mps
+            lateral = float(np.linalg.norm(offset - along * u.start.velocity / u.start.speed_mps))
+            assert -1e-9 <= along <= u.start.speed_mps * sample.stamp_ns * 1e-9 + 0.01, (u.id, along)
+            assert lateral < 0.01, (u.id, lateral)
         positions, velocities = goals_of(problem)
         rec.trigger(ids, positions, velocities)
         status = rec.wait_answer(1)
