@@ -177,12 +177,24 @@ def _max_gap(setpoints, t_from_ns, t_to_ns):
     return (edges[k + 1] - edges[k]) * 1e-9, edges[k] * 1e-9
 
 
+class OffCurve(float):
+    """The largest distance of a window's setpoints from a plan's curve, m; ``at_s`` the
+    stamp (s) of that setpoint and ``first_s`` of the window's first, for the message of
+    a failed assertion (a full-suite run once measured 0.556 m where 0 was expected)."""
+
+    def __repr__(self):
+        return f"{float(self):.6g} m at t = {self.at_s:.3f} s (window's first setpoint at {self.first_s:.3f} s)"
+
+
 def _off_curve_m(setpoints, plan, uid, t_from_ns, t_to_ns):
     sps = [s for s in setpoints if t_from_ns <= s.stamp_ns < t_to_ns]
     assert sps, "no setpoints in the window"
     traj = BezierTrajectory(plan.control_points_of(uid), plan.duration_s)
     p, _, _ = traj.sample(np.array([plan.time_into_plan_s(s.stamp_ns) for s in sps]))
-    return float(np.max(np.linalg.norm(p - np.array([s.position_m for s in sps]), axis=1)))
+    dev = np.linalg.norm(p - np.array([s.position_m for s in sps]), axis=1)
+    out = OffCurve(float(np.max(dev)))
+    out.at_s, out.first_s = sps[int(np.argmax(dev))].stamp_ns * 1e-9, sps[0].stamp_ns * 1e-9
+    return out
 
 
 def _crash_and_restart(launch, probe, tmp_path, sig, speedup=SPEEDUP):
@@ -288,8 +300,10 @@ def _crash_and_restart(launch, probe, tmp_path, sig, speedup=SPEEDUP):
         np.testing.assert_allclose(plan_b.degree * (P_b[1] - P_b[0]) / plan_b.duration_s, v_a[0], atol=1e-6)
         # The follower never stopped and flew A exactly until B's epoch, then B.
         gaps.append(_max_gap(rec.setpoints[uid], plan_a.stamp_ns, t_b + 5_000_000_000))
-        assert _off_curve_m(rec.setpoints[uid], plan_a, uid, plan_a.stamp_ns, t_b) < 1e-6
-        assert _off_curve_m(rec.setpoints[uid], plan_b, uid, t_b, t_b + 5_000_000_000) < 1e-6
+        off_a = _off_curve_m(rec.setpoints[uid], plan_a, uid, plan_a.stamp_ns, t_b)
+        assert off_a < 1e-6, (uid, off_a, plan_a.epoch_s, follower_logs[uid][-3000:])
+        off_b = _off_curve_m(rec.setpoints[uid], plan_b, uid, t_b, t_b + 5_000_000_000)
+        assert off_b < 1e-6, (uid, off_b, plan_b.epoch_s, follower_logs[uid][-3000:])
         jumps.append(rec.switch_jump(uid, t_b))
     print(f"  largest setpoint gaps (sim s, from sim s) {[(round(g, 2), round(t, 1)) for g, t in gaps]}; crash at "
           f"{t_crash * 1e-9:.1f} s, restart at {t_restart * 1e-9:.1f} s, plan B at {t_b * 1e-9:.1f} s; switch "
