@@ -39,7 +39,7 @@ from .errors import InvalidInputError
 from .guess import initial_guess
 from .nlp import CooperativeNlp, Selection
 from .problem import Problem
-from .result import PlanResult, SolveStatus
+from .result import PlanResult, SolveStatus, VerificationReport
 from .verify import DEFAULT_SAMPLES, verify, verify_with_margins, VERIFY_RTOL
 
 _log = logging.getLogger(__name__)
@@ -434,15 +434,15 @@ def _check_warm_start(problem: Problem, warm_start):
     return T, out
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Verified:
-    """The last verified plan of a warm-start chain, kept for an ``anytime`` result."""
+    """A verified plan of a warm-start chain, kept for an ``anytime`` result."""
 
     degree: int
     T_s: float
     control_points: list  # per UAV (n_low+1, 3), m
-    report: object
-    iterations: int
+    report: VerificationReport
+    iterations: int  # SLSQP iterations of the attempt up to this plan
 
 
 def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, stats: dict, warm=None,

@@ -409,7 +409,7 @@ class Planner(Node):
                     stale.append(f"{u} (no ROS time yet: no /clock received)")
                 elif now - odom.stamp_ns > max_age * 1e9:
                     stale.append(f"{u} {(now - odom.stamp_ns) * 1e-9:.2f} s")
-                elif odom.stamp_ns - now > max_age * 1e9:  # no /clock yet, or clocks that disagree
+                elif odom.stamp_ns - now > max_age * 1e9:  # clocks that disagree
                     stale.append(f"{u} {(now - odom.stamp_ns) * 1e-9:.2f} s (ahead of this clock)")
                 else:
                     fresh.append(u)
@@ -922,15 +922,17 @@ class Planner(Node):
         kept_text = f"; goals kept for {', '.join(kept)}" if kept else ""
         left_text = f"; left out (no plan, no fresh odometry): {', '.join(left_out)}" if left_out else ""
         level = ERROR if file_note else OK
+        anytime_text = ""
         if "anytime_degree" in result.stats:
             stats["anytime_degree"] = result.stats["anytime_degree"]
-            left_text += (f"; solve_budget_s ran out: the verified degree-{result.stats['anytime_degree']} plan "
-                          f"of the warm-start chain (degree {values['degree']} not reached)")
+            anytime_text = (f"; solve_budget_s ran out: the verified degree-{result.stats['anytime_degree']} "
+                            f"plan of the warm-start chain (degree {values['degree']} not reached)")
             level = max(level, WARN)
         self._diag(level, "plan_published",
                    f"{req.label}: plan published, T = {result.T_s:.3f} s, epoch {plan.epoch_s:.3f} s, "
                    f"solved in {result.solve_time_s * 1e3:.1f} ms, {len(ids)} UAVs certified pairwise"
-                   f"{kept_text}{left_text}{file_note}", trigger_stamp=req.tag, **req.answers, **stats)
+                   f"{kept_text}{left_text}{anytime_text}{file_note}", trigger_stamp=req.tag, **req.answers,
+                   **stats)
         return True
 
     @staticmethod
