@@ -533,6 +533,11 @@ class Planner(Node):
             then = "replanning the fleet from the plan each UAV flies toward the same goals (rejoin)"
         elif not self.params["rejoin_on_refusal"]:
             then = "rejoin_on_refusal is off: send a trigger"
+        elif self._rejoin_due is not None and self._rejoin_due[0].stamp_ns == plan.stamp_ns:
+            # A later answer to the same plan: the rejoin it belongs to is still waiting
+            # for every answer (the fault report's text said "spent" here, 0.65 s before
+            # that rejoin was published).
+            then = "the rejoin for this plan is waiting for every follower's answer and will plan it too"
         else:
             then = "the automatic rejoin for this trigger was already spent: send a trigger"
         self._diag(ERROR, "plan_refused_by_follower", f"{split}; {then}", refused_by=uid,

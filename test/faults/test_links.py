@@ -108,6 +108,11 @@ def test_plan_whose_epoch_passed_during_a_cut_follows_the_late_plan_policy(run_d
     for uid in refusers:
         assert f"{uid} refused the newest plan" in planner_log, uid
     assert "rejoin after trigger 2: plan published" in planner_log
+    # The later refusals of the same late plan belong to the rejoin still waiting for
+    # them (the fault report's planner called that rejoin "already spent").
+    assert "already spent" not in planner_log
+    if len(refusers) > 1:
+        assert "the rejoin for this plan is waiting for every follower's answer" in planner_log
     assert len(r["plans"]) == 3, r["plans"]
     rejoin = r["plans"][2]["stamp_s"]
     assert all(abs(s - rejoin) < 1e-6 for s in r["flown_plan_s"].values()), r["flown_plan_s"]
