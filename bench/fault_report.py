@@ -149,11 +149,11 @@ def main(argv=None) -> int:
     if "probe" in chosen:
         results["probe"] = [run_driver(["loss-probe", "--loss", str(p), "--count", "300"], env, work, f"probe_{p}")
                             for p in (0, 20, 30) for _ in range(args.probe_runs)]
+    extra = [a for kv in args.planner_param for a in ("--planner-param", kv)]
     for name in [s for s in chosen if s in SCENARIOS]:
         runs = args.runs if name == "loss20" else args.cut_runs
         results[name] = []
         for seed in range(runs):
-            extra = [a for kv in args.planner_param for a in ("--planner-param", kv)]
             r = run_driver(SCENARIOS[name] + ["--seed", str(seed)] + extra, env, work, f"{name}_{seed}")
             results[name].append(r)
             print(f"[{time.monotonic() - t0:6.0f} s] {name} seed {seed}: {'safe' if safe(r) else 'NOT SAFE'}"

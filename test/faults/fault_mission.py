@@ -322,6 +322,7 @@ def cmd_mission(args) -> dict:
     fw = Firewall()
     fw.set_udp_loss(args.loss)
     problem = perturbed_case1(args.seed)
+    planner_params = dict(args.planner_param)  # --planner-param NAME=JSON, over the mission's own
     ids = [u.id for u in problem.uavs]
     result = {"scenario": "cut" if args.cut_s > 0 else "loss", "seed": args.seed, "loss_percent": args.loss,
               "cut_s": args.cut_s, "separation_m": problem.separation_m, "error": None}
@@ -337,8 +338,7 @@ def cmd_mission(args) -> dict:
     plans_final = None
     try:
         with ros_fleet.fleet(launch, problem, speedup=1.0,
-                             planner_params={"start_delay_s": FIRST_START_DELAY_S,
-                                             **dict(args.planner_param)}) as procs:
+                             planner_params={"start_delay_s": FIRST_START_DELAY_S, **planner_params}) as procs:
             probe.wait_for(lambda: probe.node.count_subscribers("/fleet/replan") >= 1, 90.0, "planner up")
             rec.wait_odometry(timeout=120.0)
             positions, velocities = ros_fleet.goals_of(problem)
@@ -401,7 +401,7 @@ def cmd_mission(args) -> dict:
                     # at x5 that epoch is 1.6 s of wall time, which a loaded machine's
                     # solve can miss. So the clock stays at x1 until the rejoin plan is out.
                     refused = any(_follower_log_counts(procs[f"follower_{u}"].output())["refused"] for u in ids)
-                    if refused and dict(args.planner_param).get("rejoin_on_refusal", True):
+                    if refused and planner_params.get("rejoin_on_refusal", True):
                         try:
                             probe.wait_for(lambda: len(rec.plans) >= 3, 30.0, "the planner's rejoin plan")
                             result["rejoin_plan_seen"] = True
