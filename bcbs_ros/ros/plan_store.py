@@ -13,7 +13,8 @@ What is stored (JSON, ``"format": "bcbs_ros planner state"``, ``"version": 1``):
 plans published (oldest first, epochs strictly increasing; the newest is the plan in
 force or about to be), each with its epoch ``stamp_ns`` (ROS time, integer ns), ``uav_ids``,
 ``duration_s`` (T, s), ``control_points`` (N, n+1, 3) in m (ENU ``map``), and the
-``certified_min_separation_m`` (m) its certificate gave. Floats are written with
+``certified_min_separation_m`` (m) its certificate gave (``null`` when unknown, and for a
+one-UAV plan, whose bound is +inf: no pair; read back as nan or +inf). Floats are written with
 ``repr`` precision, so they read back bit for bit and the re-published message is
 identical. ``written_unix_s`` (wall time of the write, s) is informational.
 
@@ -52,7 +53,7 @@ class StoredPlan:
     ----------
     plan : the :class:`bcbs_ros.ros.codec.FleetPlan` as published.
     certified_min_separation_m : certified lower bound of the pairwise distance, m
-        (nan when unknown).
+        (nan when unknown, +inf for a one-UAV plan: no pair to separate).
     """
 
     plan: FleetPlan
@@ -63,8 +64,10 @@ def _plan_to_dict(item: StoredPlan) -> dict:
     p = item.plan
     return {"stamp_ns": p.stamp_ns, "uav_ids": list(p.uav_ids), "duration_s": p.duration_s,
             "control_points": p.control_points.tolist(),
-            "certified_min_separation_m": None if math.isnan(item.certified_min_separation_m)
-            else float(item.certified_min_separation_m)}
+            # JSON has no inf: a one-UAV plan's bound (+inf) is null like an unknown one, and
+            # load_plans tells them apart by the number of UAVs.
+            "certified_min_separation_m": float(item.certified_min_separation_m)
+            if math.isfinite(item.certified_min_separation_m) else None}
 
 
 def save_plans(path, plans) -> None:
@@ -143,7 +146,7 @@ def load_plans(path) -> list:
             raise InvalidInputError(where, "...", f"malformed plan: {exc}") from None
         cert = item.get("certified_min_separation_m")
         if cert is None:
-            cert = math.nan
+            cert = math.inf if len(plan.uav_ids) == 1 else math.nan
         elif isinstance(cert, bool) or not isinstance(cert, (int, float)) or not math.isfinite(cert):
             raise InvalidInputError(f"{where}.certified_min_separation_m", cert, "must be a finite number or null")
         if out and plan.stamp_ns <= out[-1].plan.stamp_ns:

@@ -911,7 +911,9 @@ class Planner(Node):
             try:
                 plan_store.save_plans(self._state_file, history)
                 self._state_problem = ""
-            except OSError as exc:
+            except (OSError, ValueError, TypeError) as exc:
+                # Not only the disk: a value JSON cannot hold must not cost the plan itself
+                # (a one-UAV plan's +inf certificate once did, every trigger internal_error).
                 file_note = f"; state file NOT written ({exc}): a restart would not know this plan"
                 self._state_problem = f"not written: {exc}"
         # Known before it is out: a follower's answer can come back within milliseconds,

@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -68,6 +69,23 @@ def test_state_file_round_trip_is_exact_and_gives_the_identical_message(tmp_path
         assert codec.plan_to_msg(a.plan) == codec.plan_to_msg(b.plan)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["state.json"]  # no temporary left
     assert plan_store.load_plans(tmp_path / "absent.json") == []
+
+
+def test_a_one_uav_plan_with_its_infinite_certificate_is_stored_and_read_back(tmp_path):
+    # Regression: a one-UAV plan's certified bound is +inf (no pair), which json.dumps
+    # with allow_nan=False refused with a ValueError the planner did not expect: a
+    # one-UAV planner with a state_file answered every trigger internal_error, no plan.
+    rng = np.random.default_rng(12345)
+    single = _plans(rng, 1, ids=("uav1",))[0]
+    stored = [plan_store.StoredPlan(single.plan, math.inf), _plans(rng, 1)[0]]
+    stored[1] = plan_store.StoredPlan(codec.FleetPlan(single.plan.stamp_ns + 1, stored[1].plan.uav_ids,
+                                                      stored[1].plan.control_points, stored[1].plan.duration_s),
+                                      math.nan)
+    path = tmp_path / "state.json"
+    plan_store.save_plans(path, stored)
+    back = plan_store.load_plans(path)
+    assert _same(back[0].plan, single.plan) and back[0].certified_min_separation_m == math.inf
+    assert math.isnan(back[1].certified_min_separation_m)  # unknown, several UAVs: stays unknown
 
 
 def test_an_unwritable_state_file_raises_and_leaves_the_old_one(tmp_path):
@@ -436,3 +454,35 @@ def test_a_bad_state_file_is_reported_and_the_planner_still_plans(launch, wall_p
                 probe.wait_for(lambda: rec.heartbeats[-1][2]["state_file"].startswith("not written"), 30.0,
                                "the heartbeat saying so")
                 assert rec.heartbeats[-1][0] == 1
+
+
+def test_a_one_uav_planner_with_a_state_file_publishes_and_recovers_its_plan(launch, wall_probe, tmp_path):
+    """Regression: the state file could not hold a one-UAV plan's certificate (+inf), so a
+    one-UAV planner with a ``state_file`` (the README's quick start plus that parameter)
+    answered every trigger ``internal_error`` and never published."""
+    probe = wall_probe
+    problem = case1()
+    solo = replace(problem, uavs=problem.uavs[:1])
+    ids = [solo.uavs[0].id]
+    rec = Recorder(probe, ids, commands=False)
+    StraightOdometry(probe, solo.uavs, moving=False)
+    goals, vels = goals_of(solo)
+    path = tmp_path / "state.json"
+    params = {"uav_ids": ids, "separation_m": solo.separation_m, "start_delay_s": 5.0, "state_file": str(path)}
+    with launch("planner", params, label="planner_solo"):
+        rec.wait_odometry(ids=ids)
+        rec.trigger(ids, goals, vels)
+        level, message, kv = rec.wait_answer(1, 60.0)
+        assert level == 0 and kv["event"] == "plan_published", message
+        assert kv["certified_min_separation_m"] == "inf", kv
+        plan = probe.wait_for(lambda: rec.plans, 30.0, "the plan message")[-1]
+        stored = plan_store.load_plans(path)
+        assert _same(codec.decode_plan(codec.plan_to_msg(stored[-1].plan)), plan)
+        assert stored[-1].certified_min_separation_m == math.inf
+    n_samples = len(rec.plan_samples)
+    with launch("planner", params, label="planner_solo_restarted"):
+        again = probe.wait_for(lambda: rec.plan_samples[n_samples:], 60.0, "the recovered plan re-published")
+        assert _same(again[-1], plan)
+        beat = probe.wait_for(lambda: [h for h in rec.heartbeats if h[2]["plan_source"] == "recovered"], 30.0,
+                              "a heartbeat with the recovered plan")[-1]
+        assert beat[2]["certified_min_separation_m"] == "inf", beat
