@@ -1,6 +1,6 @@
 """bcbs_ros: onboard cooperative replanning of fixed-wing UAV teams (Bezier curve-based shaping).
 
-The numerical core lives in :mod:`bcbs_ros.core` (numpy/scipy only); the ROS 2 adapters in
+The numerical core lives in :mod:`bcbs_ros.core` (numpy/scipy; PyYAML for scenario files); the ROS 2 adapters in
 :mod:`bcbs_ros.ros`.
 """
 import logging

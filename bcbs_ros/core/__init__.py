@@ -1,4 +1,5 @@
-"""Numerical core of bcbs_ros: numpy and scipy only, no ROS, no I/O at import time.
+"""Numerical core of bcbs_ros: numpy and scipy only (and PyYAML in :mod:`.scenario`, which
+reads scenario files), no ROS, no I/O at import time.
 
 Data flow: :class:`Problem` -> :func:`solve` -> :class:`PlanResult` (verified by
 :mod:`.verify`); :class:`BezierTrajectory` evaluates a plan at any time.
