@@ -43,7 +43,9 @@ Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids`` (sensor-data QoS) and
 It always answers on ``/diagnostics`` (status ``bcbs_planner``): OK with what was
 published, or ERROR with a message naming the problem (no ROS time yet under
 ``use_sim_time``, bad trigger field, unknown id, missing or stale odometry, or odometry
-stamped ahead of the planner's clock by more than ``max_odom_age_s``, unreachable goal,
+stamped ahead of the planner's clock by more than ``max_odom_age_s``, an invalid start or
+goal - message ``invalid start or goal: ...``: a goal speed or flight-path angle outside
+the vehicle's limits, or two predicted starts or two goals closer than ``separation_m``,
 an unnamed UAV it cannot cover, a failed solve - key ``cause``: ``infeasible``,
 ``budget_exceeded`` or ``invalid_input`` - or a late solve); the plan in force then stays.
 A solve whose ``solve_budget_s`` ran out after a lower degree of the solver's warm-start
@@ -872,7 +874,7 @@ class Planner(Node):
                 uavs.append(UavSpec(id=uid, start=start, goal=goal, vehicle=vehicle, degree=values["degree"]))
             problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"])
         except BcbsError as exc:
-            self._diag(ERROR, "trigger_refused", f"{req.label} refused: unreachable or invalid goal: {exc}; "
+            self._diag(ERROR, "trigger_refused", f"{req.label} refused: invalid start or goal: {exc}; "
                                                  "plan in force kept", trigger_stamp=req.tag, **req.answers)
             return
         ids = tuple(goals)

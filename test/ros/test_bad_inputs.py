@@ -47,8 +47,10 @@ def test_each_bad_trigger_is_refused_by_name_and_the_plan_in_force_stays(launch,
             ("NaN", raw(ids, nan_goals, vels), ["finite", "points[0].transforms[k].translation[1, 2]"]),
             ("mismatched lengths", short, ["points[0].velocities", "3"]),
             ("wrong frame", raw(ids, goals, vels, frame="odom"), ["header.frame_id", "odom"]),
-            ("goal speed above v_max", raw(ids, goals, fast), ["goal speed of uav3", "50.00 m/s"]),
-            ("goals closer than E_d", raw(ids, close, vels), ["uav2", "separation_m"]),
+            ("goal speed above v_max", raw(ids, goals, fast), ["invalid start or goal", "goal speed of uav3",
+                                                               "50.00 m/s"]),
+            ("goals closer than E_d", raw(ids, close, vels), ["invalid start or goal", "uav[uav1].goal.position_m",
+                                                              "from uav[uav2] goal", "separation_m"]),
             ("missing odometry", raw(["uav1", "uav4"], goals[:2], vels[:2]), ["/uav4/odom", "no odometry"]),
         ]
         seq = 1
