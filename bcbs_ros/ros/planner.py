@@ -782,8 +782,8 @@ class Planner(Node):
         per UAV spec, the part of its curve after t0 (de Casteljau at tau0, (n+1, 3)) when
         it is predicted from that plan and keeps that plan's goal, else None; None when
         no UAV qualifies. ``plans``: the plan each UAV's start came from, or None. (Measured
-        on case-1 replans: 2-3x fewer SLSQP iterations in the first 40 % of the flight,
-        about the same later.)"""
+        on case-1 replans with the goals kept, README "The solver": at tau0 <= 0.5, 6-16
+        SLSQP iterations instead of 10-34; at tau0 0.6-0.8, 21-33 instead of 17-26, no gain.)"""
         stamps = [p.stamp_ns for p in plans if p is not None]
         if not stamps:
             return None
