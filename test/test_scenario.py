@@ -263,6 +263,9 @@ REFUSALS = [
     ("uavs[2].id", "uav 3", "uavs[2].id", "ROS name token"),
     ("uavs[2].id", "3uav", "uavs[2].id", "ROS name token"),
     ("uavs[2].id", "", "uavs[2].id", "ROS name token"),
+    # Regression: the scenario rule once allowed what the planner and the plan refuse.
+    ("uavs[2].id", "_uav3", "uavs[2].id", "ROS name token"),
+    ("uavs[2].id", "u" * 64, "uavs[2].id", "at most 63 characters"),
     ("degree", 2, "degree", "[3, 40]"),
     ("degree", 6.0, "degree", "integer"),
     ("degree", True, "degree", "integer"),

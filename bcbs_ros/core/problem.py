@@ -5,6 +5,7 @@ from it lives in :mod:`bcbs_ros.core.nlp`, the solve loop in :mod:`bcbs_ros.core
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -13,6 +14,12 @@ from .bernstein import MAX_DEGREE
 from .boundary import BoundaryState
 from .errors import InvalidInputError
 from .vehicle import Vehicle
+
+#: A UAV id becomes its ROS namespace (``/<id>/odom``): one ROS name token, a letter, then
+#: up to 62 letters, digits or '_'. The one rule for scenario files, plans and parameters.
+UAV_ID_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
+#: How :data:`UAV_ID_PATTERN` reads in an error message.
+UAV_ID_RULE = "must be a ROS name token: a letter, then letters, digits or '_' (at most 63 characters)"
 
 #: Paper's m (Eq. (17)); the NLP's node count per UAV.
 DEFAULT_NODES = 100

@@ -61,7 +61,7 @@ import yaml
 from .bernstein import MAX_DEGREE
 from .boundary import MAX_COORDINATE_M, BoundaryState
 from .errors import InvalidInputError, ScenarioError
-from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
+from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, UAV_ID_PATTERN, UAV_ID_RULE, Problem, UavSpec
 from .vehicle import Vehicle
 
 __all__ = ["load_scenario", "read_scenario", "scenario_from_dict", "scenario_to_dict", "dump_scenario",
@@ -74,8 +74,6 @@ MAX_FILE_BYTES = 1 << 20
 _TOP_KEYS = ("name", "description", "separation_m", "degree", "nodes", "vehicle", "uavs")
 _UAV_KEYS = ("id", "start", "goal", "vehicle", "degree")
 _END_KEYS = ("position_m", "speed_mps", "flight_path_angle_deg", "heading_deg")
-# A UAV id becomes its ROS namespace (/<id>/odom): one ROS name token.
-_ID_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 # Angles are written in the fewest significant digits (at least this many) that map
 # back to the same radians, so a value read as degrees comes back as the same text.
 _DEGREE_DIGITS = 12
@@ -304,9 +302,8 @@ def scenario_from_dict(data, *, where: str = "scenario") -> Problem:
         path = f"uavs[{i}]"
         u = _mapping(entry, path, _UAV_KEYS, required=("id", "start", "goal"))
         uid = _text(u["id"], f"{path}.id")
-        if not _ID_PATTERN.match(uid):
-            raise ScenarioError(f"{path}.id", uid, "must be a ROS name token: a letter or '_', "
-                                "then letters, digits or '_' (it becomes the UAV's namespace)")
+        if not UAV_ID_PATTERN.match(uid):
+            raise ScenarioError(f"{path}.id", uid, f"{UAV_ID_RULE} (it becomes the UAV's namespace)")
         if uid in first_index:
             raise ScenarioError(f"{path}.id", uid, f"duplicate of uavs[{first_index[uid]}].id")
         first_index[uid] = i

@@ -27,7 +27,6 @@ so a body x axis along the velocity gives ``velocity = R (v, 0, 0)``.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +41,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.bernstein import MAX_DEGREE, elevate
 from ..core.errors import PlanFormatError
+from ..core.problem import UAV_ID_PATTERN, UAV_ID_RULE
 
 #: The world frame every plan, trigger, setpoint and odometry pose is expressed in.
 MAP_FRAME = "map"
@@ -60,8 +60,7 @@ MAX_ABS_POSITION_M = 1.0e6
 MAX_ABS_VELOCITY_MPS = 1.0e3
 #: Most UAVs in one message; bounds the work a hostile message can cause.
 MAX_UAVS = 256
-#: A UAV id is a ROS namespace: a letter, then letters, digits or underscores.
-UAV_ID_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
+#: A UAV id is a ROS namespace: :data:`bcbs_ros.core.problem.UAV_ID_PATTERN` (re-exported here).
 #: Names of the three feedforward "joints" and their units (JointState.position).
 FEEDFORWARD_NAMES = ("thrust", "angle_of_attack", "roll")
 #: Follower command modes published on ``/<id>/command/mode``.
@@ -113,7 +112,7 @@ def _check_ids(ids, field: str = "joint_names") -> tuple:
     for k, uid in enumerate(ids):
         if not isinstance(uid, str) or not UAV_ID_PATTERN.match(uid):
             raise PlanFormatError(f"{field}[{k}]", uid,
-                                  "must be a ROS name: a letter, then letters, digits or '_' (<= 63)")
+                                  UAV_ID_RULE)
     dupes = sorted({u for u in ids if ids.count(u) > 1})
     if dupes:
         raise PlanFormatError(field, dupes, "ids must be unique")

@@ -24,7 +24,7 @@ from rclpy.parameter import Parameter
 from ..core.bernstein import MAX_DEGREE
 from ..core.errors import InvalidInputError
 from ..core.vehicle import Vehicle
-from .codec import UAV_ID_PATTERN
+from ..core.problem import UAV_ID_PATTERN, UAV_ID_RULE
 
 
 @dataclass(frozen=True)
@@ -252,7 +252,7 @@ def uav_id_param(default: str = "uav1") -> Param:
 
 def check_uav_id(value: str, name: str = "uav_id") -> None:
     if not UAV_ID_PATTERN.match(value):
-        raise InvalidInputError(name, value, "must be a ROS name: a letter, then letters, digits or '_'")
+        raise InvalidInputError(name, value, UAV_ID_RULE)
 
 
 def rate_param(default: float = 50.0, what: str = "Loop rate") -> Param:
