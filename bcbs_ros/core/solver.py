@@ -171,8 +171,9 @@ class SolverOptions:
 
 
 #: A round that crosses an unseen row by more than this (scaled units: 10 % of a limit,
-#: or a separation 5 % short) restarts from where it began; a smaller crossing is
-#: repaired from where it ended, which keeps the progress made.
+#: or a separation 5 % short) restarts part of the way back along its step
+#: (:func:`_backtrack`); a smaller crossing is repaired from where it ended, which keeps
+#: the progress made.
 REVERT_VIOLATION = 0.1
 
 
@@ -233,7 +234,7 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
         M = scipy.linalg.solve_triangular(L, np.eye(n), lower=True).T  # M = L^-T
     else:
         M = np.eye(n)
-    T_floor = 0.05  # x[0] = T / T_ref stays above 5 % of the start: T never reaches 0.
+    T_floor_fraction = 0.05  # x[0] = T / T_ref stays above 5 % of the start: T never reaches 0.
     margins = np.full(sel.size, opts.row_margin)
     margins[sel.n_path :] = opts.separation_margin
 
@@ -252,7 +253,7 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
     def cons(z):
         clock.check()
         x = x_of(z)
-        return np.concatenate((nlp.rows(x, sel) - margins, [x[0] - T_floor]))
+        return np.concatenate((nlp.rows(x, sel) - margins, [x[0] - T_floor_fraction]))
 
     def cons_jac(z):
         clock.check()
@@ -365,9 +366,9 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
             break
         best_violation = min(best_violation, worst)
         if violated.any():
-            # Rows outside the working set were crossed. Add them (and those near them)
-            # and restart from the last point that was feasible on every row: a point far
-            # outside the feasible set is a poor start and may not even be finite.
+            # Rows outside the working set were crossed. Add them (and those near them);
+            # from a point far across them (or not finite) go part of the way back along
+            # the step (_backtrack): such a point is a poor start and may not be finite.
             grow = _working_set(nlp, rows, opts) if finite \
                 else np.flatnonzero(violated & ~nlp.constant_rows)
             selected = np.union1d(selected, grow)
@@ -443,6 +444,7 @@ class _Verified:
     control_points: list  # per UAV (n_low+1, 3), m
     report: VerificationReport
     iterations: int  # SLSQP iterations of the attempt up to this plan
+    rounds: int  # working-set / refinement rounds of the stage that gave it
 
 
 def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, stats: dict, warm=None,
@@ -470,7 +472,7 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
                                           for u in problem.uavs))
         if i == 0:
             T0, cps0 = initial_guess(low, method=method)
-        nlp_l, x_l, _, it_l, rep_l, _ = _solve_fixed_degree(low, cps0, T0, opts, clock, {})
+        nlp_l, x_l, _, it_l, rep_l, rounds_l = _solve_fixed_degree(low, cps0, T0, opts, clock, {})
         iterations += it_l
         warm_its.append(it_l)
         if rep_l is None or not rep_l.ok:
@@ -478,7 +480,7 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
             T0, cps0 = initial_guess(problem, method=method)
             break
         if verified is not None:
-            verified.append(_Verified(d, nlp_l.T_of(x_l), nlp_l.control_points(x_l), rep_l, iterations))
+            verified.append(_Verified(d, nlp_l.T_of(x_l), nlp_l.control_points(x_l), rep_l, iterations, rounds_l))
         # Elevation keeps the curve: the next degree starts where this one ended.
         T0 = nlp_l.T_of(x_l)
         nxt = chain[i + 1] if i + 1 < len(chain) else top
@@ -498,8 +500,9 @@ def _anytime_result(problem: Problem, best: _Verified, ids, budget_s, elapsed, s
     stats["anytime_degree"] = best.degree
     message = (f"verified degree-{best.degree} plan of the warm-start chain, T = {best.T_s:.3f} s: "
                f"solve_budget_s = {budget_s:g} s ran out after {elapsed:.3f} s at degree {requested}")
+    # The rounds of the stage that gave the plan, not those of the stage the budget cut.
     return PlanResult(SolveStatus.CONVERGED, message, ids, best.T_s, cps, best.iterations, elapsed,
-                      best.report, stats.get("rounds", 0), stats)
+                      best.report, best.rounds, stats)
 
 
 def solve(problem: Problem, *, budget_s: float | None = None,

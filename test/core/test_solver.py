@@ -92,6 +92,7 @@ def test_spent_budget_returns_the_chains_verified_lower_degree_plan(case1_proble
     # Elevated to the requested degree: same layout as a degree-12 plan, same curve.
     assert r.degrees == (12, 12, 12)
     assert r.T_s == pytest.approx(direct.T_s, abs=1e-9)
+    assert r.rounds == direct.rounds >= 1  # the rounds of the stage that gave the plan
     tau = np.linspace(0.0, 1.0, 201)
     for P, Q in zip(r.control_points, direct.control_points):
         np.testing.assert_allclose(bernstein.evaluate(P, tau), bernstein.evaluate(Q, tau), atol=1e-7)
