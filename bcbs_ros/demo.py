@@ -177,6 +177,12 @@ class Monitor:
         while not future.done() and time.monotonic() < deadline:
             time.sleep(0.01)
         self.node.destroy_client(client)
+        # A mission flown at the wrong speed-up would still "succeed": say so instead.
+        if not future.done():
+            raise TimeoutError(f"sim_clock did not answer setting speedup = {value:g} within 20 s")
+        result = future.result().results[0]
+        if not result.successful:
+            raise RuntimeError(f"sim_clock refused speedup = {value:g}: {result.reason}")
 
     def trigger(self, seq, ids, goals, velocities, timeout=120.0):
         self.trigger_pub.publish(self.codec.encode_trigger(ids, goals, velocities,
@@ -233,11 +239,13 @@ def _plot(mon, plans_flown, path):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="bcbs-demo", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="bcbs-demo", description=(
+        "Fly paper case 1 with a mid-flight reallocation: sim_clock, three sim_uav, three follower "
+        "and the planner, each its own process over DDS; writes a summary, logs and a plot to --out."))
     parser.add_argument("--out", default="out", help="output directory (default: out/)")
-    parser.add_argument("--speedup", type=float, default=5.0, help="sim seconds per wall second (default 5)")
+    parser.add_argument("--speedup", type=float, default=5.0, help="sim seconds per wall second, in (0, 50] (default 5)")
     parser.add_argument("--swap-at", type=float, default=60.0,
-                        help="seconds into the first plan at which uav2 and uav3 swap goals (default 60)")
+                        help="sim seconds into the first plan at which uav2 and uav3 swap goals, > 0 (default 60)")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "42")),
                         help="ROS_DOMAIN_ID for every node (default: $ROS_DOMAIN_ID or 42)")
     args = parser.parse_args(argv)

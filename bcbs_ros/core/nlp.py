@@ -246,11 +246,6 @@ class CooperativeNlp:
         G = path_rows(c["uf"], c["wf"], self.va, with_gradient=False)
         return G.reshape(self.N, self.k, N_ROWS)
 
-    def separation_rows_at(self, x) -> np.ndarray:
-        """Separation rows at x, shape (n_pairs, ks)."""
-        self._evaluate(x)
-        return self._cache["sep"]
-
     def rows(self, x, selection: "Selection") -> np.ndarray:
         """Selected rows at x, shape (s,)."""
         out = np.empty(selection.size)

@@ -34,7 +34,8 @@ class BezierTrajectory:
         if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 2:
             raise InvalidInputError("control_points", P.shape, "must have shape (n+1, 3) with n >= 1")
         if not np.all(np.isfinite(P)):
-            raise InvalidInputError("control_points", "non-finite", "must be finite")
+            k, a = (int(i) for i in np.argwhere(~np.isfinite(P))[0])
+            raise InvalidInputError(f"control_points[{k}, {a}]", float(P[k, a]), "must be finite")
         if isinstance(duration_s, bool) or not math.isfinite(float(duration_s)) or float(duration_s) <= 0:
             raise InvalidInputError("duration_s", duration_s, "must be a finite number > 0")
         P.setflags(write=False)

@@ -850,7 +850,7 @@ class Planner(Node):
                 "against it")
         return goals, kept, left_out
 
-    def _handle(self, req: _Request):
+    def _handle(self, req: _Request) -> bool:
         """Solve one request and publish its plan; True if a plan was published."""
         values, trig = req.values, req.trigger
         try:
@@ -858,7 +858,7 @@ class Planner(Node):
         except BcbsError as exc:
             self._diag(ERROR, "trigger_refused", f"{req.label} refused: {exc}; plan in force kept",
                        trigger_stamp=req.tag, **req.answers)
-            return
+            return False
         try:
             vehicle = vehicle_from_values(values)
             uavs, sources, plans_used = [], [], []
@@ -876,7 +876,7 @@ class Planner(Node):
         except BcbsError as exc:
             self._diag(ERROR, "trigger_refused", f"{req.label} refused: invalid start or goal: {exc}; "
                                                  "plan in force kept", trigger_stamp=req.tag, **req.answers)
-            return
+            return False
         ids = tuple(goals)
         scope = dict(uav_ids=",".join(ids), named=",".join(trig.uav_ids), kept_goals=",".join(kept),
                      left_out=",".join(left_out), start_states="; ".join(sources))
@@ -892,18 +892,18 @@ class Planner(Node):
             self._diag(ERROR, "solve_failed", f"{req.label}: no certified-safe plan "
                                               f"({result.status.value}): {result.message}; plan in force kept",
                        trigger_stamp=req.tag, **req.answers, cause=result.status.value, **stats)
-            return
+            return False
         now = self.get_clock().now().nanoseconds
         if now >= req.t0_ns:
             self._diag(ERROR, "late", f"{req.label}: the solve finished {(now - req.t0_ns) * 1e-9:.3f} s after "
                                       f"the plan epoch; raise start_delay_s ({values['start_delay_s']:g} s); "
                                       "plan in force kept", trigger_stamp=req.tag, **req.answers, **stats)
-            return
+            return False
         plan = codec.make_plan(req.t0_ns, ids, result.control_points, result.T_s)
         stored = plan_store.StoredPlan(plan, float(cert))
         with self._lock:
             if self._closing:
-                return
+                return False
             history = (self._history + [stored])[-PLAN_HISTORY:]
         # The file first: a crash between the two then leaves a planner that knows a plan
         # the followers may not have yet, and its re-publication at restart delivers it;

@@ -24,7 +24,7 @@ PARAMS = [
     Param("rate_hz", 100.0, "Publications of /clock per wall second, Hz.", 1.0, 2000.0, read_only=True),
     Param("start_time_s", 0.0, "Sim time at start, s.", 0.0, 1.0e9, read_only=True),
     Param("wait_for_subscribers", 0,
-          "Hold the clock at start_time_s until this many /clock subscriptions matched (0: start at once).",
+          "Hold the clock at start_time_s until this many /clock subscriptions matched (0: start at once) (-).",
           0, 10000, read_only=True),
 ]
 

@@ -1,4 +1,4 @@
-r"""``sim_uav``: one simulated fixed-wing UAV, the point mass of Eq. (1) integrated exactly.
+r"""``sim_uav``: one simulated fixed-wing UAV, the point mass of Eq. (1) integrated by RK4.
 
 State ``s = (x, y, z, v, gamma, psi)``; controls ``u = (F_T, alpha, phi)``. Every
 ``1 / rate_hz`` s of ROS time (sim time under ``use_sim_time``) it integrates Eq. (1)
@@ -47,9 +47,10 @@ from .params import Param, ParameterBlock, check_uav_id, rate_param, uav_id_para
 def sim_params():
     return [
         uav_id_param(),
-        Param("initial_position_m", [0.0, 0.0, 3000.0], "Initial position (x, y, z) in map, ENU, m.",
+        Param("initial_position_m", [0.0, 0.0, 3000.0],
+              f"Initial position (x, y, z) in map, ENU, m; each |value| <= {codec.MAX_ABS_POSITION_M:g} m.",
               size=3, read_only=True),
-        Param("initial_speed_mps", 25.0, "Initial airspeed v, m/s.", 0.1, 500.0, read_only=True),
+        Param("initial_speed_mps", 25.0, "Initial speed v, m/s (no wind: airspeed and ground speed are one).", 0.1, 500.0, read_only=True),
         Param("initial_flight_path_angle_deg", 0.0, "Initial flight-path angle gamma, deg (positive climbing).",
               -89.0, 89.0, read_only=True),
         Param("initial_heading_deg", 0.0, "Initial heading psi, deg, from +x (east) toward +y (north).",

@@ -125,3 +125,13 @@ def re_escape(s):
 def test_non_finite_tau_is_refused():
     with pytest.raises(InvalidInputError, match="tau"):
         bernstein.basis(3, [0.1, math.nan])
+
+
+def test_a_trajectory_with_a_non_finite_control_point_names_its_index_and_value():
+    from bcbs_ros.core.errors import InvalidInputError
+    from bcbs_ros.core.trajectory import BezierTrajectory
+    P = np.zeros((7, 3))
+    P[4, 2] = np.nan
+    with pytest.raises(InvalidInputError) as err:
+        BezierTrajectory(P, 10.0)
+    assert err.value.field == "control_points[4, 2]" and "nan" in str(err.value)
