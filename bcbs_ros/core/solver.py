@@ -65,7 +65,9 @@ class SolverOptions:
     row_margin : path rows are imposed as ``g >= row_margin`` (scaled units: 1e-4 of
         v_max^2, of a_max^2, of alpha_max ...), so the plan keeps that room between nodes.
     separation_margin : the same for separation rows, in units of E_d^2 (1e-4: 1.5 cm
-        at 300 m). 3e-3 saved a refinement round on some circles and cost one on others.
+        at 300 m). Larger margins were tried twice: 3e-3 saved a refinement round on some
+        circles and cost one on others (287034f); 2e-3 one round fewer on N = 10, one more
+        at n = 16/20 (README, 2ad1523).
     active_threshold : path rows with scaled slack below it are in the working set.
     separation_threshold : the same for separation rows (0.3: closer than 1.14 E_d). Wider
         than the path band because a new degree of freedom that bends a path toward a

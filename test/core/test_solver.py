@@ -280,3 +280,15 @@ def test_regression_24_uav_circle_is_certified_with_default_options():
     assert r.success, r.message
     assert r.report.separation.certified and r.report.separation.min_lower_bound_m >= 300.0
     assert r.T_s == pytest.approx(215.081, abs=0.05)
+
+
+@pytest.mark.parametrize("end", ["start", "goal"])
+def test_two_starts_or_two_goals_closer_than_E_d_are_refused_by_field(case1_problem, end):
+    # The planner answers these "invalid start or goal": a predicted start can be the cause.
+    u0, u1 = case1_problem.uavs[:2]
+    near = replace(getattr(u0, end), position_m=tuple(np.add(getattr(u0, end).position_m, (120.0, 0.0, 0.0))))
+    uavs = (u0, replace(u1, **{end: near})) + case1_problem.uavs[2:]
+    with pytest.raises(InvalidInputError) as err:
+        replace(case1_problem, uavs=uavs)
+    assert err.value.field in (f"uav[{u0.id}].{end}.position_m", f"uav[{u1.id}].{end}.position_m")
+    assert "120.0 m" in str(err.value) and "separation_m = 300" in str(err.value)
