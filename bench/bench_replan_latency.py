@@ -121,11 +121,14 @@ def _same_problem(problem, previous, t0_ns):
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--triggers", type=int, default=20)
-    ap.add_argument("--domain-id", type=int, default=57)
+    ap.add_argument("--triggers", type=int, default=20, help="replan triggers sent, >= 1 (default 20)")
+    ap.add_argument("--domain-id", type=int, default=57,
+                    help="ROS_DOMAIN_ID of every node of the run (default 57; the tests use 1-101)")
     ap.add_argument("--gap", type=float, default=1.0, help="wall seconds between triggers")
     ap.add_argument("--loss", type=int, default=0, help="drop this %% of UDP datagrams (netns; root)")
-    ap.add_argument("--planner-param", action="append", default=[], metavar="NAME=VALUE")
+    ap.add_argument("--planner-param", action="append", default=[], metavar="NAME=VALUE",
+                    help="a planner parameter, e.g. degree=10 or rejoin_on_refusal=true (repeatable; VALUE "
+                         "is read as an int, a float, true/false, else text)")
     ap.add_argument("--accept-timeout", type=float, default=20.0,
                     help="wall seconds to wait for every follower's acceptance of a plan")
     args = ap.parse_args(argv)

@@ -57,16 +57,17 @@ def timed(problem, options, repeats, budget_s=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--degrees", nargs="*", type=int, default=[8, 10, 12, 14, 16])
-    ap.add_argument("--nodes-m", nargs="*", type=int, default=[100, 60])
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--degrees", nargs="*", type=int, default=[8, 10, 12, 14, 16],
+                    help="degrees n tried with every warm-start chain (none: only --variants)")
+    ap.add_argument("--nodes-m", nargs="*", type=int, default=[100, 60], help="NLP nodes m tried with each degree")
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per candidate after a warm-up (median)")
     ap.add_argument("--reference-s", type=float, nargs="*",
                     help="reference optimum T, s (default: solve the baseline here)")
     ap.add_argument("--reference-names", nargs="*", default=["GPM", "GPM+"],
                     help="names of the --reference-s values, in order")
     ap.add_argument("--variants", nargs="*", type=json.loads, default=[],
                     help="extra candidates: JSON objects with degree, nodes and SolverOptions fields")
-    ap.add_argument("--json")
+    ap.add_argument("--json", help="write every row to this JSON file")
     args = ap.parse_args(argv)
 
     base = load_scenario("case1")

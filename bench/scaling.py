@@ -152,27 +152,28 @@ def plot(out, path):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", nargs="*", type=int, default=[3, 6, 10, 16, 24])
-    ap.add_argument("--degrees", nargs="*", type=int, default=[6, 8, 10, 12])
-    ap.add_argument("--nodes", nargs="*", type=int, default=[20, 30, 40, 50])
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--n", nargs="*", type=int, default=[3, 6, 10, 16, 24], help="fleet sizes of the circle sweep")
+    ap.add_argument("--degrees", nargs="*", type=int, default=[6, 8, 10, 12], help="Bezier degrees of the degree sweep")
+    ap.add_argument("--nodes", nargs="*", type=int, default=[20, 30, 40, 50],
+                    help="collocation roots K of the baseline's sweep")
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per point after a warm-up (median)")
     ap.add_argument("--single-run-above-s", type=float, default=30.0,
                     help="a BCBS solve whose warm-up took longer is timed by that run alone")
-    ap.add_argument("--bcbs-budget-s", type=float, default=None, help="wall-time cap of one BCBS solve")
+    ap.add_argument("--bcbs-budget-s", type=float, default=None, help="wall-time cap of one BCBS solve, s")
     ap.add_argument("--alt-options", type=json.loads, default=None,
                     help='second BCBS variant on the N sweep: SolverOptions fields as JSON, '
                          'e.g. \'{"separation_threshold": 3.0}\'')
-    ap.add_argument("--baseline-max-n", type=int, default=24)
+    ap.add_argument("--baseline-max-n", type=int, default=24, help="largest N the baseline is solved for")
     ap.add_argument("--baseline-max-wall-s", type=float, default=600.0,
-                    help="IPOPT wall-time cap (max_wall_time) of one baseline solve")
+                    help="IPOPT wall-time cap (max_wall_time) of one baseline solve, s")
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--baseline-json", help="take the baseline rows (N and K sweeps) from this saved --json "
                                             "output instead of solving them again")
     ap.add_argument("--profile-n", nargs="*", type=int, default=[3, 10],
                     help="N of the circle solves profiled with cProfile (none: no profile)")
-    ap.add_argument("--plot")
+    ap.add_argument("--plot", help="write the log-log plot of solve time against N to this PNG")
     ap.add_argument("--plot-from", help="only redraw --plot from a saved --json output")
-    ap.add_argument("--json")
+    ap.add_argument("--json", help="write every row to this JSON file")
     args = ap.parse_args(argv)
     if args.plot_from:
         with open(args.plot_from, encoding="utf-8") as fh:
