@@ -78,8 +78,10 @@ class BoundaryState:
         return v * np.array([math.cos(g) * math.cos(psi), math.cos(g) * math.sin(psi), math.sin(g)])
 
     @classmethod
-    def from_position_velocity(cls, position, velocity, *, field: str = "velocity") -> "BoundaryState":
-        """From an ENU position (m) and velocity vector (m/s), each of shape (3,)."""
+    def from_position_velocity(cls, position, velocity, *, field: str = "velocity",
+                               position_field: str = "position_m") -> "BoundaryState":
+        """From an ENU position (m) and velocity vector (m/s), each of shape (3,); errors
+        name ``field`` (the velocity) or ``position_field`` (the position)."""
         vel = np.asarray(velocity, dtype=float).reshape(-1)
         if vel.shape != (3,) or not np.all(np.isfinite(vel)):
             raise InvalidInputError(field, velocity, "must be 3 finite numbers")
@@ -87,10 +89,15 @@ class BoundaryState:
         if speed <= 0.0:
             raise InvalidInputError(field, tuple(vel), "speed must be > 0 (a fixed-wing UAV cannot hover)")
         horizontal = math.hypot(vel[0], vel[1])
-        return cls(position_m=tuple(np.asarray(position, dtype=float).reshape(-1)),
-                   speed_mps=speed,
-                   flight_path_angle_rad=math.atan2(vel[2], horizontal),
-                   heading_rad=math.atan2(vel[1], vel[0]))
+        try:
+            return cls(position_m=tuple(float(c) for c in np.asarray(position, dtype=float).reshape(-1)),
+                       speed_mps=speed,
+                       flight_path_angle_rad=math.atan2(vel[2], horizontal),
+                       heading_rad=math.atan2(vel[1], vel[0]))
+        except InvalidInputError as exc:
+            if exc.field != "position_m" or position_field == "position_m":
+                raise
+            raise InvalidInputError(position_field, exc.value, exc.reason) from None
 
 
 def fixed_control_points(start: BoundaryState, goal: BoundaryState, degree: int, T: float):

@@ -867,7 +867,8 @@ class Planner(Node):
                                                 values["max_plan_deviation_m"])
                 plans_used.append(used)
                 sources.append(f"{uid} from {src}")
-                start = BoundaryState.from_position_velocity(p, v, field=f"{uid} start velocity")
+                start = BoundaryState.from_position_velocity(p, v, field=f"{uid} start velocity",
+                                                             position_field=f"{uid} start position")
                 goal = BoundaryState.from_position_velocity(goal_p, goal_v, field=field)
                 if uid in trig.uav_ids:
                     self._check_reachable(uid, trig.uav_ids.index(uid), goal, vehicle)

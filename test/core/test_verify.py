@@ -106,3 +106,15 @@ def test_verify_with_margins_is_verify_plus_the_margins_it_judged(case1_problem,
         worst = {c.name: c.margin for c in report.constraints}
         assert worst["speed_max"] == pytest.approx(margins[:, :, CONSTRAINT_NAMES.index("speed_max")].min())
     assert not report.ok and worst["speed_max"] < 0
+
+
+def test_a_boundary_state_from_vectors_names_the_position_field_it_was_given():
+    from bcbs_ros.core import BoundaryState
+    from bcbs_ros.core.errors import InvalidInputError
+    with pytest.raises(InvalidInputError) as err:
+        BoundaryState.from_position_velocity([2.0e6, 0.0, 3000.0], [25.0, 0.0, 0.0],
+                                             field="uav1 start velocity", position_field="uav1 start position")
+    assert err.value.field == "uav1 start position" and "(2000000.0, 0.0, 3000.0)" in str(err.value)
+    with pytest.raises(InvalidInputError) as err:
+        BoundaryState.from_position_velocity([0.0, 0.0, 3000.0], [0.0, 0.0, 0.0], field="uav1 start velocity")
+    assert err.value.field == "uav1 start velocity"
