@@ -234,6 +234,8 @@ BAD_PLANS = {
                "joint_names"),
     "duplicate id": (lambda m: setattr(m, "joint_names", ["uav1", "uav1", "uav3"]), "joint_names"),
     "id not a ROS name": (lambda m: setattr(m, "joint_names", ["uav1", "2uav", "uav3"]), "joint_names[1]"),
+    # Regression: "$" in the id pattern let a trailing newline through.
+    "id with a newline": (lambda m: setattr(m, "joint_names", ["uav1", "uav2\n", "uav3"]), "joint_names[1]"),
     "one point": (lambda m: setattr(m, "points", m.points[:1]), "points"),
     "too many transforms": (lambda m: m.points[3].transforms.append(m.points[3].transforms[0]),
                             "points[3].transforms"),

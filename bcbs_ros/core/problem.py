@@ -17,7 +17,7 @@ from .vehicle import Vehicle
 
 #: A UAV id becomes its ROS namespace (``/<id>/odom``): one ROS name token, a letter, then
 #: up to 62 letters, digits or '_'. The one rule for scenario files, plans and parameters.
-UAV_ID_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
+UAV_ID_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,62}\Z")  # \Z, not $: "uav1\n" is no id
 #: How :data:`UAV_ID_PATTERN` reads in an error message.
 UAV_ID_RULE = "must be a ROS name token: a letter, then letters, digits or '_' (at most 63 characters)"
 
