@@ -58,3 +58,30 @@ def test_only_the_newest_plans_are_remembered():
         fa.observe("uav1", "plan_refused", (k + 1) * S, message="late")
     assert fa.refusals(S) == {}
     assert set(fa.refusals((MAX_PLANS + 3) * S)) == {"uav1"}
+
+
+def test_a_heartbeat_after_an_epoch_naming_an_older_plan_passes_that_plan_over():
+    # A follower whose refusal is still on its way (or that never got the plan) already
+    # says in its heartbeats that it flies the older plan past the newer one's epoch.
+    fa = FleetAcceptance()
+    fa.observe("uav3", "plan_accepted", 10 * S)
+    fa.observe("uav3", "heartbeat", 10 * S, None, follower_time_ns=19 * S)  # before plan 20's epoch
+    assert not fa.passed_over("uav3", 20 * S)
+    fa.observe("uav3", "heartbeat", 10 * S, None, follower_time_ns=21 * S)
+    assert fa.passed_over("uav3", 20 * S) and not fa.refused("uav3", 20 * S)
+    assert not fa.passed_over("uav3", 10 * S)  # the plan it flies
+    # A late heartbeat sent before the epoch does not take the clock back.
+    fa.observe("uav3", "heartbeat", 10 * S, None, follower_time_ns=18 * S)
+    assert fa.passed_over("uav3", 20 * S)
+    # Taken over after all (a late plan within late_plan_max_jump_m): it flies it.
+    fa.observe("uav3", "heartbeat", 20 * S, None, follower_time_ns=22 * S)
+    assert not fa.passed_over("uav3", 20 * S)
+
+
+def test_a_plan_waiting_for_its_epoch_is_not_passed_over():
+    fa = FleetAcceptance()
+    fa.observe("uav1", "heartbeat", 10 * S, 20 * S, follower_time_ns=20 * S + 1)  # pending, switch at next tick
+    assert not fa.passed_over("uav1", 20 * S)
+    fb = FleetAcceptance()
+    fb.observe("uav2", "heartbeat", None, None, follower_time_ns=None)  # holding, no plan: no clock known
+    assert not fb.passed_over("uav2", 20 * S)

@@ -57,20 +57,28 @@ def match_stamp(stamp_ns, known, tolerance_ns: int = 1000):
 class FleetAcceptance:
     """What every follower said about the plans: accepted, refused, flying.
 
-    ``observe(uav_id, event, plan_stamp_ns, pending_stamp_ns, message)`` takes one
-    follower status: its event (``plan_accepted``, ``plan_refused`` or ``heartbeat``),
-    its ``plan_stamp`` and ``pending_plan_stamp`` as int ns (None when empty; see
-    :func:`stamp_ns_of` and :func:`match_stamp`) and its message. A heartbeat names the
-    plan flown and the one accepted and waiting for its epoch; an accepted or refused
-    status names the plan in question.
+    ``observe(uav_id, event, plan_stamp_ns, pending_stamp_ns, message, follower_time_ns)``
+    takes one follower status: its event (``plan_accepted``, ``plan_refused`` or
+    ``heartbeat``), its ``plan_stamp`` and ``pending_plan_stamp`` as int ns (None when
+    empty; see :func:`stamp_ns_of` and :func:`match_stamp`), its message, and the
+    follower's own ROS time when it sent it (``plan_stamp`` + ``time_into_plan_s``; None
+    when it names no plan). A heartbeat names the plan flown and the one accepted and
+    waiting for its epoch; an accepted or refused status names the plan in question.
+
+    A follower whose heartbeat was sent after a plan's epoch and names neither that plan
+    nor a newer one (flown or waiting) does not fly it, whether it refused it or never
+    received it: :meth:`passed_over`. Its refusal can come later than its heartbeats (a
+    lossy link: one came 2.85 s after the first refusal in the fault report, nearly the
+    planner's whole wait for answers), and the heartbeat already tells.
     """
 
     def __init__(self):
         self._refused: dict[int, dict] = {}
         self._newest_held: dict[str, int] = {}
+        self._clock_of: dict[str, int] = {}  # latest follower ROS time a heartbeat showed, ns
 
     def observe(self, uav_id: str, event: str, plan_stamp_ns, pending_stamp_ns=None,
-                message: str = "") -> Refusal | None:
+                message: str = "", follower_time_ns=None) -> Refusal | None:
         """Record one status; returns the :class:`Refusal` if it is a new one, else None.
 
         A refusal counts only for a plan newer than the newest one this follower holds:
@@ -93,7 +101,14 @@ class FleetAcceptance:
             for held in (plan_stamp_ns, pending_stamp_ns):
                 if held is not None:
                     self._hold(uav_id, held)
+            if follower_time_ns is not None and follower_time_ns > self._clock_of.get(uav_id, -1):
+                self._clock_of[uav_id] = follower_time_ns
         return None
+
+    def passed_over(self, uav_id: str, stamp_ns: int) -> bool:
+        """Whether ``uav_id``'s heartbeats show it past the plan with epoch ``stamp_ns``
+        without it: sent after that epoch, naming neither it nor a newer plan."""
+        return self._clock_of.get(uav_id, -1) > stamp_ns and self._newest_held.get(uav_id, -1) < stamp_ns
 
     def refusals(self, stamp_ns: int) -> dict:
         """{uav_id: Refusal} of the plan with epoch ``stamp_ns``."""

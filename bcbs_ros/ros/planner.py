@@ -77,7 +77,12 @@ rule is each follower's own, so the fleet can end up on two plans never certifie
 against each other. On a refusal of the newest plan the planner answers ERROR (event
 ``plan_refused_by_follower``: who, why, what it flies instead; keys ``refused_by``,
 ``refused_plan_stamp``), its heartbeat is WARN with ``refused_by`` until a newer plan,
-and it predicts that UAV from the plan it really flies (or from odometry). With
+and it predicts that UAV from the plan it really flies (or from odometry). So it does for a
+follower that has not answered but whose heartbeat, sent after a plan's epoch (its
+``plan_stamp`` + ``time_into_plan_s``), names neither that plan nor a newer one: that
+follower does not fly it, whether its refusal is still on the way or the plan never came
+(:meth:`.acceptance.FleetAcceptance.passed_over`; the rejoin also takes such a heartbeat
+for its answer). With
 ``rejoin_on_refusal`` (on by default) it then replans the whole fleet once per trigger, toward
 the refused plan's goals, from the plan each UAV flies, with a new epoch now +
 ``start_delay_s``: the answers of that rejoin carry ``rejoin_of`` (the trigger it follows)
@@ -203,6 +208,18 @@ def _validate(values):
 
 def _seconds(ns):
     return "" if ns is None else f"{ns * 1e-9:.9f}"
+
+
+def _follower_time_ns(plan_stamp_ns, kv):
+    """A follower's ROS time when it sent a status, ns: the epoch of the plan it names plus
+    its ``time_into_plan_s``; None when it names no plan or the value is unreadable."""
+    if plan_stamp_ns is None:
+        return None
+    try:
+        t = float(kv.get("time_into_plan_s", ""))
+    except ValueError:
+        return None
+    return plan_stamp_ns + int(round(t * 1e9)) if math.isfinite(t) else None
 
 
 def final_state(plan: codec.FleetPlan, uav_id: str):
@@ -511,7 +528,8 @@ class Planner(Node):
             stamps = [match_stamp(stamp_ns_of(kv.get(key, "")), plans)
                       for key in ("plan_stamp", "pending_plan_stamp")]
             with self._lock:
-                refusal = self._acceptance.observe(uid, kv.get("event", ""), *stamps, message=message)
+                refusal = self._acceptance.observe(uid, kv.get("event", ""), *stamps, message=message,
+                                                   follower_time_ns=_follower_time_ns(stamps[0], kv))
             if refusal is not None and refusal.stamp_ns in plans:  # not a plan of ours: not our business
                 self._on_refusal(refusal, plans[refusal.stamp_ns], newest)
         if self._rejoin_due is not None:
@@ -560,7 +578,7 @@ class Planner(Node):
             return
         plan, deadline = due
         with self._lock:
-            answered = all(self._acceptance.refused(u, plan.stamp_ns)
+            answered = all(self._acceptance.refused(u, plan.stamp_ns) or self._acceptance.passed_over(u, plan.stamp_ns)
                            or (self._acceptance.newest_held(u) or -1) >= plan.stamp_ns for u in plan.uav_ids)
         if answered or time.monotonic() >= deadline:
             self._rejoin_due = None
@@ -743,12 +761,14 @@ class Planner(Node):
 
     def _plan_at(self, uid, t_ns, lock=True):
         """The plan ``uid`` flies at ``t_ns``: the newest with ``uid`` whose epoch is <= t_ns
-        and that its follower did not refuse, or None. ``lock=False``: the caller holds it."""
+        and that its follower neither refused nor passed over (its heartbeats past that
+        epoch name an older plan), or None. ``lock=False``: the caller holds it."""
         if lock:
             with self._lock:
                 return self._plan_at(uid, t_ns, lock=False)
         flown = [s.plan for s in self._history if s.plan.stamp_ns <= t_ns and uid in s.plan.uav_ids
-                 and not self._acceptance.refused(uid, s.plan.stamp_ns)]
+                 and not self._acceptance.refused(uid, s.plan.stamp_ns)
+                 and not self._acceptance.passed_over(uid, s.plan.stamp_ns)]
         return flown[-1] if flown else None
 
     def _predict(self, uid, odom, t0_ns, vehicle, max_dev_m):

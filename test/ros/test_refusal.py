@@ -5,7 +5,11 @@ uav2's follower is told its airframe tops out at 25 m/s (the planner plans to 32
 it refuses every plan of the case-1 mission on its own envelope check, deterministically,
 while uav1 and uav3 take them.
 """
-from ros_fleet import Recorder, case1, fleet, goals_of, set_parameter
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from ros_fleet import PlanOdometry, Recorder, case1, fleet, goals_of, set_parameter
+
+from bcbs_ros.ros import codec, qos
 
 OK, WARN, ERROR = 0, 1, 2
 
@@ -63,3 +67,97 @@ def test_a_refused_plan_is_reported_rejoined_once_and_the_refuser_planned_from_w
             probe.wait_for(lambda: f.output().count("plan accepted") >= (1 if uid == "uav2" else 3), 30.0,
                            f"{uid} accepting plan 3")
         assert procs["planner"].alive()
+
+
+class _FakeFollowers:
+    """The probe speaks for the followers on /diagnostics: every 0.2 s a heartbeat per UAV
+    naming the newest plan it flies (epoch passed) and the one it holds waiting, from the
+    plans of ``plans`` it is allowed (``skip``: {uid: stamps it never takes})."""
+
+    def __init__(self, probe, ids, plans, skip):
+        self.probe, self.ids, self.plans, self.skip = probe, ids, plans, skip
+        self.pub = probe.publisher("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS)
+        self.timer = probe.node.create_timer(0.2, self.beat)
+
+    def allowed(self, uid):
+        return [p for p in self.plans if p.stamp_ns not in self.skip.get(uid, ())]
+
+    def beat(self):
+        now = self.probe.now_ns()
+        for uid in self.ids:
+            mine = self.allowed(uid)
+            flown = [p for p in mine if p.stamp_ns <= now]
+            waiting = [p for p in mine if p.stamp_ns > now]
+            values = {"event": "heartbeat", "mode": "plan" if flown else "hold",
+                      "plan_stamp": f"{flown[-1].stamp_ns * 1e-9:.9f}" if flown else "",
+                      "time_into_plan_s": f"{flown[-1].time_into_plan_s(now):.3f}" if flown else "",
+                      "T_s": f"{flown[-1].duration_s:.3f}" if flown else "",
+                      "pending_plan_stamp": f"{waiting[-1].stamp_ns * 1e-9:.9f}" if waiting else ""}
+            self.pub.publish(codec.diagnostic_array(now, OK, "heartbeat", values,
+                                                    name=f"{codec.FOLLOWER_STATUS_PREFIX}{uid}"))
+
+    def close(self):
+        self.timer.cancel()
+
+
+def test_a_uav_whose_heartbeats_show_it_past_a_plan_without_it_is_planned_from_the_plan_it_flies(launch,
+                                                                                                  wall_probe):
+    # Regression guard for a refusal slower than the planner's wait (the fault report saw
+    # one 2.85 s after the first, against REJOIN_WAIT_S = 3 s): uav3 never takes plan 2
+    # and never says so, but its heartbeats past plan 2's epoch still name plan 1. The
+    # next request must start uav3 where plan 1 has it, not where plan 2 would (its
+    # odometry is within max_plan_deviation_m of both).
+    probe = wall_probe
+    problem = case1()
+    ids = [u.id for u in problem.uavs]
+    rec = Recorder(probe, ids, commands=False)
+    skip = {}
+    odometry = _OdometryOf(probe, problem.uavs, rec.plans, skip)
+    followers = _FakeFollowers(probe, ids, rec.plans, skip)
+    goals, vels = goals_of(problem)
+    swapped = goals[[0, 2, 1]]
+    # 8 s: the swap's solve took 1.5-3.9 s on a loaded machine (the demo, this test).
+    params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 8.0,
+              "rejoin_on_refusal": True}
+    with launch("planner", params):
+        rec.wait_odometry()
+        rec.trigger(ids, goals, vels)
+        assert rec.wait_answer(1)[0] == OK
+        plan1 = probe.wait_for(lambda: rec.plans, 30.0, "plan 1")[-1]
+        probe.wait_for(lambda: probe.now_ns() > plan1.stamp_ns + 1_000_000_000, 30.0, "plan 1 flown")
+        rec.trigger(ids, swapped, vels)
+        level, message, kv = rec.wait_answer(2)
+        assert level == OK, message
+        plan2 = probe.wait_for(lambda: [p for p in rec.plans if p.stamp_ns > plan1.stamp_ns], 30.0, "plan 2")[0]
+        skip["uav3"] = {plan2.stamp_ns}  # from now on uav3 flies plan 1 and names it
+        probe.wait_for(lambda: probe.now_ns() > plan2.stamp_ns + 1_500_000_000, 30.0, "past plan 2's epoch")
+        rec.trigger(ids, swapped, vels)
+        level, message, kv = rec.wait_answer(3)
+        assert level == OK, message
+        assert kv["start_states"] == "uav1 from plan; uav2 from plan; uav3 from plan", kv
+        plan3 = probe.wait_for(lambda: [p for p in rec.plans if p.stamp_ns > plan2.stamp_ns], 30.0, "plan 3")[0]
+        t3 = plan3.stamp_ns
+        on1 = plan1.trajectory_of("uav3").sample(np.array([plan1.time_into_plan_s(t3)]))[0][0]
+        on2 = plan2.trajectory_of("uav3").sample(np.array([plan2.time_into_plan_s(t3)]))[0][0]
+        assert np.linalg.norm(on1 - on2) > 1.0, (on1, on2)  # the two predictions differ
+        np.testing.assert_allclose(plan3.control_points_of("uav3")[0], on1, atol=1e-6)
+        # No refusal was ever sent: nothing to report, no rejoin.
+        assert not [d for d in rec.diags if d[2].get("event") == "plan_refused_by_follower"]
+    followers.close()
+    odometry.close()
+
+
+class _OdometryOf(PlanOdometry):
+    """PlanOdometry where a UAV never flies the plans ``skip`` names for it."""
+
+    def __init__(self, probe, uavs, plans, skip):
+        self.skip = skip
+        super().__init__(probe, uavs, plans)
+
+    def state(self, uid, t_ns):
+        full = self.plans
+        self.plans = [p for p in full if p.stamp_ns not in self.skip.get(uid, ())]
+        try:
+            return super().state(uid, t_ns)
+        finally:
+            self.plans = full
