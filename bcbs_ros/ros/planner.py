@@ -81,8 +81,9 @@ and it predicts that UAV from the plan it really flies (or from odometry). So it
 follower that has not answered but whose heartbeat, sent after a plan's epoch (its
 ``plan_stamp`` + ``time_into_plan_s``), names neither that plan nor a newer one: that
 follower does not fly it, whether its refusal is still on the way or the plan never came
-(:meth:`.acceptance.FleetAcceptance.passed_over`; the rejoin also takes such a heartbeat
-for its answer). With
+(:meth:`.acceptance.FleetAcceptance.passed_over`). The rejoin still waits for answers (up
+to ``REJOIN_WAIT_S``): a follower's heartbeats from a link cut can pass over a late plan
+it takes over a moment later. With
 ``rejoin_on_refusal`` (on by default) it then replans the whole fleet once per trigger, toward
 the refused plan's goals, from the plan each UAV flies, with a new epoch now +
 ``start_delay_s``: the answers of that rejoin carry ``rejoin_of`` (the trigger it follows)
@@ -578,7 +579,10 @@ class Planner(Node):
             return
         plan, deadline = due
         with self._lock:
-            answered = all(self._acceptance.refused(u, plan.stamp_ns) or self._acceptance.passed_over(u, plan.stamp_ns)
+            # Only an answer counts, not a heartbeat that passed the plan over: heartbeats
+            # queued during a link cut arrive just before the plan_accepted of a follower
+            # that then took the late plan over, and would start the rejoin without it.
+            answered = all(self._acceptance.refused(u, plan.stamp_ns)
                            or (self._acceptance.newest_held(u) or -1) >= plan.stamp_ns for u in plan.uav_ids)
         if answered or time.monotonic() >= deadline:
             self._rejoin_due = None
