@@ -15,6 +15,7 @@ plan epoch (``header.stamp`` of ``/fleet/plan``).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 #: Refusals remembered per plan stamp, and plan stamps remembered (the newest few).
@@ -31,6 +32,19 @@ def stamp_ns_of(text: str):
         return int(whole) * 1_000_000_000 + int((frac + "000000000")[:9])
     except (AttributeError, ValueError):
         return None
+
+
+def follower_time_ns_of(plan_stamp_ns, time_into_plan_text: str):
+    """A follower's ROS time when it sent a status, ns: the epoch of the plan it names
+    (int ns) plus its ``time_into_plan_s`` text; None when it names no plan or the text is
+    unreadable."""
+    if plan_stamp_ns is None:
+        return None
+    try:
+        t = float(time_into_plan_text)
+    except (TypeError, ValueError):
+        return None
+    return plan_stamp_ns + int(round(t * 1e9)) if math.isfinite(t) else None
 
 
 @dataclass(frozen=True)

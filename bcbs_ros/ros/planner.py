@@ -140,7 +140,7 @@ from ..core.errors import BcbsError, InvalidInputError
 from ..core.loiter import loiter_circle
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
 from . import codec, fast_log, plan_store, qos, run_node
-from .acceptance import FleetAcceptance, match_stamp, stamp_ns_of
+from .acceptance import FleetAcceptance, follower_time_ns_of, match_stamp, stamp_ns_of
 from .params import (DEGREE_PARAM_RANGE, Param, ParameterBlock, check_uav_id, validate_vehicle,
                      vehicle_from_values, vehicle_params)
 
@@ -209,18 +209,6 @@ def _validate(values):
 
 def _seconds(ns):
     return "" if ns is None else f"{ns * 1e-9:.9f}"
-
-
-def _follower_time_ns(plan_stamp_ns, kv):
-    """A follower's ROS time when it sent a status, ns: the epoch of the plan it names plus
-    its ``time_into_plan_s``; None when it names no plan or the value is unreadable."""
-    if plan_stamp_ns is None:
-        return None
-    try:
-        t = float(kv.get("time_into_plan_s", ""))
-    except ValueError:
-        return None
-    return plan_stamp_ns + int(round(t * 1e9)) if math.isfinite(t) else None
 
 
 def final_state(plan: codec.FleetPlan, uav_id: str):
@@ -530,7 +518,7 @@ class Planner(Node):
                       for key in ("plan_stamp", "pending_plan_stamp")]
             with self._lock:
                 refusal = self._acceptance.observe(uid, kv.get("event", ""), *stamps, message=message,
-                                                   follower_time_ns=_follower_time_ns(stamps[0], kv))
+                                                   follower_time_ns=follower_time_ns_of(stamps[0], kv.get("time_into_plan_s", "")))
             if refusal is not None and refusal.stamp_ns in plans:  # not a plan of ours: not our business
                 self._on_refusal(refusal, plans[refusal.stamp_ns], newest)
         if self._rejoin_due is not None:

@@ -300,8 +300,12 @@ class PlanOdometry(StraightOdometry):
         self.plans = plans
         super().__init__(probe, uavs, period_s)
 
+    def plans_of(self, uid):
+        """The plans ``uid`` may fly (all of them here; a subclass can leave some out)."""
+        return self.plans
+
     def state(self, uid, t_ns):
-        flown = [p for p in self.plans if p.stamp_ns <= t_ns and uid in p.uav_ids]
+        flown = [p for p in self.plans_of(uid) if p.stamp_ns <= t_ns and uid in p.uav_ids]
         if not flown:
             return super().state(uid, t_ns)
         plan = flown[-1]

@@ -69,6 +69,11 @@ def test_a_refused_plan_is_reported_rejoined_once_and_the_refuser_planned_from_w
         assert procs["planner"].alive()
 
 
+def _taken(plans, skip, uid):
+    """The plans of ``plans`` that ``uid`` takes: all but the stamps ``skip[uid]`` names."""
+    return [p for p in plans if p.stamp_ns not in skip.get(uid, ())]
+
+
 class _FakeFollowers:
     """The probe speaks for the followers on /diagnostics: every 0.2 s a heartbeat per UAV
     naming the newest plan it flies (epoch passed) and the one it holds waiting, from the
@@ -80,7 +85,7 @@ class _FakeFollowers:
         self.timer = probe.node.create_timer(0.2, self.beat)
 
     def allowed(self, uid):
-        return [p for p in self.plans if p.stamp_ns not in self.skip.get(uid, ())]
+        return _taken(self.plans, self.skip, uid)
 
     def beat(self):
         now = self.probe.now_ns()
@@ -154,10 +159,5 @@ class _OdometryOf(PlanOdometry):
         self.skip = skip
         super().__init__(probe, uavs, plans)
 
-    def state(self, uid, t_ns):
-        full = self.plans
-        self.plans = [p for p in full if p.stamp_ns not in self.skip.get(uid, ())]
-        try:
-            return super().state(uid, t_ns)
-        finally:
-            self.plans = full
+    def plans_of(self, uid):
+        return _taken(self.plans, self.skip, uid)
