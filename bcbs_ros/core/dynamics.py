@@ -386,3 +386,84 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True, aero: bool
     Gu[:, 10] = -Gu[:, 9]
     Gw[:, 10] = -Gw[:, 9]
     return G, Gu, Gw
+
+
+#: Relative step of the forward differences in :func:`path_rows_hessian`, times
+#: max(1, |u| or |w|) of the nodes differenced. The gradients are analytic, so the error
+#: is O(h) of their derivative: 1e-6 of a 32 m/s speed is 3e-5 m/s, far below the
+#: scale on which the rows curve.
+HESSIAN_FD_STEP = 1e-6
+#: Aerodynamic rows whose multipliers are below this fraction of the largest multiplier
+#: are left out of the finite differences (their curvature term is that much smaller).
+HESSIAN_AERO_FLOOR = 1e-3
+
+
+def path_rows_hessian(u, w, va: VehicleArrays, multipliers, *, aero_floor: float = HESSIAN_AERO_FLOOR, rows=None):
+    r"""Second derivatives of :math:`\sum_j z_j G_j(u, w)` at each node, with its gradient.
+
+    The kinematic rows 0-4 are differentiated analytically: the speed rows have Hessian
+    :math:`\pm 2 I / v_{max}^2` in u, the acceleration row :math:`-2 I / a_{max}^2` in w and
+    the flight-path rows :math:`\pm\nabla^2_u (u_z / v)`, with
+    :math:`\partial^2 (u_z/v)/\partial u_i \partial u_j = -(\delta_{iz} u_j + \delta_{jz} u_i
+    + u_z \delta_{ij})/v^3 + 3 u_z u_i u_j / v^5`. The aerodynamic rows 5-10 go through
+    the Newton solve for alpha; their Hessian is the forward difference of their analytic
+    gradient (:func:`path_rows`), taken only at nodes whose aerodynamic multipliers reach
+    ``aero_floor`` of the largest multiplier, then symmetrised.
+
+    Parameters
+    ----------
+    u, w : ndarray (k, 3), velocity (m/s) and acceleration (m/s^2) at k nodes.
+    va : parameters per node, arrays (k,).
+    multipliers : ndarray (k, 11), z_j per node and row (``ROW_NAMES`` order).
+    rows : optional ``path_rows(u, w, va)`` already computed at these nodes.
+
+    Returns
+    -------
+    (H, gu, gw): H ndarray (k, 6, 6), the Hessian in (u, w) (units of the scaled rows per
+    (m/s)^2, (m/s)(m/s^2), (m/s^2)^2); gu, gw ndarray (k, 3), :math:`\sum_j z_j \partial G_j/\partial u`
+    and ``/ dw``.
+    """
+    zp = np.asarray(multipliers, dtype=float)
+    k = u.shape[0]
+    _, Gu, Gw = path_rows(u, w, va) if rows is None else rows
+    gu = np.einsum("kj,kja->ka", zp, Gu)
+    gw = np.einsum("kj,kja->ka", zp, Gw)
+    H = np.zeros((k, 6, 6))
+    eye = np.eye(3)
+    H[:, :3, :3] = ((zp[:, 0] - zp[:, 1]) * 2.0 / va.vmax2)[:, None, None] * eye
+    H[:, 3:, 3:] = (-zp[:, 2] * 2.0 / va.amax2)[:, None, None] * eye
+    v = np.sqrt(np.einsum("ka,ka->k", u, u))
+    uz = u[:, 2]
+    ez_u = np.zeros((k, 3, 3))
+    ez_u[:, 2, :] = u
+    hess_sz = (-(ez_u + ez_u.transpose(0, 2, 1)) / v[:, None, None] ** 3
+               - (uz / v**3)[:, None, None] * eye
+               + (3.0 * uz / v**5)[:, None, None] * u[:, :, None] * u[:, None, :])
+    H[:, :3, :3] += (zp[:, 3] - zp[:, 4])[:, None, None] * hess_sz
+    za = zp[:, FIRST_AERO_ROW:]
+    largest = float(np.abs(zp).max()) if zp.size else 0.0
+    nodes = np.flatnonzero(np.abs(za).max(axis=1) > aero_floor * largest) if largest > 0 else np.empty(0, int)
+    if nodes.size:
+        z_aero = np.zeros((nodes.size, N_ROWS))
+        z_aero[:, FIRST_AERO_ROW:] = za[nodes]
+        y = np.concatenate((u[nodes], w[nodes]), axis=1)
+        sub = va.take(nodes)
+
+        def aero_gradient(Gu_, Gw_):
+            return np.concatenate((np.einsum("kj,kja->ka", z_aero, Gu_),
+                                   np.einsum("kj,kja->ka", z_aero, Gw_)), axis=1)
+
+        base = aero_gradient(Gu[nodes], Gw[nodes])
+        # The six perturbed copies of the nodes in one call (one call per direction cost
+        # six times the call overhead, 1 ms per Hessian at 25 nodes).
+        steps = HESSIAN_FD_STEP * np.maximum(1.0, np.abs(y).max(axis=0))  # (6,)
+        yp = np.repeat(y[None], 6, axis=0)  # (6, nodes, 6)
+        yp[np.arange(6), :, np.arange(6)] += steps[:, None]
+        yp = yp.reshape(-1, 6)
+        many = VehicleArrays(**{f.name: np.tile(getattr(sub, f.name), 6) for f in fields(sub)})
+        _, Gup, Gwp = path_rows(yp[:, :3], yp[:, 3:], many)
+        z6 = np.tile(z_aero, (6, 1))
+        grad = np.concatenate((np.einsum("kj,kja->ka", z6, Gup), np.einsum("kj,kja->ka", z6, Gwp)), axis=1)
+        Ha = ((grad.reshape(6, nodes.size, 6) - base[None]) / steps[:, None, None]).transpose(1, 2, 0)
+        H[nodes] += 0.5 * (Ha + Ha.transpose(0, 2, 1))
+    return H, gu, gw

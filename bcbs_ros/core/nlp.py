@@ -32,7 +32,7 @@ import numpy as np
 
 from . import bernstein
 from .boundary import fixed_points_affine
-from .dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows
+from .dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows, path_rows_hessian
 from .problem import Problem
 
 #: Length scale of the free control points in x, m. Mission geometry is kilometres.
@@ -136,6 +136,8 @@ class CooperativeNlp:
         if self.uniform_degree is not None:
             self.uav_cols = np.stack([np.concatenate([c.cols for c in curves[3 * i : 3 * i + 3]])
                                       for i in range(N)])
+            # Columns are numbered UAV by UAV, axis by axis: each UAV's are one range.
+            assert all(np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size)) for cols in self.uav_cols)
         self.va = VehicleArrays.stack([u.vehicle for u in problem.uavs], [k] * N)
         self.pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
         self.n_path_rows = N * k * N_ROWS
@@ -220,7 +222,9 @@ class CooperativeNlp:
             idx = selection.node_flat
             va = selection.vehicle_arrays(self)
             aero = selection.node_aero
-            if aero.all():
+            if idx.size == self.N * self.k and aero.all():
+                hit = self._all_path_rows(x)  # node_flat is sorted: every node, in order
+            elif aero.all():
                 hit = path_rows(c["uf"][idx], c["wf"][idx], va)
             else:
                 # Most working-set rows are speed rows along the cruise; the Newton solve
@@ -232,6 +236,16 @@ class CooperativeNlp:
                     G[a], Gu[a], Gw[a] = Ga, Gua, Gwa
                 hit = (G, Gu, Gw)
             self._path_cache[key] = hit
+        return hit
+
+    def _all_path_rows(self, x):
+        """(G, Gu, Gw) at every node, cached for the last x (shared by the Jacobian of a
+        selection of every node and the Lagrangian Hessian)."""
+        self._evaluate(x)
+        hit = self._path_cache.get("all")
+        if hit is None:
+            hit = path_rows(self._cache["uf"], self._cache["wf"], self.va)
+            self._path_cache["all"] = hit
         return hit
 
     def all_rows(self, x) -> np.ndarray:
@@ -280,7 +294,14 @@ class CooperativeNlp:
                 (_, B1x), (_, B2x) = self._path_B[self.uniform_degree]
                 block = L_REF_M * (gu[:, :, None] * (B1x[q] / T)[:, None, :]
                                    + gw[:, :, None] * (B2x[q] / T**2)[:, None, :])
-                J[s.path_rows_ix, self.uav_cols[i]] = block.reshape(s.n_path, -1)
+                block = block.reshape(s.n_path, -1)
+                # Rows come sorted by UAV and each UAV's columns are one range, so the
+                # scatter is one slice per UAV (a fancy-index scatter cost 1-2 ms at
+                # every row of 3 UAVs x 100 nodes).
+                for k, (r0, r1) in enumerate(s.path_uav_ranges):
+                    if r1 > r0:
+                        c0 = self.uav_cols[k][0]
+                        J[r0:r1, c0 : c0 + block.shape[1]] = block[r0:r1]
             else:
                 for rows, cols, n, a in s.path_blocks:
                     (_, B1x), (_, B2x) = self._path_B[n]
@@ -308,6 +329,98 @@ class CooperativeNlp:
         return J
 
 
+    def lagrangian_hessian(self, x, multipliers) -> np.ndarray:
+        r"""Hessian of :math:`-\sum_i z_i g_i(x)` (the Lagrangian of ``min x[0]``), (n_vars, n_vars).
+
+        ``multipliers`` has one entry per row of :meth:`all_rows` (zero for rows left out).
+        A path row at node q of UAV i depends on x through
+        :math:`u = p'/T` and :math:`w = p''/T^2` only, each affine in the free control
+        points X and in T through :math:`p' = B'_{fixed}(F_0 + T F_1) + B'_{free} X`, so
+
+        .. math::
+
+            \nabla^2 g = A^T (\nabla^2_{uw} g) A + \sum_a \Big(\frac{\partial g}{\partial u_a}
+                \nabla^2 u_a + \frac{\partial g}{\partial w_a}\nabla^2 w_a\Big),
+
+        A = d(u, w)/d(T, X) (6 x (1 + free points)); the only second derivatives of u and w
+        are in T: :math:`\partial^2 u/\partial T\partial X = -B'_{free}/T^2`,
+        :math:`\partial^2 u/\partial T^2 = -2 (B'_{fixed}F_1 - u)/T^2`,
+        :math:`\partial^2 w/\partial T\partial X = -2 B''_{free}/T^3`,
+        :math:`\partial^2 w/\partial T^2 = -4 B''_{fixed}F_1/T^3 + 6 w/T^2`. The node Hessians
+        in (u, w) come from :func:`bcbs_ros.core.dynamics.path_rows_hessian`. A separation row
+        :math:`(|\Delta|^2 - E_d^2)/E_d^2` has :math:`\Delta` affine in x, so its Hessian is
+        :math:`2 D^T D / E_d^2`, D = d Delta / dx. Variables are the scaled ones of
+        :meth:`pack` (T / T_ref, X / L_REF_M).
+        """
+        z = np.asarray(multipliers, dtype=float)
+        self._evaluate(x)
+        c = self._cache
+        T, Tr, L = c["T"], self.T_ref, L_REF_M
+        N, k = self.N, self.k
+        zp = z[: self.n_path_rows].reshape(N * k, N_ROWS)
+        H, gu, gw = path_rows_hessian(c["uf"], c["wf"], self.va, zp, rows=self._all_path_rows(x))
+        H = H.reshape(N, k, 6, 6)
+        gu = gu.reshape(N, k, 3)
+        gw = gw.reshape(N, k, 3)
+        W = np.zeros((self.n_vars, self.n_vars))
+        for i in range(N):
+            curves = [cv for cv in self.curves if cv.uav == i and cv.degree > 3]
+            cols = np.concatenate([[0]] + [cv.cols for cv in curves]).astype(int)
+            u, w = c["u"][:, i], c["w"][:, i]
+            A = np.zeros((k, 6, cols.size))
+            A[:, 0:3, 0] = Tr * (self.d1[:, i] - u) / T
+            A[:, 3:6, 0] = Tr * (self.e1[:, i] / T**2 - 2.0 * w / T)
+            Wl = np.zeros((cols.size, cols.size))
+            start = 1
+            for cv in curves:
+                (_, B1x), (_, B2x) = self._path_B[cv.degree]
+                a, sl = cv.axis, slice(start, start + cv.cols.size)
+                start += cv.cols.size
+                A[:, a, sl] = L * B1x / T
+                A[:, 3 + a, sl] = L * B2x / T**2
+                cross = Tr * L * (gu[i, :, a] @ (-B1x / T**2) + gw[i, :, a] @ (-2.0 * B2x / T**3))
+                Wl[0, sl] += cross
+                Wl[sl, 0] += cross
+            for a in range(3):
+                Wl[0, 0] += Tr**2 * np.sum(gu[i, :, a] * (-2.0 * (self.d1[:, i, a] - u[:, a]) / T**2)
+                                           + gw[i, :, a] * (-4.0 * self.e1[:, i, a] / T**3 + 6.0 * w[:, a] / T**2))
+            Wl += A.reshape(-1, cols.size).T @ np.matmul(H[i], A).reshape(-1, cols.size)
+            W[np.ix_(cols, cols)] -= Wl
+        if self.n_sep_rows:
+            # D = d Delta / dx has, per node q and axis a, T_ref (c1_i - c1_j)[q, a] in the
+            # T column and +-L B0_free[q] in the columns of curve (i, a) / (j, a), so
+            # D^T diag(z) D is built from t = T_ref (c1_i - c1_j) and
+            # G_n = B0_free^T diag(z) B0_free per degree, without the (ks, 3, cols) product.
+            zs = z[self.n_path_rows :].reshape(len(self.pairs), self.ks)
+            scale = 2.0 / self.E2
+            for p, (i, j) in enumerate(self.pairs):
+                zq = zs[p]
+                if not np.any(zq):
+                    continue
+                t = Tr * (self.c1[:, i] - self.c1[:, j])  # (ks, 3)
+                W[0, 0] -= scale * float(np.sum(zq[:, None] * t * t))
+                by_axis = {}
+                for cv in self.curves:
+                    if cv.uav in (i, j) and cv.degree > 3:
+                        by_axis.setdefault(cv.axis, []).append(cv)
+                gram = {}
+                for a, members in by_axis.items():
+                    for cv in members:
+                        _, B0x = self._sep_B[cv.degree]
+                        sign = 1.0 if cv.uav == i else -1.0
+                        cross = scale * sign * L * ((zq * t[:, a]) @ B0x)
+                        W[0, cv.cols] -= cross
+                        W[cv.cols, 0] -= cross
+                        for dv in members:
+                            key = (cv.degree, dv.degree)
+                            if key not in gram:
+                                _, B0y = self._sep_B[dv.degree]
+                                gram[key] = B0x.T @ (zq[:, None] * B0y)
+                            sign2 = sign * (1.0 if dv.uav == i else -1.0)
+                            W[np.ix_(cv.cols, dv.cols)] -= scale * sign2 * L * L * gram[key]
+        return W
+
+
 class Selection:
     """A working set of rows, with the index plans its Jacobian assembly needs.
 
@@ -324,12 +437,18 @@ class Selection:
         self.path_index, self.sep_index = path_index, sep_index
         self.path_uav, self.path_node, self.path_row = np.unravel_index(path_index, (nlp.N, nlp.k, N_ROWS))
         self.path_flat = self.path_uav * nlp.k + self.path_node
+        # [start, end) of each UAV's rows (path_index is sorted, so they are contiguous).
+        bounds = np.searchsorted(self.path_uav, np.arange(nlp.N + 1))
+        self.path_uav_ranges = tuple(zip(bounds[:-1], bounds[1:]))
         # Distinct (uav, node) pairs the path rows need, and each row's place among them.
         self.node_flat, self.node_pos = np.unique(self.path_flat, return_inverse=True)
         self.node_aero = np.zeros(self.node_flat.size, dtype=bool)
         self.node_aero[self.node_pos[self.path_row >= FIRST_AERO_ROW]] = True
         self._va = None
         self.pair, self.sep_node = np.unravel_index(sep_index, (max(len(nlp.pairs), 1), nlp.ks))
+        # [start, end) of each pair's rows among the separation rows (sorted by pair).
+        bounds = np.searchsorted(self.pair, np.arange(len(nlp.pairs) + 1))
+        self.sep_pair_ranges = tuple(zip(bounds[:-1], bounds[1:]))
         self.n_path, self.n_sep = path_index.size, sep_index.size
         self.size = self.n_path + self.n_sep
         self.path_rows_ix = np.arange(self.n_path)[:, None]
