@@ -37,12 +37,23 @@ from scipy.optimize import minimize
 from . import bernstein
 from .errors import InvalidInputError
 from .guess import initial_guess
+from .interior import (InteriorResult, barrier_weights, carry_multipliers, closest_approach_tau, interior_point,
+                       merge_tau)
 from .nlp import CooperativeNlp, Selection
 from .problem import Problem
 from .result import PlanResult, SolveStatus, VerificationReport
 from .verify import DEFAULT_SAMPLES, verify, verify_with_margins, VERIFY_RTOL
 
 _log = logging.getLogger(__name__)
+
+#: Values of ``SolverOptions.optimizer``.
+OPTIMIZERS = ("slsqp", "interior")
+#: Slack push of the interior solve (``interior_point``'s ``slack_push``) at its start and
+#: after a refinement. The start is the lower degree's optimum, on its node rows and on
+#: the separation rows of its margin: case 1 at n = 16 took 39 / 27 / 19 iterations with
+#: a start push of 0 / 1e-5 / 1e-4.
+INTERIOR_START_PUSH = 1e-4
+INTERIOR_REFINE_PUSH = 1e-5
 
 #: Fractions of a crossing round's step tried, largest first, before reverting to its start.
 BACKTRACK_STEPS = (0.5, 0.25, 0.125)
@@ -112,6 +123,20 @@ class SolverOptions:
     stall_feasibility : iterates whose working-set rows miss their margin by more than this
         (scaled units) do not count for the stall rule (SLSQP is still repairing them).
     verify_samples : dense grid of the final check, per UAV.
+    optimizer : ``"slsqp"`` (default) or ``"interior"``: what solves the requested degree
+        (the warm-start chain's lower degrees always use SLSQP). ``"interior"`` is the
+        primal-dual interior-point method of :mod:`bcbs_ros.core.interior`, for quality
+        mode: case 1 at n = 16, m = 100 in about 20 iterations where SLSQP needs about
+        300 (docs/reproduction.md). Its node rows are imposed with
+        ``interior_row_margin``, its separation rows on the uniform grid plus rows packed
+        around the start's closest approaches.
+    interior_row_margin : path-row margin of the interior solve (scaled units as
+        ``row_margin``). 5e-4 (0.008 m/s of speed) covers the speed overshoot between 100
+        nodes at n = 16 (0.005 m/s measured with 1e-4), so no refinement round is needed.
+    interior_mu0, interior_mu_stop : first and last barrier parameter (scaled row units).
+        Starting at 1e-4 cost 12 more iterations spent centring; stopping at 1e-6 instead
+        of 1e-9 saves 9 iterations for 0.027 s of T on case 1 (measured).
+    interior_max_iterations : Newton steps per interior solve.
     anytime : when ``budget_s`` runs out after a lower degree of the warm-start chain gave
         a verified plan, return that plan (elevated to the requested degree: the same
         curve, so the same verification) as a success instead of nothing. Case 1 at
@@ -142,9 +167,16 @@ class SolverOptions:
     stall_time_s: float = 0.01
     stall_feasibility: float = 1e-3
     verify_samples: int = DEFAULT_SAMPLES
+    optimizer: str = "slsqp"
+    interior_row_margin: float = 5e-4
+    interior_mu0: float = 3e-5
+    interior_mu_stop: float = 1e-6
+    interior_max_iterations: int = 100
     anytime: bool = True
 
     def __post_init__(self):
+        if self.optimizer not in OPTIMIZERS:
+            raise InvalidInputError("optimizer", self.optimizer, f"must be one of {', '.join(map(repr, OPTIMIZERS))}")
         if self.initial_guess not in ("offset", "paper"):
             raise InvalidInputError("initial_guess", self.initial_guess, "must be 'offset' or 'paper'")
         for g in self.fallback_guesses:
@@ -153,19 +185,24 @@ class SolverOptions:
                                         "each must be 'offset' or 'paper'")
         for name in ("ftol", "time_tol_s", "row_margin", "separation_margin", "active_threshold",
                      "separation_threshold", "large_fleet_separation_threshold",
-                     "precondition_eps", "precondition_scale", "stall_time_s", "stall_feasibility"):
+                     "precondition_eps", "precondition_scale", "stall_time_s", "stall_feasibility",
+                     "interior_row_margin", "interior_mu0", "interior_mu_stop"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(name, v, "must be a finite number > 0")
         for name, low in (("separation_nodes", 2), ("fallback_degree_step", 0), ("max_rounds", 1),
                           ("large_fleet_uavs", 2),
-                          ("max_iterations", 1), ("stall_window", 0), ("verify_samples", 100)):
+                          ("max_iterations", 1), ("stall_window", 0), ("verify_samples", 100),
+                          ("interior_max_iterations", 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise InvalidInputError(name, v, f"must be an integer >= {low}")
         for name in ("precondition", "anytime"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidInputError(name, getattr(self, name), "must be True or False")
+        if self.interior_mu_stop > self.interior_mu0:
+            raise InvalidInputError("interior_mu_stop", self.interior_mu_stop,
+                                    f"must not exceed interior_mu0 = {self.interior_mu0:g}")
         steps = self.backtrack_steps
         if not isinstance(steps, tuple) or not all(
                 isinstance(t, (int, float)) and not isinstance(t, bool) and 0 < t < 1 for t in steps):
@@ -392,10 +429,54 @@ def _solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock
     return nlp, x, last, iterations, report, opts.max_rounds
 
 
+def _solve_fixed_degree_interior(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: _Clock, stats: dict):
+    """:func:`_solve_fixed_degree` with the interior-point method: every row at once,
+    then the dense check; points it finds violated join the grids and the solve goes on
+    from there (multipliers carried over, barrier parameter at its last value)."""
+    path_tau = bernstein.lgl_nodes(problem.nodes)
+    uniform = np.linspace(0.0, 1.0, opts.separation_nodes)
+    nlp = CooperativeNlp(problem, path_tau, uniform, T_ref=T0)
+    x = nlp.pack(T0, x0_cps)
+    if len(problem.uavs) > 1:
+        packed = closest_approach_tau(nlp.control_points(x), problem.separation_m)
+        if packed.size:
+            nlp = CooperativeNlp(problem, path_tau, merge_tau(uniform, packed), T_ref=T0)
+            x = nlp.pack(T0, x0_cps)
+    z = None
+    mu = opts.interior_mu0
+    push = INTERIOR_START_PUSH
+    iterations = 0
+    report = last = None
+    for rnd in range(opts.max_rounds):
+        margins = np.full(nlp.n_rows, opts.interior_row_margin)
+        margins[nlp.n_path_rows :] = opts.separation_margin
+        x, z, last = interior_point(nlp, x, margins=margins, mu0=mu, mu_stop=opts.interior_mu_stop,
+                                    max_iterations=opts.interior_max_iterations, multipliers=z,
+                                    weights=barrier_weights(nlp, opts.separation_nodes),
+                                    check=clock.check, slack_push=push)
+        iterations += last.nit
+        stats.setdefault("interior_iterations", []).append(last.nit)
+        grids, report = _refine_grids(problem, nlp, x, opts)
+        if grids is None:
+            stats["rounds"] = rnd + 1
+            return nlp, x, last, iterations, report, rnd + 1
+        new = CooperativeNlp(problem, grids[0], grids[1], T_ref=T0)
+        z = carry_multipliers(nlp, new, z)
+        nlp = new
+        mu, push = opts.interior_mu_stop, INTERIOR_REFINE_PUSH
+        stats["refinements"] = stats.get("refinements", 0) + 1
+    stats["rounds"] = opts.max_rounds
+    return nlp, x, last, iterations, report, opts.max_rounds
+
+
+def _optimizer_name(last) -> str:
+    return "interior point" if isinstance(last, InteriorResult) else "SLSQP"
+
+
 def _failure_message(report, last):
     parts = []
     if last is not None and not last.success:
-        parts.append(f"SLSQP: {last.message}")
+        parts.append(f"{_optimizer_name(last)}: {last.message}")
     if report is not None:
         bad = [c for c in report.constraints if c.violation > 0]
         for c in sorted(bad, key=lambda c: -c.violation / max(abs(c.limit), 1e-9))[:3]:
@@ -449,6 +530,11 @@ class _Verified:
     rounds: int  # working-set / refinement rounds of the stage that gave it
 
 
+def _final_stage(opts: SolverOptions):
+    """The fixed-degree loop that solves the requested degree."""
+    return _solve_fixed_degree_interior if opts.optimizer == "interior" else _solve_fixed_degree
+
+
 def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, stats: dict, warm=None,
              verified: list | None = None):
     """One full solve from the start ``method``: the degree chain, then the target degree.
@@ -464,7 +550,7 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
         T0 = warm[0]
         cps0 = [list(cps0[k]) if P is None else [P[:, 0], P[:, 1], P[:, 2]] for k, P in enumerate(warm[1])]
         stats["warm_start"] = [P is not None for P in warm[1]]
-        nlp, x, last, it, report, _ = _solve_fixed_degree(problem, cps0, T0, opts, clock, stats)
+        nlp, x, last, it, report, _ = _final_stage(opts)(problem, cps0, T0, opts, clock, stats)
         return nlp, x, last, it, report
     top = max(max(u.degree) for u in problem.uavs)
     chain = [d for d in opts.warm_start_degrees if d < top]
@@ -490,7 +576,7 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
                 for axes, u in zip(nlp_l.axis_control_points(x_l), problem.uavs)]
     if warm_its:
         stats["warm_start_iterations"] = warm_its
-    nlp, x, last, it, report, _ = _solve_fixed_degree(problem, cps0, T0, opts, clock, stats)
+    nlp, x, last, it, report, _ = _final_stage(opts)(problem, cps0, T0, opts, clock, stats)
     return nlp, x, last, iterations + it, report
 
 
@@ -600,7 +686,8 @@ def solve(problem: Problem, *, budget_s: float | None = None,
     elif ok:
         # A verified plan whose last SLSQP run stopped short of its optimality test:
         # safe to fly, possibly not minimum-time.
-        status, message = SolveStatus.CONVERGED, f"verified, optimality not confirmed (SLSQP: {last.message}){how}"
+        status, message = SolveStatus.CONVERGED, \
+            f"verified, optimality not confirmed ({_optimizer_name(last)}: {last.message}){how}"
     else:
         status, message = SolveStatus.INFEASIBLE, _failure_message(report, last)
     stats["slsqp_status"] = None if last is None else int(last.status)

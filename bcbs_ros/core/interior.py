@@ -1,0 +1,325 @@
+r"""A primal-dual interior-point method for one fixed-degree BCBS NLP (``optimizer="interior"``).
+
+Why a second optimizer. At degree 16 and above the minimum-time plan flies at v_max for
+most of the flight, so hundreds of nearly dependent speed rows are active at once. An
+active-set method (SLSQP) then changes its working set a few rows per iteration and T
+creeps down by a fraction of a millisecond per iteration for hundreds of iterations
+(docs/reproduction.md, "Quality mode"). A barrier method does not choose rows: every row
+enters the Newton system with the weight :math:`z_i / s_i`, and the iteration count hardly
+depends on how many are active (case 1 at n = 16: about 20 iterations).
+
+The problem is :math:`\min x_0` (T / T_ref) subject to :math:`g_i(x) \ge m_i` for every
+row of :class:`~bcbs_ros.core.nlp.CooperativeNlp` that is not fixed by the boundary
+(m_i: the row margin). With :math:`c = g - m`, slacks s > 0 and multipliers z > 0, each
+iteration takes a Newton step on the perturbed KKT conditions
+
+.. math::
+
+    \nabla f - J^T z = 0, \qquad s_i z_i = \mu w_i, \qquad c(x) - s = 0,
+
+which, after eliminating ds and dz, is one symmetric positive definite system in the
+n_vars unknowns (Cholesky; a multiple of I is added until it factors):
+
+.. math::
+
+    (W + J^T \Sigma J)\,dx = -\nabla f + J^T(\mu w / s - \Sigma r),\quad
+    \Sigma = \mathrm{diag}(z/s),\ r = c - s,\ ds = J dx + r,\ dz = \mu w/s - z - \Sigma\,ds,
+
+W the exact Hessian of the Lagrangian (:meth:`CooperativeNlp.lagrangian_hessian`). Rows
+the start satisfies keep :math:`s = c(x)` (r = 0, the iterate stays feasible for them);
+rows it violates (new refinement points) get a slack with a residual that the step
+drives to zero, and join the feasible rows once they clear it. Steps keep a fraction
+``tau = max(0.99, 1 - mu)`` of every slack and multiplier (fraction to the boundary) and
+are halved until the merit :math:`x_0 - \mu\sum w_i\log s_i + \nu\|r_V\|_1` falls
+(Armijo). The barrier parameter falls as :math:`\mu \leftarrow \max(\mu_{stop},
+\min(0.2\mu, \mu^{1.5}))` once the barrier problem's KKT error is below 10 mu (the
+monotone Fiacco-McCormick rule; a Mehrotra predictor-corrector was tried and lost the
+dual feasibility, docs/reproduction.md).
+
+Weights w_i. Rows packed closer than the uniform separation grid (around the closest
+approaches, :func:`closest_approach_tau`) get w_i = their spacing over the uniform one,
+so that the barrier approximates an integral over tau and does not push T up where many
+rows crowd: with weight 1, 120 rows near the crossing kept T 10 s high for 20 iterations.
+
+The solve stops once mu reaches ``mu_stop`` with the KKT error below 10 mu_stop: an
+interior point, with room on every node row, that the dense check then judges like any
+other plan.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from . import bernstein
+from .nlp import CooperativeNlp, Selection
+
+#: Fraction of mu by which it falls per barrier problem, and the superlinear exponent.
+MU_FACTOR = 0.2
+MU_POWER = 1.5
+#: Armijo constant and the number of step halvings before a step is refused.
+ARMIJO = 1e-4
+MAX_HALVINGS = 25
+#: Rows whose Newton weight z / s is below this fraction of the largest are left out of
+#: the product J^T Sigma J (not of the right-hand side or the line search).
+NEGLIGIBLE_WEIGHT = 1e-7
+#: Slack given to a row the start violates (scaled units of the row).
+VIOLATED_SLACK = 1e-6
+
+
+@dataclass(frozen=True)
+class InteriorResult:
+    """How an interior-point run ended; the fields the solve loop reads of SciPy's results.
+
+    Attributes
+    ----------
+    success : reached ``mu_stop`` with the KKT error below 10 mu_stop.
+    status : 0 success, 1 iteration limit, 2 no acceptable step.
+    message : in words.
+    nit : iterations.
+    mu : the barrier parameter at the end.
+    kkt_error : the barrier problem's KKT error at the end (dual residual, complementarity
+        and the slack residual, scaled units).
+    """
+
+    success: bool
+    status: int
+    message: str
+    nit: int
+    mu: float
+    kkt_error: float
+
+
+def closest_approach_tau(control_points, separation_m: float, *, band: float = 2.0,
+                         half_width: float = 0.03, spacing: float = 5e-4, samples: int = 2001) -> np.ndarray:
+    """tau packed around every local minimum of a pair's distance below ``band * E_d``.
+
+    The separation rows of the node grid sit ``1 / (nodes - 1)`` apart in tau; two UAVs
+    passing at 60 m/s dip metres below E_d between two of them. Packing rows at
+    ``spacing`` within ``half_width`` of where the start curves pass closest keeps the
+    dip below a centimetre without a refinement round, as long as the optimum crosses
+    near there (case 1: the start crosses at tau = 0.5000, the optimum at 0.5001).
+
+    Parameters
+    ----------
+    control_points : sequence of ndarray (n_k+1, 3), m, one per UAV.
+    separation_m : E_d, m.
+
+    Returns
+    -------
+    ndarray (k,), sorted distinct tau in [0, 1] (empty when no pair comes that close).
+    """
+    tau = np.linspace(0.0, 1.0, samples)
+    pos = [bernstein.evaluate(P, tau) for P in control_points]
+    limit = (band * separation_m) ** 2
+    out = []
+    for i in range(len(pos)):
+        for j in range(i + 1, len(pos)):
+            d = pos[i] - pos[j]
+            d2 = np.einsum("ka,ka->k", d, d)
+            minima = np.flatnonzero((d2[1:-1] <= d2[:-2]) & (d2[1:-1] <= d2[2:]) & (d2[1:-1] < limit)) + 1
+            for q in minima:
+                out.append(np.arange(tau[q] - half_width, tau[q] + half_width + 0.5 * spacing, spacing))
+    if not out:
+        return np.empty(0)
+    return np.unique(np.clip(np.concatenate(out), 0.0, 1.0))
+
+
+def merge_tau(a, b, *, tol: float = 1e-9) -> np.ndarray:
+    """Sorted union of two tau grids, points of ``b`` within ``tol`` of one of ``a``
+    dropped (a packed point that repeats a uniform one up to round-off is no new row)."""
+    a = np.unique(np.asarray(a, dtype=float))
+    b = np.unique(np.asarray(b, dtype=float))
+    if not b.size:
+        return a
+    pos = np.clip(np.searchsorted(a, b), 1, a.size - 1)
+    near = np.minimum(np.abs(b - a[pos - 1]), np.abs(b - a[pos])) <= tol
+    return np.union1d(a, b[~near])
+
+
+def barrier_weights(nlp: CooperativeNlp, uniform_nodes: int) -> np.ndarray:
+    """Barrier weight of every row of ``nlp``, shape (n_rows,): 1 for path rows; for a
+    separation row, the mean of its two tau gaps times ``uniform_nodes - 1`` (one gap at
+    the ends), clipped to [1e-3, 1]: a row of the uniform grid weighs 1, rows packed
+    closer share one row's weight."""
+    weights = np.ones(nlp.n_rows)
+    t = nlp.sep_tau
+    if t.size > 1:
+        gap = np.diff(t)
+        local = 0.5 * (np.r_[gap, gap[-1]] + np.r_[gap[0], gap])
+        weights[nlp.n_path_rows :] = np.tile(np.clip(local * (uniform_nodes - 1), 1e-3, 1.0), len(nlp.pairs))
+    return weights
+
+
+def carry_multipliers(old: CooperativeNlp, new: CooperativeNlp, z_old: np.ndarray) -> np.ndarray:
+    """Multipliers of ``old``'s rows moved to the same (UAV, tau, row) or (pair, tau) of
+    ``new`` (whose grids contain the old ones); rows new to ``new`` get 0."""
+    z = np.zeros(new.n_rows)
+    zp = z[: new.n_path_rows].reshape(new.N, new.k, -1)
+    zp[:, np.searchsorted(new.path_tau, old.path_tau), :] = z_old[: old.n_path_rows].reshape(old.N, old.k, -1)
+    if old.n_sep_rows and new.n_sep_rows:
+        zs = z[new.n_path_rows :].reshape(len(new.pairs), new.ks)
+        zs[:, np.searchsorted(new.sep_tau, old.sep_tau)] = z_old[old.n_path_rows :].reshape(len(old.pairs), old.ks)
+    return z
+
+
+def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: float, max_iterations: int,
+                   multipliers=None, weights=None, check=None, slack_push: float = 0.0):
+    """Minimise T over ``nlp`` from ``x0`` (see the module text).
+
+    Parameters
+    ----------
+    nlp : the NLP; its rows fixed by the boundary (``constant_rows``) are left out.
+    x0 : ndarray (n_vars,), start (scaled variables).
+    margins : ndarray (n_rows,), m_i: row i is imposed as ``g_i >= m_i`` (scaled units).
+    mu0, mu_stop : first and last barrier parameter (scaled units of the rows).
+    max_iterations : Newton steps at most.
+    multipliers : ndarray (n_rows,) or None, a start for z (e.g. of the previous grid);
+        each is clipped to within a factor 100 of ``mu0 w_i / s_i``.
+    weights : ndarray (n_rows,) or None (all 1), the barrier weights w_i.
+    check : callable or None, called once per iteration (the solve's budget clock).
+    slack_push : rows with ``g_i - m_i <= slack_push`` start on a slack of that size
+        (at least ``VIOLATED_SLACK``) instead of at their value: after a refinement the
+        previous optimum sits on its node rows, and a start glued to them lets the
+        fraction-to-the-boundary rule take only steps of a percent (measured on case 1:
+        30-70 iterations per refinement round with 0, 4-15 with 1e-5; the first solve
+        from the degree-6 plan 39 with 0, 19 with 1e-4).
+
+    Returns
+    -------
+    (x, z, InteriorResult): x ndarray (n_vars,), z ndarray (n_rows,) (0 on left-out rows).
+    """
+    keep = np.flatnonzero(~nlp.constant_rows)
+    sel = Selection.from_flat(nlp, keep)
+    margin = np.asarray(margins, dtype=float)[keep]
+    wt = np.ones(keep.size) if weights is None else np.asarray(weights, dtype=float)[keep]
+    x = np.array(x0, dtype=float)
+    n = nlp.n_vars
+    grad_f = np.zeros(n)
+    grad_f[0] = 1.0
+    eye = np.eye(n)
+    c = nlp.all_rows(x)[keep] - margin
+    if not np.all(np.isfinite(c)):
+        raise ValueError("interior point: the start's rows are not finite")
+    mu = float(mu0)
+    on_slack = c <= slack_push
+    s = np.where(on_slack, max(slack_push, VIOLATED_SLACK), c)
+    if multipliers is None:
+        z = mu * wt / s
+    else:
+        z = np.clip(np.asarray(multipliers, dtype=float)[keep], mu * wt / s / 100.0, 100.0 * mu * wt / s)
+    nu = 1.0
+    delta_last = 0.0
+    err = math.inf
+    status, message = 1, f"iteration limit ({max_iterations})"
+    it = 0
+    for it in range(1, max_iterations + 1):
+        if check is not None:
+            check()
+        J = nlp.jacobian(x, sel)
+        z_rows = np.zeros(nlp.n_rows)
+        z_rows[keep] = z
+        W = nlp.lagrangian_hessian(x, z_rows)
+        r = np.where(on_slack, c - s, 0.0)
+        dual = np.abs(grad_f - J.T @ z).max()
+
+        def kkt_error():
+            return max(dual, float(np.abs(s * z - mu * wt).max()), float(np.abs(r).max()))
+
+        err = kkt_error()
+        while err < 10.0 * mu and mu > mu_stop:
+            mu = max(mu_stop, min(MU_FACTOR * mu, mu**MU_POWER))
+            err = kkt_error()
+        if mu <= mu_stop and err < 10.0 * mu_stop:
+            status, message = 0, f"barrier parameter {mu:.1e} reached, KKT error {err:.1e}"
+            it -= 1  # this pass only checked
+            break
+        sigma = z / s
+        # Rows far from their bound weigh z / s = mu w / s^2, some 1e-9 of the active
+        # ones: leaving them out of J^T Sigma J changes K below its round-off and skips
+        # most of the product.
+        K = W + _normal_matrix(nlp, sel, J, np.where(sigma > NEGLIGIBLE_WEIGHT * sigma.max(), sigma, 0.0))
+        delta = 0.0
+        while True:
+            try:
+                factor = scipy.linalg.cho_factor(K + delta * eye, lower=True, check_finite=False)
+                break
+            except np.linalg.LinAlgError:
+                # Indefinite (the Lagrangian of a minimum-time problem curves down): add
+                # the smallest multiple of I found to work, starting near the last one.
+                delta = max(1e-8, delta_last / 3.0) if delta == 0.0 else 8.0 * delta
+                if delta > 1e8:
+                    raise np.linalg.LinAlgError("interior point: no positive definite regularisation")
+        delta_last = delta
+        target = mu * wt
+        dx = scipy.linalg.cho_solve(factor, -grad_f + J.T @ (target / s - sigma * r), check_finite=False)
+        ds = J @ dx + r
+        dz = target / s - z - sigma * ds
+        tau = max(0.99, 1.0 - mu)
+        step_p = _max_step(s, ds, tau)
+        step_d = _max_step(z, dz, tau)
+        if on_slack.any():
+            nu = max(nu, 1.1 * float(np.abs(z[on_slack] + dz[on_slack]).max()))
+
+        def merit(x_, s_, c_):
+            return x_[0] - mu * float(wt @ np.log(s_)) + nu * float(np.abs(c_[on_slack] - s_[on_slack]).sum())
+
+        phi0 = merit(x, s, c)
+        slope = dx[0] - mu * float(wt @ (ds / s)) - nu * float(np.abs(r[on_slack]).sum())
+        a = step_p
+        for _ in range(MAX_HALVINGS):
+            x_new = x + a * dx
+            c_new = nlp.all_rows(x_new)[keep] - margin
+            s_new = np.where(on_slack, s + a * ds, c_new)
+            if (np.all(np.isfinite(c_new)) and np.all(s_new[~on_slack] > (1.0 - tau) * s[~on_slack])
+                    and merit(x_new, s_new, c_new) <= phi0 + ARMIJO * a * min(slope, 0.0)):
+                break
+            a *= 0.5
+        else:
+            status, message = 2, f"no acceptable step (KKT error {err:.1e}, mu {mu:.1e})"
+            break
+        x, c, s = x_new, c_new, s_new
+        cleared = on_slack & (c >= 0.5 * s)
+        on_slack &= ~cleared
+        s[cleared] = c[cleared]
+        z = np.clip(z + step_d * dz, mu * wt / s / 1e10, 1e10 * mu * wt / s)
+    z_rows = np.zeros(nlp.n_rows)
+    z_rows[keep] = z
+    return x, z_rows, InteriorResult(status == 0, status, message, it, mu, err)
+
+
+def _normal_matrix(nlp: CooperativeNlp, sel: Selection, J: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """``J^T diag(weight) J`` (n_vars, n_vars), rows of zero weight skipped. With one
+    degree everywhere a UAV's path rows touch only T and that UAV's columns, and a pair's
+    separation rows only T and the two UAVs' columns: the product is built block by
+    block (about a tenth of the dense product's work for 3 UAVs)."""
+    if nlp.uniform_degree is None:
+        rows = weight > 0
+        Jh = J[rows]
+        return (Jh.T * weight[rows]) @ Jh
+    n = nlp.n_vars
+    K = np.zeros((n, n))
+
+    def add(r0, r1, uavs):
+        w = weight[r0:r1]
+        rows = np.flatnonzero(w > 0)
+        if not rows.size:
+            return
+        cols = np.concatenate([[0]] + [nlp.uav_cols[u] for u in uavs])
+        Jb = J[r0 + rows][:, cols]
+        K[np.ix_(cols, cols)] += (Jb.T * w[rows]) @ Jb
+
+    for u, (r0, r1) in enumerate(sel.path_uav_ranges):
+        add(r0, r1, (u,))
+    off = sel.n_path
+    for p, (r0, r1) in enumerate(sel.sep_pair_ranges):
+        add(off + r0, off + r1, tuple(nlp.pairs[p]))
+    return K
+
+
+def _max_step(v, dv, fraction):
+    """Largest step in (0, 1] keeping ``v + step dv >= (1 - fraction) v``."""
+    neg = dv < 0
+    return min(1.0, float(np.min(-fraction * v[neg] / dv[neg]))) if neg.any() else 1.0

@@ -1,0 +1,217 @@
+"""The interior-point optimizer (quality mode): its derivatives, its pieces, case 1 at n = 16."""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from bcbs_ros.core import BoundaryState, Problem, SolveStatus, UavSpec, bernstein
+from bcbs_ros.core.dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows, path_rows_hessian
+from bcbs_ros.core.errors import InvalidInputError
+from bcbs_ros.core.interior import (barrier_weights, carry_multipliers, closest_approach_tau,
+                                    interior_point, merge_tau)
+from bcbs_ros.core.nlp import CooperativeNlp, Selection
+from bcbs_ros.core.solver import SolverOptions, solve
+from bcbs_ros.core.vehicle import Vehicle
+from bcbs_ros.core.verify import verify
+
+from core_cases import make_case1
+
+RNG_SEED = 12345
+#: Case 1's collocation optimum (GPM, 50 LG roots, roots-only separation), measured with
+#: bench/reproduce_paper.py (docs/reproduction.md, Table 3); quality mode must be within 0.5 %.
+CASE1_GPM_T = 190.918
+QUALITY = SolverOptions(optimizer="interior", warm_start_degrees=(6,))
+
+
+def _lagrangian_gradient(nlp, sel, z, x):
+    return -(nlp.jacobian(x, sel).T @ z[sel.flat(nlp)])
+
+
+def _finite_difference_hessian(nlp, sel, z, x, h=1e-6):
+    H = np.empty((nlp.n_vars, nlp.n_vars))
+    for v in range(nlp.n_vars):
+        e = np.zeros(nlp.n_vars)
+        e[v] = h
+        H[:, v] = (_lagrangian_gradient(nlp, sel, z, x + e) - _lagrangian_gradient(nlp, sel, z, x - e)) / (2 * h)
+    return H
+
+
+@pytest.mark.parametrize("degrees", [16, (8, 7, 5)], ids=["one degree", "mixed degrees"])
+def test_lagrangian_hessian_matches_finite_differences_of_the_exact_jacobian(case1_problem, case1_result, degrees):
+    problem = case1_problem.with_changes(degree=degrees, nodes=24)
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(24), np.linspace(0, 1, 40), T_ref=case1_result.T_s)
+    rng = np.random.default_rng(RNG_SEED)
+    # Near a real plan (the degree-6 optimum, least-squares fitted where degrees are lower),
+    # so that speeds and the aerodynamic inversion are in their flight range.
+    tau = np.linspace(0, 1, 200)
+    cps = []
+    for P, u in zip(case1_result.control_points, problem.uavs):
+        pts = bernstein.evaluate(P, tau)
+        cps.append([np.linalg.lstsq(bernstein.basis(n, tau), pts[:, a], rcond=None)[0]
+                    for a, n in enumerate(u.degree)])
+    x = nlp.pack(case1_result.T_s, cps) + 1e-4 * rng.standard_normal(nlp.n_vars)
+    keep = np.flatnonzero(~nlp.constant_rows)
+    sel = Selection.from_flat(nlp, keep)
+    z = np.zeros(nlp.n_rows)
+    z[keep] = rng.random(keep.size)  # every row weighted: every node differenced
+    W = nlp.lagrangian_hessian(x, z)
+    fd = _finite_difference_hessian(nlp, sel, z, x)
+    np.testing.assert_allclose(W, W.T, atol=1e-9 * np.abs(W).max())
+    assert np.abs(W - fd).max() <= 1e-6 * np.abs(fd).max()
+
+
+def test_path_rows_hessian_kinematic_rows_in_closed_form():
+    # Only speed_max and accel_max weighted: H = diag(-2/vmax^2 I, -2/amax^2 I).
+    vh = Vehicle()
+    va = VehicleArrays.stack([vh], [4])
+    rng = np.random.default_rng(RNG_SEED)
+    u = np.array([[25.0, 3.0, 1.0]]) + rng.normal(size=(4, 3))
+    w = rng.normal(size=(4, 3))
+    z = np.zeros((4, N_ROWS))
+    z[:, 1] = 2.0
+    z[:, 2] = 3.0
+    H, gu, gw = path_rows_hessian(u, w, va, z)
+    expected = np.zeros((6, 6))
+    expected[:3, :3] = -2.0 * 2.0 / vh.v_max_mps**2 * np.eye(3)
+    expected[3:, 3:] = -3.0 * 2.0 / vh.a_max_mps2**2 * np.eye(3)
+    for k in range(4):
+        np.testing.assert_allclose(H[k], expected, atol=1e-15)
+    np.testing.assert_allclose(gu, -2.0 * 2.0 * u / vh.v_max_mps**2)
+    np.testing.assert_allclose(gw, -3.0 * 2.0 * w / vh.a_max_mps2**2)
+
+
+def test_path_rows_hessian_aerodynamic_rows_match_central_differences():
+    vh = Vehicle()
+    va = VehicleArrays.stack([vh], [5])
+    rng = np.random.default_rng(RNG_SEED)
+    u = np.array([[26.0, 4.0, 1.5]]) + rng.normal(size=(5, 3))
+    w = rng.normal(size=(5, 3)) * 2.0
+    z = np.zeros((5, N_ROWS))
+    z[:, FIRST_AERO_ROW:] = rng.random((5, N_ROWS - FIRST_AERO_ROW))
+    H, _, _ = path_rows_hessian(u, w, va, z)
+    h = 1e-5
+    for d in range(6):
+        yp, ym = np.concatenate((u, w), 1), np.concatenate((u, w), 1)
+        yp[:, d] += h
+        ym[:, d] -= h
+        gp = [np.einsum("kj,kja->ka", z, G) for G in path_rows(yp[:, :3], yp[:, 3:], va)[1:]]
+        gm = [np.einsum("kj,kja->ka", z, G) for G in path_rows(ym[:, :3], ym[:, 3:], va)[1:]]
+        col = (np.concatenate(gp, 1) - np.concatenate(gm, 1)) / (2 * h)
+        np.testing.assert_allclose(H[:, :, d], col, atol=2e-5 * max(1.0, np.abs(col).max()))
+
+
+def test_jacobian_of_every_row_with_one_degree_matches_finite_differences(case1_problem, case1_result):
+    # Guards the per-UAV slice scatter of CooperativeNlp.jacobian: rows of all three UAVs
+    # and every pair, one degree everywhere.
+    problem = case1_problem.with_changes(degree=8, nodes=20)
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(20), np.linspace(0, 1, 30), T_ref=case1_result.T_s)
+    x = nlp.pack(case1_result.T_s, [bernstein.elevate(P, 8) for P in case1_result.control_points])
+    rng = np.random.default_rng(RNG_SEED)
+    rows = np.sort(rng.choice(nlp.n_rows, 400, replace=False))
+    sel = Selection.from_flat(nlp, rows)
+    J = nlp.jacobian(x, sel)
+    fd = np.empty_like(J)
+    for v in range(nlp.n_vars):
+        e = np.zeros(nlp.n_vars)
+        e[v] = 1e-6
+        fd[:, v] = (nlp.rows(x + e, sel) - nlp.rows(x - e, sel)) / 2e-6
+    np.testing.assert_allclose(J, fd, atol=1e-6 * max(1.0, np.abs(J).max()))
+
+
+def test_closest_approach_tau_packs_rows_around_the_crossing(case1_result):
+    tau = closest_approach_tau(case1_result.control_points, 300.0, half_width=0.01, spacing=1e-3)
+    # Case 1's three UAVs pass the centre together, near tau = 0.5.
+    assert tau.size > 0 and np.all(np.diff(tau) > 0)
+    assert 0.45 < tau.min() < 0.5 < tau.max() < 0.55
+    assert np.median(np.diff(tau)) == pytest.approx(1e-3, rel=1e-6)
+    # Far apart: nothing to pack.
+    far = [P + np.array([10_000.0 * k, 0.0, 0.0]) for k, P in enumerate(case1_result.control_points)]
+    assert closest_approach_tau(far, 300.0).size == 0
+
+
+def test_barrier_weights_give_packed_separation_rows_their_spacing(case1_problem):
+    sep = merge_tau(np.linspace(0, 1, 11), np.arange(0.40, 0.60, 0.01))
+    # 0.4 and 0.5 of the packed grid repeat uniform points up to round-off: dropped.
+    assert sep.size == 11 + 20 - 2
+    nlp = CooperativeNlp(case1_problem, bernstein.lgl_nodes(10), sep, T_ref=200.0)
+    w = barrier_weights(nlp, 11)
+    assert np.all(w[: nlp.n_path_rows] == 1.0)
+    ws = w[nlp.n_path_rows :].reshape(len(nlp.pairs), nlp.ks)
+    assert np.all(ws[:, sep <= 0.3] == pytest.approx(1.0))
+    inside = (sep > 0.405) & (sep < 0.585)
+    np.testing.assert_allclose(ws[:, inside], 0.1, rtol=1e-6)  # gaps of 0.01 over the uniform 0.1
+
+
+def test_carry_multipliers_keeps_each_rows_value_on_a_refined_grid(case1_problem):
+    old = CooperativeNlp(case1_problem, np.array([0.0, 0.5, 1.0]), np.array([0.0, 1.0]), T_ref=200.0)
+    new = CooperativeNlp(case1_problem, np.array([0.0, 0.25, 0.5, 1.0]), np.array([0.0, 0.3, 1.0]), T_ref=200.0)
+    z_old = np.arange(old.n_rows, dtype=float) + 1.0
+    z = carry_multipliers(old, new, z_old)
+    zp_old = z_old[: old.n_path_rows].reshape(old.N, old.k, N_ROWS)
+    zp = z[: new.n_path_rows].reshape(new.N, new.k, N_ROWS)
+    np.testing.assert_array_equal(zp[:, [0, 2, 3]], zp_old)
+    assert np.all(zp[:, 1] == 0.0)
+    zs = z[new.n_path_rows :].reshape(len(new.pairs), new.ks)
+    np.testing.assert_array_equal(zs[:, [0, 2]], z_old[old.n_path_rows :].reshape(len(old.pairs), old.ks))
+    assert np.all(zs[:, 1] == 0.0)
+
+
+def test_interior_point_repairs_rows_its_start_violates(case1_problem, case1_result):
+    # A start 2 % too fast violates the speed limit along the cruise; those rows start on
+    # slacks and the solve must end with every node row met.
+    problem = case1_problem.with_changes(degree=8, nodes=30)
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(30), np.linspace(0, 1, 100), T_ref=case1_result.T_s)
+    x0 = nlp.pack(case1_result.T_s * 0.98, [bernstein.elevate(P, 8) for P in case1_result.control_points])
+    keep = ~nlp.constant_rows
+    assert nlp.all_rows(x0)[keep].min() < -1e-3
+    margins = np.full(nlp.n_rows, 1e-4)
+    x, z, res = interior_point(nlp, x0, margins=margins, mu0=3e-5, mu_stop=1e-6, max_iterations=100)
+    assert res.success, res.message
+    assert nlp.all_rows(x)[keep].min() >= 1e-4 - 1e-9
+    assert np.all(z[keep] > 0) and np.all(z[~keep] == 0)
+    assert nlp.T_of(x) < case1_result.T_s  # degree 8 beats degree 6
+
+
+def test_quality_mode_case1_degree16_within_half_percent_of_the_collocation_optimum(case1_problem):
+    # The quality-mode target of docs/reproduction.md: a verified plan within 0.5 % of the
+    # baseline's optimum. SLSQP reaches it only after about 300 iterations at degree 16;
+    # this guards the interior-point route (about 20 iterations, no refinement round).
+    r = solve(case1_problem.with_changes(degree=16, nodes=100), options=QUALITY)
+    assert r.status is SolveStatus.CONVERGED and r.safe, r.message
+    assert r.T_s <= 1.005 * CASE1_GPM_T
+    assert r.stats["interior_iterations"][0] <= 40
+    assert r.report.separation.certified and r.report.separation.min_lower_bound_m >= 300.0
+    assert verify(case1_problem.with_changes(degree=16), r.T_s, r.control_points).ok
+
+
+def test_interior_optimizer_solves_one_uav_and_mixed_axis_degrees():
+    uav = UavSpec("solo", BoundaryState((0, 0, 3000), 25.0, 0.0, 0.0),
+                  BoundaryState((4000, 1000, 3200), 25.0, 0.0, 0.0), degree=(9, 8, 6))
+    problem = Problem((uav,), nodes=60)
+    slsqp = solve(problem)
+    r = solve(problem, options=QUALITY)
+    assert r.success and r.safe, r.message
+    assert r.control_points[0].shape == (10, 3)
+    # Same NLP, wider path margin: T within 0.1 % of the SLSQP optimum.
+    assert r.T_s == pytest.approx(slsqp.T_s, rel=1e-3)
+
+
+def test_interior_optimizer_budget_returns_the_chains_verified_plan(case1_problem, monkeypatch):
+    from bcbs_ros.core import solver as solver_module
+
+    def budget_spent(*args, **kwargs):
+        raise solver_module._BudgetExceeded
+
+    monkeypatch.setattr(solver_module, "_solve_fixed_degree_interior", budget_spent)
+    r = solve(case1_problem.with_changes(degree=16), budget_s=600.0, options=QUALITY)
+    assert r.success and r.stats["anytime_degree"] == 6 and r.degrees == (16, 16, 16)
+
+
+@pytest.mark.parametrize("bad", [dict(optimizer="ipopt"), dict(interior_row_margin=0.0),
+                                 dict(interior_mu0=-1.0), dict(interior_mu_stop=math.nan),
+                                 dict(interior_max_iterations=0), dict(interior_mu0=1e-6, interior_mu_stop=1e-5)])
+def test_bad_interior_options_name_the_field(bad):
+    name = next(reversed(bad))
+    with pytest.raises(InvalidInputError, match=name):
+        SolverOptions(**bad)
