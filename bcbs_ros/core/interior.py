@@ -65,6 +65,8 @@ MAX_HALVINGS = 25
 #: Rows whose Newton weight z / s is below this fraction of the largest are left out of
 #: the product J^T Sigma J (not of the right-hand side or the line search).
 NEGLIGIBLE_WEIGHT = 1e-7
+#: Largest multiple of I added to the Newton matrix before the run gives up (status 3).
+MAX_REGULARISATION = 1e8
 #: Slack given to a row the start violates (scaled units of the row).
 VIOLATED_SLACK = 1e-6
 
@@ -76,7 +78,8 @@ class InteriorResult:
     Attributes
     ----------
     success : reached ``mu_stop`` with the KKT error below 10 mu_stop.
-    status : 0 success, 1 iteration limit, 2 no acceptable step.
+    status : 0 success, 1 iteration limit, 2 no acceptable step, 3 no positive definite
+        regularisation of the Newton matrix.
     message : in words.
     nit : iterations.
     mu : the barrier parameter at the end.
@@ -250,8 +253,12 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
                 # Indefinite (the Lagrangian of a minimum-time problem curves down): add
                 # the smallest multiple of I found to work, starting near the last one.
                 delta = max(1e-8, delta_last / 3.0) if delta == 0.0 else 8.0 * delta
-                if delta > 1e8:
-                    raise np.linalg.LinAlgError("interior point: no positive definite regularisation")
+                if delta > MAX_REGULARISATION:
+                    factor = None
+                    break
+        if factor is None:
+            status, message = 3, f"no positive definite regularisation up to {MAX_REGULARISATION:g}"
+            break
         delta_last = delta
         target = mu * wt
         dx = scipy.linalg.cho_solve(factor, -grad_f + J.T @ (target / s - sigma * r), check_finite=False)

@@ -124,7 +124,8 @@ class SolverOptions:
         (scaled units) do not count for the stall rule (SLSQP is still repairing them).
     verify_samples : dense grid of the final check, per UAV.
     optimizer : ``"slsqp"`` (default) or ``"interior"``: what solves the requested degree
-        (the warm-start chain's lower degrees always use SLSQP). ``"interior"`` is the
+        (the warm-start chain's lower degrees always use SLSQP, and with ``"interior"``
+        only the chain's first degree is solved). ``"interior"`` is the
         primal-dual interior-point method of :mod:`bcbs_ros.core.interior`, for quality
         mode: case 1 at n = 16, m = 100 in about 20 iterations where SLSQP needs about
         300 (docs/reproduction.md). Its node rows are imposed with
@@ -137,6 +138,10 @@ class SolverOptions:
         Starting at 1e-4 cost 12 more iterations spent centring; stopping at 1e-6 instead
         of 1e-9 saves 9 iterations for 0.027 s of T on case 1 (measured).
     interior_max_iterations : Newton steps per interior solve.
+    interior_max_rounds : interior solves (refinement rounds) before SLSQP takes over from
+        the same start. On the paper's cases at n = 16 one round sufficed but for case 13
+        (two); a solve that does not settle in 4 is not going to (case 5 from the raw
+        guess: 12 rounds of 100 steps, 5 s).
     anytime : when ``budget_s`` runs out after a lower degree of the warm-start chain gave
         a verified plan, return that plan (elevated to the requested degree: the same
         curve, so the same verification) as a success instead of nothing. Case 1 at
@@ -172,6 +177,7 @@ class SolverOptions:
     interior_mu0: float = 3e-5
     interior_mu_stop: float = 1e-6
     interior_max_iterations: int = 100
+    interior_max_rounds: int = 4
     anytime: bool = True
 
     def __post_init__(self):
@@ -193,7 +199,7 @@ class SolverOptions:
         for name, low in (("separation_nodes", 2), ("fallback_degree_step", 0), ("max_rounds", 1),
                           ("large_fleet_uavs", 2),
                           ("max_iterations", 1), ("stall_window", 0), ("verify_samples", 100),
-                          ("interior_max_iterations", 1)):
+                          ("interior_max_iterations", 1), ("interior_max_rounds", 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise InvalidInputError(name, v, f"must be an integer >= {low}")
@@ -447,7 +453,8 @@ def _solve_fixed_degree_interior(problem: Problem, x0_cps, T0, opts: SolverOptio
     push = INTERIOR_START_PUSH
     iterations = 0
     report = last = None
-    for rnd in range(opts.max_rounds):
+    rounds = min(opts.max_rounds, opts.interior_max_rounds)
+    for rnd in range(rounds):
         margins = np.full(nlp.n_rows, opts.interior_row_margin)
         margins[nlp.n_path_rows :] = opts.separation_margin
         x, z, last = interior_point(nlp, x, margins=margins, mu0=mu, mu_stop=opts.interior_mu_stop,
@@ -465,8 +472,8 @@ def _solve_fixed_degree_interior(problem: Problem, x0_cps, T0, opts: SolverOptio
         nlp = new
         mu, push = opts.interior_mu_stop, INTERIOR_REFINE_PUSH
         stats["refinements"] = stats.get("refinements", 0) + 1
-    stats["rounds"] = opts.max_rounds
-    return nlp, x, last, iterations, report, opts.max_rounds
+    stats["rounds"] = rounds
+    return nlp, x, last, iterations, report, rounds
 
 
 def _optimizer_name(last) -> str:
@@ -530,9 +537,26 @@ class _Verified:
     rounds: int  # working-set / refinement rounds of the stage that gave it
 
 
-def _final_stage(opts: SolverOptions):
-    """The fixed-degree loop that solves the requested degree."""
-    return _solve_fixed_degree_interior if opts.optimizer == "interior" else _solve_fixed_degree
+def _solve_fixed_degree_quality(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: _Clock, stats: dict):
+    """The interior solve, and SLSQP from the same start if it gave no verified plan: the
+    interior optimizer may be slower to fail, never less likely to give a plan."""
+    nlp, x, last, it, report, rounds = _solve_fixed_degree_interior(problem, x0_cps, T0, opts, clock, stats)
+    if report is not None and report.ok:
+        return nlp, x, last, it, report, rounds
+    _log.info("interior solve gave no verified plan (%s); SLSQP from the same start",
+              _failure_message(report, last))
+    stats["interior_fallback"] = True
+    nlp, x, last, it2, report, rounds = _solve_fixed_degree(problem, x0_cps, T0, opts, clock, stats)
+    return nlp, x, last, it + it2, report, rounds
+
+
+def _final_stage(opts: SolverOptions, from_verified: bool):
+    """The fixed-degree loop that solves the requested degree. The interior optimizer is
+    used from a verified lower-degree plan or a warm start only: from the raw initial
+    guess it was 2-20x slower than SLSQP at degree 6 and failed on case 5."""
+    if opts.optimizer == "interior" and from_verified:
+        return _solve_fixed_degree_quality
+    return _solve_fixed_degree
 
 
 def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, stats: dict, warm=None,
@@ -550,11 +574,16 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
         T0 = warm[0]
         cps0 = [list(cps0[k]) if P is None else [P[:, 0], P[:, 1], P[:, 2]] for k, P in enumerate(warm[1])]
         stats["warm_start"] = [P is not None for P in warm[1]]
-        nlp, x, last, it, report, _ = _final_stage(opts)(problem, cps0, T0, opts, clock, stats)
+        nlp, x, last, it, report, _ = _final_stage(opts, True)(problem, cps0, T0, opts, clock, stats)
         return nlp, x, last, it, report
     top = max(max(u.degree) for u in problem.uavs)
     chain = [d for d in opts.warm_start_degrees if d < top]
+    if opts.optimizer == "interior":
+        # The interior solve needs a verified start, not one near its optimum: a degree-10
+        # stage between cost 0.17 s and saved no Newton step (case 1, n = 16).
+        chain = chain[:1]
     warm_its = []
+    from_verified = False
     for i, d in enumerate(chain):
         low = replace(problem, uavs=tuple(replace(u, degree=tuple(min(k, d) for k in u.degree))
                                           for u in problem.uavs))
@@ -567,6 +596,7 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
             # No verified plan at the lower degree: it is no start for the higher one.
             T0, cps0 = initial_guess(problem, method=method)
             break
+        from_verified = True
         if verified is not None:
             verified.append(_Verified(d, nlp_l.T_of(x_l), nlp_l.control_points(x_l), rep_l, iterations, rounds_l))
         # Elevation keeps the curve: the next degree starts where this one ended.
@@ -576,7 +606,7 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
                 for axes, u in zip(nlp_l.axis_control_points(x_l), problem.uavs)]
     if warm_its:
         stats["warm_start_iterations"] = warm_its
-    nlp, x, last, it, report, _ = _final_stage(opts)(problem, cps0, T0, opts, clock, stats)
+    nlp, x, last, it, report, _ = _final_stage(opts, from_verified)(problem, cps0, T0, opts, clock, stats)
     return nlp, x, last, iterations + it, report
 
 

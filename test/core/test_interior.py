@@ -21,7 +21,7 @@ RNG_SEED = 12345
 #: Case 1's collocation optimum (GPM, 50 LG roots, roots-only separation), measured with
 #: bench/reproduce_paper.py (docs/reproduction.md, Table 3); quality mode must be within 0.5 %.
 CASE1_GPM_T = 190.918
-QUALITY = SolverOptions(optimizer="interior", warm_start_degrees=(6,))
+QUALITY = SolverOptions(optimizer="interior")
 
 
 def _lagrangian_gradient(nlp, sel, z, x):
@@ -180,6 +180,8 @@ def test_quality_mode_case1_degree16_within_half_percent_of_the_collocation_opti
     r = solve(case1_problem.with_changes(degree=16, nodes=100), options=QUALITY)
     assert r.status is SolveStatus.CONVERGED and r.safe, r.message
     assert r.T_s <= 1.005 * CASE1_GPM_T
+    # Only the chain's first degree (6) is solved before: the degree-10 stage saves nothing.
+    assert len(r.stats["warm_start_iterations"]) == 1
     assert r.stats["interior_iterations"][0] <= 40
     assert r.report.separation.certified and r.report.separation.min_lower_bound_m >= 300.0
     assert verify(case1_problem.with_changes(degree=16), r.T_s, r.control_points).ok
@@ -210,8 +212,35 @@ def test_interior_optimizer_budget_returns_the_chains_verified_plan(case1_proble
 
 @pytest.mark.parametrize("bad", [dict(optimizer="ipopt"), dict(interior_row_margin=0.0),
                                  dict(interior_mu0=-1.0), dict(interior_mu_stop=math.nan),
-                                 dict(interior_max_iterations=0), dict(interior_mu0=1e-6, interior_mu_stop=1e-5)])
+                                 dict(interior_max_iterations=0), dict(interior_max_rounds=0),
+                                 dict(interior_mu0=1e-6, interior_mu_stop=1e-5)])
 def test_bad_interior_options_name_the_field(bad):
     name = next(reversed(bad))
     with pytest.raises(InvalidInputError, match=name):
         SolverOptions(**bad)
+
+
+def test_interior_falls_back_to_slsqp_from_the_same_start_without_a_verified_plan(case1_problem, monkeypatch):
+    from bcbs_ros.core import solver as solver_module
+    from bcbs_ros.core.interior import InteriorResult
+
+    starts = []
+
+    def no_plan(problem, x0_cps, T0, opts, clock, stats):
+        starts.append(T0)
+        last = InteriorResult(False, 1, "iteration limit (100)", 100, 3e-5, 1.0)
+        return None, None, last, 100, None, 1
+
+    monkeypatch.setattr(solver_module, "_solve_fixed_degree_interior", no_plan)
+    r = solve(case1_problem.with_changes(degree=10), options=QUALITY)
+    assert r.success and r.safe and r.stats["interior_fallback"] is True
+    assert starts == [pytest.approx(solve(case1_problem).T_s)]  # from the verified degree-6 plan
+    assert r.T_s == pytest.approx(solve(case1_problem.with_changes(degree=10)).T_s, abs=1e-6)
+
+
+def test_interior_optimizer_without_a_verified_start_uses_slsqp(case1_problem, case1_result):
+    # Degree 6 has no lower stage: from the raw guess the interior method was slower and
+    # failed on case 5, so SLSQP solves it.
+    r = solve(case1_problem, options=QUALITY)
+    assert r.success and "interior_iterations" not in r.stats
+    assert r.T_s == pytest.approx(case1_result.T_s, abs=1e-9)
