@@ -81,3 +81,11 @@ def test_block_refuses_a_bad_override_at_start(context):
             ParameterBlock(node, [Param("speedup", 5.0, "x", 0.1, 100.0)])
     finally:
         node.destroy_node()
+
+
+def test_planner_optimizer_values_are_the_solvers():
+    # The planner repeats the list so as not to import the solver (SciPy's optimizers) at
+    # start-up; this guards the two from drifting apart.
+    from bcbs_ros.core.solver import OPTIMIZERS
+    from bcbs_ros.ros.planner import OPTIMIZERS as PLANNER_OPTIMIZERS
+    assert PLANNER_OPTIMIZERS == OPTIMIZERS

@@ -158,6 +158,9 @@ PLAN_HISTORY = 4
 #: Smallest gap between the epochs of two requests, ns (1 ms: distinct in every
 #: ``plan_stamp`` text, whose 9 decimals of a float keep 0.2 us at ROS wall time).
 EPOCH_STEP_NS = 1_000_000
+#: Values of the ``optimizer`` parameter: ``bcbs_ros.core.solver.OPTIMIZERS``, repeated here
+#: because the solver module (SciPy's optimizers) is imported only by the worker.
+OPTIMIZERS = ("slsqp", "interior")
 
 
 def planner_params():
@@ -167,6 +170,11 @@ def planner_params():
         Param("separation_m", DEFAULT_SEPARATION_M, "Minimum separation E_d between every pair, m.", 1.0, 1.0e5),
         Param("degree", DEFAULT_DEGREE, "Bezier degree n of every axis (-).", *DEGREE_PARAM_RANGE),
         Param("nodes", DEFAULT_NODES, "LGL nodes m at which the NLP imposes the path constraints (-).", 10, 2000),
+        Param("optimizer", "slsqp",
+              "What solves the requested degree: 'slsqp' (default) or 'interior' (quality mode: a "
+              "primal-dual interior-point method from the degree-6 plan; case 1 at degree 16 in about "
+              "0.15 s CPU, 0.5 % above the collocation optimum, where SLSQP needs about 0.7 s).",
+              read_only=False),
         Param("max_odom_age_s", 0.5, "Odometry older than this (ROS time) at a trigger is stale, s.", 0.001, 3600.0),
         Param("solve_budget_s", 0.0, "Wall-time budget of one solve, s (0: none). When it runs out after a "
               "lower degree of the solver's warm-start chain was verified, that plan is published (WARN, "
@@ -202,6 +210,8 @@ def _validate(values):
         check_uav_id(uid, f"uav_ids[{k}]")
     if len(set(ids)) != len(ids):
         raise InvalidInputError("uav_ids", ids, "ids must be unique")
+    if values["optimizer"] not in OPTIMIZERS:
+        raise InvalidInputError("optimizer", values["optimizer"], f"must be one of {', '.join(OPTIMIZERS)}")
     if "\0" in values["state_file"]:
         raise InvalidInputError("state_file", values["state_file"], "must not contain NUL")
     validate_vehicle(values)
@@ -646,8 +656,9 @@ class Planner(Node):
         # scipy.optimize is imported here, in the worker, not at module import: it is half
         # of the planner's import time (1.2 of 2.5 s measured on a loaded 2-core machine),
         # and a restarted planner must be up and reporting its recovered plan first.
-        from ..core.solver import solve
+        from ..core.solver import SolverOptions, solve
         self._solve = solve
+        self._solver_options = SolverOptions
         self._warm_up()
         with self._lock:
             self._solver_ready = True
@@ -897,10 +908,12 @@ class Planner(Node):
         warm = self._warm_start(problem.uavs, plans_used, req.t0_ns)
         scope["warm_start"] = "" if warm is None else ",".join(
             u.id for u, row in zip(problem.uavs, warm[1]) if row is not None)
-        result = self._solve(problem, budget_s=budget, warm_start=warm)
+        result = self._solve(problem, budget_s=budget, warm_start=warm,
+                             options=self._solver_options(optimizer=values["optimizer"]))
         cert = result.report.separation.min_lower_bound_m if result.report is not None else math.nan
         stats = dict(solve_time_ms=f"{result.solve_time_s * 1e3:.1f}", T_s=f"{result.T_s:.3f}",
-                     certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations, **scope)
+                     certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations,
+                     optimizer=values["optimizer"], **scope)
         if not result.success:
             self._diag(ERROR, "solve_failed", f"{req.label}: no certified-safe plan "
                                               f"({result.status.value}): {result.message}; plan in force kept",

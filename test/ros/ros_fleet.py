@@ -186,6 +186,8 @@ def set_parameter(probe, node_name, name, value, timeout=30.0):
         pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
     elif isinstance(value, int):
         pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, value
+    elif isinstance(value, str):
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
     else:
         raise TypeError(value)
     future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)]))

@@ -102,4 +102,15 @@ def test_each_bad_trigger_is_refused_by_name_and_the_plan_in_force_stays(launch,
             np.testing.assert_allclose(second.control_points_of("uav3")[-1], goals[2], atol=1e-6)
             assert kv["plan_stamp"] == f"{second.stamp_ns * 1e-9:.9f}"
             assert kv["kept_goals"] == "uav3" and kv["left_out"] == "uav4", kv
+            assert kv["optimizer"] == "slsqp"
+            # Quality mode at run time: the interior optimizer at degree 16, same request.
+            assert set_parameter(probe, "planner", "optimizer", "interior").successful
+            assert set_parameter(probe, "planner", "degree", 16).successful
+            seq += 1
+            rec.trigger(ids[:2], goals[:2], vels[:2])
+            level, message, kv = rec.wait_answer(seq)
+            assert level == 0 and kv["optimizer"] == "interior", (message, kv)
+            third = probe.wait_for(lambda: len(rec.plans) == 3 and rec.plans, 30.0, "the degree-16 plan")[-1]
+            assert third.control_points_of("uav1").shape == (17, 3)
+            assert float(kv["certified_min_separation_m"]) >= 300.0
             assert procs["planner"].alive()

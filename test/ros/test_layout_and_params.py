@@ -62,6 +62,7 @@ def test_each_installed_executable_starts_and_stops_cleanly(colcon_install, ros_
     ("follower", {"rate_hz": -5.0}, ["rate_hz", "-5.0"]),
     ("sim_uav", {"v_max_mps": 10.0}, ["v_max_mps", "must exceed v_min_mps"]),
     ("planner", {"uav_ids": ["uav1", "uav1"]}, ["uav_ids", "unique"]),
+    ("planner", {"optimizer": "ipopt"}, ["optimizer", "ipopt", "slsqp, interior"]),
     ("follower", {"uav_id": "9lives"}, ["uav_id", "ROS name"]),
 ])
 def test_bad_start_parameters_are_refused_with_a_reason(launch, node, params, words):
@@ -80,5 +81,9 @@ def test_bad_runtime_parameter_is_refused_and_the_old_value_kept(launch, probe):
         result = set_parameter(probe, "planner", "separation_m", -1.0)
         assert not result.successful and "separation_m" in result.reason, result
         result = set_parameter(probe, "planner", "separation_m", 250.0)
+        assert result.successful
+        result = set_parameter(probe, "planner", "optimizer", "IPOPT")
+        assert not result.successful and "optimizer" in result.reason and "IPOPT" in result.reason, result
+        result = set_parameter(probe, "planner", "optimizer", "interior")
         assert result.successful
         assert proc.alive()
