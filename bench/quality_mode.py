@@ -14,6 +14,10 @@ warm-up; "fastest" compares CPU times:
   solve again), or through n = 10 (``(6, 10)``);
 - each of those with fewer NLP nodes m (``--nodes-m``), since the cost per iteration
   grows with m;
+- the interior-point optimizer (``optimizer = "interior"``, from the n = 6 plan) at each
+  of ``--interior-degrees`` and ``--interior-nodes-m``: every row in one barrier problem
+  instead of SLSQP's working set, so the iteration count does not grow with the number
+  of active speed rows (:mod:`bcbs_ros.core.interior`);
 - ``--variants``: further candidates as JSON objects, each with ``degree`` and ``nodes``
   and any :class:`~bcbs_ros.core.solver.SolverOptions` fields, e.g. an iteration budget
   (``max_iterations``), a looser stop on T (``time_tol_s``) or another warm-start chain;
@@ -24,6 +28,7 @@ warm-up; "fastest" compares CPU times:
 It ends with the trade-off: for each CPU-time class, the lowest verified T reached.
 
 Usage: ``python bench/quality_mode.py [--degrees 8 10 12 14 16] [--nodes-m 60 100]
+[--interior-degrees 12 16 20] [--interior-nodes-m 100]
 [--reference-s 190.918 190.996 [--reference-names GPM GPM+]] [--variants '{"degree": 16, "nodes": 40, "warm_start_degrees": [6, 10]}']
 [--json out.json]``
 """
@@ -60,6 +65,10 @@ def main(argv=None):
     ap.add_argument("--degrees", nargs="*", type=int, default=[8, 10, 12, 14, 16],
                     help="degrees n tried with every warm-start chain (none: only --variants)")
     ap.add_argument("--nodes-m", nargs="*", type=int, default=[100, 60], help="NLP nodes m tried with each degree")
+    ap.add_argument("--interior-degrees", nargs="*", type=int, default=[12, 16, 20],
+                    help="degrees n tried with optimizer='interior' from the n = 6 plan (none: skip)")
+    ap.add_argument("--interior-nodes-m", nargs="*", type=int, default=[100],
+                    help="NLP nodes m of the interior candidates")
     ap.add_argument("--repeats", type=int, default=3, help="timed runs per candidate after a warm-up (median)")
     ap.add_argument("--reference-s", type=float, nargs="*",
                     help="reference optimum T, s (default: solve the baseline here)")
@@ -92,6 +101,9 @@ def main(argv=None):
         for wsd in chains:
             for m in args.nodes_m:
                 candidates.append({"degree": n, "nodes": m, "warm_start_degrees": wsd})
+    for n in args.interior_degrees:
+        for m in args.interior_nodes_m:
+            candidates.append({"degree": n, "nodes": m, "optimizer": "interior", "warm_start_degrees": (6,)})
     for v in args.variants:
         v = dict(v)
         if "warm_start_degrees" in v:
