@@ -126,6 +126,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--nodes", type=int, metavar="M", help="LGL nodes per UAV in the NLP")
     p.add_argument("--separation", type=float, metavar="METRES", help="minimum separation E_d, m")
     p.add_argument("--budget", type=float, metavar="S", help="solve time budget, s (default: none)")
+    p.add_argument("--optimizer", default="slsqp", metavar="NAME",
+                   help="what solves the requested degree: slsqp (default) or interior (quality mode: "
+                        "an interior-point method from the degree-6 plan, for degree 12 and up)")
     p.add_argument("--json", type=Path, metavar="OUT", help="write the result as JSON here")
     p.add_argument("--plot", type=Path, metavar="OUT.png", help="draw trajectories and dynamics here")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -169,7 +172,12 @@ def main(argv=None) -> int:
         if args.scenario is None:
             parser.error("the SCENARIO argument is required (or --list)")
         from .core.scenario import load_scenario
-        from .core.solver import solve
+        from .core.solver import SolverOptions, solve
+
+        try:
+            options = SolverOptions(optimizer=args.optimizer)
+        except InvalidInputError as exc:
+            raise InvalidInputError("--optimizer", args.optimizer, exc.reason) from None
 
         try:
             problem = load_scenario(args.scenario)
@@ -190,7 +198,7 @@ def main(argv=None) -> int:
         print(f"bcbs-plan: error: {exc}", file=err)
         return EXIT_BAD_INPUT
 
-    result = solve(problem, budget_s=args.budget)
+    result = solve(problem, budget_s=args.budget, options=options)
     if result.status is SolveStatus.INVALID_INPUT:
         print(f"bcbs-plan: error: {result.message}", file=err)
         return EXIT_BAD_INPUT

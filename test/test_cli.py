@@ -110,6 +110,14 @@ def test_budget_exceeded_exits_1_with_nulls_not_nan(tmp_path):
         assert doc[key] is None or math.isfinite(doc[key])
 
 
+def test_interior_optimizer_gives_the_quality_mode_plan(tmp_path, capsys):
+    out = tmp_path / "q.json"
+    assert main(["case1", "--degree", "16", "--optimizer", "interior", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["safe"] and doc["T_s"] <= 1.005 * 190.918  # within 0.5 % of the GPM optimum
+    assert all(len(u["control_points"]) == 17 for u in doc["uavs"])
+
+
 def test_overrides_reach_the_problem(tmp_path, capsys):
     out = tmp_path / "o.json"
     main(["case1", "--degree", "7", "--nodes", "60", "--separation", "250", "--json", str(out)])
@@ -139,6 +147,7 @@ uavs:
     (["case1", "--budget", "inf"], "--budget = inf"),
     (["case1", "--json", "{tmp}/missing_dir/out.json"], "--json = "),
     (["case1", "--separation", "6000"], "--separation = 6000.0: "),
+    (["case1", "--optimizer", "ipopt"], "--optimizer = 'ipopt': must be one of 'slsqp', 'interior'"),
 ])
 def test_bad_input_exits_2_with_key_and_value(args, words, tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
