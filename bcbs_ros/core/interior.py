@@ -169,7 +169,8 @@ def carry_multipliers(old: CooperativeNlp, new: CooperativeNlp, z_old: np.ndarra
 
 
 def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: float, max_iterations: int,
-                   multipliers=None, weights=None, check=None, slack_push: float = 0.0):
+                   multipliers=None, weights=None, check=None, slack_push: float = 0.0, trace=None,
+                   stall_window: int = 0, stall_time_s: float = 0.0):
     """Minimise T over ``nlp`` from ``x0`` (see the module text).
 
     Parameters
@@ -183,6 +184,14 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
         each is clipped to within a factor 100 of ``mu0 w_i / s_i``.
     weights : ndarray (n_rows,) or None (all 1), the barrier weights w_i.
     check : callable or None, called once per iteration (the solve's budget clock).
+    stall_window, stall_time_s : once mu is at ``mu_stop``, stop (success) when T has
+        fallen by less than ``stall_time_s`` over the last ``stall_window`` steps (0: off).
+        Where the Lagrangian curves down in directions no row holds (UAVs far apart), the
+        last barrier problem can creep: a perturbed case-1 start went on for 80 steps
+        gaining 0.04 s of T, the regularisation alternating around 1e-4.
+    trace : callable or None, called after every step with a dict: ``iteration``, ``T_s``,
+        ``mu``, ``kkt_error``, ``max_step`` (fraction to the boundary), ``step`` (accepted),
+        ``regularisation`` (the multiple of I added), ``slack_rows``.
     slack_push : rows with ``g_i - m_i <= slack_push`` start on a slack of that size
         (at least ``VIOLATED_SLACK``) instead of at their value: after a refinement the
         previous optimum sits on its node rows, and a start glued to them lets the
@@ -218,6 +227,7 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
     err = math.inf
     status, message = 1, f"iteration limit ({max_iterations})"
     it = 0
+    final_T = []  # T after each step taken at mu = mu_stop, s
     for it in range(1, max_iterations + 1):
         if check is not None:
             check()
@@ -292,6 +302,15 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
         on_slack &= ~cleared
         s[cleared] = c[cleared]
         z = np.clip(z + step_d * dz, mu * wt / s / 1e10, 1e10 * mu * wt / s)
+        if trace is not None:
+            trace(dict(iteration=it, T_s=nlp.T_of(x), mu=mu, kkt_error=err, max_step=step_p, step=a,
+                       regularisation=delta, slack_rows=int(on_slack.sum())))
+        if stall_window and mu <= mu_stop and not on_slack.any():
+            final_T.append(nlp.T_of(x))
+            if len(final_T) > stall_window and final_T[-stall_window - 1] - final_T[-1] < stall_time_s:
+                status, message = 0, (f"T stalled at mu = {mu:.1e}: improved by < {stall_time_s:g} s over "
+                                      f"{stall_window} steps (KKT error {err:.1e})")
+                break
     z_rows = np.zeros(nlp.n_rows)
     z_rows[keep] = z
     return x, z_rows, InteriorResult(status == 0, status, message, it, mu, err)

@@ -119,7 +119,9 @@ class SolverOptions:
         191.821 s; n = 20 202 instead of 652, T 191.654 s instead of 191.568 s. Case 1
         and the circles never stall; n = 10 74 instead of 80 iterations, same T to 1 ms.
         Every plan is still verified; the result's message says when the last SLSQP run
-        stopped on a stall.
+        stopped on a stall. The interior optimizer applies the same rule to its last
+        barrier problem (perturbed case-1 starts at n = 16: 25-64 instead of up to 100
+        steps per round, T at most 0.04 s higher).
     stall_feasibility : iterates whose working-set rows miss their margin by more than this
         (scaled units) do not count for the stall rule (SLSQP is still repairing them).
     verify_samples : dense grid of the final check, per UAV.
@@ -460,7 +462,8 @@ def _solve_fixed_degree_interior(problem: Problem, x0_cps, T0, opts: SolverOptio
         x, z, last = interior_point(nlp, x, margins=margins, mu0=mu, mu_stop=opts.interior_mu_stop,
                                     max_iterations=opts.interior_max_iterations, multipliers=z,
                                     weights=barrier_weights(nlp, opts.separation_nodes),
-                                    check=clock.check, slack_push=push)
+                                    check=clock.check, slack_push=push,
+                                    stall_window=opts.stall_window, stall_time_s=opts.stall_time_s)
         iterations += last.nit
         stats.setdefault("interior_iterations", []).append(last.nit)
         grids, report = _refine_grids(problem, nlp, x, opts)

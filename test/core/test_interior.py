@@ -244,3 +244,19 @@ def test_interior_optimizer_without_a_verified_start_uses_slsqp(case1_problem, c
     r = solve(case1_problem, options=QUALITY)
     assert r.success and "interior_iterations" not in r.stats
     assert r.T_s == pytest.approx(case1_result.T_s, abs=1e-9)
+
+
+def test_interior_point_stops_once_T_stalls_in_its_last_barrier_problem(case1_problem, case1_result):
+    problem = case1_problem.with_changes(degree=10, nodes=40)
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(40), np.linspace(0, 1, 100), T_ref=case1_result.T_s)
+    x0 = nlp.pack(case1_result.T_s, [bernstein.elevate(P, 10) for P in case1_result.control_points])
+    margins = np.full(nlp.n_rows, 1e-4)
+    steps = []
+    x, _, res = interior_point(nlp, x0, margins=margins, mu0=3e-5, mu_stop=1e-6, max_iterations=100,
+                               slack_push=1e-4, stall_window=3, stall_time_s=10.0, trace=steps.append)
+    # A 10 s window cannot be met: the run stops 3 steps after mu reached mu_stop.
+    assert res.success and "stalled" in res.message
+    at_stop = [k for k, d in enumerate(steps) if d["mu"] <= 1e-6]
+    assert len(steps) == at_stop[0] + 4
+    assert [d["iteration"] for d in steps] == list(range(1, len(steps) + 1))
+    assert nlp.T_of(x) == pytest.approx(steps[-1]["T_s"])
