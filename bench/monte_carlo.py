@@ -15,7 +15,8 @@ time); for the first ``--baseline-runs`` runs also the collocation baseline seed
 the BCBS plan, for Delta/GPM. Prints success and certified-safe rates and the
 distributions (percentiles) of T, solve time and Delta; ``--plot`` writes histograms.
 
-Usage: ``python bench/monte_carlo.py [--runs 100] [--baseline-runs 10] [--plot mc.png]``
+Usage: ``python bench/monte_carlo.py [--runs 100] [--baseline-runs 10] [--degree 16]
+[--optimizer interior] [--plot mc.png]``
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ from dataclasses import replace
 
 from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.scenario import load_scenario
-from bcbs_ros.core.solver import solve
+from bcbs_ros.core.solver import SolverOptions, solve
 
 import numpy as np  # noqa: E402  (after bcbs_ros: it sets one BLAS thread before numpy loads)
 
@@ -86,6 +87,9 @@ def main(argv=None):
     ap.add_argument("--speed-hi", type=float, default=28.0, help="... to here, m/s")
     ap.add_argument("--sigma-heading", type=float, default=10.0, help="std of the start heading offset, deg")
     ap.add_argument("--sigma-gamma", type=float, default=3.0, help="std of the start flight-path angle, deg")
+    ap.add_argument("--degree", type=int, help="Bezier degree of every axis (default: the scenario's)")
+    ap.add_argument("--optimizer", default="slsqp",
+                    help="SolverOptions.optimizer: slsqp (default) or interior (quality mode)")
     ap.add_argument("--baseline-runs", type=int, default=10,
                     help="also solve the first runs with the collocation baseline (needs casadi)")
     ap.add_argument("--baseline-nodes", type=int, default=50, help="collocation roots of the baseline (default 50)")
@@ -94,13 +98,16 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     base = load_scenario(args.scenario)
+    if args.degree is not None:
+        base = base.with_changes(degree=args.degree)
+    options = SolverOptions(optimizer=args.optimizer)
     rng = np.random.default_rng(args.seed)
-    solve(base)  # warm-up: imports and cached bases are not part of any run's time
+    solve(base, options=options)  # warm-up: imports and cached bases are not part of any run's time
     runs = []
     for k in range(args.runs):
         problem = perturbed(base, rng, args)
         t0, c0 = time.perf_counter(), time.process_time()
-        res = solve(problem)
+        res = solve(problem, options=options)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         sep = res.report.separation if res.report is not None else None
         run = {"run": k, "status": res.status.value, "success": res.success, "safe": res.safe,
@@ -124,7 +131,9 @@ def main(argv=None):
     T = [r["T_s"] for r in ok]
     times = [r["time_s"] for r in runs]
     deltas = [r["delta_pct"] for r in runs if r.get("delta_pct") is not None]
-    print(f"\n### Monte Carlo: {args.runs} runs of {args.scenario}, seed {args.seed}\n")
+    degrees = sorted({max(u.degree) for u in base.uavs})
+    print(f"\n### Monte Carlo: {args.runs} runs of {args.scenario}, degree {'/'.join(map(str, degrees))}, "
+          f"optimizer {args.optimizer}, seed {args.seed}\n")
     print(f"Perturbation: position N(0, {args.sigma_xy:g} m) x/y, N(0, {args.sigma_z:g} m) z; "
           f"speed U({args.speed_lo:g}, {args.speed_hi:g}) m/s; heading N(0, {args.sigma_heading:g} deg); "
           f"flight-path angle N(0, {args.sigma_gamma:g} deg).\n")
