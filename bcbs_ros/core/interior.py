@@ -25,21 +25,23 @@ n_vars unknowns (Cholesky; a multiple of I is added until it factors):
     (W + J^T \Sigma J)\,dx = -\nabla f + J^T(\mu w / s - \Sigma r),\quad
     \Sigma = \mathrm{diag}(z/s),\ r = c - s,\ ds = J dx + r,\ dz = \mu w/s - z - \Sigma\,ds,
 
-W the exact Hessian of the Lagrangian (:meth:`CooperativeNlp.lagrangian_hessian`). Rows
-the start satisfies keep :math:`s = c(x)` (r = 0, the iterate stays feasible for them);
-rows it violates (new refinement points) get a slack with a residual that the step
-drives to zero, and join the feasible rows once they clear it. Steps keep a fraction
-``tau = max(0.99, 1 - mu)`` of every slack and multiplier (fraction to the boundary) and
-are halved until the merit :math:`x_0 - \mu\sum w_i\log s_i + \nu\|r_V\|_1` falls
+W the Hessian of the Lagrangian (:meth:`CooperativeNlp.lagrangian_hessian`: analytic,
+but for the aerodynamic rows, whose curvature is a forward difference of their analytic
+gradient at the nodes where their multipliers matter). Rows the start satisfies keep
+:math:`s = c(x)` (r = 0, the iterate stays feasible for them); rows it violates (new
+refinement points) get a slack with a residual that the step drives to zero, and join
+the feasible rows once they come within a factor 2 of it. A step may take each slack
+and multiplier at most a fraction ``tau = max(0.99, 1 - mu)`` of the way to zero (it
+keeps ``1 - tau`` of it: fraction to the boundary); steps are halved until the merit :math:`x_0 - \mu\sum w_i\log s_i + \nu\|r_V\|_1` falls
 (Armijo). The barrier parameter falls as :math:`\mu \leftarrow \max(\mu_{stop},
 \min(0.2\mu, \mu^{1.5}))` once the barrier problem's KKT error is below 10 mu (the
 monotone Fiacco-McCormick rule; a Mehrotra predictor-corrector was tried and lost the
 dual feasibility, docs/reproduction.md).
 
 Weights w_i. Rows packed closer than the uniform separation grid (around the closest
-approaches, :func:`closest_approach_tau`) get w_i = their spacing over the uniform one,
-so that the barrier approximates an integral over tau and does not push T up where many
-rows crowd: with weight 1, 120 rows near the crossing kept T 10 s high for 20 iterations.
+approaches, :func:`bcbs_ros.core.grids.closest_approach_tau`) get w_i = their spacing
+over the uniform one, so that the barrier approximates an integral over tau and does not
+push T up where many rows crowd: with weight 1, 120 rows near the crossing kept T 10 s high for 20 iterations.
 
 The solve stops once mu reaches ``mu_stop`` with the KKT error below 10 mu_stop: an
 interior point, with room on every node row, that the dense check then judges like any
@@ -53,10 +55,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from . import bernstein
 from .nlp import CooperativeNlp, Selection
 
-#: Fraction of mu by which it falls per barrier problem, and the superlinear exponent.
+#: mu falls to min(MU_FACTOR mu, mu^MU_POWER) per barrier problem (IPOPT's defaults). Below
+#: mu = 0.04 the power is the smaller, so from the default mu0 = 3e-5 the factor never acts.
 MU_FACTOR = 0.2
 MU_POWER = 1.5
 #: Armijo constant and the number of step halvings before a step is refused.
@@ -79,9 +81,9 @@ class InteriorResult:
     ----------
     success : reached ``mu_stop`` with the KKT error below 10 mu_stop.
     status : 0 success, 1 iteration limit, 2 no acceptable step, 3 no positive definite
-        regularisation of the Newton matrix.
+        regularisation of the Newton matrix, 4 a start that is not finite (or T <= 0).
     message : in words.
-    nit : iterations.
+    nit : Newton steps taken.
     mu : the barrier parameter at the end.
     kkt_error : the barrier problem's KKT error at the end (dual residual, complementarity
         and the slack residual, scaled units).
@@ -93,53 +95,6 @@ class InteriorResult:
     nit: int
     mu: float
     kkt_error: float
-
-
-def closest_approach_tau(control_points, separation_m: float, *, band: float = 2.0,
-                         half_width: float = 0.03, spacing: float = 5e-4, samples: int = 2001) -> np.ndarray:
-    """tau packed around every local minimum of a pair's distance below ``band * E_d``.
-
-    The separation rows of the node grid sit ``1 / (nodes - 1)`` apart in tau; two UAVs
-    passing at 60 m/s dip metres below E_d between two of them. Packing rows at
-    ``spacing`` within ``half_width`` of where the start curves pass closest keeps the
-    dip below a centimetre without a refinement round, as long as the optimum crosses
-    near there (case 1: the start crosses at tau = 0.5000, the optimum at 0.5001).
-
-    Parameters
-    ----------
-    control_points : sequence of ndarray (n_k+1, 3), m, one per UAV.
-    separation_m : E_d, m.
-
-    Returns
-    -------
-    ndarray (k,), sorted distinct tau in [0, 1] (empty when no pair comes that close).
-    """
-    tau = np.linspace(0.0, 1.0, samples)
-    pos = [bernstein.evaluate(P, tau) for P in control_points]
-    limit = (band * separation_m) ** 2
-    out = []
-    for i in range(len(pos)):
-        for j in range(i + 1, len(pos)):
-            d = pos[i] - pos[j]
-            d2 = np.einsum("ka,ka->k", d, d)
-            minima = np.flatnonzero((d2[1:-1] <= d2[:-2]) & (d2[1:-1] <= d2[2:]) & (d2[1:-1] < limit)) + 1
-            for q in minima:
-                out.append(np.arange(tau[q] - half_width, tau[q] + half_width + 0.5 * spacing, spacing))
-    if not out:
-        return np.empty(0)
-    return np.unique(np.clip(np.concatenate(out), 0.0, 1.0))
-
-
-def merge_tau(a, b, *, tol: float = 1e-9) -> np.ndarray:
-    """Sorted union of two tau grids, points of ``b`` within ``tol`` of one of ``a``
-    dropped (a packed point that repeats a uniform one up to round-off is no new row)."""
-    a = np.unique(np.asarray(a, dtype=float))
-    b = np.unique(np.asarray(b, dtype=float))
-    if not b.size:
-        return a
-    pos = np.clip(np.searchsorted(a, b), 1, a.size - 1)
-    near = np.minimum(np.abs(b - a[pos - 1]), np.abs(b - a[pos])) <= tol
-    return np.union1d(a, b[~near])
 
 
 def barrier_weights(nlp: CooperativeNlp, uniform_nodes: int) -> np.ndarray:
@@ -193,11 +148,12 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
         ``mu``, ``kkt_error``, ``max_step`` (fraction to the boundary), ``step`` (accepted),
         ``regularisation`` (the multiple of I added), ``slack_rows``.
     slack_push : rows with ``g_i - m_i <= slack_push`` start on a slack of that size
-        (at least ``VIOLATED_SLACK``) instead of at their value: after a refinement the
-        previous optimum sits on its node rows, and a start glued to them lets the
-        fraction-to-the-boundary rule take only steps of a percent (measured on case 1:
-        30-70 iterations per refinement round with 0, 4-15 with 1e-5; the first solve
-        from the degree-6 plan 39 with 0, 19 with 1e-4).
+        (at least ``VIOLATED_SLACK``) instead of at their value: the start (the lower
+        degree's optimum, or the previous grid's) sits on its node rows, and a start glued
+        to them lets the fraction-to-the-boundary rule take only short steps. Measured at
+        n = 16: the first solve of case 1 took 24 / 22 / 17 steps with 0 / 1e-5 / 1e-4;
+        refinement rounds (case 13 and six perturbed case-1 starts) 3-26 steps with 0,
+        2-17 with 1e-5 or 1e-4.
 
     Returns
     -------
@@ -213,8 +169,11 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
     grad_f[0] = 1.0
     eye = np.eye(n)
     c = nlp.all_rows(x)[keep] - margin
-    if not np.all(np.isfinite(c)):
-        raise ValueError("interior point: the start's rows are not finite")
+    if not (np.all(np.isfinite(x)) and x[0] > 0 and np.all(np.isfinite(c))):
+        bad = int(np.flatnonzero(~np.isfinite(c))[0]) if not np.all(np.isfinite(c)) else None
+        where = f"row {keep[bad]}" if bad is not None else f"T = {nlp.T_of(x)!r} s"
+        return x, np.zeros(nlp.n_rows), InteriorResult(False, 4, f"start not finite or T <= 0 ({where})",
+                                                       0, float(mu0), math.inf)
     mu = float(mu0)
     on_slack = c <= slack_push
     s = np.where(on_slack, max(slack_push, VIOLATED_SLACK), c)
@@ -228,7 +187,7 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
     status, message = 1, f"iteration limit ({max_iterations})"
     it = 0
     final_T = []  # T after each step taken at mu = mu_stop, s
-    for it in range(1, max_iterations + 1):
+    for it in range(1, max_iterations + 2):  # the last pass only checks the last step
         if check is not None:
             check()
         J = nlp.jacobian(x, sel)
@@ -249,10 +208,14 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
             status, message = 0, f"barrier parameter {mu:.1e} reached, KKT error {err:.1e}"
             it -= 1  # this pass only checked
             break
+        if it > max_iterations:
+            it -= 1
+            break
         sigma = z / s
         # Rows far from their bound weigh z / s = mu w / s^2, some 1e-9 of the active
-        # ones: leaving them out of J^T Sigma J changes K below its round-off and skips
-        # most of the product.
+        # ones. Leaving them out of J^T Sigma J skips most of the product (3 749 of 4 239
+        # rows at the case-1 optimum, n = 16) and changes K by about 4e-7 relative: 17
+        # steps to T = 191.824 s instead of 16 to 191.822 s, each step cheaper.
         K = W + _normal_matrix(nlp, sel, J, np.where(sigma > NEGLIGIBLE_WEIGHT * sigma.max(), sigma, 0.0))
         delta = 0.0
         while True:
@@ -268,6 +231,7 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
                     break
         if factor is None:
             status, message = 3, f"no positive definite regularisation up to {MAX_REGULARISATION:g}"
+            it -= 1  # no step taken in this pass
             break
         delta_last = delta
         target = mu * wt
@@ -290,12 +254,13 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
             x_new = x + a * dx
             c_new = nlp.all_rows(x_new)[keep] - margin
             s_new = np.where(on_slack, s + a * ds, c_new)
-            if (np.all(np.isfinite(c_new)) and np.all(s_new[~on_slack] > (1.0 - tau) * s[~on_slack])
+            if (x_new[0] > 0 and np.all(np.isfinite(c_new)) and np.all(s_new[~on_slack] > (1.0 - tau) * s[~on_slack])
                     and merit(x_new, s_new, c_new) <= phi0 + ARMIJO * a * min(slope, 0.0)):
                 break
             a *= 0.5
         else:
             status, message = 2, f"no acceptable step (KKT error {err:.1e}, mu {mu:.1e})"
+            it -= 1  # no step taken in this pass
             break
         x, c, s = x_new, c_new, s_new
         cleared = on_slack & (c >= 0.5 * s)

@@ -328,7 +328,6 @@ class CooperativeNlp:
                     J[off + rows[:, None], cols] += sign * L_REF_M * scale * delta[rows, a, None] * B0x[q[rows]]
         return J
 
-
     def lagrangian_hessian(self, x, multipliers) -> np.ndarray:
         r"""Hessian of :math:`-\sum_i z_i g_i(x)` (the Lagrangian of ``min x[0]``), (n_vars, n_vars).
 
@@ -347,7 +346,10 @@ class CooperativeNlp:
         :math:`\partial^2 u/\partial T^2 = -2 (B'_{fixed}F_1 - u)/T^2`,
         :math:`\partial^2 w/\partial T\partial X = -2 B''_{free}/T^3`,
         :math:`\partial^2 w/\partial T^2 = -4 B''_{fixed}F_1/T^3 + 6 w/T^2`. The node Hessians
-        in (u, w) come from :func:`bcbs_ros.core.dynamics.path_rows_hessian`. A separation row
+        in (u, w) come from :func:`bcbs_ros.core.dynamics.path_rows_hessian`: analytic for the
+        kinematic rows, a forward difference of the analytic gradient for the aerodynamic
+        rows, taken at the nodes whose aerodynamic multipliers reach ``HESSIAN_AERO_FLOOR``
+        (1e-3) of the largest multiplier and left out elsewhere. A separation row
         :math:`(|\Delta|^2 - E_d^2)/E_d^2` has :math:`\Delta` affine in x, so its Hessian is
         :math:`2 D^T D / E_d^2`, D = d Delta / dx. Variables are the scaled ones of
         :meth:`pack` (T / T_ref, X / L_REF_M).

@@ -37,8 +37,8 @@ from scipy.optimize import minimize
 from . import bernstein
 from .errors import InvalidInputError
 from .guess import initial_guess
-from .interior import (InteriorResult, barrier_weights, carry_multipliers, closest_approach_tau, interior_point,
-                       merge_tau)
+from .grids import closest_approach_tau, merge_tau
+from .interior import InteriorResult, barrier_weights, carry_multipliers, interior_point
 from .nlp import CooperativeNlp, Selection
 from .problem import Problem
 from .result import PlanResult, SolveStatus, VerificationReport
@@ -50,8 +50,8 @@ _log = logging.getLogger(__name__)
 OPTIMIZERS = ("slsqp", "interior")
 #: Slack push of the interior solve (``interior_point``'s ``slack_push``) at its start and
 #: after a refinement. The start is the lower degree's optimum, on its node rows and on
-#: the separation rows of its margin: case 1 at n = 16 took 39 / 27 / 19 iterations with
-#: a start push of 0 / 1e-5 / 1e-4.
+#: the separation rows of its margin: case 1 at n = 16 took 24 / 22 / 17 steps with a
+#: start push of 0 / 1e-5 / 1e-4; refinement rounds 3-26 with 0, 2-17 with 1e-5.
 INTERIOR_START_PUSH = 1e-4
 INTERIOR_REFINE_PUSH = 1e-5
 
@@ -129,16 +129,16 @@ class SolverOptions:
         (the warm-start chain's lower degrees always use SLSQP, and with ``"interior"``
         only the chain's first degree is solved). ``"interior"`` is the
         primal-dual interior-point method of :mod:`bcbs_ros.core.interior`, for quality
-        mode: case 1 at n = 16, m = 100 in about 20 iterations where SLSQP needs about
-        300 (docs/reproduction.md). Its node rows are imposed with
+        mode: case 1 at n = 16, m = 100 in 17 steps where SLSQP needs 206 iterations
+        (docs/reproduction.md). Its node rows are imposed with
         ``interior_row_margin``, its separation rows on the uniform grid plus rows packed
         around the start's closest approaches.
     interior_row_margin : path-row margin of the interior solve (scaled units as
         ``row_margin``). 5e-4 (0.008 m/s of speed) covers the speed overshoot between 100
         nodes at n = 16 (0.005 m/s measured with 1e-4), so no refinement round is needed.
     interior_mu0, interior_mu_stop : first and last barrier parameter (scaled row units).
-        Starting at 1e-4 cost 12 more iterations spent centring; stopping at 1e-6 instead
-        of 1e-9 saves 9 iterations for 0.027 s of T on case 1 (measured).
+        On case 1 at n = 16: starting at 1e-4 cost 2 more steps (19 instead of 17); stopping
+        at 1e-9 instead of 1e-6 took 31 steps for T = 191.796 s instead of 191.824 s.
     interior_max_iterations : Newton steps per interior solve.
     interior_max_rounds : interior solves (refinement rounds) before SLSQP takes over from
         the same start. On the paper's cases at n = 16 one round sufficed but for case 13
@@ -314,7 +314,7 @@ def _slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptio
         # Stop once T has improved by less than stall_time_s over the last stall_window
         # such iterates: the tail of a slow creep along the limits.
         x = x_of(zk)
-        if np.min(nlp.rows(x, sel) - margins) < -opts.stall_feasibility:
+        if sel.size and np.min(nlp.rows(x, sel) - margins) < -opts.stall_feasibility:
             return
         history.append(nlp.T_of(x))
         w = opts.stall_window
@@ -446,7 +446,8 @@ def _solve_fixed_degree_interior(problem: Problem, x0_cps, T0, opts: SolverOptio
     nlp = CooperativeNlp(problem, path_tau, uniform, T_ref=T0)
     x = nlp.pack(T0, x0_cps)
     if len(problem.uavs) > 1:
-        packed = closest_approach_tau(nlp.control_points(x), problem.separation_m)
+        packed = closest_approach_tau(nlp.control_points(x), problem.separation_m,
+                                      grid_spacing=1.0 / (opts.separation_nodes - 1))
         if packed.size:
             nlp = CooperativeNlp(problem, path_tau, merge_tau(uniform, packed), T_ref=T0)
             x = nlp.pack(T0, x0_cps)
@@ -454,9 +455,9 @@ def _solve_fixed_degree_interior(problem: Problem, x0_cps, T0, opts: SolverOptio
     mu = opts.interior_mu0
     push = INTERIOR_START_PUSH
     iterations = 0
-    report = last = None
     rounds = min(opts.max_rounds, opts.interior_max_rounds)
-    for rnd in range(rounds):
+    rnd = 0
+    while True:
         margins = np.full(nlp.n_rows, opts.interior_row_margin)
         margins[nlp.n_path_rows :] = opts.separation_margin
         x, z, last = interior_point(nlp, x, margins=margins, mu0=mu, mu_stop=opts.interior_mu_stop,
@@ -464,19 +465,22 @@ def _solve_fixed_degree_interior(problem: Problem, x0_cps, T0, opts: SolverOptio
                                     weights=barrier_weights(nlp, opts.separation_nodes),
                                     check=clock.check, slack_push=push,
                                     stall_window=opts.stall_window, stall_time_s=opts.stall_time_s)
+        rnd += 1
         iterations += last.nit
         stats.setdefault("interior_iterations", []).append(last.nit)
+        if last.status == 4:  # a start that is not finite: nothing to verify
+            return nlp, x, last, iterations, None, rnd
         grids, report = _refine_grids(problem, nlp, x, opts)
-        if grids is None:
-            stats["rounds"] = rnd + 1
-            return nlp, x, last, iterations, report, rnd + 1
+        if grids is None or last.status in (2, 3) or rnd == rounds:
+            # Verified; or a run that found no step (another round from the same point
+            # would repeat it); or the last round. Unverified: SLSQP takes over.
+            stats["rounds"] = rnd
+            return nlp, x, last, iterations, report, rnd
         new = CooperativeNlp(problem, grids[0], grids[1], T_ref=T0)
         z = carry_multipliers(nlp, new, z)
         nlp = new
         mu, push = opts.interior_mu_stop, INTERIOR_REFINE_PUSH
         stats["refinements"] = stats.get("refinements", 0) + 1
-    stats["rounds"] = rounds
-    return nlp, x, last, iterations, report, rounds
 
 
 def _optimizer_name(last) -> str:
@@ -541,13 +545,16 @@ class _Verified:
 
 
 def _solve_fixed_degree_quality(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: _Clock, stats: dict):
-    """The interior solve, and SLSQP from the same start if it gave no verified plan: the
-    interior optimizer may be slower to fail, never less likely to give a plan."""
+    """The interior solve, and SLSQP from the same start if it did not end converged with
+    a verified plan: the interior optimizer may be slower to fail, never less likely to
+    give a plan. (A run that stopped at once on its start would otherwise return that
+    start, verified, as if it were the optimum.)"""
     nlp, x, last, it, report, rounds = _solve_fixed_degree_interior(problem, x0_cps, T0, opts, clock, stats)
-    if report is not None and report.ok:
+    if last.success and report is not None and report.ok:
+        stats["optimizer"] = "interior"
         return nlp, x, last, it, report, rounds
-    _log.info("interior solve gave no verified plan (%s); SLSQP from the same start",
-              _failure_message(report, last))
+    _log.info("interior solve gave no converged, verified plan (%s); SLSQP from the same start",
+              _failure_message(report, last) if report is not None and not report.ok else last.message)
     stats["interior_fallback"] = True
     nlp, x, last, it2, report, rounds = _solve_fixed_degree(problem, x0_cps, T0, opts, clock, stats)
     return nlp, x, last, it + it2, report, rounds
@@ -723,6 +730,9 @@ def solve(problem: Problem, *, budget_s: float | None = None,
             f"verified, optimality not confirmed ({_optimizer_name(last)}: {last.message}){how}"
     else:
         status, message = SolveStatus.INFEASIBLE, _failure_message(report, last)
-    stats["slsqp_status"] = None if last is None else int(last.status)
+    stats.setdefault("optimizer", "slsqp")
+    stats["optimizer_status"] = None if last is None else int(last.status)
+    if stats["optimizer"] == "slsqp":
+        stats["slsqp_status"] = stats["optimizer_status"]
     return PlanResult(status, message, ids, T, cps, iterations, elapsed, report,
                       stats.get("rounds", 0), stats)

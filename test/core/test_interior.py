@@ -1,6 +1,5 @@
 """The interior-point optimizer (quality mode): its derivatives, its pieces, case 1 at n = 16."""
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,14 +7,12 @@ import pytest
 from bcbs_ros.core import BoundaryState, Problem, SolveStatus, UavSpec, bernstein
 from bcbs_ros.core.dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows, path_rows_hessian
 from bcbs_ros.core.errors import InvalidInputError
-from bcbs_ros.core.interior import (barrier_weights, carry_multipliers, closest_approach_tau,
-                                    interior_point, merge_tau)
+from bcbs_ros.core.grids import closest_approach_tau, merge_tau
+from bcbs_ros.core.interior import barrier_weights, carry_multipliers, interior_point
 from bcbs_ros.core.nlp import CooperativeNlp, Selection
 from bcbs_ros.core.solver import SolverOptions, solve
 from bcbs_ros.core.vehicle import Vehicle
 from bcbs_ros.core.verify import verify
-
-from core_cases import make_case1
 
 RNG_SEED = 12345
 #: Case 1's collocation optimum (GPM, 50 LG roots, roots-only separation), measured with
@@ -61,7 +58,7 @@ def test_lagrangian_hessian_matches_finite_differences_of_the_exact_jacobian(cas
     assert np.abs(W - fd).max() <= 1e-6 * np.abs(fd).max()
 
 
-def test_path_rows_hessian_kinematic_rows_in_closed_form():
+def test_path_rows_hessian_speed_and_acceleration_rows_in_closed_form():
     # Only speed_max and accel_max weighted: H = diag(-2/vmax^2 I, -2/amax^2 I).
     vh = Vehicle()
     va = VehicleArrays.stack([vh], [4])
@@ -79,6 +76,45 @@ def test_path_rows_hessian_kinematic_rows_in_closed_form():
         np.testing.assert_allclose(H[k], expected, atol=1e-15)
     np.testing.assert_allclose(gu, -2.0 * 2.0 * u / vh.v_max_mps**2)
     np.testing.assert_allclose(gw, -3.0 * 2.0 * w / vh.a_max_mps2**2)
+
+
+def test_path_rows_hessian_speed_min_and_flight_path_rows_match_central_differences():
+    vh = Vehicle()
+    va = VehicleArrays.stack([vh], [4])
+    rng = np.random.default_rng(RNG_SEED)
+    u = np.array([[24.0, -5.0, 3.0]]) + rng.normal(size=(4, 3))
+    w = rng.normal(size=(4, 3))
+    z = np.zeros((4, N_ROWS))
+    z[:, [0, 3, 4]] = rng.random((4, 3))
+    H, _, _ = path_rows_hessian(u, w, va, z)
+    np.testing.assert_array_equal(H[:, 3:, :], 0.0)  # these rows do not depend on w
+    h = 1e-5
+    for d in range(3):
+        up, um = u.copy(), u.copy()
+        up[:, d] += h
+        um[:, d] -= h
+        col = (np.einsum("kj,kja->ka", z, path_rows(up, w, va)[1])
+               - np.einsum("kj,kja->ka", z, path_rows(um, w, va)[1])) / (2 * h)
+        np.testing.assert_allclose(H[:, :3, d], col, atol=1e-9)
+
+
+def test_path_rows_hessian_skips_only_nodes_with_negligible_aerodynamic_multipliers(case1_problem, case1_result):
+    # Aerodynamic multipliers of 1 at every other node and 1e-9 of that elsewhere: the
+    # skipped nodes' curvature terms are that much smaller, so the Hessian still matches.
+    problem = case1_problem.with_changes(degree=8, nodes=20)
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(20), np.linspace(0, 1, 30), T_ref=case1_result.T_s)
+    x = nlp.pack(case1_result.T_s, [bernstein.elevate(P, 8) for P in case1_result.control_points])
+    keep = np.flatnonzero(~nlp.constant_rows)
+    sel = Selection.from_flat(nlp, keep)
+    z = np.zeros(nlp.n_rows)
+    zp = z[: nlp.n_path_rows].reshape(nlp.N, nlp.k, N_ROWS)
+    zp[:, :, :FIRST_AERO_ROW] = 0.5
+    zp[:, ::2, FIRST_AERO_ROW:] = 1.0
+    zp[:, 1::2, FIRST_AERO_ROW:] = 1e-9
+    z[nlp.constant_rows] = 0.0
+    W = nlp.lagrangian_hessian(x, z)
+    fd = _finite_difference_hessian(nlp, sel, z, x)
+    assert np.abs(W - fd).max() <= 1e-6 * np.abs(fd).max()
 
 
 def test_path_rows_hessian_aerodynamic_rows_match_central_differences():
@@ -120,14 +156,28 @@ def test_jacobian_of_every_row_with_one_degree_matches_finite_differences(case1_
 
 
 def test_closest_approach_tau_packs_rows_around_the_crossing(case1_result):
-    tau = closest_approach_tau(case1_result.control_points, 300.0, half_width=0.01, spacing=1e-3)
-    # Case 1's three UAVs pass the centre together, near tau = 0.5.
-    assert tau.size > 0 and np.all(np.diff(tau) > 0)
-    assert 0.45 < tau.min() < 0.5 < tau.max() < 0.55
-    assert np.median(np.diff(tau)) == pytest.approx(1e-3, rel=1e-6)
+    tau = closest_approach_tau(case1_result.control_points, 300.0, grid_spacing=1 / 199,
+                               half_width=0.01, spacing=1e-3)
+    # Case 1's three UAVs pass the centre together, near tau = 0.5: the three pairs'
+    # windows overlap and give each multiple of the spacing once.
+    assert 0.485 < tau.min() < 0.5 < tau.max() < 0.515
+    np.testing.assert_allclose(np.diff(tau), 1e-3, rtol=1e-9)
+    np.testing.assert_allclose(tau / 1e-3, np.round(tau / 1e-3), atol=1e-9)
     # Far apart: nothing to pack.
     far = [P + np.array([10_000.0 * k, 0.0, 0.0]) for k, P in enumerate(case1_result.control_points)]
-    assert closest_approach_tau(far, 300.0).size == 0
+    assert closest_approach_tau(far, 300.0, grid_spacing=1 / 199).size == 0
+
+
+def test_regression_parallel_flight_packs_no_separation_rows():
+    # Two UAVs side by side 450 m apart: every sample was a "minimum" and 58 000 packed
+    # rows made a warm-started degree-12 solve 20x slower. Their distance does not dip
+    # between grid points, so nothing is packed.
+    s = np.linspace(0, 1, 13)[:, None]
+    a = np.array([0.0, 0.0, 3000.0]) + s * np.array([6000.0, 0.0, 0.0])
+    assert closest_approach_tau([a, a + [0.0, 450.0, 0.0]], 300.0, grid_spacing=1 / 199).size == 0
+    # The same pair crossing does pack.
+    b = np.array([3000.0, -3000.0, 3000.0]) + s * np.array([0.0, 6000.0, 0.0])
+    assert closest_approach_tau([a, b], 300.0, grid_spacing=1 / 199).size > 0
 
 
 def test_barrier_weights_give_packed_separation_rows_their_spacing(case1_problem):
@@ -175,11 +225,15 @@ def test_interior_point_repairs_rows_its_start_violates(case1_problem, case1_res
 
 def test_quality_mode_case1_degree16_within_half_percent_of_the_collocation_optimum(case1_problem):
     # The quality-mode target of docs/reproduction.md: a verified plan within 0.5 % of the
-    # baseline's optimum. SLSQP reaches it only after about 300 iterations at degree 16;
+    # baseline's optimum. SLSQP reaches it only after about 200 iterations at degree 16;
     # this guards the interior-point route (about 20 iterations, no refinement round).
     r = solve(case1_problem.with_changes(degree=16, nodes=100), options=QUALITY)
     assert r.status is SolveStatus.CONVERGED and r.safe, r.message
-    assert r.T_s <= 1.005 * CASE1_GPM_T
+    # The interior optimizer gave the plan itself, not the SLSQP fallback (which also
+    # gets within 0.5 %, at 191.866 s): T to within 10 ms of its measured 191.824 s.
+    assert r.stats["optimizer"] == "interior" and "interior_fallback" not in r.stats
+    assert "optimality not confirmed" not in r.message
+    assert r.T_s <= 191.835 <= 1.005 * CASE1_GPM_T
     # Only the chain's first degree (6) is solved before: the degree-10 stage saves nothing.
     assert len(r.stats["warm_start_iterations"]) == 1
     assert r.stats["interior_iterations"][0] <= 40
@@ -194,6 +248,7 @@ def test_interior_optimizer_solves_one_uav_and_mixed_axis_degrees():
     slsqp = solve(problem)
     r = solve(problem, options=QUALITY)
     assert r.success and r.safe, r.message
+    assert r.stats["optimizer"] == "interior" and "interior_fallback" not in r.stats
     assert r.control_points[0].shape == (10, 3)
     # Same NLP, wider path margin: T within 0.1 % of the SLSQP optimum.
     assert r.T_s == pytest.approx(slsqp.T_s, rel=1e-3)
@@ -242,7 +297,7 @@ def test_interior_optimizer_without_a_verified_start_uses_slsqp(case1_problem, c
     # Degree 6 has no lower stage: from the raw guess the interior method was slower and
     # failed on case 5, so SLSQP solves it.
     r = solve(case1_problem, options=QUALITY)
-    assert r.success and "interior_iterations" not in r.stats
+    assert r.success and "interior_iterations" not in r.stats and r.stats["optimizer"] == "slsqp"
     assert r.T_s == pytest.approx(case1_result.T_s, abs=1e-9)
 
 
@@ -260,3 +315,63 @@ def test_interior_point_stops_once_T_stalls_in_its_last_barrier_problem(case1_pr
     assert len(steps) == at_stop[0] + 4
     assert [d["iteration"] for d in steps] == list(range(1, len(steps) + 1))
     assert nlp.T_of(x) == pytest.approx(steps[-1]["T_s"])
+
+
+def _case1_degree8_nlp(case1_problem, case1_result):
+    problem = case1_problem.with_changes(degree=8, nodes=30)
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(30), np.linspace(0, 1, 100), T_ref=case1_result.T_s)
+    x0 = nlp.pack(case1_result.T_s, [bernstein.elevate(P, 8) for P in case1_result.control_points])
+    return nlp, x0, np.full(nlp.n_rows, 1e-4)
+
+
+def test_interior_point_checks_its_last_step_against_the_iteration_limit(case1_problem, case1_result):
+    nlp, x0, margins = _case1_degree8_nlp(case1_problem, case1_result)
+    kw = dict(margins=margins, mu0=3e-5, mu_stop=1e-6, slack_push=1e-4)
+    _, _, free = interior_point(nlp, x0, max_iterations=100, **kw)
+    assert free.success and free.nit > 2
+    _, _, exact = interior_point(nlp, x0, max_iterations=free.nit, **kw)
+    assert exact.success and exact.nit == free.nit  # converged on its last allowed step
+    _, _, short = interior_point(nlp, x0, max_iterations=free.nit - 1, **kw)
+    assert short.status == 1 and not short.success and short.nit == free.nit - 1
+
+
+def test_interior_point_start_that_is_not_finite_is_a_status_not_an_exception(case1_problem, case1_result):
+    nlp, x0, margins = _case1_degree8_nlp(case1_problem, case1_result)
+    bad = x0.copy()
+    bad[0] = math.nan
+    x, z, res = interior_point(nlp, bad, margins=margins, mu0=3e-5, mu_stop=1e-6, max_iterations=10)
+    assert res.status == 4 and not res.success and res.nit == 0 and "not finite" in res.message
+
+
+def test_singular_newton_matrix_is_status_3_and_slsqp_takes_over(case1_problem, monkeypatch):
+    # The start (the verified degree-6 plan) would verify as it is: it must not be
+    # returned as the optimum of a run that never stepped.
+    from bcbs_ros.core import interior
+
+    def never(*args, **kwargs):
+        raise np.linalg.LinAlgError("not positive definite")
+
+    monkeypatch.setattr(interior.scipy.linalg, "cho_factor", never)
+    r = solve(case1_problem.with_changes(degree=10), options=QUALITY)
+    assert r.success and r.stats["interior_fallback"] is True and r.stats["optimizer"] == "slsqp"
+    assert r.stats["interior_iterations"] == [0]  # one round: status 3 is not retried
+
+
+def test_budget_checked_at_every_interior_step_returns_the_chains_plan(case1_problem, monkeypatch):
+    from bcbs_ros.core import solver as solver_module
+
+    real = solver_module.interior_point
+    calls = []
+
+    def run_out_at_step_3(*args, **kwargs):
+        def check():
+            calls.append(1)
+            if len(calls) == 3:
+                raise solver_module._BudgetExceeded
+        kwargs["check"] = check
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(solver_module, "interior_point", run_out_at_step_3)
+    r = solve(case1_problem.with_changes(degree=16), budget_s=600.0, options=QUALITY)
+    assert len(calls) == 3
+    assert r.success and r.stats["anytime_degree"] == 6 and r.degrees == (16, 16, 16)
