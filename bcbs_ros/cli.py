@@ -17,7 +17,8 @@ The ``--json`` file has these keys, which other tools rely on: ``status``, ``saf
 ``constraints[].unit``; ``separation_m`` in m) and ``uavs`` (list of ``{id, degree,
 control_points}``, control points as a list of [x, y, z] in ENU metres, tau = t / T).
 Values that do not exist (T of a refused problem, the separation of a single UAV) are
-``null``. Extra keys (``message``, ``constraints``, ...) are informative.
+``null``. Extra keys (``message``, ``constraints``, ``optimizer``: what gave the plan,
+``slsqp`` or ``interior``, ...) are informative.
 """
 from __future__ import annotations
 
@@ -55,6 +56,7 @@ def result_to_json(problem, result: PlanResult, *, scenario: str | None = None) 
         "solve_time_s": float(result.solve_time_s),
         "iterations": int(result.iterations),
         "rounds": int(result.rounds),
+        "optimizer": result.stats.get("optimizer"),
         "separation_m": problem.separation_m,
         "nodes": problem.nodes,
         "certified_min_separation_m": _finite_or_none(cert.min_lower_bound_m) if cert else None,

@@ -115,6 +115,7 @@ def test_interior_optimizer_gives_the_quality_mode_plan(tmp_path, capsys):
     assert main(["case1", "--degree", "16", "--optimizer", "interior", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["safe"] and doc["T_s"] <= 1.005 * 190.918  # within 0.5 % of the GPM optimum
+    assert doc["optimizer"] == "interior"
     assert all(len(u["control_points"]) == 17 for u in doc["uavs"])
 
 

@@ -172,8 +172,10 @@ def planner_params():
         Param("nodes", DEFAULT_NODES, "LGL nodes m at which the NLP imposes the path constraints (-).", 10, 2000),
         Param("optimizer", "slsqp",
               "What solves the requested degree: 'slsqp' (default) or 'interior' (quality mode: a "
-              "primal-dual interior-point method from the degree-6 plan; case 1 at degree 16 in about "
-              "0.15 s CPU, 0.5 % above the collocation optimum, where SLSQP needs about 0.7 s).",
+              "primal-dual interior-point method from the verified degree-6 plan, or on a replan from the "
+              "rest of the plan in force; case 1 at degree 16 in about 0.15 s CPU, 0.5 % above the "
+              "collocation optimum, where SLSQP needs about 0.7 s; SLSQP takes over where it gives no "
+              "verified plan).",
               read_only=False),
         Param("max_odom_age_s", 0.5, "Odometry older than this (ROS time) at a trigger is stale, s.", 0.001, 3600.0),
         Param("solve_budget_s", 0.0, "Wall-time budget of one solve, s (0: none). When it runs out after a "
@@ -211,7 +213,7 @@ def _validate(values):
     if len(set(ids)) != len(ids):
         raise InvalidInputError("uav_ids", ids, "ids must be unique")
     if values["optimizer"] not in OPTIMIZERS:
-        raise InvalidInputError("optimizer", values["optimizer"], f"must be one of {', '.join(OPTIMIZERS)}")
+        raise InvalidInputError("optimizer", values["optimizer"], f"must be one of {', '.join(map(repr, OPTIMIZERS))}")
     if "\0" in values["state_file"]:
         raise InvalidInputError("state_file", values["state_file"], "must not contain NUL")
     validate_vehicle(values)
@@ -913,7 +915,7 @@ class Planner(Node):
         cert = result.report.separation.min_lower_bound_m if result.report is not None else math.nan
         stats = dict(solve_time_ms=f"{result.solve_time_s * 1e3:.1f}", T_s=f"{result.T_s:.3f}",
                      certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations,
-                     optimizer=values["optimizer"], **scope)
+                     optimizer=result.stats.get("optimizer", values["optimizer"]), **scope)
         if not result.success:
             self._diag(ERROR, "solve_failed", f"{req.label}: no certified-safe plan "
                                               f"({result.status.value}): {result.message}; plan in force kept",

@@ -62,7 +62,7 @@ def test_each_installed_executable_starts_and_stops_cleanly(colcon_install, ros_
     ("follower", {"rate_hz": -5.0}, ["rate_hz", "-5.0"]),
     ("sim_uav", {"v_max_mps": 10.0}, ["v_max_mps", "must exceed v_min_mps"]),
     ("planner", {"uav_ids": ["uav1", "uav1"]}, ["uav_ids", "unique"]),
-    ("planner", {"optimizer": "ipopt"}, ["optimizer", "ipopt", "slsqp, interior"]),
+    ("planner", {"optimizer": "ipopt"}, ["optimizer", "ipopt", "'slsqp', 'interior'"]),
     ("follower", {"uav_id": "9lives"}, ["uav_id", "ROS name"]),
 ])
 def test_bad_start_parameters_are_refused_with_a_reason(launch, node, params, words):
