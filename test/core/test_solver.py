@@ -292,3 +292,19 @@ def test_two_starts_or_two_goals_closer_than_E_d_are_refused_by_field(case1_prob
         replace(case1_problem, uavs=uavs)
     assert err.value.field in (f"uav[{u0.id}].{end}.position_m", f"uav[{u1.id}].{end}.position_m")
     assert "120.0 m" in str(err.value) and "separation_m = 300" in str(err.value)
+
+
+def test_regression_warm_start_with_every_row_slack_still_solves():
+    # Two parallel straight lines flown slowly: every row has room, the first working set
+    # is empty, and the stall callback used to take the min of an empty array
+    # ("numerical failure: zero-size array to reduction operation minimum").
+    n = 12
+    uavs = tuple(UavSpec(k, BoundaryState((0.0, y, 3000.0), 25.0, 0.0, 0.0),
+                         BoundaryState((6000.0, y, 3000.0), 25.0, 0.0, 0.0), degree=n)
+                 for k, y in (("a", 0.0), ("b", 450.0)))
+    s = np.linspace(0, 1, n + 1)[:, None]
+    lines = [np.array([0.0, y, 3000.0]) + s * np.array([6000.0, 0.0, 0.0]) for y in (0.0, 450.0)]
+    for optimizer in ("slsqp", "interior"):
+        r = solve(Problem(uavs, nodes=60), warm_start=(240.0, lines), options=SolverOptions(optimizer=optimizer))
+        assert r.success and r.safe, (optimizer, r.message)
+        assert r.T_s < 240.0
