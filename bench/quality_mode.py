@@ -116,6 +116,8 @@ def main(argv=None):
         budget = extra.get("budget_s")
         opts = SolverOptions(**{k: v for k, v in extra.items() if k != "budget_s"})
         wsd = tuple(d for d in opts.warm_start_degrees if d < n)
+        if opts.optimizer == "interior":
+            wsd = wsd[:1]  # the solver uses only the chain's first degree before it
         other = ", ".join(f"{k} = {v}" for k, v in extra.items() if k != "warm_start_degrees") or "-"
         print(f"[n = {n}, warm {wsd}, m = {m}, {other}] ...", file=sys.stderr, flush=True)
         problem = base.with_changes(degree=n, nodes=m)
