@@ -545,15 +545,17 @@ class _Verified:
 
 
 def _solve_fixed_degree_quality(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: _Clock, stats: dict):
-    """The interior solve, and SLSQP from the same start if it did not end converged with
-    a verified plan: the interior optimizer may be slower to fail, never less likely to
-    give a plan. (A run that stopped at once on its start would otherwise return that
-    start, verified, as if it were the optimum.)"""
+    """The interior solve, and SLSQP from the same start if it gave no verified plan or
+    took no step: the interior optimizer may be slower to fail, never less likely to give
+    a plan, and a run that stopped at once does not return its start as an optimum. A
+    verified plan of a run that hit its iteration limit is kept, as SLSQP's are ("verified,
+    optimality not confirmed"): a perturbed case-1 start crept 3 ms of T per step to
+    194.407 s in 100 steps, where SLSQP from the start then took 4 s for 194.352 s."""
     nlp, x, last, it, report, rounds = _solve_fixed_degree_interior(problem, x0_cps, T0, opts, clock, stats)
-    if last.success and report is not None and report.ok:
+    if it > 0 and report is not None and report.ok:
         stats["optimizer"] = "interior"
         return nlp, x, last, it, report, rounds
-    _log.info("interior solve gave no converged, verified plan (%s); SLSQP from the same start",
+    _log.info("interior solve gave no verified plan (%s); SLSQP from the same start",
               _failure_message(report, last) if report is not None and not report.ok else last.message)
     stats["interior_fallback"] = True
     nlp, x, last, it2, report, rounds = _solve_fixed_degree(problem, x0_cps, T0, opts, clock, stats)

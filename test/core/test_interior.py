@@ -375,3 +375,11 @@ def test_budget_checked_at_every_interior_step_returns_the_chains_plan(case1_pro
     r = solve(case1_problem.with_changes(degree=16), budget_s=600.0, options=QUALITY)
     assert len(calls) == 3
     assert r.success and r.stats["anytime_degree"] == 6 and r.degrees == (16, 16, 16)
+
+
+def test_verified_plan_of_an_interior_run_at_its_iteration_limit_is_kept_and_says_so(case1_problem):
+    r = solve(case1_problem.with_changes(degree=16), options=SolverOptions(optimizer="interior",
+                                                                           interior_max_iterations=8))
+    assert r.success and r.safe and r.stats["optimizer"] == "interior"
+    assert "optimality not confirmed" in r.message and "iteration limit (8)" in r.message
+    assert solve(case1_problem).T_s > r.T_s > 191.824  # better than its start, short of the optimum
