@@ -41,7 +41,8 @@ dual feasibility, docs/reproduction.md).
 Weights w_i. Rows packed closer than the uniform separation grid (around the closest
 approaches, :func:`bcbs_ros.core.grids.closest_approach_tau`) get w_i = their spacing
 over the uniform one, so that the barrier approximates an integral over tau and does not
-push T up where many rows crowd: with weight 1, 120 rows near the crossing kept T 10 s high for 20 iterations.
+push T up where many rows crowd: with weight 1, the 120 rows packed near the crossing
+pushed T up by as much as 7 s for the first 14 steps.
 
 The solve stops once mu reaches ``mu_stop`` with the KKT error below 10 mu_stop: an
 interior point, with room on every node row, that the dense check then judges like any
