@@ -6,7 +6,7 @@ active-set method (SLSQP) then changes its working set a few rows per iteration 
 creeps down by a fraction of a millisecond per iteration for hundreds of iterations
 (docs/reproduction.md, "Quality mode"). A barrier method does not choose rows: every row
 enters the Newton system with the weight :math:`z_i / s_i`, and the iteration count hardly
-depends on how many are active (case 1 at n = 16: about 20 iterations).
+depends on how many are active (case 1 at n = 16: 17 Newton steps).
 
 The problem is :math:`\min x_0` (T / T_ref) subject to :math:`g_i(x) \ge m_i` for every
 row of :class:`~bcbs_ros.core.nlp.CooperativeNlp` that is not fixed by the boundary
@@ -27,12 +27,14 @@ n_vars unknowns (Cholesky; a multiple of I is added until it factors):
 
 W the Hessian of the Lagrangian (:meth:`CooperativeNlp.lagrangian_hessian`: analytic,
 but for the aerodynamic rows, whose curvature is a forward difference of their analytic
-gradient at the nodes where their multipliers matter). Rows the start satisfies keep
-:math:`s = c(x)` (r = 0, the iterate stays feasible for them); rows it violates (new
-refinement points) get a slack with a residual that the step drives to zero, and join
-the feasible rows once they come within a factor 2 of it. A step may take each slack
-and multiplier at most a fraction ``tau = max(0.99, 1 - mu)`` of the way to zero (it
-keeps ``1 - tau`` of it: fraction to the boundary); steps are halved until the merit :math:`x_0 - \mu\sum w_i\log s_i + \nu\|r_V\|_1` falls
+gradient at the nodes where their multipliers matter). Rows the start satisfies by more
+than ``slack_push`` keep :math:`s = c(x)` (r = 0, the iterate stays feasible for them);
+rows it violates (new refinement points), or clears by less, get a slack with a residual
+that the step drives to zero, and join the feasible rows once they come within a factor
+2 of it. A step may take each slack and multiplier at most a fraction
+``tau = max(0.99, 1 - mu)`` of the way to zero (it keeps ``1 - tau`` of it: fraction to
+the boundary); steps are halved until the merit
+:math:`x_0 - \mu\sum w_i\log s_i + \nu\|r_V\|_1` falls
 (Armijo). The barrier parameter falls as :math:`\mu \leftarrow \max(\mu_{stop},
 \min(0.2\mu, \mu^{1.5}))` once the barrier problem's KKT error is below 10 mu (the
 monotone Fiacco-McCormick rule; a Mehrotra predictor-corrector was tried and lost the

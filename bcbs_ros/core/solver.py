@@ -628,6 +628,7 @@ def _anytime_result(problem: Problem, best: _Verified, ids, budget_s, elapsed, s
     cps = tuple(bernstein.elevate(P, max(u.degree)) for P, u in zip(best.control_points, problem.uavs))
     requested = max(max(u.degree) for u in problem.uavs)
     stats["anytime_degree"] = best.degree
+    stats["optimizer"] = "slsqp"  # the chain's stages are SLSQP's
     message = (f"verified degree-{best.degree} plan of the warm-start chain, T = {best.T_s:.3f} s: "
                f"solve_budget_s = {budget_s:g} s ran out after {elapsed:.3f} s at degree {requested}")
     # The rounds of the stage that gave the plan, not those of the stage the budget cut.

@@ -174,8 +174,8 @@ def planner_params():
               "What solves the requested degree: 'slsqp' (default) or 'interior' (quality mode: a "
               "primal-dual interior-point method from the verified degree-6 plan, or on a replan from the "
               "rest of the plan in force; case 1 at degree 16 in about 0.15 s CPU, 0.5 % above the "
-              "collocation optimum, where SLSQP needs about 0.7 s; SLSQP takes over where it gives no "
-              "verified plan).",
+              "collocation optimum, where SLSQP needs about 0.9 s at m = 100; SLSQP takes over where it "
+              "gives no verified plan).",
               read_only=False),
         Param("max_odom_age_s", 0.5, "Odometry older than this (ROS time) at a trigger is stale, s.", 0.001, 3600.0),
         Param("solve_budget_s", 0.0, "Wall-time budget of one solve, s (0: none). When it runs out after a "
@@ -915,7 +915,7 @@ class Planner(Node):
         cert = result.report.separation.min_lower_bound_m if result.report is not None else math.nan
         stats = dict(solve_time_ms=f"{result.solve_time_s * 1e3:.1f}", T_s=f"{result.T_s:.3f}",
                      certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations,
-                     optimizer=result.stats.get("optimizer", values["optimizer"]), **scope)
+                     optimizer=result.stats.get("optimizer", ""), **scope)
         if not result.success:
             self._diag(ERROR, "solve_failed", f"{req.label}: no certified-safe plan "
                                               f"({result.status.value}): {result.message}; plan in force kept",

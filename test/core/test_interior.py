@@ -137,24 +137,6 @@ def test_path_rows_hessian_aerodynamic_rows_match_central_differences():
         np.testing.assert_allclose(H[:, :, d], col, atol=2e-5 * max(1.0, np.abs(col).max()))
 
 
-def test_jacobian_of_every_row_with_one_degree_matches_finite_differences(case1_problem, case1_result):
-    # Guards the per-UAV slice scatter of CooperativeNlp.jacobian: rows of all three UAVs
-    # and every pair, one degree everywhere.
-    problem = case1_problem.with_changes(degree=8, nodes=20)
-    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(20), np.linspace(0, 1, 30), T_ref=case1_result.T_s)
-    x = nlp.pack(case1_result.T_s, [bernstein.elevate(P, 8) for P in case1_result.control_points])
-    rng = np.random.default_rng(RNG_SEED)
-    rows = np.sort(rng.choice(nlp.n_rows, 400, replace=False))
-    sel = Selection.from_flat(nlp, rows)
-    J = nlp.jacobian(x, sel)
-    fd = np.empty_like(J)
-    for v in range(nlp.n_vars):
-        e = np.zeros(nlp.n_vars)
-        e[v] = 1e-6
-        fd[:, v] = (nlp.rows(x + e, sel) - nlp.rows(x - e, sel)) / 2e-6
-    np.testing.assert_allclose(J, fd, atol=1e-6 * max(1.0, np.abs(J).max()))
-
-
 def test_closest_approach_tau_packs_rows_around_the_crossing(case1_result):
     tau = closest_approach_tau(case1_result.control_points, 300.0, grid_spacing=1 / 199,
                                half_width=0.01, spacing=1e-3)
@@ -375,6 +357,7 @@ def test_budget_checked_at_every_interior_step_returns_the_chains_plan(case1_pro
     r = solve(case1_problem.with_changes(degree=16), budget_s=600.0, options=QUALITY)
     assert len(calls) == 3
     assert r.success and r.stats["anytime_degree"] == 6 and r.degrees == (16, 16, 16)
+    assert r.stats["optimizer"] == "slsqp"  # the chain's degree-6 plan is SLSQP's
 
 
 def test_verified_plan_of_an_interior_run_at_its_iteration_limit_is_kept_and_says_so(case1_problem):

@@ -162,12 +162,7 @@ def test_single_uav_and_mixed_axis_degrees():
     assert r.control_points[0].shape == (8, 3)  # axes elevated to the UAV's highest degree
 
 
-def test_nlp_jacobian_matches_finite_differences_with_mixed_degrees(case1_problem):
-    p = replace(case1_problem, uavs=(replace(case1_problem.uavs[0], degree=(6, 7, 5)),) + case1_problem.uavs[1:])
-    nlp = CooperativeNlp(p, bernstein.lgl_nodes(30), np.linspace(0, 1, 50), T_ref=200.0)
-    rng = np.random.default_rng(RNG_SEED)
-    x = np.concatenate(([1.0], rng.normal(size=nlp.n_vars - 1) * 0.5))
-    sel = Selection.from_flat(nlp, rng.choice(nlp.n_rows, 300, replace=False))
+def _assert_jacobian_matches_central_differences(nlp, x, sel):
     J = nlp.jacobian(x, sel)
     fd = np.empty_like(J)
     for v in range(nlp.n_vars):
@@ -175,8 +170,29 @@ def test_nlp_jacobian_matches_finite_differences_with_mixed_degrees(case1_proble
         e[v] = 1e-6
         fd[:, v] = (nlp.rows(x + e, sel) - nlp.rows(x - e, sel)) / 2e-6
     np.testing.assert_allclose(J, fd, atol=1e-6 * max(1.0, np.abs(J).max()))
+
+
+def test_nlp_jacobian_matches_finite_differences_with_mixed_degrees(case1_problem):
+    p = replace(case1_problem, uavs=(replace(case1_problem.uavs[0], degree=(6, 7, 5)),) + case1_problem.uavs[1:])
+    nlp = CooperativeNlp(p, bernstein.lgl_nodes(30), np.linspace(0, 1, 50), T_ref=200.0)
+    rng = np.random.default_rng(RNG_SEED)
+    x = np.concatenate(([1.0], rng.normal(size=nlp.n_vars - 1) * 0.5))
+    sel = Selection.from_flat(nlp, rng.choice(nlp.n_rows, 300, replace=False))
+    _assert_jacobian_matches_central_differences(nlp, x, sel)
     # Selected rows are the same numbers as the full evaluation.
     np.testing.assert_allclose(nlp.rows(x, sel), nlp.all_rows(x)[sel.flat(nlp)])
+
+
+def test_nlp_jacobian_with_one_degree_matches_finite_differences_across_uavs(case1_problem, case1_result):
+    # Guards the per-UAV slice scatter of the one-degree Jacobian: rows of all three UAVs
+    # and of every pair.
+    problem = case1_problem.with_changes(degree=8, nodes=20)
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(20), np.linspace(0, 1, 30), T_ref=case1_result.T_s)
+    x = nlp.pack(case1_result.T_s, [bernstein.elevate(P, 8) for P in case1_result.control_points])
+    rng = np.random.default_rng(RNG_SEED)
+    sel = Selection.from_flat(nlp, np.sort(rng.choice(nlp.n_rows, 400, replace=False)))
+    assert len({int(u) for u in sel.path_uav}) == 3 and sel.n_sep > 0
+    _assert_jacobian_matches_central_differences(nlp, x, sel)
 
 
 def test_nlp_pack_and_unpack_round_trip(case1_problem, case1_result):
