@@ -6,7 +6,7 @@ whole solve *including verification* (dense check + separation certificate), med
 CPU time of this process, and whether the plan is certified safe.
 
 Problems: paper case 1 (n = 6, m = 100, E_d = 300 m); Table 4 degrees n = 6, 10, 16, 20;
-N = 3, 6, 10 UAVs on the 3 km circle (bcbs_ros.core.scenario.circle_problem).
+n = 16 and 20 with the interior-point optimizer (quality mode); N = 3, 6, 10 UAVs on the 3 km circle (bcbs_ros.core.scenario.circle_problem).
 
 Run: python bench/bench_solver.py [--runs 7] [--quick] [--only case1,c10]
 One thread: bcbs_ros sets OPENBLAS_NUM_THREADS=1 unless the caller set it.
@@ -23,6 +23,7 @@ from bcbs_ros.core.scenario import circle_problem, load_scenario
 from bcbs_ros.core.solver import SolverOptions, solve
 
 DEFAULT = SolverOptions()
+INTERIOR = SolverOptions(optimizer="interior")
 
 
 def problems(quick: bool):
@@ -35,6 +36,10 @@ def problems(quick: bool):
         if quick and n > 10:
             continue
         yield f"case1 n={n}", case1.with_changes(degree=n), DEFAULT
+    # Quality mode: the interior-point optimizer at the degrees where SLSQP creeps.
+    for n in (16, 20):
+        if not quick:
+            yield f"case1 n={n} interior", case1.with_changes(degree=n), INTERIOR
     for N in (3, 6, 10):
         yield f"circle N={N}", circle_problem(N), DEFAULT
 
