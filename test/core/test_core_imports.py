@@ -38,8 +38,8 @@ def test_core_modules_import_numpy_and_scipy_only_and_scenario_adds_pyyaml():
             names = {m.split('.')[0] for m in sys.modules if not m.startswith('_')}
             return names - set(sys.stdlib_module_names) - {'bcbs_ros', 'cython_runtime'}
         before = third_party()
-        from bcbs_ros.core import bernstein, boundary, dynamics, errors, guess, loiter, nlp, problem, result
-        from bcbs_ros.core import solver, trajectory, vehicle, verify
+        from bcbs_ros.core import bernstein, boundary, dynamics, errors, grids, guess, interior, loiter, nlp
+        from bcbs_ros.core import problem, result, solver, trajectory, vehicle, verify
         core = third_party() - before
         from bcbs_ros.core import scenario
         print(sorted(core), sorted(third_party() - before - core))
