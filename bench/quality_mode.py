@@ -115,13 +115,11 @@ def main(argv=None):
         extra = {k: v for k, v in c.items() if k not in ("degree", "nodes")}
         budget = extra.get("budget_s")
         opts = SolverOptions(**{k: v for k, v in extra.items() if k != "budget_s"})
-        wsd = tuple(d for d in opts.warm_start_degrees if d < n)
-        if opts.optimizer == "interior":
-            wsd = wsd[:1]  # the solver uses only the chain's first degree before it
         other = ", ".join(f"{k} = {v}" for k, v in extra.items() if k != "warm_start_degrees") or "-"
-        print(f"[n = {n}, warm {wsd}, m = {m}, {other}] ...", file=sys.stderr, flush=True)
+        print(f"[n = {n}, warm asked {opts.warm_start_degrees}, m = {m}, {other}] ...", file=sys.stderr, flush=True)
         problem = base.with_changes(degree=n, nodes=m)
         res, wall, cpu = timed(problem, opts, args.repeats, budget)
+        wsd = tuple(res.stats.get("warm_start_degrees", ()))  # the chain the solve used
         delivered = res.stats.get("anytime_degree", n)
         gaps = {k: (res.T_s - v) / v for k, v in refs.items()}
         rows.append({"degree": n, "delivered_degree": delivered, "warm_start_degrees": wsd, "nodes": m, "options": extra, "T_s": res.T_s,

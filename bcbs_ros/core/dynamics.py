@@ -426,8 +426,12 @@ def path_rows_hessian(u, w, va: VehicleArrays, multipliers, *, aero_floor: float
     zp = np.asarray(multipliers, dtype=float)
     k = u.shape[0]
     _, Gu, Gw = path_rows(u, w, va) if rows is None else rows
-    gu = np.einsum("kj,kja->ka", zp, Gu)
-    gw = np.einsum("kj,kja->ka", zp, Gw)
+
+    def weighted(z, Gu_, Gw_):
+        # sum_j z_j dG_j/du and dG_j/dw, each (k, 3)
+        return np.einsum("kj,kja->ka", z, Gu_), np.einsum("kj,kja->ka", z, Gw_)
+
+    gu, gw = weighted(zp, Gu, Gw)
     H = np.zeros((k, 6, 6))
     eye = np.eye(3)
     H[:, :3, :3] = ((zp[:, 0] - zp[:, 1]) * 2.0 / va.vmax2)[:, None, None] * eye
@@ -447,23 +451,15 @@ def path_rows_hessian(u, w, va: VehicleArrays, multipliers, *, aero_floor: float
         z_aero = np.zeros((nodes.size, N_ROWS))
         z_aero[:, FIRST_AERO_ROW:] = za[nodes]
         y = np.concatenate((u[nodes], w[nodes]), axis=1)
-        sub = va.take(nodes)
-
-        def aero_gradient(Gu_, Gw_):
-            return np.concatenate((np.einsum("kj,kja->ka", z_aero, Gu_),
-                                   np.einsum("kj,kja->ka", z_aero, Gw_)), axis=1)
-
-        base = aero_gradient(Gu[nodes], Gw[nodes])
+        base = np.concatenate(weighted(z_aero, Gu[nodes], Gw[nodes]), axis=1)
         # The six perturbed copies of the nodes in one call (one call per direction cost
         # six times the call overhead, 1 ms per Hessian at 25 nodes).
         steps = HESSIAN_FD_STEP * np.maximum(1.0, np.abs(y).max(axis=0))  # (6,)
         yp = np.repeat(y[None], 6, axis=0)  # (6, nodes, 6)
         yp[np.arange(6), :, np.arange(6)] += steps[:, None]
         yp = yp.reshape(-1, 6)
-        many = VehicleArrays(**{f.name: np.tile(getattr(sub, f.name), 6) for f in fields(sub)})
-        _, Gup, Gwp = path_rows(yp[:, :3], yp[:, 3:], many)
-        z6 = np.tile(z_aero, (6, 1))
-        grad = np.concatenate((np.einsum("kj,kja->ka", z6, Gup), np.einsum("kj,kja->ka", z6, Gwp)), axis=1)
+        _, Gup, Gwp = path_rows(yp[:, :3], yp[:, 3:], va.take(np.tile(nodes, 6)))
+        grad = np.concatenate(weighted(np.tile(z_aero, (6, 1)), Gup, Gwp), axis=1)
         Ha = ((grad.reshape(6, nodes.size, 6) - base[None]) / steps[:, None, None]).transpose(1, 2, 0)
         H[nodes] += 0.5 * (Ha + Ha.transpose(0, 2, 1))
     return H, gu, gw

@@ -618,6 +618,7 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: _Clock, 
                 for axes, u in zip(nlp_l.axis_control_points(x_l), problem.uavs)]
     if warm_its:
         stats["warm_start_iterations"] = warm_its
+        stats["warm_start_degrees"] = tuple(chain[: len(warm_its)])
     nlp, x, last, it, report, _ = _final_stage(opts, from_verified)(problem, cps0, T0, opts, clock, stats)
     return nlp, x, last, iterations + it, report
 
