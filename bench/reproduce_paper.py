@@ -11,6 +11,13 @@ with the BCBS plan as in the paper), measured here in one process.
   where the dense check finds a violation, re-solved until the dense separation holds:
   the reference optimum of a plan that is actually separated.
 
+The seeded baseline warm-starts IPOPT (``WARM_START_IPOPT_OPTIONS``), as an IPOPT user
+given a nearly optimal point would. Two more baseline timings put that in context
+(``--no-alternatives`` skips them): the same seed with IPOPT's defaults (what this report
+used before 2026-12-15; case 1 then took 119 iterations instead of 23), and the GPM from
+a straight line, the start of a user who has no BCBS plan. The time ratio is given against
+the seeded GPM (the paper's protocol) and against the fastest of the three.
+
 Times are medians over ``--repeats`` runs after a warm-up, wall clock and process CPU
 time (BCBS: the whole ``solve`` call including verification; baseline: the IPOPT call,
 plus its graph/solver construction reported apart). On a machine shared with other work
@@ -73,19 +80,22 @@ def run_bcbs(problem, repeats):
             "certificate": None if sep is None else sep.status, "result": res}
 
 
-def run_baseline(problem, seed, repeats, nodes):
-    runs = [solve_collocation(problem, nodes=nodes, seed=seed) for _ in range(repeats)]
+def run_baseline(problem, seed, repeats, nodes, warm_start=None, verify=True):
+    runs = [solve_collocation(problem, nodes=nodes, seed=seed, warm_start=warm_start, verify=verify)
+            for _ in range(repeats)]
     r = runs[-1]
+    timing = {"status": r.status.value, "T_s": r.T_s, "iterations": r.iterations,
+              "solve_time_s": statistics.median(x.solve_time_s for x in runs),
+              "cpu_s": statistics.median(x.stats["cpu_s"] for x in runs),
+              "setup_time_s": statistics.median(x.setup_time_s for x in runs)}
+    if not verify:
+        return timing
     rep = r.report
     # Violations past verify's tolerance (1e-6 of the limit, at least 1e-6 in its unit).
     violated = sorted((c for c in rep.constraints if c.margin < -VERIFY_RTOL * max(abs(c.limit), 1.0)),
                       key=lambda c: c.margin)
     worst = ", ".join(f"{c.name} {c.violation:.3g} {c.unit}" for c in violated) or "none violated"
-    return {"status": r.status.value, "T_s": r.T_s, "iterations": r.iterations,
-            "solve_time_s": statistics.median(x.solve_time_s for x in runs),
-            "cpu_s": statistics.median(x.stats["cpu_s"] for x in runs),
-            "setup_time_s": statistics.median(x.setup_time_s for x in runs),
-            "node_min_sep_m": rep.node_min_separation_m, "dense_min_sep_m": rep.dense_min_separation_m,
+    return {**timing, "node_min_sep_m": rep.node_min_separation_m, "dense_min_sep_m": rep.dense_min_separation_m,
             "violated_between_roots": worst,
             "end_error_m": rep.integration_end_error_m, "result": r}
 
@@ -143,7 +153,7 @@ def _pct(a, b):
     return 100.0 * (a - b) / b
 
 
-def table3(cases, repeats, baseline_repeats, nodes, refine, out, plot_path=None):
+def table3(cases, repeats, baseline_repeats, nodes, refine, out, plot_path=None, alternatives=True):
     rows = []
     for name in cases:
         problem = load_scenario(name)
@@ -151,22 +161,30 @@ def table3(cases, repeats, baseline_repeats, nodes, refine, out, plot_path=None)
         b = run_bcbs(problem, repeats)
         print(f"[{name}] baseline seeded with BCBS ...", file=sys.stderr, flush=True)
         g = run_baseline(problem, b["result"], baseline_repeats, nodes)
+        alt = {}
+        if alternatives:
+            print(f"[{name}] baseline seeded with BCBS, IPOPT defaults; from a straight line ...",
+                  file=sys.stderr, flush=True)
+            alt["ipopt_defaults"] = run_baseline(problem, b["result"], baseline_repeats, nodes,
+                                                 warm_start=False, verify=False)
+            alt["straight_line"] = run_baseline(problem, "straight_line", baseline_repeats, nodes,
+                                                verify=False)
         r = run_refined(problem, b["result"], nodes) if refine else None
         if plot_path and name == "case1":
             plot_separation(plot_path, problem, b["result"], g["result"], r and r.pop("result"))
         elif r:
             r.pop("result")
-        rows.append((name, b, g, r))
+        rows.append((name, b, g, r, alt))
         out.setdefault("table3", {})[name] = {
             "bcbs": {k: v for k, v in b.items() if k != "result"},
-            "gpm": {k: v for k, v in g.items() if k != "result"},
+            "gpm": {k: v for k, v in g.items() if k != "result"}, "gpm_alternatives": alt,
             "gpm_refined": r, "paper": PAPER_TABLE3[name]}
 
     print("\n### Table 3: flight time T (s)\n")
     print("| case | changed | value | paper BCBS | paper GPM | paper Δ/GPM | our BCBS | our GPM (roots) "
           "| our Δ/GPM | our GPM+ (separated) | Δ/GPM+ |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for name, b, g, r in rows:
+    for name, b, g, r, _ in rows:
         p = PAPER_TABLE3[name]
         refined = f"{r['T_s']:.3f}" if r else "-"
         d_ref = f"{_pct(b['T_s'], r['T_s']):.2f} %" if r else "-"
@@ -179,7 +197,7 @@ def table3(cases, repeats, baseline_repeats, nodes, refine, out, plot_path=None)
           "| GPM setup (s) | our ratio (CPU) | BCBS certified min sep (m) | GPM min sep at roots / dense (m) "
           "| GPM+ time (s), rounds |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for name, b, g, r in rows:
+    for name, b, g, r, _ in rows:
         p = PAPER_TABLE3[name]
         ratio = 100.0 * b["cpu_s"] / g["cpu_s"]
         refined = f"{r['solve_time_s']:.1f} ({r['cpu_s']:.1f}), {r['rounds']}" if r else "-"
@@ -188,11 +206,29 @@ def table3(cases, repeats, baseline_repeats, nodes, refine, out, plot_path=None)
               f"| {g['setup_time_s']:.2f} | {ratio:.2f} % | {b['certified_min_sep_m']:.1f} ({b['certificate']}) "
               f"| {g['node_min_sep_m']:.1f} / {g['dense_min_sep_m']:.1f} | {refined} |")
 
+    if any(alt for *_, alt in rows):
+        print("\n### Table 3: the baseline's time by start\n")
+        print("CPU medians of the IPOPT call, s (iterations); T in s. The ratio is BCBS CPU over the "
+              "fastest of the three.\n")
+        print("| case | GPM seeded, warm start | GPM seeded, IPOPT defaults | GPM from a straight line "
+              "| T seeded, warm / defaults / straight | our BCBS (CPU s) | ratio to the seeded GPM "
+              "| ratio to the fastest |")
+        print("|---|---|---|---|---|---|---|---|")
+        for name, b, g, r, alt in rows:
+            if not alt:
+                continue
+            d, sl = alt["ipopt_defaults"], alt["straight_line"]
+            fastest = min(g["cpu_s"], d["cpu_s"], sl["cpu_s"])
+            print(f"| {name[4:]} | {g['cpu_s']:.2f} ({g['iterations']}) | {d['cpu_s']:.2f} ({d['iterations']}) "
+                  f"| {sl['cpu_s']:.2f} ({sl['iterations']}) | {g['T_s']:.3f} / {d['T_s']:.3f} / {sl['T_s']:.3f} "
+                  f"| {b['cpu_s']:.4f} | {100.0 * b['cpu_s'] / g['cpu_s']:.2f} % "
+                  f"| {100.0 * b['cpu_s'] / fastest:.2f} % |")
+
     print("\n### Baseline status and checks between roots\n")
     print("| case | BCBS status | GPM status, iterations | GPM limits violated between roots (by) "
           "| GPM open-loop end error (m) |")
     print("|---|---|---|---|---|")
-    for name, b, g, r in rows:
+    for name, b, g, r, _ in rows:
         print(f"| {name[4:]} | {b['status']} | {g['status']}, {g['iterations']} | {g['violated_between_roots']} "
               f"| {g['end_error_m']:.1f} |")
     return rows
@@ -227,6 +263,8 @@ def main(argv=None):
     ap.add_argument("--nodes", type=int, default=50, help="LG roots of the baseline (paper: 50)")
     ap.add_argument("--degrees", nargs="*", type=int, default=[6, 10, 16, 20])
     ap.add_argument("--no-refine", action="store_true", help="skip the separated baseline GPM+")
+    ap.add_argument("--no-alternatives", action="store_true",
+                    help="skip the baseline timings with IPOPT's defaults and from a straight line")
     ap.add_argument("--json", help="write all figures to this file")
     ap.add_argument("--plot", help="case 1: closest-pair distance against t, BCBS and baseline (PNG)")
     args = ap.parse_args(argv)
@@ -235,10 +273,10 @@ def main(argv=None):
             ap.error(f"--cases: {name!r} is not one of {sorted(PAPER_TABLE3)}")
     out: dict = {"nodes": args.nodes}
     rows = table3(args.cases, args.repeats, args.baseline_repeats, args.nodes, not args.no_refine, out,
-                  args.plot) if args.cases else []
+                  args.plot, alternatives=not args.no_alternatives) if args.cases else []
     if args.degrees:
         ref = {}
-        for name, b, g, r in rows:
+        for name, b, g, r, _ in rows:
             if name == "case1":
                 ref = {"GPM": g["T_s"]}
                 if r:

@@ -143,6 +143,7 @@ def test_verification_refuses_a_coarse_grid():
     ({"separation_points": -1}, "separation_points"),
     ({"separation_tau": [0.5, 1.0]}, "separation_tau"),
     ({"seed": "paper"}, "seed"),
+    ({"warm_start": "yes"}, "warm_start"),
 ])
 def test_bad_inputs_are_refused_by_name(kwargs, field):
     pytest.importorskip("casadi")
@@ -244,6 +245,28 @@ def test_bcbs_seed_inverts_the_curve_and_converges_to_the_same_optimum(straight_
     r = col.solve_collocation(problem, nodes=20, seed=([P], T), verify=False)
     assert r.seed == "bcbs"
     assert r.T_s == pytest.approx(straight_solution.T_s, rel=1e-6)
+
+
+def test_a_bcbs_seed_warm_starts_ipopt_and_a_straight_line_does_not():
+    """Regression: the BCBS-seeded GPM of the reproduction report ran with IPOPT's default
+    barrier start (mu_init = 0.1), which first pushes a nearly optimal seed back into the
+    interior: case 1 with 50 roots took 119 iterations instead of 23, so the report's time
+    ratios were measured against a baseline 7x slower than it needs to be."""
+    pytest.importorskip("casadi")
+    from bcbs_ros.core.scenario import load_scenario
+    from bcbs_ros.core.solver import solve
+    problem = load_scenario("case1")
+    plan = solve(problem)
+    warm = col.solve_collocation(problem, nodes=20, seed=plan, verify=False)
+    defaults = col.solve_collocation(problem, nodes=20, seed=plan, verify=False, warm_start=False)
+    assert warm.status.solved and defaults.status.solved
+    assert warm.T_s == pytest.approx(defaults.T_s, rel=1e-6)
+    assert warm.iterations < 0.75 * defaults.iterations  # measured 18 against 35
+    # The straight line is no near-optimal point: IPOPT's defaults, unless asked.
+    line = col.solve_collocation(problem, nodes=20, seed="straight_line", verify=False)
+    line_defaults = col.solve_collocation(problem, nodes=20, seed="straight_line", verify=False,
+                                          warm_start=False)
+    assert line.iterations == line_defaults.iterations
 
 
 def test_refinement_separates_between_roots_at_a_small_cost_in_T(head_on_solution):

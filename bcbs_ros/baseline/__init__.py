@@ -7,6 +7,7 @@ without it.
 """
 from .collocation import (
     DEFAULT_COLLOCATION_NODES,
+    WARM_START_IPOPT_OPTIONS,
     BaselineStatus,
     CollocationReport,
     CollocationResult,
@@ -20,7 +21,7 @@ from .collocation import (
 )
 
 __all__ = [
-    "DEFAULT_COLLOCATION_NODES", "BaselineStatus", "CollocationReport", "CollocationResult",
+    "DEFAULT_COLLOCATION_NODES", "WARM_START_IPOPT_OPTIONS", "BaselineStatus", "CollocationReport", "CollocationResult",
     "CollocationTrajectory", "collocation_guess", "gauss_nodes", "solve_collocation",
     "solve_collocation_refined", "straight_line_guess",
     "verify_collocation",

@@ -534,11 +534,22 @@ def _seed(problem, seed, nodes):
     return bcbs_guess(problem, cps, float(T), nodes)
 
 
+#: IPOPT options for a start from a nearly optimal point (a BCBS plan, an earlier
+#: collocation solution): the barrier starts small and the seed is not pushed off its
+#: bounds, so IPOPT does not first move it back into the interior. With IPOPT's defaults
+#: (mu_init = 0.1) the BCBS-seeded GPM of case 1 took 119 iterations (13.9 s CPU), with
+#: these 23 (1.8 s); on the paper's cases 1 and 5-13 21-29 iterations instead of 26-550,
+#: the same T to 1 ms, and case 12 reached the 179.94 s optimum instead of a spurious
+#: 225.20 s (2026-12-15, bench/reproduce_paper.py; docs/reproduction.md, "The baseline").
+WARM_START_IPOPT_OPTIONS = {"mu_init": 1e-5, "bound_push": 1e-8, "bound_frac": 1e-8}
+
+
 def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODES, seed=None,
                       max_iter: int = 3000, max_wall_time_s: float = 3600.0, tol: float = 1e-8,
                       separation_points: int = 0, separation_tau=None, verify: bool = True,
                       dense_samples: int = DEFAULT_DENSE_SAMPLES,
-                      ipopt_options: dict | None = None) -> CollocationResult:
+                      ipopt_options: dict | None = None,
+                      warm_start: bool | None = None) -> CollocationResult:
     """Minimum common flight time by Gauss pseudospectral collocation (IPOPT, exact Hessian).
 
     Parameters
@@ -555,7 +566,12 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
     separation_tau : optional array of further normalised times in (0, 1) (t / T) where
         the separation is imposed (see :func:`solve_collocation_refined`).
     verify : run :func:`verify_collocation` on the result.
-    ipopt_options : extra IPOPT options (names without the ``ipopt.`` prefix).
+    ipopt_options : extra IPOPT options (names without the ``ipopt.`` prefix); they win
+        over the warm-start options.
+    warm_start : start IPOPT with :data:`WARM_START_IPOPT_OPTIONS`. ``None`` (default):
+        when the seed is a plan (a BCBS result, control points or a collocation result),
+        not for the straight line, which is no near-optimal point. ``False`` gives IPOPT's
+        defaults from any seed (what the reproduction tables before 2026-12-15 used).
 
     Returns
     -------
@@ -572,8 +588,12 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
     except ImportError as exc:  # pragma: no cover - the bench extra is optional
         raise ImportError("the collocation baseline needs CasADi: pip install 'bcbs_ros[bench]'") from exc
 
+    if warm_start is not None and not isinstance(warm_start, bool):
+        raise InvalidInputError("warm_start", warm_start, "must be True, False or None")
     t_setup = time.perf_counter()
     guess = _seed(problem, seed, nodes)
+    if warm_start is None:
+        warm_start = guess.kind != "straight_line"
     K = int(nodes)
     tau_lg, w_lg = gauss_nodes(K)
     D = differentiation_matrix(K)
@@ -651,7 +671,7 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": int(max_iter), "ipopt.max_wall_time": float(max_wall_time_s),
             "ipopt.tol": float(tol)}
-    for k, v in (ipopt_options or {}).items():
+    for k, v in {**(WARM_START_IPOPT_OPTIONS if warm_start else {}), **(ipopt_options or {})}.items():
         opts[f"ipopt.{k}"] = v
     solver = ca.nlpsol("gpm", "ipopt", nlp, opts)
     setup_time = time.perf_counter() - t_setup
@@ -690,21 +710,19 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
     return result
 
 
-#: IPOPT options for a restart from a nearly optimal point.
-WARM_START_IPOPT_OPTIONS = {"mu_init": 1e-5, "bound_push": 1e-8, "bound_frac": 1e-8}
-
-
 def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
                               nodes: int = DEFAULT_COLLOCATION_NODES, separation_points: int = 0,
                               dense_samples: int = DEFAULT_DENSE_SAMPLES,
-                              ipopt_options: dict | None = None, **limits) -> CollocationResult:
+                              ipopt_options: dict | None = None, warm_start: bool | None = None,
+                              **limits) -> CollocationResult:
     """Collocation made separated between nodes: solve, check densely, add points, repeat.
 
     After each solve, every interval where the dense separation falls below E_d adds its
     minimum and both ends as separation points (``separation_tau``), and IPOPT starts
     again from the last solution. Stops when the dense separation holds or after
     ``rounds`` solves. ``limits``: ``max_iter``, ``max_wall_time_s``, ``tol`` of
-    :func:`solve_collocation` (per round).
+    :func:`solve_collocation` (per round); ``warm_start`` as there, for every round (the
+    rounds after the first have a plan seed, so ``None`` warm-starts them).
 
     Returns
     -------
@@ -725,14 +743,12 @@ def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
     iterations = 0
     result = None
     for r in range(int(rounds)):
-        options = dict(user_options)
-        if result is not None:
-            # The previous solution is nearly optimal: start the barrier small so that
-            # IPOPT does not push it back into the interior first.
-            options = {**WARM_START_IPOPT_OPTIONS, **user_options}
+        # Every round after the first starts from the last solution, which is nearly
+        # optimal: solve_collocation warm-starts IPOPT from it (and from a BCBS seed).
         result = solve_collocation(problem, seed=seed if result is None else result,
                                    separation_tau=tau_extra if tau_extra.size else None,
-                                   verify=False, ipopt_options=options, **kwargs)
+                                   verify=False, ipopt_options=user_options,
+                                   warm_start=warm_start, **kwargs)
         result = replace(result, report=verify_collocation(result, problem, samples=samples,
                                                            integrate=False))
         solve_time += result.solve_time_s
