@@ -12,7 +12,7 @@ from bcbs_ros.core.solver import solve  # noqa: E402
 from bcbs_ros.core.trajectory import BezierTrajectory  # noqa: E402
 from bcbs_ros.core.vehicle import Vehicle  # noqa: E402
 from bcbs_ros.ros import codec  # noqa: E402
-from bcbs_ros.ros.sim_uav import control_law, rk4_step, velocity_of  # noqa: E402
+from bcbs_ros.ros.sim_uav import SetpointAgeRecord, control_law, rk4_step, velocity_of  # noqa: E402
 
 V = Vehicle()
 
@@ -78,3 +78,18 @@ def test_closed_loop_tracks_the_case1_plan_with_held_commands():
             s = rk4_step(s, u, 0.1, uav.vehicle)
             worst = max(worst, float(np.linalg.norm(traj.sample(t + 0.1)[0][0] - s[:3])))
         assert worst < 0.5, (uav.id, worst)
+
+
+def test_the_setpoint_age_record_reports_the_largest_age_of_each_window_above_its_floor():
+    rec = SetpointAgeRecord(window_s=1.0, log_s=0.05)
+    ms = 1_000_000
+    lines = [rec.add(t * 20 * ms, 20 * ms) for t in range(50)]  # one window at 20 ms: quiet
+    assert lines == [None] * 50
+    assert rec.add(1000 * ms, 10 * ms) is None  # closes the quiet window, opens the next
+    assert rec.add(1300 * ms, 250 * ms) is None
+    assert rec.add(1320 * ms, 30 * ms) is None
+    line = rec.add(2000 * ms, 20 * ms)
+    assert line == "setpoint age up to 250 ms (ROS time) at t = 1.30 s, window from 1.00 s"
+    # ROS time reset (a new sim clock): a fresh window, nothing carried over.
+    assert rec.add(5 * ms, 400 * ms) is None
+    assert rec.add(1005 * ms, 0) == "setpoint age up to 400 ms (ROS time) at t = 0.01 s, window from 0.01 s"

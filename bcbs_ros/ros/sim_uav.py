@@ -27,6 +27,14 @@ plan. Then u is saturated at the vehicle limits (thrust in [thrust_min, thrust_m
 |alpha| <= alpha_max, |phi| <= phi_max). With no feedforward younger than
 ``command_timeout_s`` it uses inv(v, a_des); with no setpoint either, inv(v, 0): straight
 flight on its current velocity.
+
+Setpoint age. The law extrapolates the newest setpoint from its stamp, so a late one
+(slow delivery, or a late tick that integrates many steps at once) is exact on a smooth
+curve but misses a plan switch, where the commanded acceleration jumps; the tracking
+error that follows grows with that age (``bench/switch_transient.py``). Every
+``SETPOINT_AGE_WINDOW_S`` of ROS time the sim logs the largest age it flew on, if above
+``SETPOINT_AGE_LOG_S``, with its time: the record a fault run needs to tell a delivery
+or scheduling delay from a tracking problem.
 """
 from __future__ import annotations
 
@@ -112,6 +120,40 @@ def control_law(state, setpoint, feedforward, now_ns, vehicle, kp, kd):
     ])
 
 
+#: Window of the setpoint-age record, s of ROS time.
+SETPOINT_AGE_WINDOW_S = 10.0
+#: Ages up to this are not logged, s: two ticks at 50 Hz plus a local delivery.
+SETPOINT_AGE_LOG_S = 0.05
+
+
+class SetpointAgeRecord:
+    """The largest setpoint age per window of ROS time (module docstring).
+
+    :meth:`add` takes one integration step's time and the age of the setpoint it used
+    (ns) and returns, when that step closes a window whose largest age is above
+    ``log_s``, the line to log; otherwise None.
+    """
+
+    def __init__(self, window_s: float = SETPOINT_AGE_WINDOW_S, log_s: float = SETPOINT_AGE_LOG_S):
+        self.window_ns = int(window_s * 1e9)
+        self.log_ns = int(log_s * 1e9)
+        self._start = self._worst = self._worst_at = None
+
+    def add(self, t_ns: int, age_ns: int):
+        if self._start is None or t_ns < self._start:  # first step, or ROS time reset
+            self._start, self._worst, self._worst_at = t_ns, age_ns, t_ns
+            return None
+        line = None
+        if t_ns - self._start >= self.window_ns:
+            if self._worst > self.log_ns:
+                line = (f"setpoint age up to {self._worst * 1e-6:.0f} ms (ROS time) at "
+                        f"t = {self._worst_at * 1e-9:.2f} s, window from {self._start * 1e-9:.2f} s")
+            self._start, self._worst, self._worst_at = t_ns, age_ns, t_ns
+        elif age_ns > self._worst:
+            self._worst, self._worst_at = age_ns, t_ns
+        return line
+
+
 class SimUav(Node):
     def __init__(self):
         super().__init__("sim_uav")
@@ -126,6 +168,7 @@ class SimUav(Node):
         self._feedforward = None
         self._last_ns = None
         self._dt_ns = int(round(1e9 / self.params["rate_hz"]))
+        self._ages = SetpointAgeRecord()
         ns = f"/{self.uav_id}"
         self._pub = self.create_publisher(Odometry, f"{ns}/odom", qos.ODOMETRY)
         self.create_subscription(MultiDOFJointTrajectory, f"{ns}/command/trajectory", self._on_setpoint, qos.COMMAND)
@@ -163,7 +206,12 @@ class SimUav(Node):
         prev_phi = self.controls[2] if self.controls is not None else 0.0
         while t < now:
             step = min(self._dt_ns, now - t)
-            u = control_law(self.state, self._fresh(self._setpoint, t), self._fresh(self._feedforward, t),
+            setpoint = self._fresh(self._setpoint, t)
+            if setpoint is not None:
+                line = self._ages.add(t, t - setpoint.stamp_ns)
+                if line:
+                    self.log.info(line)
+            u = control_law(self.state, setpoint, self._fresh(self._feedforward, t),
                             t, vehicle, kp, kd)
             self.state = rk4_step(self.state, u, step * 1e-9, vehicle)
             self.controls = u
