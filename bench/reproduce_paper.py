@@ -14,9 +14,10 @@ with the BCBS plan as in the paper), measured here in one process.
 The seeded baseline warm-starts IPOPT (``WARM_START_IPOPT_OPTIONS``), as an IPOPT user
 given a nearly optimal point would. Two more baseline timings put that in context
 (``--no-alternatives`` skips them): the same seed with IPOPT's defaults (what this report
-used before 2026-12-15; case 1 then took 119 iterations instead of 23), and the GPM from
-a straight line, the start of a user who has no BCBS plan. The time ratio is given against
-the seeded GPM (the paper's protocol) and against the fastest of the three.
+used before commit 0cc3781; case 1 then took 119 iterations instead of 23), and the GPM
+from a straight line, the start of a user who has no BCBS plan. The time ratio is given
+against the seeded GPM (the paper's protocol) and against the fastest of the three that
+reached the best T.
 
 Times are medians over ``--repeats`` runs after a warm-up, wall clock and process CPU
 time (BCBS: the whole ``solve`` call including verification; baseline: the IPOPT call,
@@ -35,7 +36,7 @@ import statistics
 import sys
 import time
 
-from bcbs_ros.baseline import solve_collocation, solve_collocation_refined
+from bcbs_ros.baseline import BaselineStatus, solve_collocation, solve_collocation_refined
 from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.core.solver import solve
 from bcbs_ros.core.verify import VERIFY_RTOL
@@ -209,7 +210,7 @@ def table3(cases, repeats, baseline_repeats, nodes, refine, out, plot_path=None,
     if any(alt for *_, alt in rows):
         print("\n### Table 3: the baseline's time by start\n")
         print("CPU medians of the IPOPT call, s (iterations); T in s. The ratio is BCBS CPU over the "
-              "fastest of the three.\n")
+              "fastest of the three that reached the best T (to 1e-5).\n")
         print("| case | GPM seeded, warm start | GPM seeded, IPOPT defaults | GPM from a straight line "
               "| T seeded, warm / defaults / straight | our BCBS (CPU s) | ratio to the seeded GPM "
               "| ratio to the fastest |")
@@ -218,7 +219,11 @@ def table3(cases, repeats, baseline_repeats, nodes, refine, out, plot_path=None,
             if not alt:
                 continue
             d, sl = alt["ipopt_defaults"], alt["straight_line"]
-            fastest = min(g["cpu_s"], d["cpu_s"], sl["cpu_s"])
+            # Only a run that reached the best T found counts: a spurious local solution
+            # (case 12 with IPOPT's defaults, 225 s against 180 s) is no faster baseline.
+            solved = [x for x in (g, d, sl) if BaselineStatus(x["status"]).solved]
+            best_T = min(x["T_s"] for x in solved)
+            fastest = min(x["cpu_s"] for x in solved if x["T_s"] <= best_T * (1.0 + 1e-5))
             print(f"| {name[4:]} | {g['cpu_s']:.2f} ({g['iterations']}) | {d['cpu_s']:.2f} ({d['iterations']}) "
                   f"| {sl['cpu_s']:.2f} ({sl['iterations']}) | {g['T_s']:.3f} / {d['T_s']:.3f} / {sl['T_s']:.3f} "
                   f"| {b['cpu_s']:.4f} | {100.0 * b['cpu_s'] / g['cpu_s']:.2f} % "

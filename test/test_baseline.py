@@ -251,7 +251,7 @@ def test_a_bcbs_seed_warm_starts_ipopt_and_a_straight_line_does_not():
     """Regression: the BCBS-seeded GPM of the reproduction report ran with IPOPT's default
     barrier start (mu_init = 0.1), which first pushes a nearly optimal seed back into the
     interior: case 1 with 50 roots took 119 iterations instead of 23, so the report's time
-    ratios were measured against a baseline 7x slower than it needs to be."""
+    ratios were measured against a baseline 7.6x slower than it needs to be."""
     pytest.importorskip("casadi")
     from bcbs_ros.core.scenario import load_scenario
     from bcbs_ros.core.solver import solve
@@ -260,13 +260,20 @@ def test_a_bcbs_seed_warm_starts_ipopt_and_a_straight_line_does_not():
     warm = col.solve_collocation(problem, nodes=20, seed=plan, verify=False)
     defaults = col.solve_collocation(problem, nodes=20, seed=plan, verify=False, warm_start=False)
     assert warm.status.solved and defaults.status.solved
+    assert warm.stats["warm_start"] and not defaults.stats["warm_start"]
     assert warm.T_s == pytest.approx(defaults.T_s, rel=1e-6)
     assert warm.iterations < 0.75 * defaults.iterations  # measured 18 against 35
     # The straight line is no near-optimal point: IPOPT's defaults, unless asked.
     line = col.solve_collocation(problem, nodes=20, seed="straight_line", verify=False)
     line_defaults = col.solve_collocation(problem, nodes=20, seed="straight_line", verify=False,
                                           warm_start=False)
+    assert not line.stats["warm_start"]
     assert line.iterations == line_defaults.iterations
+    # Control points and a collocation result are plan seeds too.
+    P = [np.asarray(c) for c in plan.control_points]
+    assert col.solve_collocation(problem, nodes=20, seed=(P, plan.T_s), verify=False,
+                                 max_iter=1).stats["warm_start"]
+    assert col.solve_collocation(problem, nodes=20, seed=warm, verify=False, max_iter=1).stats["warm_start"]
 
 
 def test_refinement_separates_between_roots_at_a_small_cost_in_T(head_on_solution):
@@ -275,10 +282,13 @@ def test_refinement_separates_between_roots_at_a_small_cost_in_T(head_on_solutio
     # 20 roots leave the head-on pass well inside E_d between two of them.
     assert coarse.report.dense_min_separation_m < problem.separation_m - 50.0
     assert coarse.report.separation_violations
-    r = col.solve_collocation_refined(problem, nodes=20)
+    # warm_start=False is the first round's (from the straight line it is that anyway);
+    # the rounds after it restart from a solution and are warm-started regardless.
+    r = col.solve_collocation_refined(problem, nodes=20, warm_start=False)
     assert r.status.solved and r.report.separated
     assert r.report.dense_min_separation_m >= problem.separation_m - col.SEPARATION_TOL_M
     assert r.separation_points > 0 and r.stats["rounds"] >= 2
+    assert r.stats["warm_start"]  # the last round restarted from the previous solution
     # More separation rows cannot make the optimum faster.
     assert r.T_s >= coarse.T_s - 1e-6
     assert r.T_s < 1.05 * coarse.T_s

@@ -537,8 +537,8 @@ def _seed(problem, seed, nodes):
 #: IPOPT options for a start from a nearly optimal point (a BCBS plan, an earlier
 #: collocation solution): the barrier starts small and the seed is not pushed off its
 #: bounds, so IPOPT does not first move it back into the interior. With IPOPT's defaults
-#: (mu_init = 0.1) the BCBS-seeded GPM of case 1 took 119 iterations (13.9 s CPU), with
-#: these 23 (1.8 s); on the paper's cases 1 and 5-13 21-29 iterations instead of 26-550,
+#: (mu_init = 0.1) the BCBS-seeded GPM of case 1 took 119 iterations (13.3-13.9 s CPU),
+#: with these 23 (1.75-1.81 s); on the paper's cases 1 and 5-13 21-29 iterations instead of 26-550,
 #: the same T to 1 ms, and case 12 reached the 179.94 s optimum instead of a spurious
 #: 225.20 s (2026-12-15, bench/reproduce_paper.py; docs/reproduction.md, "The baseline").
 WARM_START_IPOPT_OPTIONS = {"mu_init": 1e-5, "bound_push": 1e-8, "bound_frac": 1e-8}
@@ -558,8 +558,9 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
         and degrees are BCBS settings and are ignored here).
     nodes : K, number of Legendre-Gauss collocation roots (the paper: 50).
     seed : ``None`` / ``"straight_line"`` (:func:`straight_line_guess`), a BCBS
-        :class:`~bcbs_ros.core.result.PlanResult`, or ``(control_points, T_s)`` with one
-        (n+1, 3) array per UAV.
+        :class:`~bcbs_ros.core.result.PlanResult`, ``(control_points, T_s)`` with one
+        (n+1, 3) array per UAV, or a :class:`CollocationResult` (its solution
+        interpolated at these roots).
     max_iter, max_wall_time_s, tol : IPOPT limits and tolerance (on the scaled NLP).
     separation_points : extra uniformly spaced tau in (-1, 1) where the separation is also
         imposed on the state polynomial (0: at the LG roots only, like the paper's GPM).
@@ -568,10 +569,12 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
     verify : run :func:`verify_collocation` on the result.
     ipopt_options : extra IPOPT options (names without the ``ipopt.`` prefix); they win
         over the warm-start options.
-    warm_start : start IPOPT with :data:`WARM_START_IPOPT_OPTIONS`. ``None`` (default):
-        when the seed is a plan (a BCBS result, control points or a collocation result),
-        not for the straight line, which is no near-optimal point. ``False`` gives IPOPT's
-        defaults from any seed (what the reproduction tables before 2026-12-15 used).
+    warm_start : start IPOPT with :data:`WARM_START_IPOPT_OPTIONS` (under
+        ``ipopt_options``). ``None`` (default): when the seed is a plan (a BCBS result,
+        control points or a collocation result), not for the straight line, which is no
+        near-optimal point. ``False``: no warm-start options from any seed, IPOPT's
+        defaults apart from ``ipopt_options`` (what the reproduction tables before commit
+        0cc3781 used for the seeded GPM). ``stats["warm_start"]`` says which ran.
 
     Returns
     -------
@@ -583,13 +586,15 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
     if isinstance(separation_points, bool) or not isinstance(separation_points, (int, np.integer)) \
             or not 0 <= separation_points <= 20000:
         raise InvalidInputError("separation_points", separation_points, "must be an integer in [0, 20000]")
+    if warm_start is not None:
+        if not isinstance(warm_start, (bool, np.bool_)):
+            raise InvalidInputError("warm_start", warm_start, "must be True, False or None")
+        warm_start = bool(warm_start)
     try:
         import casadi as ca
     except ImportError as exc:  # pragma: no cover - the bench extra is optional
         raise ImportError("the collocation baseline needs CasADi: pip install 'bcbs_ros[bench]'") from exc
 
-    if warm_start is not None and not isinstance(warm_start, bool):
-        raise InvalidInputError("warm_start", warm_start, "must be True, False or None")
     t_setup = time.perf_counter()
     guess = _seed(problem, seed, nodes)
     if warm_start is None:
@@ -704,7 +709,7 @@ def solve_collocation(problem: Problem, *, nodes: int = DEFAULT_COLLOCATION_NODE
         uav_ids=problem.ids, T_s=T_s, nodes=K, trajectories=tuple(trajectories),
         iterations=int(stats.get("iter_count", -1)), solve_time_s=solve_time,
         setup_time_s=setup_time, seed=guess.kind, T0_s=guess.T_s, separation_points=extra,
-        stats=dict(_time_split(ca, stats, solve_time, nlp), cpu_s=solve_cpu))
+        stats=dict(_time_split(ca, stats, solve_time, nlp), cpu_s=solve_cpu, warm_start=warm_start))
     if verify:
         result = _with_report(result, verify_collocation(result, problem, samples=dense_samples))
     return result
@@ -721,8 +726,9 @@ def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
     minimum and both ends as separation points (``separation_tau``), and IPOPT starts
     again from the last solution. Stops when the dense separation holds or after
     ``rounds`` solves. ``limits``: ``max_iter``, ``max_wall_time_s``, ``tol`` of
-    :func:`solve_collocation` (per round); ``warm_start`` as there, for every round (the
-    rounds after the first have a plan seed, so ``None`` warm-starts them).
+    :func:`solve_collocation` (per round). ``warm_start`` is that of the first round (as in
+    :func:`solve_collocation`); every later round starts from the last solution, nearly
+    optimal, and is always warm-started (``ipopt_options`` still win).
 
     Returns
     -------
@@ -743,12 +749,12 @@ def solve_collocation_refined(problem: Problem, *, rounds: int = 6, seed=None,
     iterations = 0
     result = None
     for r in range(int(rounds)):
-        # Every round after the first starts from the last solution, which is nearly
-        # optimal: solve_collocation warm-starts IPOPT from it (and from a BCBS seed).
+        # Every round after the first starts from the last solution, nearly optimal: a
+        # cold barrier would push it back into the interior first.
         result = solve_collocation(problem, seed=seed if result is None else result,
                                    separation_tau=tau_extra if tau_extra.size else None,
                                    verify=False, ipopt_options=user_options,
-                                   warm_start=warm_start, **kwargs)
+                                   warm_start=warm_start if result is None else True, **kwargs)
         result = replace(result, report=verify_collocation(result, problem, samples=samples,
                                                            integrate=False))
         solve_time += result.solve_time_s
