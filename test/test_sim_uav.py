@@ -80,16 +80,31 @@ def test_closed_loop_tracks_the_case1_plan_with_held_commands():
         assert worst < 0.5, (uav.id, worst)
 
 
-def test_the_setpoint_age_record_reports_the_largest_age_of_each_window_above_its_floor():
+def test_the_setpoint_age_record_reports_each_window_worth_logging_once():
     rec = SetpointAgeRecord(window_s=1.0, log_s=0.05)
     ms = 1_000_000
-    lines = [rec.add(t * 20 * ms, 20 * ms) for t in range(50)]  # one window at 20 ms: quiet
-    assert lines == [None] * 50
-    assert rec.add(1000 * ms, 10 * ms) is None  # closes the quiet window, opens the next
-    assert rec.add(1300 * ms, 250 * ms) is None
-    assert rec.add(1320 * ms, 30 * ms) is None
-    line = rec.add(2000 * ms, 20 * ms)
-    assert line == "setpoint age up to 250 ms (ROS time) at t = 1.30 s, window from 1.00 s"
-    # ROS time reset (a new sim clock): a fresh window, nothing carried over.
-    assert rec.add(5 * ms, 400 * ms) is None
-    assert rec.add(1005 * ms, 0) == "setpoint age up to 400 ms (ROS time) at t = 0.01 s, window from 0.01 s"
+    # One window at 20 ms ages and 20 ms ticks: nothing to log.
+    assert [rec.step(t * 20 * ms, 20 * ms, 20 * ms) for t in range(50)] == [None] * 50
+    # The step at 1.0 s closes it (quiet) and opens the next, where one setpoint is 250 ms
+    # old and one tick came 300 ms late; the step that closes that window has age 10 ms,
+    # so a closing step counted in the old window would not change its maximum.
+    assert rec.step(1000 * ms, 10 * ms, 20 * ms) is None
+    assert rec.step(1300 * ms, 250 * ms, 20 * ms) is None
+    assert rec.step(1320 * ms, -30 * ms, 300 * ms) is None  # a late tick: the setpoint is newer
+    assert rec.step(2000 * ms, 10 * ms, 20 * ms) == (
+        "setpoint age up to 250 ms at t = 1.30 s, tick gap up to 300 ms at t = 1.32 s, "
+        "0 steps without a setpoint (ROS time, window from 1.00 s)")
+    # Steps without a setpoint are logged even when nothing is late.
+    assert rec.step(2100 * ms, None, 20 * ms) is None
+    # ROS time reset: the open window is closed with what it had, a new one starts.
+    assert rec.step(5 * ms, 20 * ms, 20 * ms) == (
+        "setpoint age up to 10 ms at t = 2.00 s, tick gap up to 20 ms at t = 2.00 s, "
+        "1 steps without a setpoint (ROS time, window from 2.00 s)")
+    # At exit the open window is flushed once.
+    assert rec.step(25 * ms, 400 * ms, 20 * ms) is None
+    assert rec.flush() == ("setpoint age up to 400 ms at t = 0.03 s, tick gap up to 20 ms at "
+                           "t = 0.01 s, 0 steps without a setpoint (ROS time, window from 0.01 s)")
+    assert rec.flush() is None
+    only_missing = SetpointAgeRecord(window_s=1.0)
+    only_missing.step(0, None, 20 * ms)
+    assert only_missing.flush().startswith("no setpoint, tick gap up to 20 ms")

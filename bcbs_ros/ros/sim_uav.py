@@ -28,13 +28,15 @@ plan. Then u is saturated at the vehicle limits (thrust in [thrust_min, thrust_m
 ``command_timeout_s`` it uses inv(v, a_des); with no setpoint either, inv(v, 0): straight
 flight on its current velocity.
 
-Setpoint age. The law extrapolates the newest setpoint from its stamp, so a late one
-(slow delivery, or a late tick that integrates many steps at once) is exact on a smooth
-curve but misses a plan switch, where the commanded acceleration jumps; the tracking
-error that follows grows with that age (``bench/switch_transient.py``). Every
-``SETPOINT_AGE_WINDOW_S`` of ROS time the sim logs the largest age it flew on, if above
-``SETPOINT_AGE_LOG_S``, with its time: the record a fault run needs to tell a delivery
-or scheduling delay from a tracking problem.
+Setpoint age. The law extrapolates the newest setpoint from its stamp (the acceleration
+held), so a late one is close on a smooth curve but misses a plan switch, where the
+commanded acceleration jumps; the tracking error that follows grows with that age
+(``bench/switch_transient.py``). Per ``SETPOINT_AGE_WINDOW_S`` of ROS time the sim logs,
+when one of them is above ``SETPOINT_AGE_LOG_S`` or a step had no setpoint, the oldest
+setpoint it flew on (a slow follower or delivery), the longest gap between two of its
+own ticks (a late tick integrates the whole gap on the setpoint it has then, which may
+be stamped after the step: a negative age) and the steps flown without a fresh setpoint.
+The last window is logged at exit and when ROS time is reset.
 """
 from __future__ import annotations
 
@@ -122,35 +124,59 @@ def control_law(state, setpoint, feedforward, now_ns, vehicle, kp, kd):
 
 #: Window of the setpoint-age record, s of ROS time.
 SETPOINT_AGE_WINDOW_S = 10.0
-#: Ages up to this are not logged, s: two ticks at 50 Hz plus a local delivery.
+#: Ages and tick gaps up to this are not logged, s: two periods of the follower's and the
+#: sim's default 50 Hz plus a local delivery. (The ROS tests' 5 Hz followers make every
+#: window log about 200 ms.)
 SETPOINT_AGE_LOG_S = 0.05
 
 
 class SetpointAgeRecord:
-    """The largest setpoint age per window of ROS time (module docstring).
+    """Per window of ROS time: the oldest setpoint flown on, the longest tick gap and the
+    steps flown without a fresh setpoint (module docstring).
 
-    :meth:`add` takes one integration step's time and the age of the setpoint it used
-    (ns) and returns, when that step closes a window whose largest age is above
-    ``log_s``, the line to log; otherwise None.
+    :meth:`step` takes one integration step: its ROS time, the age of the setpoint it used
+    (None: no fresh setpoint) and the gap of the tick it belongs to, all ns. It returns
+    the line to log when that step closes a window worth logging, else None; :meth:`flush`
+    returns that of the open window (at exit, or before a ROS time reset) and closes it.
     """
 
     def __init__(self, window_s: float = SETPOINT_AGE_WINDOW_S, log_s: float = SETPOINT_AGE_LOG_S):
         self.window_ns = int(window_s * 1e9)
         self.log_ns = int(log_s * 1e9)
-        self._start = self._worst = self._worst_at = None
+        self._start = None
 
-    def add(self, t_ns: int, age_ns: int):
-        if self._start is None or t_ns < self._start:  # first step, or ROS time reset
-            self._start, self._worst, self._worst_at = t_ns, age_ns, t_ns
+    def _open(self, t_ns):
+        self._start = t_ns
+        self._age, self._age_at = None, t_ns
+        self._gap, self._gap_at = 0, t_ns
+        self._missing = 0
+
+    def flush(self):
+        """The open window's line (or None), and no window open."""
+        if self._start is None:
             return None
+        age_logged = self._age is not None and self._age > self.log_ns
         line = None
-        if t_ns - self._start >= self.window_ns:
-            if self._worst > self.log_ns:
-                line = (f"setpoint age up to {self._worst * 1e-6:.0f} ms (ROS time) at "
-                        f"t = {self._worst_at * 1e-9:.2f} s, window from {self._start * 1e-9:.2f} s")
-            self._start, self._worst, self._worst_at = t_ns, age_ns, t_ns
-        elif age_ns > self._worst:
-            self._worst, self._worst_at = age_ns, t_ns
+        if age_logged or self._gap > self.log_ns or self._missing:
+            age = "no setpoint" if self._age is None else \
+                f"setpoint age up to {self._age * 1e-6:.0f} ms at t = {self._age_at * 1e-9:.2f} s"
+            line = (f"{age}, tick gap up to {self._gap * 1e-6:.0f} ms at t = {self._gap_at * 1e-9:.2f} s, "
+                    f"{self._missing} steps without a setpoint (ROS time, window from {self._start * 1e-9:.2f} s)")
+        self._start = None
+        return line
+
+    def step(self, t_ns: int, age_ns, gap_ns: int):
+        line = None
+        if self._start is not None and (t_ns < self._start or t_ns - self._start >= self.window_ns):
+            line = self.flush()
+        if self._start is None:
+            self._open(t_ns)
+        if age_ns is None:
+            self._missing += 1
+        elif self._age is None or age_ns > self._age:
+            self._age, self._age_at = age_ns, t_ns
+        if gap_ns > self._gap:
+            self._gap, self._gap_at = gap_ns, t_ns
         return line
 
 
@@ -197,6 +223,8 @@ class SimUav(Node):
     def _tick(self):
         now = self.get_clock().now().nanoseconds
         if self._last_ns is None or now < self._last_ns:
+            if self._last_ns is not None:
+                self._log_ages(self._ages.flush())  # sim time reset: close the old window
             self._last_ns = now  # first tick, or sim time was reset: start integrating from here
             self._publish(now, np.zeros(3))
             return
@@ -207,10 +235,8 @@ class SimUav(Node):
         while t < now:
             step = min(self._dt_ns, now - t)
             setpoint = self._fresh(self._setpoint, t)
-            if setpoint is not None:
-                line = self._ages.add(t, t - setpoint.stamp_ns)
-                if line:
-                    self.log.info(line)
+            self._log_ages(self._ages.step(t, None if setpoint is None else t - setpoint.stamp_ns,
+                                           now - self._last_ns))
             u = control_law(self.state, setpoint, self._fresh(self._feedforward, t),
                             t, vehicle, kp, kd)
             self.state = rk4_step(self.state, u, step * 1e-9, vehicle)
@@ -221,6 +247,14 @@ class SimUav(Node):
         rhs = point_mass_rhs(self.state, *self.controls, vehicle) if self.controls is not None else np.zeros(6)
         phidot = (self.controls[2] - prev_phi) / elapsed if self.controls is not None and elapsed > 0 else 0.0
         self._publish(now, np.array([phidot, rhs[4], rhs[5]]))
+
+    def _log_ages(self, line):
+        if line:
+            self.log.info(line)
+
+    def close(self):
+        """At exit (:func:`bcbs_ros.ros.run_node`): the last window of the age record."""
+        self._log_ages(self._ages.flush())
 
     def _publish(self, now, rates):
         phi = self.controls[2] if self.controls is not None else 0.0
