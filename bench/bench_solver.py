@@ -8,7 +8,9 @@ CPU time of this process, and whether the plan is certified safe.
 Problems: paper case 1 (n = 6, m = 100, E_d = 300 m); Table 4 degrees n = 6, 10, 16, 20;
 n = 16 and 20 with the interior-point optimizer (quality mode); N = 3, 6, 10 UAVs on the 3 km circle (bcbs_ros.core.scenario.circle_problem).
 
-Run: python bench/bench_solver.py [--runs 7] [--quick] [--only case1,c10]
+Run: python bench/bench_solver.py [--runs 7] [--quick] [--only case1,c10] [--profile]
+(``--profile``: after each problem, where one more solve's time goes, by stage: cProfile
+cumulative times, which the profiler inflates, as in bench/scaling.py.)
 One thread: bcbs_ros sets OPENBLAS_NUM_THREADS=1 unless the caller set it.
 """
 import argparse
@@ -67,6 +69,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=7, help="timed runs per problem (after one warm-up)")
     ap.add_argument("--quick", action="store_true", help="skip n = 16 and 20")
     ap.add_argument("--only", default="", help="comma-separated substrings of problem names")
+    ap.add_argument("--profile", action="store_true", help="print one profiled solve's stages per problem")
     args = ap.parse_args(argv)
     print(f"# machine: {machine()}")
     print(f"# {args.runs} timed runs after 1 warm-up; times include verification")
@@ -90,6 +93,12 @@ def main(argv=None) -> int:
               f"{min(walls) * 1e3:9.1f} {statistics.median(cpus) * 1e3:9.1f} {sep:11.2f} "
               f"{'yes' if r.success else 'NO: ' + r.message}", flush=True)
         worst |= not r.success
+        if args.profile:
+            from scaling import profile_bcbs  # bench/ is on sys.path when run as a script
+
+            total, _, stages = profile_bcbs(problem, options=options)
+            print(f"{'':18s} profiled solve {total * 1e3:.1f} ms: "
+                  + "; ".join(f"{name} {t * 1e3:.1f} ms ({pct:.0f} %)" for name, t, pct in stages), flush=True)
     return 1 if worst else 0
 
 
