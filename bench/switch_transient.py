@@ -1,27 +1,36 @@
 #!/usr/bin/env python3
-"""Tracking error at a plan switch against setpoint latency, offline (no DDS, no clock).
+"""Tracking error at a plan switch against setpoint age, offline (no DDS, no clock).
 
 The fault report's cut10 scenario saw up to 2.63 m of tracking error 2-5 s after the
-epoch of a replan that reached the followers in time (docs/faults.md). This script
-replays that switch with the real pieces and nothing else:
+epoch of a replan that reached the followers in time (docs/faults.md). This script flies
+a switch like it with the real pieces and nothing else:
 
 - plan A: paper case 1 (:func:`bcbs_ros.core.solver.solve`);
-- at ``--epoch-s`` into plan A, plan B: uav2 and uav3 swap goals, every UAV starting from
-  plan A's position and velocity there (what the planner predicts for a UAV on its plan);
-- the follower's evaluation (Bernstein curve, then :func:`bcbs_ros.core.dynamics.invert`
-  for the feedforward) and the sim's control law and RK4 step
-  (:func:`bcbs_ros.ros.sim_uav.control_law`, :func:`bcbs_ros.ros.sim_uav.rk4_step`,
-  default gains), both at 50 Hz;
-- the sim sees every setpoint and feedforward ``latency`` s of sim time late and
-  extrapolates the setpoint from its stamp at constant acceleration, as it does.
+- at ``--epoch-s`` into plan A, plan B: uav2 and uav3 swap goals (as in cut10), every
+  UAV starting from plan A's position and velocity there (what the planner predicts for
+  a UAV on its plan); the cut10 replan itself started from odometry-checked states at
+  another time, so this is the same kind of switch, not that one;
+- the follower at ``--follower-hz``: at each tick the plan's position, velocity and
+  acceleration (plan A before the epoch, B after) and the feedforward
+  (:func:`bcbs_ros.core.dynamics.invert`), stamped with the tick's time;
+- the sim at ``--sim-hz``, as ``sim_uav`` does it: each tick integrates the interval
+  since the last one with one RK4 step of ``1 / sim_hz``
+  (:func:`bcbs_ros.ros.sim_uav.rk4_step`), controls from
+  :func:`bcbs_ros.ros.sim_uav.control_law` (default gains) on the newest setpoint it has
+  received, which arrives ``latency`` s of sim time after its stamp.
 
-A plan's boundary conditions fix position and velocity only, so the commanded
-acceleration jumps at the switch. For ``latency`` s the sim still extrapolates plan A;
-the velocity error it builds then is corrected by the PD feedback, whose error response
-peaks about 1 / omega = 2.5 s later. Where the new plan starts on a control limit (here
-zero thrust, braking), the correction saturates and the error grows further.
+The setpoint age at the switch is then the delivery latency plus where the epoch falls
+between two follower ticks; ``--phases`` follower tick grids shifted across one period
+are flown and the worst and median of their errors printed. A plan's boundary conditions fix
+position and velocity only, so the commanded acceleration jumps at the switch: until the
+sim has a setpoint of plan B it extrapolates plan A, and the velocity error it builds is
+corrected by the PD feedback, whose error response peaks about 1 / omega = 2.5 s later
+(omega = sqrt(k_p) = 0.4 rad/s). Where plan B starts on a control limit (here zero
+thrust, braking), the correction saturates and the error grows further.
 
-Usage: ``python bench/switch_transient.py [--epoch-s 80] [--latency-s 0 0.02 0.05 0.1 0.2 0.3]``
+Usage: ``python bench/switch_transient.py [--epoch-s 80] [--latency-s 0 0.02 0.05 0.1 0.2]
+[--follower-hz 50] [--sim-hz 50] [--phases 5]``; the ROS tests' fleet is
+``--follower-hz 5 --sim-hz 10`` (test/ros/ros_fleet.py).
 """
 from __future__ import annotations
 
@@ -39,7 +48,6 @@ from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.ros.codec import Feedforward, Setpoint
 from bcbs_ros.ros.sim_uav import control_law, rk4_step
 
-RATE_HZ = 50.0
 KP_PER_S2, KD_PER_S = 0.16, 0.8  # sim_uav's defaults
 AFTER_S = 30.0  # flown past the epoch, s
 
@@ -60,55 +68,69 @@ def plans(epoch_s: float):
     return problem, a, b
 
 
-def fly(traj_a, traj_b, epoch_s, vehicle, latency_s):
-    """Fly A then B with the sim's law; returns (worst error before, worst after the epoch
-    (m), time of the worst after (s), fraction of ticks after the epoch on a control limit)."""
-    dt = 1.0 / RATE_HZ
-
+def fly(traj_a, traj_b, epoch_s, vehicle, *, latency_s, follower_hz, sim_hz, tick_offset_s=0.0):
+    """Fly A then B; returns (worst error on plan A after its first 10 s, worst error
+    after the epoch (m), its time after the epoch (s), fraction of sim steps after the
+    epoch with a control on its limit, plan B's own zero thrust included)."""
     def commanded(t):
         tr, tt = (traj_a, t) if t < epoch_s else (traj_b, t - epoch_s)
         return tuple(x[0] for x in tr.sample(np.array([tt])))
 
+    def setpoint_at(k):  # the follower's k-th tick, at k / follower_hz + tick_offset_s
+        ts = k / follower_hz + tick_offset_s
+        P, V, A = commanded(ts)
+        fs = invert(V, A, vehicle)
+        stamp = int(round(ts * 1e9))
+        return (Setpoint(stamp, P, V, A, 0.0, 0.0),
+                Feedforward(stamp, float(fs.thrust_n[0]), float(fs.alpha_rad[0]), float(fs.phi_rad[0])))
+
+    dt = 1.0 / sim_hz
     p, v, _ = commanded(0.0)
     speed = float(np.linalg.norm(v))
     state = np.array([*p, speed, math.asin(v[2] / speed), math.atan2(v[1], v[0])])
     before = after = 0.0
     after_t = math.nan
-    saturated = ticks = 0
-    steps = int(round((epoch_s + AFTER_S) * RATE_HZ))
-    lag = int(round(latency_s * RATE_HZ))
-    for k in range(steps):
-        t = k * dt
-        ts = max(0, k - lag) * dt  # the newest setpoint the sim has
-        P, V, A = commanded(ts)
-        fs = invert(V, A, vehicle)
-        stamp = int(round(ts * 1e9))
-        sp = Setpoint(stamp, P, V, A, 0.0, 0.0)
-        ff = Feedforward(stamp, float(fs.thrust_n[0]), float(fs.alpha_rad[0]), float(fs.phi_rad[0]))
-        u = control_law(state, sp, ff, int(round(t * 1e9)), vehicle, KP_PER_S2, KD_PER_S)
+    saturated = steps_after = 0
+    k_f, newest = -1, None
+    for k in range(1, int(round((epoch_s + AFTER_S) * sim_hz)) + 1):
+        t_tick = k * dt
+        # The newest follower tick delivered by this sim tick.
+        k_last = int(math.floor((t_tick - latency_s - tick_offset_s) * follower_hz + 1e-9))
+        if k_last >= 0 and k_last != k_f:
+            k_f, newest = k_last, setpoint_at(k_last)
+        t = t_tick - dt  # the step integrates [t, t_tick] from its start, as sim_uav does
+        if newest is None:
+            u = control_law(state, None, None, int(round(t * 1e9)), vehicle, KP_PER_S2, KD_PER_S)
+        else:
+            u = control_law(state, newest[0], newest[1], int(round(t * 1e9)), vehicle, KP_PER_S2, KD_PER_S)
         if t >= epoch_s:
-            ticks += 1
+            steps_after += 1
             saturated += bool(u[0] <= vehicle.thrust_min_n or u[0] >= vehicle.thrust_max_n
                               or abs(u[1]) >= vehicle.alpha_max_rad or abs(u[2]) >= vehicle.phi_max_rad)
         state = rk4_step(state, u, dt, vehicle)
-        err = float(np.linalg.norm(commanded(t + dt)[0] - state[:3]))
-        if t + dt < epoch_s:
-            before = max(before, err)
+        err = float(np.linalg.norm(commanded(t_tick)[0] - state[:3]))
+        if t_tick < epoch_s:
+            if t_tick >= 10.0:
+                before = max(before, err)
         elif err > after:
-            after, after_t = err, t + dt - epoch_s
-    return before, after, after_t, saturated / max(ticks, 1)
+            after, after_t = err, t_tick - epoch_s
+    return before, after, after_t, saturated / max(steps_after, 1)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--epoch-s", type=float, default=80.0, help="switch time into plan A, s")
-    ap.add_argument("--latency-s", type=float, nargs="+", default=[0.0, 0.02, 0.05, 0.1, 0.2, 0.3],
-                    help="setpoint latency seen by the sim, s of sim time")
+    ap.add_argument("--latency-s", type=float, nargs="+", default=[0.0, 0.02, 0.05, 0.1, 0.2],
+                    help="delivery latency of the setpoints, s of sim time")
+    ap.add_argument("--follower-hz", type=float, default=50.0, help="follower rate, sim Hz (its default: 50)")
+    ap.add_argument("--sim-hz", type=float, default=50.0, help="sim rate, sim Hz (its default: 50)")
+    ap.add_argument("--phases", type=int, default=5,
+                    help="follower tick grids, shifted by fractions of its period (each one flown)")
     args = ap.parse_args(argv)
     problem, a, b = plans(args.epoch_s)
     vehicle = problem.uavs[0].vehicle
     print(f"plan A: T = {a.T_s:.3f} s ({a.status.value}); plan B from t = {args.epoch_s:g} s: "
-          f"T = {b.T_s:.3f} s ({b.status.value})\n")
+          f"T = {b.T_s:.3f} s ({b.status.value}); follower {args.follower_hz:g} Hz, sim {args.sim_hz:g} Hz\n")
     print("| UAV | acceleration jump at the switch (m/s^2) | plan B's first 10 s: thrust (N), |roll| max (rad) |")
     print("|---|---|---|")
     for P_a, P_b, u in zip(a.control_points, b.control_points, problem.uavs):
@@ -119,14 +141,26 @@ def main(argv=None):
         print(f"| {u.id} | {np.linalg.norm(acc_b - acc_a):.2f} | {fs.thrust_n.min():.2f}-{fs.thrust_n.max():.2f} "
               f"(limits {vehicle.thrust_min_n:g}-{vehicle.thrust_max_n:g}), {np.abs(fs.phi_rad).max():.3f} "
               f"(limit {vehicle.phi_max_rad:.3f}) |")
-    print("\n| latency (s) | UAV | worst error before the switch (m) | worst after (m) "
-          "| at (s after the epoch) | ticks after the epoch on a control limit |")
+    print(f"\nWorst distance from the plan, m, over {args.phases} follower tick grids shifted across one period: "
+          "on plan A (after its first 10 s, before the epoch), and after the epoch (worst / median over "
+          "the epochs), with the time of the worst after the epoch and the share of sim steps after it "
+          "with a control on its limit (plan B's own zero thrust included).\n")
+    print("| latency (s) | UAV | on plan A | after the switch, worst / median | at (s after the epoch) "
+          "| steps on a control limit |")
     print("|---|---|---|---|---|---|")
+    period = 1.0 / args.follower_hz
     for lat in args.latency_s:
         for P_a, P_b, u in zip(a.control_points, b.control_points, problem.uavs):
-            before, after, at, sat = fly(BezierTrajectory(P_a, a.T_s), BezierTrajectory(P_b, b.T_s),
-                                         args.epoch_s, vehicle, lat)
-            print(f"| {lat:g} | {u.id} | {before:.3f} | {after:.3f} | {at:.2f} | {100 * sat:.1f} % |")
+            ta, tb = BezierTrajectory(P_a, a.T_s), BezierTrajectory(P_b, b.T_s)
+            runs = []
+            for j in range(args.phases):
+                # The follower's tick grid shifted by a fraction of its period: where the
+                # epoch falls between two of its ticks.
+                runs.append(fly(ta, tb, args.epoch_s, vehicle, latency_s=lat, follower_hz=args.follower_hz,
+                                sim_hz=args.sim_hz, tick_offset_s=period * j / args.phases))
+            worst = max(runs, key=lambda r: r[1])
+            print(f"| {lat:g} | {u.id} | {max(r[0] for r in runs):.3f} | {worst[1]:.3f} / "
+                  f"{float(np.median([r[1] for r in runs])):.3f} | {worst[2]:.2f} | {100 * worst[3]:.1f} % |")
 
 
 if __name__ == "__main__":
