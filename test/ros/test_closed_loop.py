@@ -1,9 +1,10 @@
 """Paper case 1 flown closed-loop, every node its own process (issue 3, behaviours 1 and 2)."""
+import re
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from ros_fleet import SPEEDUP, Recorder, case1, fleet, goals_of, set_parameter
+from ros_fleet import FOLLOWER_HZ, SPEEDUP, Recorder, case1, fleet, goals_of, set_parameter
 
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -39,6 +40,7 @@ def test_case1_closed_loop_arrives_together_separated_and_tracked(launch, probe)
         # simulator starts from its Table 1 state at its first tick.
         rec.wait_odometry()
         first = {u: rec.odom[u][0] for u in ids}
+        along_first = {}  # m flown along the Table 1 heading at the first sample heard
         for u in problem.uavs:
             # On the straight line from the Table 1 state, no further along it than the
             # sample's time allows. (Usually the first tick's sample, the state itself; but
@@ -52,6 +54,7 @@ def test_case1_closed_loop_arrives_together_separated_and_tracked(launch, probe)
             lateral = float(np.linalg.norm(offset - along * u.start.velocity / u.start.speed_mps))
             assert -1e-9 <= along <= u.start.speed_mps * sample.stamp_ns * 1e-9 + 0.01, (u.id, along)
             assert lateral < 0.01, (u.id, lateral)
+            along_first[u.id] = along
         positions, velocities = goals_of(problem)
         rec.trigger(ids, positions, velocities)
         status = rec.wait_answer(1)
@@ -68,8 +71,13 @@ def test_case1_closed_loop_arrives_together_separated_and_tracked(launch, probe)
         assert [m.text for m in markers.markers] == ids
         t0, T = plan.stamp_ns, plan.duration_s
         # Until t0 the UAVs hold straight flight: the plan is the paper's case 1 from the
-        # Table 1 states carried along their headings to t0.
-        offline = solve(advanced(problem, [(t0 - first[u].stamp_ns) * 1e-9 for u in ids]))
+        # Table 1 states carried along their headings to t0, counted from the sim's first
+        # tick: the first sample heard may be a later one, already along (regression: a
+        # full-suite run of 2026-12-15 counted from that sample's stamp and its offline T
+        # came out 0.106 s longer than the planner's, what 2.6 m at 25 m/s is worth).
+        flown_s = [(t0 - first[u.id].stamp_ns) * 1e-9 + along_first[u.id] / u.start.speed_mps
+                   for u in problem.uavs]
+        offline = solve(advanced(problem, flown_s))
         assert T == pytest.approx(offline.T_s, abs=0.05)
         for k, u in enumerate(problem.uavs):
             np.testing.assert_allclose(plan.control_points_of(u.id)[0], offline.control_points[k][0], atol=0.1)
@@ -77,6 +85,12 @@ def test_case1_closed_loop_arrives_together_separated_and_tracked(launch, probe)
         rec.wait_sim_time(end, _wall(t0 * 1e-9 + T + 20.0))
         for name, p in procs.items():
             assert p.alive(), f"{name} died:\n{p.output()[-2000:]}"
+        # The sims' setpoint-age record (sim_uav): the followers tick at FOLLOWER_HZ, so
+        # every 10 s window flies on a setpoint about one follower period old.
+        for u in ids:
+            ages = [int(a) for a in re.findall(r"setpoint age up to (-?\d+) ms", procs[f"sim_{u}"].output())]
+            assert len(ages) >= 10, procs[f"sim_{u}"].output()[-2000:]
+            assert min(ages) >= 0.75e3 / FOLLOWER_HZ, ages
     arrivals = [rec.arrival(u.id, u.goal.position, t0, t0 + int((T + 5.0) * 1e9)) for u in problem.uavs]
     times = [a[0] for a in arrivals]
     misses = [a[1] for a in arrivals]
