@@ -21,8 +21,8 @@ from .collocation import (
 )
 
 __all__ = [
-    "DEFAULT_COLLOCATION_NODES", "WARM_START_IPOPT_OPTIONS", "BaselineStatus", "CollocationReport", "CollocationResult",
-    "CollocationTrajectory", "collocation_guess", "gauss_nodes", "solve_collocation",
+    "DEFAULT_COLLOCATION_NODES", "WARM_START_IPOPT_OPTIONS", "BaselineStatus", "CollocationReport",
+    "CollocationResult", "CollocationTrajectory", "collocation_guess", "gauss_nodes", "solve_collocation",
     "solve_collocation_refined", "straight_line_guess",
     "verify_collocation",
 ]

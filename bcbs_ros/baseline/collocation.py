@@ -538,9 +538,10 @@ def _seed(problem, seed, nodes):
 #: collocation solution): the barrier starts small and the seed is not pushed off its
 #: bounds, so IPOPT does not first move it back into the interior. With IPOPT's defaults
 #: (mu_init = 0.1) the BCBS-seeded GPM of case 1 took 119 iterations (13.3-13.9 s CPU),
-#: with these 23 (1.75-1.81 s); on the paper's cases 1 and 5-13 21-29 iterations instead of 26-550,
-#: the same T to 1 ms, and case 12 reached the 179.94 s optimum instead of a spurious
-#: 225.20 s (2026-12-15, bench/reproduce_paper.py; docs/reproduction.md, "The baseline").
+#: with these 23 (1.75-1.81 s); on the paper's cases 1 and 5-13 21-29 iterations instead
+#: of 26-550, the same T to 1 ms, and case 12 reached the 179.94 s optimum instead of a
+#: spurious 225.20 s (2026-12-15, bench/reproduce_paper.py; docs/reproduction.md, "The
+#: baseline"). Not faster from every seed: one Monte Carlo draw took 17.9 s warm.
 WARM_START_IPOPT_OPTIONS = {"mu_init": 1e-5, "bound_push": 1e-8, "bound_frac": 1e-8}
 
 
