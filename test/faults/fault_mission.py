@@ -341,6 +341,14 @@ def cmd_mission(args) -> dict:
                              planner_params={"start_delay_s": FIRST_START_DELAY_S, **planner_params}) as procs:
             probe.wait_for(lambda: probe.node.count_subscribers("/fleet/replan") >= 1, 90.0, "planner up")
             rec.wait_odometry(timeout=120.0)
+            # Every follower on sim time before the mission starts: under 20 % loss a
+            # follower's /clock reader once matched seconds after its other readers, so it
+            # had no ROS time, published nothing, and took its plan over 11.8 s after the
+            # epoch (loss20 seed 9, 2026-12-15 21:00: a 64.7 m takeover). A follower
+            # publishes a setpoint only when its clock runs and it has odometry; real
+            # flight has no /clock, so this is the simulation's readiness, not a fault.
+            probe.wait_for(lambda: all(rec.setpoints[u] for u in ids), 120.0,
+                           "a setpoint from every follower (its sim time runs)")
             positions, velocities = ros_fleet.goals_of(problem)
             rec.trigger(ids, positions, velocities)
             status = rec.wait_answer(1, timeout=120.0)
