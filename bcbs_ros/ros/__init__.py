@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 import threading
+import time
 
 
 def run_node(factory, args=None) -> int:
@@ -41,8 +42,10 @@ def run_node(factory, args=None) -> int:
         # of ExternalShutdownException (seen on SIGTERM), or a plain RuntimeError from
         # take_message on a subscription being torn down ("Unable to convert call
         # argument '0' to Python object", once in more than 60 SIGINTs). A stop, not a
-        # failure, when the context is already shut down; anything else is raised.
-        if rclpy.ok():
+        # failure, once the context is shut down; the error can come a moment before the
+        # context says so (a planner at the end of a fault mission, 2026-12-15: exit code
+        # 1 on SIGINT), so that moment is waited for. Anything else is raised.
+        if not _shut_down_within(rclpy.ok, SHUTDOWN_GRACE_S):
             raise
     except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException,
             BcbsError) as exc:
@@ -74,6 +77,20 @@ def run_node(factory, args=None) -> int:
 
 #: Seconds a node's destruction may take at exit before the process leaves without it.
 DESTROY_TIMEOUT_S = 5.0
+
+
+#: Seconds a RuntimeError out of spin waits for the context's shutdown to show (above).
+SHUTDOWN_GRACE_S = 1.0
+
+
+def _shut_down_within(ok, timeout_s: float, poll_s: float = 0.01) -> bool:
+    """True once ``ok()`` (``rclpy.ok``) is False, polling for up to ``timeout_s`` s."""
+    deadline = time.monotonic() + timeout_s
+    while ok():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(poll_s)
+    return True
 
 
 def _destroy_within(node, timeout_s: float) -> bool:
