@@ -59,9 +59,7 @@ def plans(epoch_s: float):
     uavs = []
     for P, u in zip(a.control_points, problem.uavs):
         p, v, _ = (x[0] for x in BezierTrajectory(P, a.T_s).sample(np.array([epoch_s])))
-        speed = float(np.linalg.norm(v))
-        uavs.append(replace(u, start=BoundaryState(tuple(p), speed, math.asin(v[2] / speed),
-                                                   math.atan2(v[1], v[0]))))
+        uavs.append(replace(u, start=BoundaryState.from_position_velocity(p, v)))
     goals = [u.goal for u in uavs]
     goals[1], goals[2] = goals[2], goals[1]
     b = solve(replace(problem, uavs=tuple(replace(u, goal=g) for u, g in zip(uavs, goals))))
@@ -85,9 +83,8 @@ def fly(traj_a, traj_b, epoch_s, vehicle, *, latency_s, follower_hz, sim_hz, tic
                 Feedforward(stamp, float(fs.thrust_n[0]), float(fs.alpha_rad[0]), float(fs.phi_rad[0])))
 
     dt = 1.0 / sim_hz
-    p, v, _ = commanded(0.0)
-    speed = float(np.linalg.norm(v))
-    state = np.array([*p, speed, math.asin(v[2] / speed), math.atan2(v[1], v[0])])
+    start = BoundaryState.from_position_velocity(*commanded(0.0)[:2])
+    state = np.array([*start.position_m, start.speed_mps, start.flight_path_angle_rad, start.heading_rad])
     before = after = 0.0
     after_t = math.nan
     saturated = steps_after = 0
@@ -99,10 +96,8 @@ def fly(traj_a, traj_b, epoch_s, vehicle, *, latency_s, follower_hz, sim_hz, tic
         if k_last >= 0 and k_last != k_f:
             k_f, newest = k_last, setpoint_at(k_last)
         t = t_tick - dt  # the step integrates [t, t_tick] from its start, as sim_uav does
-        if newest is None:
-            u = control_law(state, None, None, int(round(t * 1e9)), vehicle, KP_PER_S2, KD_PER_S)
-        else:
-            u = control_law(state, newest[0], newest[1], int(round(t * 1e9)), vehicle, KP_PER_S2, KD_PER_S)
+        setpoint, feedforward = newest or (None, None)
+        u = control_law(state, setpoint, feedforward, int(round(t * 1e9)), vehicle, KP_PER_S2, KD_PER_S)
         if t >= epoch_s:
             steps_after += 1
             saturated += bool(u[0] <= vehicle.thrust_min_n or u[0] >= vehicle.thrust_max_n
