@@ -14,11 +14,32 @@ from bcbs_ros.core.solver import SolverOptions, solve
 from bcbs_ros.core.vehicle import Vehicle
 from bcbs_ros.core.verify import verify
 
+from core_cases import straight_flight_bound_s
+from independent import assert_plan_within_limits
+
 RNG_SEED = 12345
-#: Case 1's collocation optimum (GPM, 50 LG roots, roots-only separation), measured with
-#: bench/reproduce_paper.py (docs/reproduction.md, Table 3); quality mode must be within 0.5 %.
+#: Case 1's collocation optimum (GPM, 50 LG roots, roots-only separation) as
+#: docs/reproduction.md (Table 3, bench/reproduce_paper.py) quotes it; the quality test
+#: solves the baseline itself and checks this figure too.
 CASE1_GPM_T = 190.918
 QUALITY = SolverOptions(optimizer="interior")
+
+
+@pytest.fixture(scope="module")
+def case1_degree16_quality(case1_problem):
+    """Case 1 at degree 16 in quality mode (the interior-point optimizer)."""
+    return solve(case1_problem.with_changes(degree=16, nodes=100), options=QUALITY)
+
+
+@pytest.fixture(scope="module")
+def case1_collocation_T(case1_problem):
+    """Case 1's optimum T, s, by the Gauss pseudospectral baseline (CasADi + IPOPT, 50 LG
+    roots, separation at the roots): another transcription of the same problem, the
+    reference quality mode is judged by. Some seconds of IPOPT."""
+    from bcbs_ros.baseline.collocation import BaselineStatus, solve_collocation
+    ref = solve_collocation(case1_problem, verify=False)
+    assert ref.status is BaselineStatus.CONVERGED, ref.message
+    return ref.T_s
 
 
 def _lagrangian_gradient(nlp, sel, z, x):
@@ -205,22 +226,31 @@ def test_interior_point_repairs_rows_its_start_violates(case1_problem, case1_res
     assert nlp.T_of(x) < case1_result.T_s  # degree 8 beats degree 6
 
 
-def test_quality_mode_case1_degree16_within_half_percent_of_the_collocation_optimum(case1_problem):
+def test_quality_mode_case1_degree16_within_half_percent_of_the_collocation_optimum(
+        case1_problem, case1_degree16_quality, case1_collocation_T):
     # The quality-mode target of docs/reproduction.md: a verified plan within 0.5 % of the
     # baseline's optimum. SLSQP reaches it only after about 200 iterations at degree 16;
     # this guards the interior-point route (about 20 iterations, no refinement round).
-    r = solve(case1_problem.with_changes(degree=16, nodes=100), options=QUALITY)
+    r = case1_degree16_quality
     assert r.status is SolveStatus.CONVERGED and r.safe, r.message
-    # The interior optimizer gave the plan itself, not the SLSQP fallback (which also
-    # gets within 0.5 %, at 191.866 s): T to within 10 ms of its measured 191.824 s.
+    # The interior optimizer gave the plan itself, not the SLSQP fallback.
     assert r.stats["optimizer"] == "interior" and "interior_fallback" not in r.stats
     assert "optimality not confirmed" not in r.message
-    assert r.T_s <= 191.835 <= 1.005 * CASE1_GPM_T
+    assert case1_collocation_T == pytest.approx(CASE1_GPM_T, abs=1e-3)
+    assert max(straight_flight_bound_s(u) for u in case1_problem.uavs) < r.T_s <= 1.005 * case1_collocation_T
+    assert_plan_within_limits(case1_problem, r.T_s, r.control_points)
     # Only the chain's first degree (6) is solved before: the degree-10 stage saves nothing.
     assert len(r.stats["warm_start_iterations"]) == 1
     assert r.stats["interior_iterations"][0] <= 40
     assert r.report.separation.certified and r.report.separation.min_lower_bound_m >= 300.0
     assert verify(case1_problem.with_changes(degree=16), r.T_s, r.control_points).ok
+
+
+def test_regression_pin_case1_degree16_quality_T(case1_degree16_quality):
+    """Regression pin: 191.824 s is the value this implementation gave (the interior
+    optimizer's own plan, not the SLSQP fallback's), not a reference. The
+    independent judgement is the collocation test above."""
+    assert case1_degree16_quality.T_s == pytest.approx(191.824, abs=0.011)
 
 
 def test_interior_optimizer_solves_one_uav_and_mixed_axis_degrees():
@@ -360,9 +390,11 @@ def test_budget_checked_at_every_interior_step_returns_the_chains_plan(case1_pro
     assert r.stats["optimizer"] == "slsqp"  # the chain's degree-6 plan is SLSQP's
 
 
-def test_verified_plan_of_an_interior_run_at_its_iteration_limit_is_kept_and_says_so(case1_problem):
+def test_verified_plan_of_an_interior_run_at_its_iteration_limit_is_kept_and_says_so(case1_problem,
+                                                                                      case1_degree16_quality):
     r = solve(case1_problem.with_changes(degree=16), options=SolverOptions(optimizer="interior",
                                                                            interior_max_iterations=8))
     assert r.success and r.safe and r.stats["optimizer"] == "interior"
     assert "optimality not confirmed" in r.message and "iteration limit (8)" in r.message
-    assert solve(case1_problem).T_s > r.T_s > 191.824  # better than its start, short of the optimum
+    # Better than its start, short of the optimum the unlimited run reaches.
+    assert solve(case1_problem).T_s > r.T_s > case1_degree16_quality.T_s

@@ -12,7 +12,8 @@ from bcbs_ros.core.solver import SolverOptions, solve
 from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.core.verify import verify
 
-from core_cases import make_case1
+from core_cases import make_case1, straight_flight_bound_s
+from independent import assert_plan_within_limits
 
 RNG_SEED = 12345
 PAPER_CASE1_BCBS_T = 197.8359  # Table 3
@@ -23,13 +24,25 @@ def test_case1_is_certified_safe_and_beats_the_paper(case1_problem, case1_result
     r = case1_result
     assert r.status is SolveStatus.CONVERGED and r.success and r.safe
     assert NO_SEPARATION_BOUND_T < r.T_s <= PAPER_CASE1_BCBS_T
+    assert max(straight_flight_bound_s(u) for u in case1_problem.uavs) < NO_SEPARATION_BOUND_T
     assert r.report.separation.certified
     assert r.report.separation.min_lower_bound_m >= 300.0
     assert r.iterations > 0 and r.solve_time_s > 0
     assert [P.shape for P in r.control_points] == [(7, 3)] * 3
-    # The result's own report is what an independent verification says.
+    # The result's own report is what verify() says again (the same judge: a consistency
+    # check; the independent one is the next test).
     again = verify(case1_problem, r.T_s, r.control_points)
     assert again.ok and again.separation.min_lower_bound_m == pytest.approx(r.report.separation.min_lower_bound_m)
+
+
+def test_case1_plan_meets_every_limit_and_E_d_on_an_independent_dense_evaluation(case1_problem, case1_result):
+    # Curves by binomial sums and controls by a 2 x 2 Newton on Eq. (1) written in the
+    # test's own module, at ten times verify's samples: neither bernstein nor dynamics
+    # nor verify is asked.
+    r = case1_result
+    closest = assert_plan_within_limits(case1_problem, r.T_s, r.control_points)
+    # The certificate's bracket contains the dense minimum.
+    assert r.report.separation.min_lower_bound_m <= closest + 1e-9
 
 
 def test_case1_plan_meets_the_boundary_conditions_exactly(case1_problem, case1_result):
@@ -287,14 +300,19 @@ def test_a_bad_warm_start_is_invalid_input_naming_it(case1_problem, warm, words)
     assert res.status.value == "invalid_input" and words in res.message, res.message
 
 
-def test_regression_24_uav_circle_is_certified_with_default_options():
+def test_regression_pin_24_uav_circle_is_certified_with_default_options():
     """Guards the large-fleet separation band: with the 0.3 band of small fleets the
     N = 24 circle gave no plan in 300-600 s (SLSQP steered unwatched pairs through each
-    other round after round); with 3.0 from the first round, T = 215.081 s in ~9 s."""
+    other round after round); with 3.0 from the first round it solves in seconds.
+
+    Regression pin: 215.081 s is the value this implementation gave, not a reference; the
+    independent assertion beside it is the kinematic bound no plan can beat."""
     from bcbs_ros.core.scenario import circle_problem
-    r = solve(circle_problem(24), budget_s=120.0)
+    problem = circle_problem(24)
+    r = solve(problem, budget_s=120.0)
     assert r.success, r.message
     assert r.report.separation.certified and r.report.separation.min_lower_bound_m >= 300.0
+    assert max(straight_flight_bound_s(u) for u in problem.uavs) < r.T_s
     assert r.T_s == pytest.approx(215.081, abs=0.05)
 
 
