@@ -32,9 +32,16 @@ def bezier(P, tau, derivative: int = 0) -> np.ndarray:
         P = (P.shape[0] - 1) * (P[1:] - P[:-1])
     n = P.shape[0] - 1
     t = np.asarray(tau, dtype=float)[:, None]
-    j = np.arange(n + 1)[None, :]
-    weights = np.array([math.comb(n, int(i)) for i in range(n + 1)], dtype=float)[None, :]
-    return (weights * t**j * (1.0 - t) ** (n - j)) @ P
+    weights = np.array([math.comb(n, j) for j in range(n + 1)], dtype=float)
+    return (weights * _powers(t, n) * _powers(1.0 - t, n)[:, ::-1]) @ P
+
+
+def _powers(t, n):
+    """Columns t^0 .. t^n of a (k, 1) column, by repeated products."""
+    out = np.ones((t.shape[0], n + 1))
+    if n:
+        out[:, 1:] = np.cumprod(np.broadcast_to(t, (t.shape[0], n)), axis=1)
+    return out
 
 
 @dataclass(frozen=True)
@@ -117,7 +124,12 @@ def limit_margins(f: Flight, vehicle) -> dict:
 
 def min_pair_distance(control_points, tau) -> float:
     """Smallest distance between any two curves at the samples ``tau``, m."""
-    pos = [bezier(P, tau) for P in control_points]
+    return closest_pair(bezier(P, tau) for P in control_points)
+
+
+def closest_pair(positions) -> float:
+    """Smallest distance between any two of the sampled paths (each (k, 3), m), m."""
+    pos = list(positions)
     return min(float(np.linalg.norm(pos[i] - pos[j], axis=1).min())
                for i in range(len(pos)) for j in range(i + 1, len(pos)))
 
