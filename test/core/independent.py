@@ -29,7 +29,8 @@ def bezier(P, tau, derivative: int = 0) -> np.ndarray:
     """
     P = np.asarray(P, dtype=float)
     for _ in range(derivative):
-        P = (P.shape[0] - 1) * (P[1:] - P[:-1])
+        # The derivative of a constant is the zero curve (of degree 0).
+        P = (P.shape[0] - 1) * (P[1:] - P[:-1]) if P.shape[0] > 1 else np.zeros_like(P)
     n = P.shape[0] - 1
     t = np.asarray(tau, dtype=float)[:, None]
     weights = np.array([math.comb(n, j) for j in range(n + 1)], dtype=float)

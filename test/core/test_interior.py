@@ -262,6 +262,7 @@ def test_interior_optimizer_solves_one_uav_and_mixed_axis_degrees():
     assert r.success and r.safe, r.message
     assert r.stats["optimizer"] == "interior" and "interior_fallback" not in r.stats
     assert r.control_points[0].shape == (10, 3)
+    assert_plan_within_limits(problem, r.T_s, r.control_points)
     # Same NLP, wider path margin: T within 0.1 % of the SLSQP optimum.
     assert r.T_s == pytest.approx(slsqp.T_s, rel=1e-3)
 

@@ -170,9 +170,12 @@ def test_regression_boundary_outside_the_envelope_is_refused_by_name():
 def test_single_uav_and_mixed_axis_degrees():
     uav = UavSpec("solo", BoundaryState((0, 0, 3000), 25.0, 0.0, 0.0),
                   BoundaryState((4000, 1000, 3200), 25.0, 0.0, 0.0), degree=(6, 7, 5))
-    r = solve(Problem((uav,)))
+    problem = Problem((uav,))
+    r = solve(problem)
     assert r.success, r.message
     assert r.control_points[0].shape == (8, 3)  # axes elevated to the UAV's highest degree
+    assert_plan_within_limits(problem, r.T_s, r.control_points)
+    assert straight_flight_bound_s(uav) < r.T_s
 
 
 def _assert_jacobian_matches_central_differences(nlp, x, sel):
@@ -308,6 +311,7 @@ def test_regression_pin_24_uav_circle_is_certified_with_default_options():
     Regression pin: 215.081 s is the value this implementation gave, not a reference; the
     independent assertion beside it is the kinematic bound no plan can beat."""
     from bcbs_ros.core.scenario import circle_problem
+    # Some seconds to tens of seconds on a busy machine: the one guard of the band.
     problem = circle_problem(24)
     r = solve(problem, budget_s=120.0)
     assert r.success, r.message
