@@ -65,14 +65,14 @@ BREACHES = [
 ]
 
 
-def _one_uav_problem(breach: Breach, vehicle: Vehicle = VEH) -> Problem:
+def _one_uav_problem(breach: Breach) -> Problem:
     # verify() judges the curve; the boundary states (level, at the curve's end speeds,
     # inside the envelope as a UavSpec requires) only carry the vehicle and the id.
     P = breach.control_points()
     speeds = np.linalg.norm([breach.u0, np.add(breach.u0, np.multiply(breach.w, breach.T))], axis=1)
     start = BoundaryState(tuple(P[0]), float(np.clip(speeds[0], 18.0, 32.0)), 0.0, 0.0)
     goal = BoundaryState(tuple(P[-1]), float(np.clip(speeds[1], 18.0, 32.0)), 0.0, 0.0)
-    return Problem((UavSpec("u", start, goal, vehicle=vehicle, degree=6),))
+    return Problem((UavSpec("u", start, goal, vehicle=VEH, degree=6),))
 
 
 @pytest.mark.parametrize("breach", BREACHES, ids=[b.limit for b in BREACHES])
