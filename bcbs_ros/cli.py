@@ -56,7 +56,7 @@ def result_to_json(problem, result: PlanResult, *, scenario: str | None = None) 
         "solve_time_s": float(result.solve_time_s),
         "iterations": int(result.iterations),
         "rounds": int(result.rounds),
-        "optimizer": result.stats.get("optimizer"),
+        "optimizer": result.stats.optimizer or None,
         "separation_m": problem.separation_m,
         "nodes": problem.nodes,
         "certified_min_separation_m": _finite_or_none(cert.min_lower_bound_m) if cert else None,

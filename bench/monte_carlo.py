@@ -118,7 +118,7 @@ def main(argv=None):
             from bcbs_ros.baseline import solve_collocation
             g = solve_collocation(problem, nodes=args.baseline_nodes, seed=res)
             run.update(gpm_status=g.status.value, gpm_T_s=g.T_s, gpm_time_s=g.solve_time_s,
-                       gpm_cpu_s=g.stats["cpu_s"],
+                       gpm_cpu_s=g.stats.cpu_s,
                        gpm_dense_min_sep_m=g.report.dense_min_separation_m,
                        delta_pct=100.0 * (res.T_s - g.T_s) / g.T_s if g.status.solved else None)
         runs.append(run)

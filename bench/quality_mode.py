@@ -119,8 +119,8 @@ def main(argv=None):
         print(f"[n = {n}, warm asked {opts.warm_start_degrees}, m = {m}, {other}] ...", file=sys.stderr, flush=True)
         problem = base.with_changes(degree=n, nodes=m)
         res, wall, cpu = timed(problem, opts, args.repeats, budget)
-        wsd = tuple(res.stats.get("warm_start_degrees", ()))  # the chain the solve used
-        delivered = res.stats.get("anytime_degree", n)
+        wsd = res.stats.warm_start_degrees  # the chain the solve used
+        delivered = n if res.stats.anytime_degree is None else res.stats.anytime_degree
         gaps = {k: (res.T_s - v) / v for k, v in refs.items()}
         rows.append({"degree": n, "delivered_degree": delivered, "warm_start_degrees": wsd, "nodes": m, "options": extra, "T_s": res.T_s,
                      "time_s": wall, "cpu_s": cpu, "iterations": res.iterations, "success": res.success,

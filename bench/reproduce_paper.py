@@ -87,7 +87,7 @@ def run_baseline(problem, seed, repeats, nodes, warm_start=None, verify=True):
     r = runs[-1]
     timing = {"status": r.status.value, "T_s": r.T_s, "iterations": r.iterations,
               "solve_time_s": statistics.median(x.solve_time_s for x in runs),
-              "cpu_s": statistics.median(x.stats["cpu_s"] for x in runs),
+              "cpu_s": statistics.median(x.stats.cpu_s for x in runs),
               "setup_time_s": statistics.median(x.setup_time_s for x in runs)}
     if not verify:
         return timing
@@ -105,8 +105,8 @@ def run_refined(problem, seed, nodes):
     t0 = time.perf_counter()
     r = solve_collocation_refined(problem, nodes=nodes, seed=seed)
     wall = time.perf_counter() - t0
-    return {"status": r.status.value, "T_s": r.T_s, "rounds": r.stats.get("rounds"),
-            "solve_time_s": r.solve_time_s, "cpu_s": r.stats["cpu_s"], "wall_s": wall,
+    return {"status": r.status.value, "T_s": r.T_s, "rounds": r.stats.rounds,
+            "solve_time_s": r.solve_time_s, "cpu_s": r.stats.cpu_s, "wall_s": wall,
             "dense_min_sep_m": r.report.dense_min_separation_m,
             "separation_points": r.separation_points, "result": r}
 

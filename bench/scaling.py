@@ -55,13 +55,13 @@ def bcbs(problem, repeats, single_above_s=30.0, budget_s=None, options=None):
             times.append(time.perf_counter() - t0)
             cpus.append(time.process_time() - c0)
     sep = res.report.separation if res.report is not None else None
-    ws = res.stats.get("working_set_rows") or [0]
+    ws = list(res.stats.working_set_rows) or [0]
     return {"status": res.status.value, "success": res.success, "T_s": res.T_s,
             "time_s": statistics.median(times), "cpu_s": statistics.median(cpus), "runs": len(times),
             "iterations": res.iterations, "certificate": None if sep is None else sep.status,
             "min_sep_lower_m": None if sep is None else sep.min_lower_bound_m,
             "max_working_set_rows": int(max(ws)), "message": res.message,
-            "stats": {k: v for k, v in res.stats.items() if isinstance(v, (int, float, str, list))}}, res
+            "stats": {k: v for k, v in res.stats.to_dict().items() if isinstance(v, (int, float, str, list))}}, res
 
 
 def baseline(problem, seed, nodes, max_wall_time_s):
@@ -70,7 +70,7 @@ def baseline(problem, seed, nodes, max_wall_time_s):
     r = solve_collocation(problem, nodes=nodes, seed=seed, max_wall_time_s=max_wall_time_s)
     return {"status": r.status.value, "T_s": r.T_s, "solve_time_s": r.solve_time_s, "seed": r.seed,
             "setup_time_s": r.setup_time_s, "iterations": r.iterations,
-            "dense_min_sep_m": r.report.dense_min_separation_m, **r.stats}
+            "dense_min_sep_m": r.report.dense_min_separation_m, **r.stats.to_dict()}
 
 
 def slope(ns, ts, min_n=0):

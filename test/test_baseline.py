@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from bcbs_ros.baseline import collocation as col
+from bcbs_ros.baseline import lg, results, seeds, verification
 from bcbs_ros.core import bernstein, dynamics
 from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.errors import InvalidInputError
@@ -39,7 +40,7 @@ def straight_minimum_time():
 
 @pytest.mark.parametrize("K", [3, 7, 20, 50])
 def test_gauss_quadrature_is_exact_to_degree_2K_minus_1(K):
-    tau, w = col.gauss_nodes(K)
+    tau, w = lg.gauss_nodes(K)
     for k in (0, 1, 2 * K - 2, 2 * K - 1):
         exact = (1.0 - (-1.0) ** (k + 1)) / (k + 1)  # integral of x^k over [-1, 1]
         assert np.dot(w, tau**k) == pytest.approx(exact, abs=1e-12)
@@ -48,11 +49,11 @@ def test_gauss_quadrature_is_exact_to_degree_2K_minus_1(K):
 @pytest.mark.parametrize("K", [4, 20, 50])
 def test_differentiation_matrix_differentiates_degree_K_polynomials_exactly(K):
     rng = np.random.default_rng(12345)
-    x = np.concatenate(([-1.0], col.gauss_nodes(K)[0]))
+    x = np.concatenate(([-1.0], lg.gauss_nodes(K)[0]))
     c = rng.normal(size=K + 1)  # Legendre coefficients of a random degree-K polynomial
     values = np.polynomial.legendre.legval(x, c)
     slope = np.polynomial.legendre.legval(x[1:], np.polynomial.legendre.legder(c))
-    D = col.differentiation_matrix(K)
+    D = lg.differentiation_matrix(K)
     assert D.shape == (K, K + 1)
     np.testing.assert_allclose(D @ values, slope, atol=1e-9 * max(1.0, np.abs(slope).max()))
     np.testing.assert_allclose(D.sum(axis=1), 0.0, atol=1e-9)
@@ -60,9 +61,9 @@ def test_differentiation_matrix_differentiates_degree_K_polynomials_exactly(K):
 
 def test_lagrange_matrix_reproduces_polynomials_and_is_a_partition_of_unity():
     K = 12
-    x = np.concatenate(([-1.0], col.gauss_nodes(K)[0]))
+    x = np.concatenate(([-1.0], lg.gauss_nodes(K)[0]))
     tau = np.linspace(-1.0, 1.0, 37)
-    L = col.lagrange_matrix(K, np.concatenate((tau, x[3:4])))
+    L = lg.lagrange_matrix(K, np.concatenate((tau, x[3:4])))
     np.testing.assert_allclose(L.sum(axis=1), 1.0, atol=1e-12)
     np.testing.assert_allclose(L[:-1] @ x**K, tau**K, atol=1e-12)
     np.testing.assert_allclose(L[-1], np.eye(K + 1)[3])  # exactly on a support point
@@ -76,7 +77,7 @@ def head_on_result(K=4, offset_m=100.0, speed=30.0, T=200.0):
     With an even K no LG root lies at tau = 0, so the node distances are all large while
     the true closest approach is exactly ``offset_m`` at t = T/2.
     """
-    support = np.concatenate(([-1.0], col.gauss_nodes(K)[0], [1.0]))
+    support = np.concatenate(([-1.0], lg.gauss_nodes(K)[0], [1.0]))
     half = speed * T / 2.0
     trajs = []
     for uid, sign, y in (("a", 1.0, 0.0), ("b", -1.0, offset_m)):
@@ -88,20 +89,20 @@ def head_on_result(K=4, offset_m=100.0, speed=30.0, T=200.0):
         X[:, 5] = 0.0 if sign > 0 else math.pi
         fs = dynamics.invert([speed, 0.0, 0.0], [0.0, 0.0, 0.0], Vehicle())  # exact trim
         U = np.tile([fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0]], (K, 1))
-        trajs.append(col.CollocationTrajectory(uid, T, support[:-1], X, U))
+        trajs.append(results.CollocationTrajectory(uid, T, support[:-1], X, U))
     problem = Problem((UavSpec("a", BoundaryState((-half, 0.0, 1000.0), speed),
                                BoundaryState((half, 0.0, 1000.0), speed)),
                        UavSpec("b", BoundaryState((half, offset_m, 1000.0), speed, 0.0, math.pi),
                                BoundaryState((-half, offset_m, 1000.0), speed, 0.0, math.pi))),
                       separation_m=300.0)
-    result = col.CollocationResult(col.BaselineStatus.CONVERGED, "Solve_Succeeded", "", ("a", "b"), T,
+    result = results.CollocationResult(results.BaselineStatus.CONVERGED, "Solve_Succeeded", "", ("a", "b"), T,
                                    K, tuple(trajs), 0, 0.0, 0.0, "straight_line", T)
     return problem, result
 
 
 def test_verification_finds_the_crossing_between_nodes():
     problem, result = head_on_result()
-    rep = col.verify_collocation(result, problem, samples=4001, integrate=False)
+    rep = verification.verify_collocation(result, problem, samples=4001, integrate=False)
     nodes = result.trajectories[0].node_times_s
     expected_node_min = np.min(np.hypot(2 * 30.0 * np.abs(nodes - 100.0), 100.0))
     assert rep.node_min_separation_m == pytest.approx(expected_node_min, rel=1e-9)
@@ -120,7 +121,7 @@ def test_verification_finds_the_crossing_between_nodes():
 
 def test_verification_of_steady_flight_is_clean():
     problem, result = head_on_result()
-    rep = col.verify_collocation(result, problem, samples=2000, integration_steps=400)
+    rep = verification.verify_collocation(result, problem, samples=2000, integration_steps=400)
     # Straight, level, constant speed with trim controls: Eq. (1) holds everywhere.
     assert rep.max_position_defect_mps < 1e-9
     assert max(rep.max_state_defect.values()) < 1e-9
@@ -132,7 +133,7 @@ def test_verification_of_steady_flight_is_clean():
 def test_verification_refuses_a_coarse_grid():
     problem, result = head_on_result()
     with pytest.raises(InvalidInputError) as err:
-        col.verify_collocation(result, problem, samples=500)
+        verification.verify_collocation(result, problem, samples=500)
     assert err.value.field == "samples"
 
 
@@ -174,7 +175,7 @@ def straight_solution():
 
 def test_straight_and_level_reaches_the_closed_form_minimum_time(straight_solution):
     r = straight_solution
-    assert r.status is col.BaselineStatus.CONVERGED
+    assert r.status is results.BaselineStatus.CONVERGED
     # The discretised optimum may sit a little either side of T* (it only sees the
     # roots); 20 roots put it within 0.1 %.
     assert r.T_s == pytest.approx(straight_minimum_time(), rel=1e-3)
@@ -191,12 +192,12 @@ def test_dynamics_hold_at_the_roots_and_the_ends_match(straight_solution):
     u = straight_problem().uavs[0]
     K = r.nodes
     f = dynamics.point_mass_rhs(tr.states[1:-1].T, *tr.controls.T, u.vehicle).T
-    dxdt = col.differentiation_matrix(K) @ tr.states[:-1] * (2.0 / r.T_s)
+    dxdt = lg.differentiation_matrix(K) @ tr.states[:-1] * (2.0 / r.T_s)
     np.testing.assert_allclose(dxdt, f, atol=1e-6)
     # The state polynomial's end (an extrapolation past the last root) is the goal.
     np.testing.assert_allclose(tr.state([r.T_s])[0][:3], u.goal.position, atol=1e-5)
     np.testing.assert_allclose(tr.state([0.0])[0], tr.states[0], atol=1e-9)
-    accel = np.max(col._rhs_and_accel(tr.states[1:-1], tr.controls, u.vehicle)[1])
+    accel = np.max(verification._rhs_and_accel(tr.states[1:-1], tr.controls, u.vehicle)[1])
     assert accel <= u.vehicle.a_max_mps2 + 1e-6
 
 
@@ -236,9 +237,9 @@ def test_bcbs_seed_inverts_the_curve_and_converges_to_the_same_optimum(straight_
     axes = fit_free_points(u.start, u.goal, (6, 6, 6), T, tau,
                            u.start.position + np.outer(tau, u.goal.position - u.start.position))
     P = np.column_stack(axes)
-    guess = col.bcbs_guess(problem, [P], T, nodes=20)
+    guess = seeds.bcbs_guess(problem, [P], T, nodes=20)
     X, U = guess.states[0], guess.controls[0]
-    tau01 = 0.5 * (np.concatenate(([-1.0], col.gauss_nodes(20)[0], [1.0])) + 1.0)
+    tau01 = 0.5 * (np.concatenate(([-1.0], lg.gauss_nodes(20)[0], [1.0])) + 1.0)
     np.testing.assert_allclose(X[:, :3], bernstein.evaluate(P, tau01), atol=1e-9)
     f = dynamics.point_mass_rhs(X[1:-1].T, *U.T, u.vehicle).T
     np.testing.assert_allclose(f[:, :3], bernstein.evaluate(P, tau01[1:-1], 1) / T, atol=1e-8)
@@ -260,20 +261,20 @@ def test_a_bcbs_seed_warm_starts_ipopt_and_a_straight_line_does_not():
     warm = col.solve_collocation(problem, nodes=20, seed=plan, verify=False)
     defaults = col.solve_collocation(problem, nodes=20, seed=plan, verify=False, warm_start=False)
     assert warm.status.solved and defaults.status.solved
-    assert warm.stats["warm_start"] and not defaults.stats["warm_start"]
+    assert warm.stats.warm_start and not defaults.stats.warm_start
     assert warm.T_s == pytest.approx(defaults.T_s, rel=1e-6)
     assert warm.iterations < 0.75 * defaults.iterations  # measured 18 against 35
     # The straight line is no near-optimal point: IPOPT's defaults, unless asked.
     line = col.solve_collocation(problem, nodes=20, seed="straight_line", verify=False)
     line_defaults = col.solve_collocation(problem, nodes=20, seed="straight_line", verify=False,
                                           warm_start=False)
-    assert not line.stats["warm_start"]
+    assert not line.stats.warm_start
     assert line.iterations == line_defaults.iterations
     # Control points and a collocation result are plan seeds too.
     P = [np.asarray(c) for c in plan.control_points]
     assert col.solve_collocation(problem, nodes=20, seed=(P, plan.T_s), verify=False,
-                                 max_iter=1).stats["warm_start"]
-    assert col.solve_collocation(problem, nodes=20, seed=warm, verify=False, max_iter=1).stats["warm_start"]
+                                 max_iter=1).stats.warm_start
+    assert col.solve_collocation(problem, nodes=20, seed=warm, verify=False, max_iter=1).stats.warm_start
 
 
 def test_refinement_separates_between_roots_at_a_small_cost_in_T(head_on_solution):
@@ -286,9 +287,9 @@ def test_refinement_separates_between_roots_at_a_small_cost_in_T(head_on_solutio
     # the rounds after it restart from a solution and are warm-started regardless.
     r = col.solve_collocation_refined(problem, nodes=20, warm_start=False)
     assert r.status.solved and r.report.separated
-    assert r.report.dense_min_separation_m >= problem.separation_m - col.SEPARATION_TOL_M
-    assert r.separation_points > 0 and r.stats["rounds"] >= 2
-    assert r.stats["warm_start"]  # the last round restarted from the previous solution
+    assert r.report.dense_min_separation_m >= problem.separation_m - results.SEPARATION_TOL_M
+    assert r.separation_points > 0 and r.stats.rounds >= 2
+    assert r.stats.warm_start  # the last round restarted from the previous solution
     # More separation rows cannot make the optimum faster.
     assert r.T_s >= coarse.T_s - 1e-6
     assert r.T_s < 1.05 * coarse.T_s

@@ -8,11 +8,12 @@ from .boundary import BoundaryState
 from .errors import BcbsError, InvalidInputError, PlanFormatError, ScenarioError
 from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, Problem, UavSpec
 from .result import ConstraintCheck, PlanResult, SeparationCertificate, SolveStatus, VerificationReport
+from .stats import SolveStats
 from .vehicle import Vehicle
 
 __all__ = [
     "BoundaryState", "BcbsError", "InvalidInputError", "PlanFormatError", "ScenarioError",
     "DEFAULT_DEGREE", "DEFAULT_NODES", "DEFAULT_SEPARATION_M", "Problem", "UavSpec",
     "ConstraintCheck", "PlanResult", "SeparationCertificate", "SolveStatus",
-    "VerificationReport", "Vehicle",
+    "VerificationReport", "SolveStats", "Vehicle",
 ]

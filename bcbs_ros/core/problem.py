@@ -13,6 +13,7 @@ import numpy as np
 from .bernstein import MAX_DEGREE
 from .boundary import BoundaryState
 from .errors import InvalidInputError
+from .limits import boundary_limit_violation
 from .vehicle import Vehicle
 
 #: A UAV id becomes its ROS namespace (``/<id>/odom``): one ROS name token, a letter, then
@@ -73,15 +74,17 @@ class UavSpec:
         vh = self.vehicle
         for end in ("start", "goal"):
             b = getattr(self, end)
-            if not vh.v_min_mps <= b.speed_mps <= vh.v_max_mps:
+            bad = boundary_limit_violation(b.speed_mps, b.flight_path_angle_rad, vh)
+            if bad is None:
+                continue
+            if bad.quantity == "speed":
                 raise InvalidInputError(f"uav[{self.id}].{end}.speed_mps", b.speed_mps,
                                         f"outside the vehicle's [v_min, v_max] = "
                                         f"[{vh.v_min_mps:g}, {vh.v_max_mps:g}] m/s")
-            if not vh.gamma_min_rad <= b.flight_path_angle_rad <= vh.gamma_max_rad:
-                raise InvalidInputError(
-                    f"uav[{self.id}].{end}.flight_path_angle_rad", b.flight_path_angle_rad,
-                    f"outside the vehicle's [gamma_min, gamma_max] = "
-                    f"[{vh.gamma_min_rad:.4f}, {vh.gamma_max_rad:.4f}] rad")
+            raise InvalidInputError(
+                f"uav[{self.id}].{end}.flight_path_angle_rad", b.flight_path_angle_rad,
+                f"outside the vehicle's [gamma_min, gamma_max] = "
+                f"[{vh.gamma_min_rad:.4f}, {vh.gamma_max_rad:.4f}] rad")
 
     @property
     def max_degree(self) -> int:

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .stats import SolveStats
+
 
 class SolveStatus(enum.Enum):
     """Outcome of a solve."""
@@ -131,6 +133,8 @@ class PlanResult:
     solve_time_s : wall time of the whole solve including verification, s.
     report : VerificationReport of the returned plan (``None`` if nothing was solved).
     rounds : number of working-set / refinement rounds.
+    stats : :class:`~bcbs_ros.core.stats.SolveStats`, what the solve counted on its way
+        (optimizer, rows, warm-start chain, fallbacks, anytime degree).
     """
 
     status: SolveStatus
@@ -142,7 +146,7 @@ class PlanResult:
     solve_time_s: float
     report: VerificationReport | None = None
     rounds: int = 0
-    stats: dict = field(default_factory=dict, compare=False)
+    stats: SolveStats = field(default_factory=SolveStats, compare=False)
 
     def __post_init__(self):
         frozen = []

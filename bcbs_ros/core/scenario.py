@@ -61,6 +61,7 @@ import yaml
 from .bernstein import MAX_DEGREE
 from .boundary import MAX_COORDINATE_M, BoundaryState
 from .errors import InvalidInputError, ScenarioError
+from .limits import boundary_limit_violation
 from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, UAV_ID_PATTERN, UAV_ID_RULE, Problem, UavSpec
 from .vehicle import Vehicle
 
@@ -250,14 +251,15 @@ def _boundary(value, path: str, vehicle: Vehicle) -> BoundaryState:
             raise ScenarioError(f"{path}.position_m[{k}]", pos[k],
                                 f"|coordinate| must be <= {MAX_COORDINATE_M:g} m (the plan message's bound)")
     speed = _number(data["speed_mps"], f"{path}.speed_mps", positive=True)
+    gamma_deg = _number(data["flight_path_angle_deg"], f"{path}.flight_path_angle_deg")
     # A boundary speed or climb angle outside the envelope has no feasible plan; saying
     # so here names the key, where the solver could only report "infeasible".
-    if not vehicle.v_min_mps <= speed <= vehicle.v_max_mps:
+    bad = boundary_limit_violation(speed, math.radians(gamma_deg), vehicle)
+    if bad is not None and bad.quantity == "speed":
         raise ScenarioError(f"{path}.speed_mps", data["speed_mps"],
                             f"outside the vehicle's speed limits [{vehicle.v_min_mps:g}, "
                             f"{vehicle.v_max_mps:g}] m/s: no feasible plan exists")
-    gamma_deg = _number(data["flight_path_angle_deg"], f"{path}.flight_path_angle_deg")
-    if not vehicle.gamma_min_rad <= math.radians(gamma_deg) <= vehicle.gamma_max_rad:
+    if bad is not None:
         lo, hi = (_round_degrees(math.degrees(vehicle.gamma_min_rad)),
                   _round_degrees(math.degrees(vehicle.gamma_max_rad)))
         raise ScenarioError(f"{path}.flight_path_angle_deg", data["flight_path_angle_deg"],

@@ -213,12 +213,12 @@ def test_quality_mode_case1_degree16_within_half_percent_of_the_collocation_opti
     assert r.status is SolveStatus.CONVERGED and r.safe, r.message
     # The interior optimizer gave the plan itself, not the SLSQP fallback (which also
     # gets within 0.5 %, at 191.866 s): T to within 10 ms of its measured 191.824 s.
-    assert r.stats["optimizer"] == "interior" and "interior_fallback" not in r.stats
+    assert r.stats.optimizer == "interior" and not r.stats.interior_fallback
     assert "optimality not confirmed" not in r.message
     assert r.T_s <= 191.835 <= 1.005 * CASE1_GPM_T
     # Only the chain's first degree (6) is solved before: the degree-10 stage saves nothing.
-    assert len(r.stats["warm_start_iterations"]) == 1
-    assert r.stats["interior_iterations"][0] <= 40
+    assert len(r.stats.warm_start_iterations) == 1
+    assert r.stats.interior_iterations[0] <= 40
     assert r.report.separation.certified and r.report.separation.min_lower_bound_m >= 300.0
     assert verify(case1_problem.with_changes(degree=16), r.T_s, r.control_points).ok
 
@@ -230,21 +230,22 @@ def test_interior_optimizer_solves_one_uav_and_mixed_axis_degrees():
     slsqp = solve(problem)
     r = solve(problem, options=QUALITY)
     assert r.success and r.safe, r.message
-    assert r.stats["optimizer"] == "interior" and "interior_fallback" not in r.stats
+    assert r.stats.optimizer == "interior" and not r.stats.interior_fallback
     assert r.control_points[0].shape == (10, 3)
     # Same NLP, wider path margin: T within 0.1 % of the SLSQP optimum.
     assert r.T_s == pytest.approx(slsqp.T_s, rel=1e-3)
 
 
 def test_interior_optimizer_budget_returns_the_chains_verified_plan(case1_problem, monkeypatch):
-    from bcbs_ros.core import solver as solver_module
+    from bcbs_ros.core import interior_stage
+    from bcbs_ros.core.stage import BudgetExceeded
 
     def budget_spent(*args, **kwargs):
-        raise solver_module._BudgetExceeded
+        raise BudgetExceeded
 
-    monkeypatch.setattr(solver_module, "_solve_fixed_degree_interior", budget_spent)
+    monkeypatch.setattr(interior_stage, "solve_fixed_degree_interior", budget_spent)
     r = solve(case1_problem.with_changes(degree=16), budget_s=600.0, options=QUALITY)
-    assert r.success and r.stats["anytime_degree"] == 6 and r.degrees == (16, 16, 16)
+    assert r.success and r.stats.anytime_degree == 6 and r.degrees == (16, 16, 16)
 
 
 @pytest.mark.parametrize("bad", [dict(optimizer="ipopt"), dict(interior_row_margin=0.0),
@@ -258,19 +259,20 @@ def test_bad_interior_options_name_the_field(bad):
 
 
 def test_interior_falls_back_to_slsqp_from_the_same_start_without_a_verified_plan(case1_problem, monkeypatch):
-    from bcbs_ros.core import solver as solver_module
+    from bcbs_ros.core import interior_stage
     from bcbs_ros.core.interior import InteriorResult
+    from bcbs_ros.core.stage import StageResult
 
     starts = []
 
     def no_plan(problem, x0_cps, T0, opts, clock, stats):
         starts.append(T0)
         last = InteriorResult(False, 1, "iteration limit (100)", 100, 3e-5, 1.0)
-        return None, None, last, 100, None, 1
+        return StageResult(None, None, last, 100, None, 1)
 
-    monkeypatch.setattr(solver_module, "_solve_fixed_degree_interior", no_plan)
+    monkeypatch.setattr(interior_stage, "solve_fixed_degree_interior", no_plan)
     r = solve(case1_problem.with_changes(degree=10), options=QUALITY)
-    assert r.success and r.safe and r.stats["interior_fallback"] is True
+    assert r.success and r.safe and r.stats.interior_fallback is True
     assert starts == [pytest.approx(solve(case1_problem).T_s)]  # from the verified degree-6 plan
     assert r.T_s == pytest.approx(solve(case1_problem.with_changes(degree=10)).T_s, abs=1e-6)
 
@@ -279,7 +281,7 @@ def test_interior_optimizer_without_a_verified_start_uses_slsqp(case1_problem, c
     # Degree 6 has no lower stage: from the raw guess the interior method was slower and
     # failed on case 5, so SLSQP solves it.
     r = solve(case1_problem, options=QUALITY)
-    assert r.success and "interior_iterations" not in r.stats and r.stats["optimizer"] == "slsqp"
+    assert r.success and r.stats.interior_iterations == () and r.stats.optimizer == "slsqp"
     assert r.T_s == pytest.approx(case1_result.T_s, abs=1e-9)
 
 
@@ -335,34 +337,35 @@ def test_singular_newton_matrix_is_status_3_and_slsqp_takes_over(case1_problem, 
 
     monkeypatch.setattr(interior.scipy.linalg, "cho_factor", never)
     r = solve(case1_problem.with_changes(degree=10), options=QUALITY)
-    assert r.success and r.stats["interior_fallback"] is True and r.stats["optimizer"] == "slsqp"
-    assert r.stats["interior_iterations"] == [0]  # one round: status 3 is not retried
+    assert r.success and r.stats.interior_fallback is True and r.stats.optimizer == "slsqp"
+    assert r.stats.interior_iterations == (0,)  # one round: status 3 is not retried
 
 
 def test_budget_checked_at_every_interior_step_returns_the_chains_plan(case1_problem, monkeypatch):
-    from bcbs_ros.core import solver as solver_module
+    from bcbs_ros.core import interior_stage
+    from bcbs_ros.core.stage import BudgetExceeded
 
-    real = solver_module.interior_point
+    real = interior_stage.interior_point
     calls = []
 
     def run_out_at_step_3(*args, **kwargs):
         def check():
             calls.append(1)
             if len(calls) == 3:
-                raise solver_module._BudgetExceeded
+                raise BudgetExceeded
         kwargs["check"] = check
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(solver_module, "interior_point", run_out_at_step_3)
+    monkeypatch.setattr(interior_stage, "interior_point", run_out_at_step_3)
     r = solve(case1_problem.with_changes(degree=16), budget_s=600.0, options=QUALITY)
     assert len(calls) == 3
-    assert r.success and r.stats["anytime_degree"] == 6 and r.degrees == (16, 16, 16)
-    assert r.stats["optimizer"] == "slsqp"  # the chain's degree-6 plan is SLSQP's
+    assert r.success and r.stats.anytime_degree == 6 and r.degrees == (16, 16, 16)
+    assert r.stats.optimizer == "slsqp"  # the chain's degree-6 plan is SLSQP's
 
 
 def test_verified_plan_of_an_interior_run_at_its_iteration_limit_is_kept_and_says_so(case1_problem):
     r = solve(case1_problem.with_changes(degree=16), options=SolverOptions(optimizer="interior",
                                                                            interior_max_iterations=8))
-    assert r.success and r.safe and r.stats["optimizer"] == "interior"
+    assert r.success and r.safe and r.stats.optimizer == "interior"
     assert "optimality not confirmed" in r.message and "iteration limit (8)" in r.message
     assert solve(case1_problem).T_s > r.T_s > 191.824  # better than its start, short of the optimum

@@ -68,16 +68,17 @@ def test_tiny_budget_is_reported_and_never_a_success(case1_problem):
 def _budget_runs_out_at_the_top_degree(monkeypatch, top: int):
     """Make the budget run out as the top degree's phase starts, after the chain's lower
     degrees finished: deterministic, unlike a wall-time budget on a shared machine."""
-    from bcbs_ros.core import solver as solver_module
+    from bcbs_ros.core import slsqp_stage
+    from bcbs_ros.core.stage import BudgetExceeded
 
-    real = solver_module._solve_fixed_degree
+    real = slsqp_stage.solve_fixed_degree
 
     def phase(problem, *args, **kwargs):
         if max(problem.uavs[0].degree) == top:
-            raise solver_module._BudgetExceeded
+            raise BudgetExceeded
         return real(problem, *args, **kwargs)
 
-    monkeypatch.setattr(solver_module, "_solve_fixed_degree", phase)
+    monkeypatch.setattr(slsqp_stage, "solve_fixed_degree", phase)
 
 
 def test_spent_budget_returns_the_chains_verified_lower_degree_plan(case1_problem, monkeypatch):
@@ -87,7 +88,7 @@ def test_spent_budget_returns_the_chains_verified_lower_degree_plan(case1_proble
     problem = case1_problem.with_changes(degree=12)
     _budget_runs_out_at_the_top_degree(monkeypatch, 12)
     r = solve(problem, budget_s=600.0)
-    assert r.success and r.safe and r.stats["anytime_degree"] == 10
+    assert r.success and r.safe and r.stats.anytime_degree == 10
     assert "degree-10" in r.message and "solve_budget_s = 600 s ran out" in r.message
     # Elevated to the requested degree: same layout as a degree-12 plan, same curve.
     assert r.degrees == (12, 12, 12)
@@ -103,7 +104,7 @@ def test_spent_budget_without_anytime_returns_no_plan(case1_problem, monkeypatch
     _budget_runs_out_at_the_top_degree(monkeypatch, 12)
     r = solve(case1_problem.with_changes(degree=12), budget_s=600.0,
               options=SolverOptions(anytime=False))
-    assert r.status is SolveStatus.BUDGET_EXCEEDED and not r.success and "anytime_degree" not in r.stats
+    assert r.status is SolveStatus.BUDGET_EXCEEDED and not r.success and r.stats.anytime_degree is None
 
 
 def test_spent_budget_before_any_verified_plan_returns_no_plan(case1_problem, monkeypatch):
@@ -220,7 +221,8 @@ def test_vehicle_validation_names_field_and_value():
 
 
 def test_backtrack_keeps_part_of_a_step_that_crossed_far(case1_problem, case1_result):
-    from bcbs_ros.core import solver as S
+    from bcbs_ros.core import slsqp_stage as S
+    from bcbs_ros.core.options import BACKTRACK_STEPS
     nlp = CooperativeNlp(case1_problem, bernstein.lgl_nodes(100), np.linspace(0.0, 1.0, 200), T_ref=200.0)
     keep = ~nlp.constant_rows
     x_prev = nlp.pack(case1_result.T_s, case1_result.control_points)
@@ -229,13 +231,13 @@ def test_backtrack_keeps_part_of_a_step_that_crossed_far(case1_problem, case1_re
     x_end = x_prev.copy()
     x_end[0] *= 0.9
     assert nlp.all_rows(x_end)[keep].min() < -S.REVERT_VIOLATION
-    x = S._backtrack(nlp, x_prev, x_end, SolverOptions())
+    x = S.backtrack(nlp, x_prev, x_end, SolverOptions())
     t = (x[0] - x_prev[0]) / (x_end[0] - x_prev[0])
-    assert any(t == pytest.approx(step) for step in S.BACKTRACK_STEPS)
+    assert any(t == pytest.approx(step) for step in BACKTRACK_STEPS)
     np.testing.assert_allclose(x, x_prev + t * (x_end - x_prev), rtol=0, atol=1e-12)
     assert nlp.all_rows(x)[keep].min() >= -S.REVERT_VIOLATION
     # With no fraction allowed it falls back to the start of the round.
-    np.testing.assert_array_equal(S._backtrack(nlp, x_prev, x_end, SolverOptions(backtrack_steps=())), x_prev)
+    np.testing.assert_array_equal(S.backtrack(nlp, x_prev, x_end, SolverOptions(backtrack_steps=())), x_prev)
 
 
 def test_a_stalled_run_is_stopped_said_and_still_verified():
@@ -267,12 +269,12 @@ def test_warm_start_from_the_rest_of_the_plan_in_force_converges_faster_to_the_s
     cold = solve(replan)
     hot = solve(replan, warm_start=warm)
     assert cold.success and hot.success, (cold.message, hot.message)
-    assert hot.stats["warm_start"] == [True, True, True]
+    assert hot.stats.warm_start == (True, True, True)
     assert hot.T_s == pytest.approx(cold.T_s, rel=1e-3)
     assert hot.iterations < cold.iterations, (hot.iterations, cold.iterations)
     # Partly warm (one UAV from the usual start) is still a verified plan.
     part = solve(replan, warm_start=(warm[0], [warm[1][0], None, warm[1][2]]))
-    assert part.success and part.stats["warm_start"] == [True, False, True]
+    assert part.success and part.stats.warm_start == (True, False, True)
 
 
 @pytest.mark.parametrize("warm, words", [
