@@ -102,7 +102,7 @@ class CollocationTrajectory:
 
         GPM leaves the controls at tau = +-1 undefined: outside the first and last root
         they are held at the end values instead of extrapolating the polynomial (which
-        for 50 roots swings by several newtons in the last half second).
+        swings far outside the roots).
         """
         tau = np.clip(self._tau(t_s), self.tau_support[1], self.tau_support[-1])
         return legendre.legval(tau, self._control_coef).T

@@ -110,8 +110,8 @@ def basis_derivative(n: int, tau, order: int = 1) -> np.ndarray:
 def _lgl_nodes_cached(m: int) -> np.ndarray:
     # Interior LGL nodes are the roots of P'_{m-1}, i.e. the Gauss-Jacobi(1, 1) nodes:
     # a symmetric tridiagonal eigenproblem, accurate and O(m^2), unlike polynomial roots.
-    # Imported here, not at module level: scipy.special costs 0.2-0.9 s of import time,
-    # and the follower and simulator (which never need nodes) must start fast.
+    # Imported here, not at module level: scipy.special is slow to import, and the
+    # follower and simulator (which never need nodes) must start fast.
     from scipy.special import roots_jacobi
 
     interior = roots_jacobi(m - 2, 1.0, 1.0)[0] if m > 2 else np.zeros(0)

@@ -287,6 +287,9 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True, aero: bool
     Returns
     -------
     G : ndarray (k, 11); and if ``with_gradient``, Gu, Gw : ndarray (k, 11, 3), dG/du, dG/dw.
+
+    One function, a kernel: every row and gradient reuses the same intermediates (speed,
+    the trim inversion, lift and its derivatives); split, they would be recomputed or passed.
     """
     k = u.shape[0]
     ux, uy, uz = u[:, 0], u[:, 1], u[:, 2]
@@ -452,8 +455,8 @@ def path_rows_hessian(u, w, va: VehicleArrays, multipliers, *, aero_floor: float
         z_aero[:, FIRST_AERO_ROW:] = za[nodes]
         y = np.concatenate((u[nodes], w[nodes]), axis=1)
         base = np.concatenate(weighted(z_aero, Gu[nodes], Gw[nodes]), axis=1)
-        # The six perturbed copies of the nodes in one call (one call per direction cost
-        # six times the call overhead, 1 ms per Hessian at 25 nodes).
+        # The six perturbed copies of the nodes in one call: one call per direction would
+        # pay the call overhead six times.
         steps = HESSIAN_FD_STEP * np.maximum(1.0, np.abs(y).max(axis=0))  # (6,)
         yp = np.repeat(y[None], 6, axis=0)  # (6, nodes, 6)
         yp[np.arange(6), :, np.arange(6)] += steps[:, None]

@@ -4,7 +4,7 @@ The separation rows sit on a uniform grid of ``separation_nodes`` points in tau.
 that cross at relative speed v pass their closest point between two of them, and the
 distance there dips below its value at the nodes by about
 :math:`c h^2 / (16 d_{min})`, with :math:`c = (d^2)''` in tau units and h the grid
-spacing: about 1 m for case 1 at 200 nodes. The refinement loop finds such dips after a
+spacing. The refinement loop finds such dips after a
 solve; packing rows around the start curves' closest approaches finds them before it.
 """
 from __future__ import annotations
@@ -24,12 +24,11 @@ def closest_approach_tau(control_points, separation_m: float, *, grid_spacing: f
     A minimum counts when the dip between two grid points ``grid_spacing`` apart that
     straddle it, :math:`c h^2 / (16 d_{min})` (c the second difference of the squared
     distance on the samples), exceeds ``dip_tol_m``: a crossing, not two UAVs flying side
-    by side (whose distance hardly changes; packing them put 58 000 rows on two parallel
-    lines 450 m apart). Around each, rows ``spacing`` apart within ``half_width``, on the
+    by side (whose distance hardly changes, so packing would put rows all along their
+    flight). Around each, rows ``spacing`` apart within ``half_width``, on the
     multiples of ``spacing`` (windows that overlap give each point once). That keeps the
     dip below a centimetre without a refinement round as long as the optimum crosses
-    near the start's crossing (case 1: the start crosses at tau = 0.5000, the optimum at
-    0.5001).
+    near the start's crossing.
 
     Parameters
     ----------

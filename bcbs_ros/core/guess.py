@@ -5,7 +5,7 @@ by :math:`A\sin(\pi\tau)` with :math:`A = E_d / (2\sin(\pi/N))`: the radius of a
 N-gon of side E_d, so UAVs that would meet in the middle start already apart (a
 symmetric head-on start is a saddle the optimiser is slow to leave). T0 is the longest
 straight distance over 15/16 of the slowest v_max (about v_max: minimum-time plans fly
-near it). The measured effect is in the README (bench/bench_solver.py).
+near it). ``bench/bench_solver.py`` measures the effect of the start.
 
 ``"paper"``: Eq. (21)-(24): :math:`T_{APP} = S / ((v_{min}+v_{max})/2)` and the cubic
 Bezier of the boundary conditions, fitted by least squares (ERRATA item 5: Eq. (24)

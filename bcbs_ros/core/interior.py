@@ -3,10 +3,10 @@ r"""A primal-dual interior-point method for one fixed-degree BCBS NLP (``optimiz
 Why a second optimizer. At degree 16 and above the minimum-time plan flies at v_max for
 most of the flight, so hundreds of nearly dependent speed rows are active at once. An
 active-set method (SLSQP) then changes its working set a few rows per iteration and T
-creeps down by a fraction of a millisecond per iteration for hundreds of iterations
-(docs/reproduction.md, "Quality mode"). A barrier method does not choose rows: every row
+creeps down by a tiny amount per iteration for hundreds of iterations
+(``bench/quality_mode.py``). A barrier method does not choose rows: every row
 enters the Newton system with the weight :math:`z_i / s_i`, and the iteration count hardly
-depends on how many are active (case 1 at n = 16: 17 Newton steps).
+depends on how many are active.
 
 The problem is :math:`\min x_0` (T / T_ref) subject to :math:`g_i(x) \ge m_i` for every
 row of :class:`~bcbs_ros.core.nlp.CooperativeNlp` that is not fixed by the boundary
@@ -37,14 +37,14 @@ the boundary); steps are halved until the merit
 :math:`x_0 - \mu\sum w_i\log s_i + \nu\|r_V\|_1` falls
 (Armijo). The barrier parameter falls as :math:`\mu \leftarrow \max(\mu_{stop},
 \min(0.2\mu, \mu^{1.5}))` once the barrier problem's KKT error is below 10 mu (the
-monotone Fiacco-McCormick rule; a Mehrotra predictor-corrector was tried and lost the
-dual feasibility, docs/reproduction.md).
+monotone Fiacco-McCormick rule, which keeps the dual feasibility a predictor-corrector
+step can lose).
 
 Weights w_i. Rows packed closer than the uniform separation grid (around the closest
 approaches, :func:`bcbs_ros.core.grids.closest_approach_tau`) get w_i = their spacing
 over the uniform one, so that the barrier approximates an integral over tau and does not
-push T up where many rows crowd: with weight 1, the 120 rows packed near the crossing
-pushed T up by as much as 7 s for the first 14 steps.
+push T up where many rows crowd (with weight 1 the rows packed near a crossing hold T
+up for the first steps).
 
 The solve stops once mu reaches ``mu_stop`` with the KKT error below 10 mu_stop: an
 interior point, with room on every node row, that the dense check then judges like any
@@ -131,6 +131,9 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
                    stall_window: int = 0, stall_time_s: float = 0.0):
     """Minimise T over ``nlp`` from ``x0`` (see the module text).
 
+    One function, a kernel: every step shares the Newton loop's state (x, s, z, mu, the
+    merit weight, the regularisation, the stall history).
+
     Parameters
     ----------
     nlp : the NLP; its rows fixed by the boundary (``constant_rows``) are left out.
@@ -145,18 +148,14 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
     stall_window, stall_time_s : once mu is at ``mu_stop``, stop (success) when T has
         fallen by less than ``stall_time_s`` over the last ``stall_window`` steps (0: off).
         Where the Lagrangian curves down in directions no row holds (UAVs far apart), the
-        last barrier problem can creep: a perturbed case-1 start went on for 80 steps
-        gaining 0.04 s of T, the regularisation alternating around 1e-4.
+        last barrier problem can creep for many steps of negligible gain.
     trace : callable or None, called after every step with a dict: ``iteration``, ``T_s``,
         ``mu``, ``kkt_error``, ``max_step`` (fraction to the boundary), ``step`` (accepted),
         ``regularisation`` (the multiple of I added), ``slack_rows``.
     slack_push : rows with ``g_i - m_i <= slack_push`` start on a slack of that size
         (at least ``VIOLATED_SLACK``) instead of at their value: the start (the lower
         degree's optimum, or the previous grid's) sits on its node rows, and a start glued
-        to them lets the fraction-to-the-boundary rule take only short steps. Measured at
-        n = 16: the first solve of case 1 took 24 / 22 / 17 steps with 0 / 1e-5 / 1e-4;
-        refinement rounds (case 13 and six perturbed case-1 starts) 3-26 steps with 0,
-        2-17 with 1e-5 or 1e-4.
+        to them lets the fraction-to-the-boundary rule take only short steps.
 
     Returns
     -------
@@ -216,9 +215,8 @@ def interior_point(nlp: CooperativeNlp, x0, *, margins, mu0: float, mu_stop: flo
             break
         sigma = z / s
         # Rows far from their bound weigh z / s = mu w / s^2, some 1e-9 of the active
-        # ones. Leaving them out of J^T Sigma J skips most of the product (3 749 of 4 239
-        # rows at the case-1 optimum, n = 16) and changes K by about 4e-7 relative: 17
-        # steps to T = 191.824 s instead of 16 to 191.822 s, each step cheaper.
+        # ones. Leaving them out of J^T Sigma J skips most of the product (most rows are
+        # far from their bound at an optimum) and changes K negligibly, each step cheaper.
         K = W + _normal_matrix(nlp, sel, J, np.where(sigma > NEGLIGIBLE_WEIGHT * sigma.max(), sigma, 0.0))
         delta = 0.0
         while True:

@@ -67,6 +67,9 @@ class CooperativeNlp:
     """
 
     def __init__(self, problem: Problem, path_tau, sep_tau, T_ref: float):
+        """Lay out the variables and build every constant block (basis matrices per degree,
+        fixed-point contributions, row ranges). One function, a kernel: the blocks are built
+        together from the same running column and row counters."""
         self.problem = problem
         self.N = len(problem.uavs)
         self.T_ref = float(T_ref)
@@ -296,8 +299,8 @@ class CooperativeNlp:
                                    + gw[:, :, None] * (B2x[q] / T**2)[:, None, :])
                 block = block.reshape(s.n_path, -1)
                 # Rows come sorted by UAV and each UAV's columns are one range, so the
-                # scatter is one slice per UAV (a fancy-index scatter cost 1-2 ms at
-                # every row of 3 UAVs x 100 nodes).
+                # scatter is one slice per UAV, far cheaper than a fancy-index scatter
+                # of every row.
                 for k, (r0, r1) in enumerate(s.path_uav_ranges):
                     if r1 > r0:
                         c0 = self.uav_cols[k][0]
@@ -330,6 +333,9 @@ class CooperativeNlp:
 
     def lagrangian_hessian(self, x, multipliers) -> np.ndarray:
         r"""Hessian of :math:`-\sum_i z_i g_i(x)` (the Lagrangian of ``min x[0]``), (n_vars, n_vars).
+
+        One function, a kernel: the path and separation blocks accumulate into one matrix
+        from the same per-UAV products (see the formula below).
 
         ``multipliers`` has one entry per row of :meth:`all_rows` (zero for rows left out).
         A path row at node q of UAV i depends on x through
