@@ -10,11 +10,12 @@ stage, one that failed the dense check refines the grids (:func:`~bcbs_ros.core.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import scipy.linalg
-from scipy.optimize import minimize
+from scipy.optimize import OptimizeResult, minimize
 
 from . import bernstein
 from .nlp import CooperativeNlp, Selection
@@ -53,8 +54,34 @@ def working_set(nlp: CooperativeNlp, rows: np.ndarray, opts: SolverOptions) -> n
     return np.flatnonzero(keep & ~nlp.constant_rows)
 
 
+class _Stalled(Exception):
+    """Raised from SLSQP's callback by the stall rule where SciPy does not honour
+    ``StopIteration`` there (before 1.17 it propagates out of ``minimize``), and caught
+    around ``minimize``. Carries the iterate to keep (z) and the callbacks so far."""
+
+    def __init__(self, z: np.ndarray, nit: int):
+        super().__init__("T stalled")
+        self.z = z
+        self.nit = nit
+
+
+@functools.cache
+def _slsqp_honours_stop_iteration() -> bool:
+    """Whether this SciPy's SLSQP ends on a callback's ``StopIteration`` (tried once on a
+    one-variable problem). Where it does, that stop is used: its result counts SLSQP's own
+    iterations, which a count of callbacks can miss by one."""
+    def stop(_):
+        raise StopIteration
+    try:
+        minimize(lambda z: float(z[0] ** 2), np.ones(1), method="SLSQP", callback=stop)
+    except StopIteration:
+        return False
+    return True
+
+
 def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: Clock):
-    """One SLSQP run on the working set; returns (x, OptimizeResult)."""
+    """One SLSQP run on the working set; returns (x, OptimizeResult). A run the stall rule
+    stopped has ``status`` 0, ``success`` True and ``stalled`` True."""
     n = nlp.n_vars
     if opts.precondition and sel.size:
         J0 = nlp.jacobian(x_start, sel)
@@ -90,11 +117,15 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
         return np.vstack((J, M[0:1]))
 
     history = []  # T of the iterates that (nearly) satisfy the working set, s
+    callbacks = 0  # SLSQP's major iterations so far, as its callbacks count them
     stalled = []
+    honoured = _slsqp_honours_stop_iteration()
 
     def callback(zk):
         # Stop once T has improved by less than stall_time_s over the last stall_window
         # such iterates: the tail of a slow creep along the limits.
+        nonlocal callbacks
+        callbacks += 1
         x = x_of(zk)
         if sel.size and np.min(nlp.rows(x, sel) - margins) < -opts.stall_feasibility:
             return
@@ -102,12 +133,15 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
         w = opts.stall_window
         if len(history) > w and history[-w - 1] - history[-1] < opts.stall_time_s:
             stalled.append(zk.copy())
-            raise StopIteration
+            raise StopIteration if honoured else _Stalled(zk.copy(), callbacks)
 
-    res = minimize(fun, np.zeros(n), jac=lambda z: grad, method="SLSQP",
-                   constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
-                   callback=callback if opts.stall_window else None,
-                   options={"ftol": opts.ftol, "maxiter": opts.max_iterations})
+    try:
+        res = minimize(fun, np.zeros(n), jac=lambda z: grad, method="SLSQP",
+                       constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                       callback=callback if opts.stall_window else None,
+                       options={"ftol": opts.ftol, "maxiter": opts.max_iterations})
+    except _Stalled as stop:
+        res = OptimizeResult(x=stop.z, nit=stop.nit)
     if stalled:
         res.x = stalled[0]
         res.status, res.success, res.message = 0, True, f"T stalled, improved by < {opts.stall_time_s:g} s " \

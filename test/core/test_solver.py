@@ -251,6 +251,23 @@ def test_a_stalled_run_is_stopped_said_and_still_verified():
     assert r.iterations < full.iterations
 
 
+def test_stall_stop_where_scipy_ignores_stop_iteration_keeps_the_stalled_iterate(monkeypatch):
+    # SciPy before 1.17 lets a callback's StopIteration out of SLSQP; the stall rule then
+    # stops it with its own exception. Forced here on any SciPy: the same stalled iterate,
+    # so the same plan, and SLSQP's iterations counted by its callbacks.
+    from bcbs_ros.core import slsqp_stage
+    p = make_case1(degree=10)
+    options = SolverOptions(stall_window=5, stall_time_s=0.05)
+    native = solve(p, options=options)
+    monkeypatch.setattr(slsqp_stage, "_slsqp_honours_stop_iteration", lambda: False)
+    own = solve(p, options=options)
+    assert native.success and own.success and "stalled" in own.message
+    assert own.T_s == pytest.approx(native.T_s, abs=1e-9)
+    assert own.rounds == native.rounds
+    assert abs(own.iterations - native.iterations) <= own.rounds
+    assert verify(p, own.T_s, own.control_points).ok
+
+
 def _replan_from(problem, result, fraction):
     """``problem`` restarted at ``fraction`` of ``result``'s flight, same goals, and the rest
     of each curve there (the warm start a planner has for an unchanged mission)."""
