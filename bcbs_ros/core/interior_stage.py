@@ -65,13 +65,13 @@ def solve_fixed_degree_interior(problem: Problem, x0_cps, T0, opts: SolverOption
         stats.interior_iterations.append(last.nit)
         if last.status == 4:  # a start that is not finite: nothing to verify
             return StageResult(nlp, x, last, iterations, None, rnd)
-        grids, report = refine_grids(problem, nlp, x, opts)
-        if grids is None or last.status in (2, 3) or rnd == rounds:
+        check = refine_grids(problem, nlp, x, opts)
+        if check.verified or last.status in (2, 3) or rnd == rounds:
             # Verified; or a run that found no step (another round from the same point
             # would repeat it); or the last round. Unverified: SLSQP takes over.
             stats.rounds = rnd
-            return StageResult(nlp, x, last, iterations, report, rnd)
-        new = CooperativeNlp(problem, grids[0], grids[1], T_ref=T0)
+            return StageResult(nlp, x, last, iterations, check.report, rnd)
+        new = CooperativeNlp(problem, check.path_tau, check.sep_tau, T_ref=T0)
         z = carry_multipliers(nlp, new, z)
         nlp = new
         mu, push = opts.interior_mu_stop, INTERIOR_REFINE_PUSH

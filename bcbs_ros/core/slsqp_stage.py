@@ -205,11 +205,12 @@ def solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock:
             if not finite or rows[~nlp.constant_rows].min() < -REVERT_VIOLATION:
                 x = backtrack(nlp, x_prev, x, opts)
             continue
-        grids, report = refine_grids(problem, nlp, x, opts)
-        if grids is None:
+        check = refine_grids(problem, nlp, x, opts)
+        report = check.report
+        if check.verified:
             stats.rounds = rnd + 1
             return StageResult(nlp, x, last, iterations, report, rnd + 1)
-        nlp = CooperativeNlp(problem, grids[0], grids[1], T_ref=T0)
+        nlp = CooperativeNlp(problem, check.path_tau, check.sep_tau, T_ref=T0)
         selected = working_set(nlp, nlp.all_rows(x), opts)
         stats.refinements += 1
     stats.rounds = opts.max_rounds

@@ -74,15 +74,34 @@ def optimizer_name(last) -> str:
     return "interior point" if isinstance(last, InteriorResult) else "SLSQP"
 
 
-def refine_grids(problem, nlp: CooperativeNlp, x: np.ndarray, opts):
-    """``(grids, report)``: the verification report of ``x`` and, when it fails, new
-    ``(path_tau, sep_tau)`` with the points where the dense check or the certificate found
-    a violation (``grids`` None when the plan verifies)."""
+@dataclass(frozen=True)
+class Refinement:
+    """The dense check of a stage's point and, when it failed, the grids to solve on next.
+
+    Attributes
+    ----------
+    report : VerificationReport of the point.
+    path_tau, sep_tau : ndarray, the old grids with the points where the dense check or
+        the certificate found a violation; None when the point verified.
+    """
+
+    report: VerificationReport
+    path_tau: np.ndarray | None = None
+    sep_tau: np.ndarray | None = None
+
+    @property
+    def verified(self) -> bool:
+        return self.path_tau is None
+
+
+def refine_grids(problem, nlp: CooperativeNlp, x: np.ndarray, opts) -> Refinement:
+    """Verify ``x`` (``opts.verify_samples`` per UAV) and, where it fails, add the
+    violated tau to the path grid and the closest approaches to the separation grid."""
     T = nlp.T_of(x)
     cps = nlp.control_points(x)
     report, (tau, margins, _, scales) = verify_with_margins(problem, T, cps, samples=opts.verify_samples)
     if report.ok:
-        return None, report
+        return Refinement(report)
     path_tau, sep_tau = nlp.path_tau, nlp.sep_tau
     violated = margins < -VERIFY_RTOL * scales[:, None, :] * 0.5  # (N, samples, constraints)
     new_path = tau[np.any(violated, axis=(0, 2))]
@@ -106,7 +125,7 @@ def refine_grids(problem, nlp: CooperativeNlp, x: np.ndarray, opts):
             new_sep.extend(tau[idx])
     path_tau = np.union1d(path_tau, new_path)
     sep_tau = np.union1d(sep_tau, np.asarray(new_sep, dtype=float))
-    return (path_tau, sep_tau), report
+    return Refinement(report, path_tau, sep_tau)
 
 
 def failure_message(report: VerificationReport | None, last) -> str:
