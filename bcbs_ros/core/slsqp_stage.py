@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -65,6 +66,15 @@ class _Stalled(Exception):
         self.nit = nit
 
 
+@dataclass(frozen=True)
+class SlsqpRun:
+    """One SLSQP run: the NLP point it reached (``nlp.pack`` layout) and SciPy's result
+    (of the preconditioned variables z; ``stalled`` True when the stall rule stopped it)."""
+
+    x: np.ndarray
+    result: OptimizeResult
+
+
 @functools.cache
 def _slsqp_honours_stop_iteration() -> bool:
     """Whether this SciPy's SLSQP ends on a callback's ``StopIteration`` (tried once on a
@@ -79,8 +89,8 @@ def _slsqp_honours_stop_iteration() -> bool:
     return True
 
 
-def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: Clock):
-    """One SLSQP run on the working set; returns (x, OptimizeResult). A run the stall rule
+def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: Clock) -> SlsqpRun:
+    """One SLSQP run on the working set ``sel`` from ``x_start``. A run the stall rule
     stopped has ``status`` 0, ``success`` True and ``stalled`` True."""
     n = nlp.n_vars
     if opts.precondition and sel.size:
@@ -147,7 +157,7 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
         res.status, res.success, res.message = 0, True, f"T stalled, improved by < {opts.stall_time_s:g} s " \
             f"over {opts.stall_window} iterations"
         res.stalled = True
-    return x_of(res.x), res
+    return SlsqpRun(x_of(res.x), res)
 
 
 def backtrack(nlp: CooperativeNlp, x_prev: np.ndarray, x_end: np.ndarray, opts: SolverOptions) -> np.ndarray:
@@ -184,7 +194,8 @@ def solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock:
         sel = Selection.from_flat(nlp, selected)
         stats.working_set_rows.append(int(sel.size))
         x_prev = x
-        x, last = slsqp_round(nlp, x, sel, opts, clock)
+        run = slsqp_round(nlp, x, sel, opts, clock)
+        x, last = run.x, run.result
         iterations += int(last.nit)
         rows = nlp.all_rows(x)
         finite = np.all(np.isfinite(rows))
