@@ -109,10 +109,9 @@ def _same_problem(problem, previous, t0_ns):
     """``problem`` with every UAV starting where ``previous`` puts it at ``t0_ns``."""
     from bcbs_ros.core.boundary import BoundaryState
     from bcbs_ros.core.problem import Problem, UavSpec
-    from bcbs_ros.ros.planner import Planner
     uavs = []
     for u in problem.uavs:
-        p, v = Planner._plan_state(previous, u.id, t0_ns, u.vehicle)
+        _, p, v, _ = previous.state_at(u.id, t0_ns, u.vehicle)
         uavs.append(UavSpec(id=u.id, start=BoundaryState.from_position_velocity(p, v), goal=u.goal,
                             vehicle=u.vehicle, degree=u.degree))
     return Problem(uavs=tuple(uavs), separation_m=problem.separation_m, nodes=problem.nodes)

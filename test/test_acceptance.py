@@ -1,7 +1,7 @@
 """FleetAcceptance: which plan each follower holds, from its diagnostics."""
 import pytest
 
-from bcbs_ros.ros.acceptance import MAX_PLANS, FleetAcceptance, match_stamp, stamp_ns_of
+from bcbs_ros.fleet.acceptance import MAX_PLANS, FleetAcceptance, match_stamp, stamp_ns_of
 
 S = 1_000_000_000
 

@@ -39,36 +39,26 @@ from std_msgs.msg import ColorRGBA, String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..core.bernstein import MAX_DEGREE, elevate
+from ..core.bernstein import MAX_DEGREE
 from ..core.errors import PlanFormatError
-from ..core.problem import UAV_ID_PATTERN, UAV_ID_RULE
+from ..core.plan import (MAX_ABS_POSITION_M, MAX_PLAN_DURATION_S, MIN_PLAN_DURATION_S, NS_PER_S as _NS_PER_S,
+                         FleetPlan, check_finite_bounded, check_ids, make_plan)
+from ..core.trigger import ReplanRequest
+# Not used here, re-exported for codec's importers: the bounds are core's (plan, trigger).
+from ..core.plan import MAX_UAVS  # noqa: F401
+from ..core.trigger import MAX_ABS_VELOCITY_MPS  # noqa: F401
 
 #: The world frame every plan, trigger, setpoint and odometry pose is expressed in.
 MAP_FRAME = "map"
-#: Longest plan accepted, s. An hour is far past any leg a fixed-wing replanner is used
-#: for; the bound keeps a hostile plan from making a follower sample absurd horizons.
-MAX_PLAN_DURATION_S = 3600.0
-#: Shortest plan accepted, s: below a millisecond the ns-resolution times j T / n collide.
-MIN_PLAN_DURATION_S = 1e-3
 #: |points[j].time_from_start - j T / n| allowed, s. Encoding rounds to 1 ns; a sender
 #: that computes j T / n in float and rounds differently is still within 1 us.
 TIME_TOLERANCE_S = 1e-6
-#: Largest |coordinate| accepted, m. A local ENU map 1000 km from its origin is no
-#: longer flat, and float64 still resolves micrometres there.
-MAX_ABS_POSITION_M = 1.0e6
-#: Largest |velocity component| accepted in a trigger, m/s (no fixed-wing UAV is near).
-MAX_ABS_VELOCITY_MPS = 1.0e3
-#: Most UAVs in one message; bounds the work a hostile message can cause.
-MAX_UAVS = 256
-#: A UAV id is a ROS namespace: :data:`bcbs_ros.core.problem.UAV_ID_PATTERN` (re-exported here).
 #: Names of the three feedforward "joints" and their units (JointState.position).
 FEEDFORWARD_NAMES = ("thrust", "angle_of_attack", "roll")
 #: Follower command modes published on ``/<id>/command/mode``.
 MODES = ("hold", "plan", "loiter")
 #: Status name of the planner's diagnostics.
 PLANNER_STATUS_NAME = "bcbs_planner"
-
-_NS_PER_S = 1_000_000_000
 
 
 # --------------------------------------------------------------------------- times
@@ -103,150 +93,12 @@ def duration_to_seconds(d: Duration) -> float:
 
 # --------------------------------------------------------------------------- checks
 
-def _check_ids(ids, field: str = "joint_names") -> tuple:
-    ids = tuple(ids)
-    if not ids:
-        raise PlanFormatError(field, ids, "must name at least one UAV")
-    if len(ids) > MAX_UAVS:
-        raise PlanFormatError(field, len(ids), f"at most {MAX_UAVS} UAVs")
-    for k, uid in enumerate(ids):
-        if not isinstance(uid, str) or not UAV_ID_PATTERN.match(uid):
-            raise PlanFormatError(f"{field}[{k}]", uid,
-                                  UAV_ID_RULE)
-    dupes = sorted({u for u in ids if ids.count(u) > 1})
-    if dupes:
-        raise PlanFormatError(field, dupes, "ids must be unique")
-    return ids
-
-
 def _check_frame(frame_id, field: str = "header.frame_id") -> None:
     if frame_id != MAP_FRAME:
         raise PlanFormatError(field, frame_id, f"must be '{MAP_FRAME}'")
 
 
-def _check_finite_bounded(a: np.ndarray, bound: float, field: str, unit: str) -> None:
-    bad = ~np.isfinite(a)
-    if bad.any():
-        idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise PlanFormatError(f"{field}{list(idx)}", float(a[idx]), "must be finite")
-    big = np.abs(a) > bound
-    if big.any():
-        idx = tuple(int(i) for i in np.argwhere(big)[0])
-        raise PlanFormatError(f"{field}{list(idx)}", float(a[idx]), f"|value| must be <= {bound:g} {unit}")
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
 # --------------------------------------------------------------------------- plan
-
-@dataclass(frozen=True)
-class FleetPlan:
-    """A validated cooperative plan, the content of one ``/fleet/plan`` message.
-
-    Attributes
-    ----------
-    stamp_ns : plan epoch t0 (tau = 0) as ROS time, integer ns.
-    uav_ids : tuple of str, unique ROS names.
-    control_points : read-only ndarray, shape (N, n+1, 3), ENU m: row k is UAV
-        ``uav_ids[k]``, all at the common degree n.
-    duration_s : flight time T, s; tau = (t - t0) / T.
-    """
-
-    stamp_ns: int
-    uav_ids: tuple
-    control_points: np.ndarray
-    duration_s: float
-
-    def __post_init__(self):
-        if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, (int, np.integer)) \
-                or self.stamp_ns < 0:
-            raise PlanFormatError("header.stamp", self.stamp_ns, "must be a ROS time >= 0 (ns)")
-        object.__setattr__(self, "stamp_ns", int(self.stamp_ns))
-        ids = _check_ids(self.uav_ids)
-        object.__setattr__(self, "uav_ids", ids)
-        P = np.asarray(self.control_points, dtype=float)
-        if P.ndim != 3 or P.shape[0] != len(ids) or P.shape[2] != 3:
-            raise PlanFormatError("control_points", P.shape,
-                                  f"must have shape ({len(ids)}, n+1, 3), one row per id")
-        n = P.shape[1] - 1
-        if not 1 <= n <= MAX_DEGREE:
-            raise PlanFormatError("points", P.shape[1], f"need n+1 points with degree n in [1, {MAX_DEGREE}]")
-        _check_finite_bounded(P, MAX_ABS_POSITION_M, "control_points", "m")
-        object.__setattr__(self, "control_points", _readonly(P))
-        T = self.duration_s
-        if isinstance(T, bool) or not isinstance(T, (int, float, np.floating, np.integer)) \
-                or not math.isfinite(T) or not MIN_PLAN_DURATION_S <= T <= MAX_PLAN_DURATION_S:
-            raise PlanFormatError("T (points[n].time_from_start)", T,
-                                  f"must be in [{MIN_PLAN_DURATION_S:g}, {MAX_PLAN_DURATION_S:g}] s")
-        object.__setattr__(self, "duration_s", float(T))
-
-    @property
-    def degree(self) -> int:
-        """Common degree n."""
-        return self.control_points.shape[1] - 1
-
-    @property
-    def epoch_s(self) -> float:
-        """t0 in float seconds (loses sub-microsecond digits past ~2^52 ns; for display)."""
-        return self.stamp_ns * 1e-9
-
-    @property
-    def end_ns(self) -> int:
-        """t0 + T as ROS time, ns."""
-        return self.stamp_ns + int(round(self.duration_s * _NS_PER_S))
-
-    def control_points_of(self, uav_id: str) -> np.ndarray:
-        """Control points of one UAV, shape (n+1, 3), m. KeyError if not in the plan."""
-        try:
-            return self.control_points[self.uav_ids.index(uav_id)]
-        except ValueError:
-            raise KeyError(uav_id) from None
-
-    def trajectory_of(self, uav_id: str):
-        """:class:`bcbs_ros.core.trajectory.BezierTrajectory` of one UAV."""
-        from ..core.trajectory import BezierTrajectory
-        return BezierTrajectory(self.control_points_of(uav_id), self.duration_s)
-
-    def time_into_plan_s(self, now_ns: int) -> float:
-        """(now - t0) in seconds, exact in the integer difference."""
-        return (int(now_ns) - self.stamp_ns) * 1e-9
-
-    def same_as(self, other) -> bool:
-        """Whether ``other`` is this very plan: same epoch, ids, T and control points (a
-        copy the planner sends again, or a re-publication after its restart)."""
-        return (isinstance(other, FleetPlan) and other.stamp_ns == self.stamp_ns
-                and other.uav_ids == self.uav_ids and other.duration_s == self.duration_s
-                and np.array_equal(other.control_points, self.control_points))
-
-
-def make_plan(stamp, uav_ids, control_points, duration_s: float) -> FleetPlan:
-    """A :class:`FleetPlan` from per-UAV control points of possibly different degrees.
-
-    Parameters
-    ----------
-    stamp : plan epoch t0: int ns, builtin_interfaces/Time or rclpy Time.
-    uav_ids : sequence of N str.
-    control_points : sequence of N arrays, shape (n_k+1, 3), m; each is elevated to the
-        common degree max(n_k) with :func:`bcbs_ros.core.bernstein.elevate` (exact: the
-        curve does not change).
-    duration_s : T, s.
-    """
-    ids = _check_ids(uav_ids)
-    rows = [np.asarray(P, dtype=float) for P in control_points]
-    if len(rows) != len(ids):
-        raise PlanFormatError("control_points", len(rows), f"need one array per id ({len(ids)})")
-    for k, P in enumerate(rows):
-        if P.ndim != 2 or P.shape[1] != 3 or not 2 <= P.shape[0] <= MAX_DEGREE + 1:
-            raise PlanFormatError(f"control_points[{k}]", P.shape,
-                                  f"must have shape (n+1, 3) with n in [1, {MAX_DEGREE}]")
-    n = max(P.shape[0] - 1 for P in rows)
-    stacked = np.stack([P if P.shape[0] == n + 1 else elevate(P, n) for P in rows])
-    return FleetPlan(time_to_ns(stamp), ids, stacked, duration_s)
-
 
 def plan_to_msg(plan: FleetPlan) -> MultiDOFJointTrajectory:
     """The ``/fleet/plan`` message of a validated plan (layout in msg_schemas/)."""
@@ -273,7 +125,7 @@ def encode_plan(stamp, uav_ids, control_points, duration_s: float) -> MultiDOFJo
     Degrees are elevated to a common one (see :func:`make_plan`); raises
     :class:`PlanFormatError` for anything :func:`decode_plan` would refuse.
     """
-    return plan_to_msg(make_plan(stamp, uav_ids, control_points, duration_s))
+    return plan_to_msg(make_plan(time_to_ns(stamp), uav_ids, control_points, duration_s))
 
 
 def decode_plan(msg: MultiDOFJointTrajectory) -> FleetPlan:
@@ -288,7 +140,7 @@ def decode_plan(msg: MultiDOFJointTrajectory) -> FleetPlan:
     TIME_TOLERANCE_S; T out of [MIN_PLAN_DURATION_S, MAX_PLAN_DURATION_S].
     """
     _check_frame(msg.header.frame_id)
-    ids = _check_ids(msg.joint_names)
+    ids = check_ids(msg.joint_names)
     points = msg.points
     if not 2 <= len(points) <= MAX_DEGREE + 1:
         raise PlanFormatError("points", len(points), f"need n+1 points, n in [1, {MAX_DEGREE}]")
@@ -311,7 +163,7 @@ def decode_plan(msg: MultiDOFJointTrajectory) -> FleetPlan:
             t = tf.translation
             P[k, j] = (t.x, t.y, t.z)
         times[j] = duration_to_seconds(point.time_from_start)
-    _check_finite_bounded(P, MAX_ABS_POSITION_M, "control_points", "m")
+    check_finite_bounded(P, MAX_ABS_POSITION_M, "control_points", "m")
     T = times[-1]
     if not MIN_PLAN_DURATION_S <= T <= MAX_PLAN_DURATION_S:
         raise PlanFormatError(f"points[{n}].time_from_start", T,
@@ -326,41 +178,6 @@ def decode_plan(msg: MultiDOFJointTrajectory) -> FleetPlan:
 
 
 # --------------------------------------------------------------------------- trigger
-
-@dataclass(frozen=True)
-class ReplanRequest:
-    """A validated ``/fleet/replan`` trigger.
-
-    Attributes
-    ----------
-    stamp_ns : header stamp, ROS time ns (informational).
-    uav_ids : tuple of N unique ids to replan.
-    goal_positions : read-only ndarray (N, 3), new mission points, ENU m.
-    goal_velocities : read-only ndarray (N, 3), velocity at the mission point, ENU m/s,
-        every row non-zero.
-    """
-
-    stamp_ns: int
-    uav_ids: tuple
-    goal_positions: np.ndarray
-    goal_velocities: np.ndarray
-
-    def __post_init__(self):
-        ids = _check_ids(self.uav_ids)
-        object.__setattr__(self, "uav_ids", ids)
-        for name, bound, unit in (("goal_positions", MAX_ABS_POSITION_M, "m"),
-                                  ("goal_velocities", MAX_ABS_VELOCITY_MPS, "m/s")):
-            a = np.asarray(getattr(self, name), dtype=float)
-            if a.shape != (len(ids), 3):
-                raise PlanFormatError(name, a.shape, f"must have shape ({len(ids)}, 3), one row per id")
-            _check_finite_bounded(a, bound, name, unit)
-            object.__setattr__(self, name, _readonly(a))
-        speeds = np.linalg.norm(self.goal_velocities, axis=1)
-        if (speeds <= 0.0).any():
-            k = int(np.argmin(speeds))
-            raise PlanFormatError(f"points[0].velocities[{k}].linear", tuple(self.goal_velocities[k]),
-                                  "must be non-zero: a fixed-wing UAV cannot hover at its goal")
-
 
 def encode_trigger(uav_ids, goal_positions, goal_velocities, stamp=0) -> MultiDOFJointTrajectory:
     """``/fleet/replan`` from ids, goal positions (N, 3) m and goal velocities (N, 3) m/s."""
@@ -381,7 +198,7 @@ def encode_trigger(uav_ids, goal_positions, goal_velocities, stamp=0) -> MultiDO
 def decode_trigger(msg: MultiDOFJointTrajectory) -> ReplanRequest:
     """Validate a ``/fleet/replan`` message; raises :class:`PlanFormatError` naming the field."""
     _check_frame(msg.header.frame_id)
-    ids = _check_ids(msg.joint_names)
+    ids = check_ids(msg.joint_names)
     if len(msg.points) != 1:
         raise PlanFormatError("points", len(msg.points), "a trigger has exactly one point")
     point = msg.points[0]

@@ -58,7 +58,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..core.dynamics import invert
 from ..core.errors import BcbsError, InvalidInputError
-from ..core.loiter import loiter_circle
+from ..core.plan import FleetPlan, PlanState
 from . import codec, fast_log, qos, run_node
 from .params import Param, ParameterBlock, check_uav_id, rate_param, uav_id_param, validate_vehicle, vehicle_params
 
@@ -107,23 +107,18 @@ def _check_flyable(trajectory, uav_id: str, vehicle) -> None:
 
 
 class _Active:
-    """A plan this follower flies: its row, trajectory and loiter circle."""
+    """A plan this follower flies, checked flyable: its flight (curve, then loiter circle),
+    built once when the plan is accepted."""
 
-    def __init__(self, plan: codec.FleetPlan, uav_id: str, vehicle):
+    def __init__(self, plan: FleetPlan, uav_id: str, vehicle):
         self.plan = plan
-        self.trajectory = plan.trajectory_of(uav_id)
-        _check_flyable(self.trajectory, uav_id, vehicle)
-        p_end, v_end, _ = self.trajectory.sample(plan.duration_s)
-        self.loiter = loiter_circle(p_end[0], v_end[0], vehicle)
+        self.flight = plan.flight_of(uav_id, vehicle)
+        _check_flyable(self.flight.trajectory, uav_id, vehicle)
+        self.loiter = self.flight.loiter  # built now: a plan it could not hold after T is refused now
 
-    def command(self, now_ns: int):
-        """(mode, position, velocity, acceleration) at ``now_ns``, arrays (3,)."""
-        t = self.plan.time_into_plan_s(now_ns)
-        if t <= self.plan.duration_s:
-            p, v, a = self.trajectory.sample(max(t, 0.0))
-            return "plan", p[0], v[0], a[0]
-        p, v, a = self.loiter.sample(t - self.plan.duration_s)
-        return "loiter", p[0], v[0], a[0]
+    def command(self, now_ns: int) -> PlanState:
+        """The setpoint at ``now_ns``: mode, position, velocity, acceleration (3,)."""
+        return self.flight.state_at(now_ns)
 
 
 class Follower(Node):
@@ -253,7 +248,7 @@ class Follower(Node):
             return self._current.command(now_ns)
         t0, p, v = self._hold
         dt = (now_ns - t0) * 1e-9
-        return "hold", p + v * dt, v.copy(), np.zeros(3)
+        return PlanState("hold", p + v * dt, v.copy(), np.zeros(3))
 
     def _tick(self):
         now = self.get_clock().now().nanoseconds

@@ -35,7 +35,7 @@ import time
 from dataclasses import dataclass
 
 from ..core.errors import InvalidInputError
-from .codec import FleetPlan
+from ..core.plan import FleetPlan
 
 FORMAT = "bcbs_ros planner state"
 VERSION = 1
@@ -51,7 +51,7 @@ class StoredPlan:
 
     Attributes
     ----------
-    plan : the :class:`bcbs_ros.ros.codec.FleetPlan` as published.
+    plan : the :class:`bcbs_ros.core.plan.FleetPlan` as published.
     certified_min_separation_m : certified lower bound of the pairwise distance, m
         (nan when unknown, +inf for a one-UAV plan: no pair to separate).
     """
@@ -154,3 +154,15 @@ def load_plans(path) -> list:
                                     f"must be after the previous plan's ({out[-1].plan.stamp_ns})")
         out.append(StoredPlan(plan, float(cert)))
     return out
+
+
+def load_fleet_plans(path, uav_ids) -> list:
+    """:func:`load_plans`, refusing a file whose plans name a UAV outside ``uav_ids`` (a file
+    of another fleet or mission) with InvalidInputError."""
+    stored = load_plans(path)
+    for item in stored:
+        foreign = [u for u in item.plan.uav_ids if u not in uav_ids]
+        if foreign:
+            raise InvalidInputError(f"{path}: uav_ids", foreign,
+                                    f"not in this planner's uav_ids {list(uav_ids)}: a file of another fleet or mission")
+    return stored

@@ -16,7 +16,7 @@ from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.problem import Problem
 from bcbs_ros.core.solver import solve
 from bcbs_ros.core.trajectory import BezierTrajectory
-from bcbs_ros.ros.planner import final_state
+from bcbs_ros.core.plan import final_state
 
 ERROR = 2
 #: uav1's new goal: 3 km from the centre at azimuth 300 deg, flying on at heading 30 deg.

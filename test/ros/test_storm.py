@@ -23,7 +23,7 @@ from ros_fleet import Recorder, StraightOdometry, case1, goals_of, set_parameter
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from bcbs_ros.ros import codec, qos
-from bcbs_ros.ros.planner import final_state
+from bcbs_ros.core.plan import final_state
 
 #: The operator's side keeps every trigger it sends until acknowledged (writer history
 #: deep enough for a whole phase); compatible with the planner's reader (qos.TRIGGER).

@@ -6,7 +6,7 @@ or whose row its airframe cannot fly (its own vehicle limits), and those rules a
 follower's own, so some UAVs may fly the new plan and others the previous one - two
 plans never certified against each other. The
 planner reads the followers' statuses (``bcbs_follower/<uav_id>``, see
-:mod:`.follower`) into a :class:`FleetAcceptance` to know it, report it, and plan the
+:mod:`bcbs_ros.ros.follower`) into a :class:`FleetAcceptance` to know it, report it, and plan the
 next request from the plan each UAV really flies.
 
 Pure Python (no rclpy): it takes the decoded statuses of

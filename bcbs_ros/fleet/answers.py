@@ -1,0 +1,187 @@
+"""What the planner says on ``/diagnostics`` (status ``bcbs_planner``): levels, texts, keys.
+
+Every answer to a trigger carries ``event``, ``trigger`` (the planner's count of triggers,
+from 1; empty for a rejoin, whose answers carry ``rejoin_of``), ``trigger_stamp``,
+``solve_time_ms``, ``T_s``, ``certified_min_separation_m``, ``iterations`` and
+``plan_stamp`` (epoch of the newest plan, s), and what the event adds. The texts and keys
+are the public contract (``docs/planner.md``); the node only publishes them.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+#: Levels of diagnostic_msgs/DiagnosticStatus (its OK, WARN and ERROR bytes, as ints).
+OK, WARN, ERROR = 0, 1, 2
+
+
+def stamp_text(ns) -> str:
+    """A ROS time (ns) as seconds with 9 decimals, "" for None."""
+    return "" if ns is None else f"{ns * 1e-9:.9f}"
+
+
+@dataclass(frozen=True)
+class Answer:
+    """One status to publish: ``level`` (OK/WARN/ERROR), ``event``, ``message``, and the
+    key-values ``values`` (``seq`` becomes ``trigger``; the defaults fill the rest)."""
+
+    level: int
+    event: str
+    message: str
+    values: dict = field(default_factory=dict)
+
+
+def answer_values(event: str, seq, trigger_stamp: str, newest_stamp_ns, values: dict) -> dict:
+    """The key-values of an answer: the common keys, then ``values``."""
+    kv = {"event": event, "trigger": "" if seq is None else seq, "trigger_stamp": trigger_stamp,
+          "solve_time_ms": "", "T_s": "", "certified_min_separation_m": "", "iterations": "",
+          "plan_stamp": stamp_text(newest_stamp_ns)}
+    kv.update(values)
+    return kv
+
+
+@dataclass(frozen=True)
+class SolverFacts:
+    """What the answers report of a solve's statistics: ``optimizer`` (the optimizer that
+    gave the plan, "" if unknown) and ``anytime_degree`` (the degree of the anytime plan
+    published when the budget ran out, None otherwise)."""
+
+    optimizer: str
+    anytime_degree: int | None
+
+
+def answer_stats(result) -> SolverFacts:
+    """The one place the planner reads a PlanResult's statistics."""
+    return SolverFacts(optimizer=result.stats.get("optimizer", ""),
+                       anytime_degree=result.stats.get("anytime_degree"))
+
+
+def refused(req, reason: str) -> Answer:
+    """ERROR ``trigger_refused``: the request cannot be planned, for ``reason``."""
+    return Answer(ERROR, "trigger_refused", f"{req.label} refused: {reason}; plan in force kept",
+                  dict(trigger_stamp=req.tag, **req.answers))
+
+
+def superseded(replaced, seq: int) -> Answer:
+    return Answer(WARN, "superseded", f"{replaced.label} superseded by trigger {seq} before its solve "
+                                      "started (the latest trigger wins)",
+                  dict(trigger_stamp=replaced.tag, **replaced.answers))
+
+
+def request_scope(fleet, trigger, sources, problem, warm) -> dict:
+    """Key-values naming the UAVs of a request and where their starts came from."""
+    return dict(uav_ids=",".join(fleet.goals), named=",".join(trigger.uav_ids), kept_goals=",".join(fleet.kept),
+                left_out=",".join(fleet.left_out), start_states="; ".join(sources),
+                warm_start="" if warm is None else ",".join(
+                    u.id for u, row in zip(problem.uavs, warm.rows) if row is not None))
+
+
+def solve_values(result, scope: dict) -> dict:
+    """Key-values of a finished solve (times ms and s, the certificate m) and ``scope``."""
+    cert = certificate_m(result)
+    return dict(solve_time_ms=f"{result.solve_time_s * 1e3:.1f}", T_s=f"{result.T_s:.3f}",
+                certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations,
+                optimizer=answer_stats(result).optimizer, **scope)
+
+
+def certificate_m(result) -> float:
+    """Certified lower bound of the pairwise distance, m (nan without a report)."""
+    return result.report.separation.min_lower_bound_m if result.report is not None else math.nan
+
+
+def solve_failed(req, result, stats: dict) -> Answer:
+    return Answer(ERROR, "solve_failed", f"{req.label}: no certified-safe plan ({result.status.value}): "
+                                         f"{result.message}; plan in force kept",
+                  dict(trigger_stamp=req.tag, **req.answers, cause=result.status.value, **stats))
+
+
+def late(req, late_s: float, stats: dict) -> Answer:
+    return Answer(ERROR, "late", f"{req.label}: the solve finished {late_s:.3f} s after the plan epoch; raise "
+                                 f"start_delay_s ({req.values['start_delay_s']:g} s); plan in force kept",
+                  dict(trigger_stamp=req.tag, **req.answers, **stats))
+
+
+def published(req, result, plan, fleet, stats: dict, file_note: str) -> Answer:
+    """``plan_published``: OK, WARN for an anytime plan, ERROR when the state file was not
+    written (``file_note`` says so)."""
+    kept = f"; goals kept for {', '.join(fleet.kept)}" if fleet.kept else ""
+    left = f"; left out (no plan, no fresh odometry): {', '.join(fleet.left_out)}" if fleet.left_out else ""
+    level = ERROR if file_note else OK
+    anytime = ""
+    degree = answer_stats(result).anytime_degree
+    if degree is not None:
+        stats = dict(stats, anytime_degree=degree)
+        anytime = (f"; solve_budget_s ran out: the verified degree-{degree} plan of the warm-start chain "
+                   f"(degree {req.values['degree']} not reached)")
+        level = max(level, WARN)
+    return Answer(level, "plan_published",
+                  f"{req.label}: plan published, T = {result.T_s:.3f} s, epoch {plan.epoch_s:.3f} s, "
+                  f"solved in {result.solve_time_s * 1e3:.1f} ms, {len(plan.uav_ids)} UAVs certified pairwise"
+                  f"{kept}{left}{anytime}{file_note}", dict(trigger_stamp=req.tag, **req.answers, **stats))
+
+
+def refused_by_follower(uid: str, plan, reason: str, newest, stays: str, then: str) -> Answer:
+    """A follower refused ``plan``: WARN if a newer plan is out, ERROR (the fleet is split)
+    if it is the newest; ``stays`` is what the UAV flies instead, ``then`` what follows."""
+    keys = dict(refused_by=uid, refused_plan_stamp=stamp_text(plan.stamp_ns))
+    if plan is not newest:
+        return Answer(WARN, "plan_refused_by_follower",
+                      f"{uid} refused the plan with epoch {plan.epoch_s:.3f} s ({reason}); a newer plan "
+                      "has been published since", keys)
+    return Answer(ERROR, "plan_refused_by_follower",
+                  f"{uid} refused the newest plan (epoch {plan.epoch_s:.3f} s): {reason}. It stays on {stays}, "
+                  f"so the fleet no longer flies one plan certified as a whole; {then}", keys)
+
+
+def heartbeat(*, seq: int, loading: bool, busy: bool, odometry, max_age_s: float, newest, source: str,
+              refused_by, repeats: int, state_file: bool, state_problem: str) -> Answer:
+    """The heartbeat (event ``heartbeat``): WARN while odometry is stale or missing, the
+    state file has a problem, or the newest plan was refused; OK otherwise.
+
+    ``odometry``: a :class:`bcbs_ros.fleet.freshness.OdometryReport`; ``newest``: the
+    newest stored plan or None; ``source``: where it came from; ``refused_by``: ids that
+    refused it; ``repeats``: its re-publications; ``state_file``: whether one is used.
+    """
+    level, text = OK, "loading the solver" if loading else "solving" if busy else "idle"
+    if odometry.stale:
+        level = WARN
+        text += f"; odometry older than max_odom_age_s = {max_age_s:g} s or missing: {', '.join(odometry.stale)}"
+    if state_problem:
+        level = WARN
+        text += f"; state file {state_problem}"
+    if refused_by:
+        level = WARN
+        text += f"; the newest plan was refused by {', '.join(refused_by)}: the fleet flies more than one plan"
+    plan = None if newest is None else newest.plan
+    return Answer(level, "heartbeat", text, {
+        "event": "heartbeat", "trigger": seq, "fresh_odometry": ",".join(odometry.fresh),
+        "stale_odometry": ", ".join(odometry.stale), "busy": str(busy).lower(),
+        "plan_stamp": "" if plan is None else stamp_text(plan.stamp_ns),
+        "T_s": "" if plan is None else f"{plan.duration_s:.3f}",
+        "certified_min_separation_m": "" if newest is None else f"{newest.certified_min_separation_m:.1f}",
+        "plan_source": source, "refused_by": ",".join(refused_by), "plan_repeats": repeats,
+        "state_file": "" if not state_file else (state_problem or "ok")})
+
+
+def internal_error(req, exc: BaseException) -> Answer:
+    return Answer(ERROR, "internal_error", f"{req.label}: internal error {exc!r}; plan in force kept",
+                  dict(trigger_stamp=req.tag, **req.answers))
+
+
+def rejoin_impossible(seq: int, exc: BaseException) -> Answer:
+    return Answer(ERROR, "rejoin_refused", f"rejoin after trigger {seq} impossible: {exc}", dict(rejoin_of=seq))
+
+
+def rejoin_abandoned(req, attempts: int) -> Answer:
+    return Answer(ERROR, "rejoin_abandoned", f"{req.label}: no rejoin plan after {attempts} attempts; the fleet "
+                                             "still flies more than one plan: send a trigger", dict(rejoin_of=req.seq))
+
+
+def recovered(path: str, stored) -> Answer:
+    """``plan_recovered``: the newest plan of the state file, re-published unchanged."""
+    plan = stored.plan
+    return Answer(OK, "plan_recovered",
+                  f"plan recovered from {path} without solving: epoch {plan.epoch_s:.3f} s, "
+                  f"T = {plan.duration_s:.3f} s, {len(plan.uav_ids)} UAVs; re-published unchanged",
+                  {"T_s": f"{plan.duration_s:.3f}", "plan_source": "recovered", "uav_ids": ",".join(plan.uav_ids),
+                   "certified_min_separation_m": f"{stored.certified_min_separation_m:.1f}"})

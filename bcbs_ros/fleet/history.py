@@ -1,0 +1,62 @@
+"""The plans this planner published, and which of them each UAV flies.
+
+A plan published is not a plan flown: a follower may refuse it, or its heartbeats may show
+it past the plan's epoch without it (:class:`bcbs_ros.fleet.acceptance.FleetAcceptance`).
+The planner keeps the newest :data:`PLAN_HISTORY` plans, since a trigger's epoch or an
+odometry stamp may fall before the newest epoch and the prediction needs the plan flown
+then; the same plans are what the state file holds.
+"""
+from __future__ import annotations
+
+from ..core.plan import FleetPlan
+
+#: Plans remembered, newest last (also what the state file holds).
+PLAN_HISTORY = 4
+
+
+class PlanHistory:
+    """The newest plans published or recovered, oldest first.
+
+    ``items`` are the stored plans (objects with ``plan``, a FleetPlan, and
+    ``certified_min_separation_m``: :class:`bcbs_ros.ros.plan_store.StoredPlan`);
+    ``source`` is ``"published"``, ``"recovered"`` or ``""`` (none yet).
+    """
+
+    def __init__(self, items=(), source: str = ""):
+        self.items = list(items)[-PLAN_HISTORY:]
+        self.source = source
+
+    @property
+    def newest(self):
+        """The newest stored plan, or None."""
+        return self.items[-1] if self.items else None
+
+    @property
+    def newest_plan(self) -> FleetPlan | None:
+        return self.items[-1].plan if self.items else None
+
+    @property
+    def newest_stamp_ns(self) -> int | None:
+        return self.items[-1].plan.stamp_ns if self.items else None
+
+    def plans_by_stamp(self) -> dict:
+        """{epoch ns: FleetPlan} of every plan remembered."""
+        return {s.plan.stamp_ns: s.plan for s in self.items}
+
+    def with_new(self, stored) -> list:
+        """The items once ``stored`` is added (the oldest dropped past PLAN_HISTORY), not
+        yet made current: the state file is written with them first."""
+        return (self.items + [stored])[-PLAN_HISTORY:]
+
+    def replace(self, items, source: str) -> None:
+        self.items = list(items)[-PLAN_HISTORY:]
+        self.source = source
+
+    def plan_at(self, uid: str, t_ns: int, acceptance) -> FleetPlan | None:
+        """The plan ``uid`` flies at ``t_ns``: the newest with ``uid`` whose epoch is <= t_ns
+        and that its follower neither refused nor passed over (``acceptance``: a
+        FleetAcceptance), or None."""
+        flown = [s.plan for s in self.items if s.plan.stamp_ns <= t_ns and uid in s.plan.uav_ids
+                 and not acceptance.refused(uid, s.plan.stamp_ns)
+                 and not acceptance.passed_over(uid, s.plan.stamp_ns)]
+        return flown[-1] if flown else None

@@ -1,0 +1,71 @@
+"""The ``planner`` node's parameters: names, defaults, units, ranges, and their checks.
+
+Declared by :class:`bcbs_ros.ros.params.ParameterBlock`; what each one does in the
+planner's behaviour: ``docs/planner.md``.
+"""
+from __future__ import annotations
+
+from ..core.errors import InvalidInputError
+from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M
+from .params import DEGREE_PARAM_RANGE, Param, check_uav_id, validate_vehicle, vehicle_params
+
+#: Values of the ``optimizer`` parameter: ``bcbs_ros.core.solver.OPTIMIZERS``, repeated here
+#: because the solver module (SciPy's optimizers) is imported only by the planner's worker.
+OPTIMIZERS = ("slsqp", "interior")
+
+
+def planner_params():
+    """The planner's parameters, one :class:`bcbs_ros.ros.params.Param` each."""
+    return [
+        Param("uav_ids", ["uav1", "uav2", "uav3"], "Ids of the UAVs this planner commands (ROS names).",
+              read_only=True),
+        Param("separation_m", DEFAULT_SEPARATION_M, "Minimum separation E_d between every pair, m.", 1.0, 1.0e5),
+        Param("degree", DEFAULT_DEGREE, "Bezier degree n of every axis (-).", *DEGREE_PARAM_RANGE),
+        Param("nodes", DEFAULT_NODES, "LGL nodes m at which the NLP imposes the path constraints (-).", 10, 2000),
+        Param("optimizer", "slsqp",
+              "What solves the requested degree: 'slsqp' (default) or 'interior' (quality mode: a "
+              "primal-dual interior-point method from the verified degree-6 plan, or on a replan from the "
+              "rest of the plan in force; closer to the optimum at high degrees; SLSQP takes over where it "
+              "gives no verified plan).",
+              read_only=False),
+        Param("max_odom_age_s", 0.5, "Odometry older than this (ROS time) at a trigger is stale, s.", 0.001, 3600.0),
+        Param("solve_budget_s", 0.0, "Wall-time budget of one solve, s (0: none). When it runs out after a "
+              "lower degree of the solver's warm-start chain was verified, that plan is published (WARN, "
+              "anytime_degree); otherwise no plan and the plan in force stays.", 0.0, 600.0),
+        Param("start_delay_s", 2.0,
+              "Plan epoch t0 = trigger time + this, s of ROS time: long enough to solve and deliver.",
+              0.01, 600.0),
+        Param("max_plan_deviation_m", 50.0,
+              "A UAV whose odometry is further than this from the plan it flies is predicted from "
+              "odometry instead, m.", 0.1, 1.0e5),
+        Param("rejoin_on_refusal", True,
+              "When a follower refuses the newest plan (it came after its epoch, or its airframe cannot fly "
+              "it), replan the whole fleet once, from the plan each UAV really flies, toward the newest "
+              "plan's goals (-). Off: the fleet may fly plans never certified against each other.",
+              read_only=False),
+        Param("plan_repeat_period_s", 0.1,
+              "Until every /fleet/plan reader acknowledged the newest plan, publish it again (same stamp) "
+              "every this many wall seconds, s (0: never; a lost reliable sample otherwise waits for the "
+              "DDS heartbeat).", 0.0, 60.0),
+        Param("plan_repeat_for_s", 5.0,
+              "Stop repeating a plan that is still not acknowledged this many wall seconds after it was "
+              "published, s.", 0.0, 600.0),
+        Param("state_file", "",
+              "Path of the file that keeps the plans in force across a restart (written atomically on "
+              "every publish, loaded at start); empty: off. One file per mission.", read_only=True),
+        *vehicle_params(),
+    ]
+
+
+def validate_planner(values):
+    """The checks across parameters that ranges cannot say; InvalidInputError naming one."""
+    ids = values["uav_ids"]
+    for k, uid in enumerate(ids):
+        check_uav_id(uid, f"uav_ids[{k}]")
+    if len(set(ids)) != len(ids):
+        raise InvalidInputError("uav_ids", ids, "ids must be unique")
+    if values["optimizer"] not in OPTIMIZERS:
+        raise InvalidInputError("optimizer", values["optimizer"], f"must be one of {', '.join(map(repr, OPTIMIZERS))}")
+    if "\0" in values["state_file"]:
+        raise InvalidInputError("state_file", values["state_file"], "must not contain NUL")
+    validate_vehicle(values)
