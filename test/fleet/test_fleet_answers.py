@@ -1,0 +1,73 @@
+"""The planner's answers: levels, texts and keys, and the one reader of solver statistics."""
+import math
+from dataclasses import dataclass, field
+
+from fleet_cases import line_plan, odom, request
+
+from bcbs_ros.fleet import answers
+from bcbs_ros.fleet.answers import ERROR, OK, WARN
+from bcbs_ros.fleet.freshness import odometry_report
+from bcbs_ros.fleet.goals import FleetGoals
+
+
+@dataclass(frozen=True)
+class Result:
+    """A PlanResult's fields the answers read."""
+
+    T_s: float = 191.5
+    solve_time_s: float = 0.0421
+    iterations: int = 12
+    stats: dict = field(default_factory=lambda: {"optimizer": "slsqp"})
+    report: object = None
+
+
+def published(result, file_note="", values=None):
+    req = request(3, values=values or {"degree": 16})
+    fleet = FleetGoals({"uav1": None, "uav2": None}, ("uav2",), ("uav3",))
+    return answers.published(req, result, line_plan(), fleet, {"T_s": "191.500"}, file_note)
+
+
+def test_answer_stats_reads_the_optimizer_and_the_anytime_degree():
+    assert answers.answer_stats(Result()) == answers.SolverFacts("slsqp", None)
+    assert answers.answer_stats(Result(stats={"anytime_degree": 10})) == answers.SolverFacts("", 10)
+
+
+def test_published_is_ok_warn_for_an_anytime_plan_and_error_without_the_state_file():
+    ok = published(Result())
+    assert (ok.level, ok.event) == (OK, "plan_published")
+    assert ok.message == ("trigger 3: plan published, T = 191.500 s, epoch 1000.000 s, solved in 42.1 ms, 2 UAVs "
+                          "certified pairwise; goals kept for uav2; left out (no plan, no fresh odometry): uav3")
+    assert ok.values["seq"] == 3 and "anytime_degree" not in ok.values
+    anytime = published(Result(stats={"anytime_degree": 10}))
+    assert anytime.level == WARN and anytime.values["anytime_degree"] == 10
+    assert anytime.message.endswith("; solve_budget_s ran out: the verified degree-10 plan of the warm-start chain "
+                                    "(degree 16 not reached)")
+    assert published(Result(stats={"anytime_degree": 10}), "; state file NOT written (x)").level == ERROR
+
+
+def test_solve_values_carry_the_figures_and_the_scope():
+    values = answers.solve_values(Result(), {"uav_ids": "uav1"})
+    assert values == {"solve_time_ms": "42.1", "T_s": "191.500", "certified_min_separation_m": "nan",
+                      "iterations": 12, "optimizer": "slsqp", "uav_ids": "uav1"}
+    assert math.isnan(answers.certificate_m(Result()))
+
+
+def test_answer_values_fill_the_common_keys():
+    kv = answers.answer_values("late", 4, "1.5", 2 * 10**9, {"T_s": "9.000", "cause": "x"})
+    assert kv == {"event": "late", "trigger": 4, "trigger_stamp": "1.5", "solve_time_ms": "", "T_s": "9.000",
+                  "certified_min_separation_m": "", "iterations": "", "plan_stamp": "2.000000000", "cause": "x"}
+    assert answers.answer_values("x", None, "", None, {})["trigger"] == ""
+
+
+def test_heartbeat_is_warn_and_names_stale_odometry_and_refusals():
+    odo = {"uav1": odom(10**9, [0.0, 0.0, 0.0], [25.0, 0.0, 0.0])}
+    report = odometry_report(("uav1", "uav2"), odo, 10**9 + 10**8, 0.5)
+    assert report.fresh == ["uav1"] and report.stale == ["uav2 none"]
+    beat = answers.heartbeat(seq=2, loading=False, busy=False, odometry=report, max_age_s=0.5, newest=None,
+                             source="", refused_by=["uav1"], repeats=0, state_file=False, state_problem="")
+    assert beat.level == WARN
+    assert beat.message == ("idle; odometry older than max_odom_age_s = 0.5 s or missing: uav2 none; the newest "
+                            "plan was refused by uav1: the fleet flies more than one plan")
+    assert beat.values["busy"] == "false" and beat.values["state_file"] == "" and beat.values["trigger"] == 2
+    clock_less = odometry_report(("uav1",), odo, 0, 0.5)
+    assert clock_less.stale == ["uav1 (no ROS time yet: no /clock received)"]

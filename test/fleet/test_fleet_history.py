@@ -1,0 +1,44 @@
+"""Which plan each UAV flies, and how many are remembered."""
+from dataclasses import dataclass
+
+from fleet_cases import T0_NS, line_plan
+
+from bcbs_ros.core.plan import FleetPlan
+from bcbs_ros.fleet.acceptance import FleetAcceptance
+from bcbs_ros.fleet.history import PLAN_HISTORY, PlanHistory
+
+S = 10**9
+
+
+@dataclass(frozen=True)
+class Stored:
+    plan: FleetPlan
+    certified_min_separation_m: float = 300.0
+
+
+def test_plan_at_is_the_newest_in_force_not_refused_nor_passed_over():
+    a, b = line_plan(stamp_ns=T0_NS), line_plan(stamp_ns=T0_NS + 20 * S)
+    h = PlanHistory([Stored(a), Stored(b)], "published")
+    acc = FleetAcceptance()
+    assert h.plan_at("uav1", T0_NS + 5 * S, acc) is a
+    assert h.plan_at("uav1", T0_NS + 25 * S, acc) is b
+    assert h.plan_at("uav1", T0_NS - S, acc) is None
+    assert h.plan_at("uav9", T0_NS + 25 * S, acc) is None
+    acc.observe("uav1", "plan_refused", b.stamp_ns, message="late")
+    assert h.plan_at("uav1", T0_NS + 25 * S, acc) is a
+    # uav2's heartbeat after b's epoch names a: it never got b.
+    acc.observe("uav2", "heartbeat", a.stamp_ns, follower_time_ns=b.stamp_ns + S)
+    assert h.plan_at("uav2", T0_NS + 25 * S, acc) is a
+
+
+def test_history_keeps_the_newest_plans_and_adds_before_it_commits():
+    plans = [Stored(line_plan(stamp_ns=T0_NS + k * S)) for k in range(PLAN_HISTORY + 2)]
+    h = PlanHistory(plans[:2])
+    items = h.with_new(plans[2])
+    assert h.newest is plans[1]  # not yet current
+    h.replace(items, "published")
+    assert h.newest is plans[2] and h.source == "published"
+    for p in plans[3:]:
+        h.replace(h.with_new(p), "published")
+    assert h.items == plans[-PLAN_HISTORY:] and h.newest_stamp_ns == plans[-1].plan.stamp_ns
+    assert set(h.plans_by_stamp()) == {p.plan.stamp_ns for p in plans[-PLAN_HISTORY:]}
