@@ -29,12 +29,12 @@ class Request:
     ----------
     seq : the planner's count of the trigger (from 1); for a rejoin, the trigger it follows.
     tag : the trigger's header stamp text, s, echoed as ``trigger_stamp`` ("" for a rejoin).
-    trigger : the :class:`bcbs_ros.core.trigger.ReplanRequest`.
+    trigger : the :class:`bcbs_ros.core.trigger.ReplanRequest` (a rejoin's: the refused plan's goals).
     now_ns, t0_ns : ROS time at arrival and the plan epoch, ns.
-    odometry : {id: odometry sample or None} for every id of ``uav_ids``.
-    values : the planner's parameter values when it arrived.
-    rejoin_target : the refused plan whose goals a rejoin flies to (None: a trigger).
+    odometry : {id: odometry sample or None} for every id of ``uav_ids``, at arrival.
+    values : the planner's parameter values at arrival.
     attempt : rejoin attempts before this one.
+    rejoin_target : the refused plan whose goals a rejoin flies to (None: a trigger).
     received : monotonic time of arrival, s (for ``handling_ms``).
     """
 
@@ -43,10 +43,11 @@ class Request:
     trigger: ReplanRequest
     now_ns: int
     t0_ns: int
-    odometry: dict
-    values: dict
-    rejoin_target: FleetPlan | None = None
+    # Snapshots, left out of the repr (every parameter, every UAV's odometry).
+    odometry: dict = field(repr=False)
+    values: dict = field(repr=False)
     attempt: int = 0
+    rejoin_target: FleetPlan | None = None
     received: float = field(default_factory=time.monotonic)
 
     @property
