@@ -81,9 +81,8 @@ class FleetAcceptance:
 
     A follower whose heartbeat was sent after a plan's epoch and names neither that plan
     nor a newer one (flown or waiting) does not fly it, whether it refused it or never
-    received it: :meth:`passed_over`. Its refusal can come later than its heartbeats (a
-    lossy link: one came 2.85 s after the first refusal in the fault report, nearly the
-    planner's whole wait for answers), and the heartbeat already tells.
+    received it: :meth:`passed_over`. Its refusal can come later than its heartbeats (on a
+    lossy link, seconds after the other followers' answers), and the heartbeat already tells.
     """
 
     def __init__(self):
