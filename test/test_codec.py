@@ -470,3 +470,25 @@ def test_follower_statuses_are_picked_out_of_a_diagnostics_message_by_name():
     msg.status += other.status + bare.status
     assert codec.follower_statuses(msg) == [("uav2", 2, "plan refused: late",
                                              {"event": "plan_refused", "plan_stamp": "20.0"})]
+
+
+def test_the_planner_answer_levels_are_the_diagnostic_status_bytes():
+    # bcbs_ros.fleet.answers holds the levels as ints so that it needs no message package.
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from bcbs_ros.fleet import answers
+    assert (answers.OK, answers.WARN, answers.ERROR) == \
+        (DiagnosticStatus.OK[0], DiagnosticStatus.WARN[0], DiagnosticStatus.ERROR[0])
+
+
+def test_codec_re_exports_the_plan_and_trigger_types_of_core():
+    from bcbs_ros.core import plan, trigger
+    assert codec.FleetPlan is plan.FleetPlan and codec.make_plan is plan.make_plan
+    assert codec.ReplanRequest is trigger.ReplanRequest
+    assert codec.MAX_UAVS == plan.MAX_UAVS and codec.MAX_ABS_VELOCITY_MPS == trigger.MAX_ABS_VELOCITY_MPS
+
+
+def test_encode_plan_takes_a_builtin_time_stamp():
+    stamp = codec.ns_to_time(1_700_000_000_123_456_789)
+    msg = codec.encode_plan(stamp, ("a",), [np.zeros((4, 3))], 10.0)
+    assert codec.decode_plan(msg).stamp_ns == 1_700_000_000_123_456_789

@@ -56,6 +56,12 @@ def answer_stats(result) -> SolverFacts:
                        anytime_degree=result.stats.get("anytime_degree"))
 
 
+def trigger_refused(seq: int, tag: str, reason: str) -> Answer:
+    """ERROR ``trigger_refused`` in the executor: the trigger itself is not acceptable."""
+    return Answer(ERROR, "trigger_refused", f"trigger {seq} refused: {reason}; plan in force kept",
+                  dict(seq=seq, trigger_stamp=tag))
+
+
 def refused(req, reason: str) -> Answer:
     """ERROR ``trigger_refused``: the request cannot be planned, for ``reason``."""
     return Answer(ERROR, "trigger_refused", f"{req.label} refused: {reason}; plan in force kept",

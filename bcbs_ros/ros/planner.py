@@ -39,6 +39,8 @@ _SEVERITY = {ERROR: LoggingSeverity.ERROR, WARN: LoggingSeverity.WARN, OK: Loggi
 
 
 class Planner(Node):
+    """The node: parameters, topics, timers and the worker thread over a PlannerState."""
+
     def __init__(self):
         super().__init__("planner")
         self.params = ParameterBlock(self, planner_params(), validate=validate_planner)
@@ -152,9 +154,8 @@ class Planner(Node):
             odometry = self._state.odometry_snapshot()
             check_trigger(trigger, self.uav_ids, odometry, now, values["max_odom_age_s"])
         except Exception as exc:  # a hostile message must not take the planner down
-            reason = str(exc) if isinstance(exc, BcbsError) else f"unreadable ({exc!r})"
-            self._answer(answers.Answer(ERROR, "trigger_refused", f"trigger {seq} refused: {reason}; plan in force "
-                                                                  "kept", dict(seq=seq, trigger_stamp=tag)))
+            self._answer(answers.trigger_refused(seq, tag, str(exc) if isinstance(exc, BcbsError)
+                                                 else f"unreadable ({exc!r})"))
             return
         replaced = self._state.enqueue(seq, tag, trigger, now, odometry, values)
         if replaced is not None:
