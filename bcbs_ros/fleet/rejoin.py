@@ -76,6 +76,12 @@ class RejoinPolicy:
         return plan
 
 
+def rejoin_delay_s(start_delay_s: float, attempt: int) -> float:
+    """The start delay of rejoin attempt ``attempt`` (from 0), s: start_delay_s * 2**attempt,
+    since the attempt before ended after its epoch or failed within it."""
+    return start_delay_s * 2 ** attempt
+
+
 def rejoin_trigger(plan: FleetPlan, now_ns: int) -> ReplanRequest:
     """The trigger of a rejoin: every UAV of ``plan`` toward its final state there."""
     goals = [plan.final_state(u) for u in plan.uav_ids]

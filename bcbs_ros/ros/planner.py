@@ -28,7 +28,7 @@ from ..fleet import answers
 from ..fleet.answers import ERROR, OK, WARN, stamp_text
 from ..fleet.goals import check_trigger
 from ..fleet.planning import plan_request, warm_up
-from ..fleet.rejoin import MAX_REJOIN_ATTEMPTS, Retry
+from ..fleet.rejoin import MAX_REJOIN_ATTEMPTS, Retry, rejoin_delay_s
 from ..fleet.repeats import Repeat, Step, expired_text
 from ..fleet.state import PlannerState
 from . import codec, fast_log, plan_store, qos, run_node
@@ -182,7 +182,7 @@ class Planner(Node):
     def _enqueue_rejoin(self, plan, attempt=0):
         """A rejoin toward ``plan``'s goals, epoch now + start_delay_s * 2**attempt."""
         values = dict(self.params.values)
-        values["start_delay_s"] *= 2 ** attempt
+        values["start_delay_s"] = rejoin_delay_s(values["start_delay_s"], attempt)
         try:
             self._state.enqueue_rejoin(plan, attempt, self.get_clock().now().nanoseconds, values)
         except BcbsError as exc:
@@ -194,7 +194,8 @@ class Planner(Node):
             self._answer(answers.rejoin_abandoned(req, MAX_REJOIN_ATTEMPTS))
         elif step is Retry.AGAIN:
             fast_log(self.log, LoggingSeverity.WARN, f"{req.label}: trying again with start_delay_s "
-                     f"{req.values['start_delay_s'] * 2:g} s (attempt {req.attempt + 2} of {MAX_REJOIN_ATTEMPTS})")
+                     f"{rejoin_delay_s(req.values['start_delay_s'], 1):g} s (attempt {req.attempt + 2} of "
+                     f"{MAX_REJOIN_ATTEMPTS})")
             self._enqueue_rejoin(req.rejoin_target, req.attempt + 1)
 
     # ------------------------------------------------------------------ worker

@@ -3,8 +3,8 @@ import numpy as np
 from fleet_cases import line_plan
 
 from bcbs_ros.fleet.acceptance import FleetAcceptance
-from bcbs_ros.fleet.rejoin import (MAX_REJOIN_ATTEMPTS, REJOIN_WAIT_S, RejoinPolicy, Retry, rejoin_trigger,
-                                   retry_after)
+from bcbs_ros.fleet.rejoin import (MAX_REJOIN_ATTEMPTS, REJOIN_WAIT_S, RejoinPolicy, Retry, rejoin_delay_s,
+                                   rejoin_trigger, retry_after)
 
 
 def test_rejoin_is_spent_once_per_trigger_and_says_why_not_after():
@@ -56,3 +56,7 @@ def test_retry_while_the_target_is_newest_and_refused_then_abandon():
     assert retry_after(plan, MAX_REJOIN_ATTEMPTS - 1, plan, acc) is Retry.ABANDON
     newer = line_plan(stamp_ns=plan.stamp_ns + 10**9)
     assert retry_after(plan, 0, newer, acc) is Retry.NONE
+
+
+def test_each_rejoin_attempt_doubles_the_start_delay():
+    assert [rejoin_delay_s(2.0, k) for k in range(MAX_REJOIN_ATTEMPTS)] == [2.0, 4.0, 8.0][:MAX_REJOIN_ATTEMPTS]
