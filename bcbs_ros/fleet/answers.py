@@ -40,22 +40,6 @@ def answer_values(event: str, seq, trigger_stamp: str, newest_stamp_ns, values: 
     return kv
 
 
-@dataclass(frozen=True)
-class SolverFacts:
-    """What the answers report of a solve's statistics: ``optimizer`` (the optimizer that
-    gave the plan, "" if unknown) and ``anytime_degree`` (the degree of the anytime plan
-    published when the budget ran out, None otherwise)."""
-
-    optimizer: str
-    anytime_degree: int | None
-
-
-def answer_stats(result) -> SolverFacts:
-    """The one place the planner reads a PlanResult's statistics."""
-    return SolverFacts(optimizer=result.stats.get("optimizer", ""),
-                       anytime_degree=result.stats.get("anytime_degree"))
-
-
 def trigger_refused(seq: int, tag: str, reason: str) -> Answer:
     """ERROR ``trigger_refused`` in the executor: the trigger itself is not acceptable."""
     return Answer(ERROR, "trigger_refused", f"trigger {seq} refused: {reason}; plan in force kept",
@@ -87,7 +71,7 @@ def solve_values(result, scope: dict) -> dict:
     cert = certificate_m(result)
     return dict(solve_time_ms=f"{result.solve_time_s * 1e3:.1f}", T_s=f"{result.T_s:.3f}",
                 certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations,
-                optimizer=answer_stats(result).optimizer, **scope)
+                optimizer=result.stats.optimizer, **scope)
 
 
 def certificate_m(result) -> float:
@@ -114,7 +98,7 @@ def published(req, result, plan, fleet, stats: dict, file_note: str) -> Answer:
     left = f"; left out (no plan, no fresh odometry): {', '.join(fleet.left_out)}" if fleet.left_out else ""
     level = ERROR if file_note else OK
     anytime = ""
-    degree = answer_stats(result).anytime_degree
+    degree = result.stats.anytime_degree
     if degree is not None:
         stats = dict(stats, anytime_degree=degree)
         anytime = (f"; solve_budget_s ran out: the verified degree-{degree} plan of the warm-start chain "

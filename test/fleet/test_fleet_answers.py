@@ -1,9 +1,10 @@
-"""The planner's answers: levels, texts and keys, and the one reader of solver statistics."""
+"""The planner's answers: levels, texts and keys."""
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from fleet_cases import line_plan, odom, request
 
+from bcbs_ros.core.stats import SolveStats
 from bcbs_ros.fleet import answers
 from bcbs_ros.fleet.answers import ERROR, OK, WARN
 from bcbs_ros.fleet.freshness import odometry_report
@@ -17,7 +18,7 @@ class Result:
     T_s: float = 191.5
     solve_time_s: float = 0.0421
     iterations: int = 12
-    stats: dict = field(default_factory=lambda: {"optimizer": "slsqp"})
+    stats: SolveStats = SolveStats(optimizer="slsqp")
     report: object = None
 
 
@@ -27,22 +28,17 @@ def published(result, file_note="", values=None):
     return answers.published(req, result, line_plan(), fleet, {"T_s": "191.500"}, file_note)
 
 
-def test_answer_stats_reads_the_optimizer_and_the_anytime_degree():
-    assert answers.answer_stats(Result()) == answers.SolverFacts("slsqp", None)
-    assert answers.answer_stats(Result(stats={"anytime_degree": 10})) == answers.SolverFacts("", 10)
-
-
 def test_published_is_ok_warn_for_an_anytime_plan_and_error_without_the_state_file():
     ok = published(Result())
     assert (ok.level, ok.event) == (OK, "plan_published")
     assert ok.message == ("trigger 3: plan published, T = 191.500 s, epoch 1000.000 s, solved in 42.1 ms, 2 UAVs "
                           "certified pairwise; goals kept for uav2; left out (no plan, no fresh odometry): uav3")
     assert ok.values["seq"] == 3 and "anytime_degree" not in ok.values
-    anytime = published(Result(stats={"anytime_degree": 10}))
+    anytime = published(Result(stats=SolveStats(optimizer="slsqp", anytime_degree=10)))
     assert anytime.level == WARN and anytime.values["anytime_degree"] == 10
     assert anytime.message.endswith("; solve_budget_s ran out: the verified degree-10 plan of the warm-start chain "
                                     "(degree 16 not reached)")
-    assert published(Result(stats={"anytime_degree": 10}), "; state file NOT written (x)").level == ERROR
+    assert published(Result(stats=SolveStats(optimizer="slsqp", anytime_degree=10)), "; state file NOT written (x)").level == ERROR
 
 
 def test_solve_values_carry_the_figures_and_the_scope():
