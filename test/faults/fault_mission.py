@@ -70,9 +70,10 @@ def _wall(sim_s, speedup=SPEEDUP):
 
 # ---------------------------------------------------------------------------- launch
 
-def make_launch(env: dict, log_dir: pathlib.Path, stopped: dict):
+def make_launch(env: dict, log_dir: pathlib.Path, stopped: dict, unclean: dict):
     """A ``launch`` factory like the harness fixture's, outside pytest; exit codes of the
-    stopped processes go to ``stopped`` (label -> code)."""
+    stopped processes go to ``stopped`` (label -> code), and every exit that is not the
+    clean one at SIGINT (:meth:`NodeProcess.exit_problem`) to ``unclean`` (label -> why)."""
     counter = [0]
 
     @contextlib.contextmanager
@@ -89,8 +90,22 @@ def make_launch(env: dict, log_dir: pathlib.Path, stopped: dict):
             yield proc
         finally:
             stopped[label] = proc.stop()
+            problem = proc.exit_problem()
+            if problem:
+                unclean[label] = problem
 
     return launch
+
+
+def _close_probe(probe, result: dict) -> None:
+    """Close the driver's probe; an error it kept (a callback's, the spin thread's) is
+    the run's error unless an earlier one is."""
+    try:
+        probe.close()
+    except RuntimeError as exc:
+        if result["error"] is None:
+            result["error"] = f"probe: {exc}"
+            result["traceback"] = traceback.format_exc()
 
 
 def _env(require_udp: bool = True):
@@ -326,8 +341,8 @@ def cmd_mission(args) -> dict:
     ids = [u.id for u in problem.uavs]
     result = {"scenario": "cut" if args.cut_s > 0 else "loss", "seed": args.seed, "loss_percent": args.loss,
               "cut_s": args.cut_s, "separation_m": problem.separation_m, "error": None}
-    stopped = {}
-    launch = make_launch(env, out_dir, stopped)
+    stopped, unclean = {}, {}
+    launch = make_launch(env, out_dir, stopped, unclean)
     probe = harness.Probe(use_sim_time=True)
     wall0 = time.monotonic()
     rec = ros_fleet.Recorder(probe, ids)
@@ -439,8 +454,8 @@ def cmd_mission(args) -> dict:
         fw.clear()
         result["wall_s"] = time.monotonic() - wall0
         logs = {name: p.output() for name, p in procs.items()}
-        probe.close()
-    result["exit_codes"] = stopped
+        _close_probe(probe, result)
+    result["exit_codes"], result["unclean_exits"] = stopped, unclean
     if args.cut_s > 0:
         result["replan_answer_on_diagnostics"] = [a[1] for a in rec.answers(2)]
     result["followers"] = {u: _follower_log_counts(logs.get(f"follower_{u}", "")) for u in ids}
@@ -561,8 +576,8 @@ def cmd_storm(args) -> dict:
             sent[start_seq + i + 1] = (kind, k, time.monotonic())
         return sent, time.monotonic() - t0
 
-    stopped = {}
-    launch = make_launch(env, out_dir, stopped)
+    stopped, unclean = {}, {}
+    launch = make_launch(env, out_dir, stopped, unclean)
     result = {"scenario": "storm", "error": None}
     params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 5.0}
     try:
@@ -621,8 +636,8 @@ def cmd_storm(args) -> dict:
         result["error"] = f"{type(exc).__name__}: {exc}"
         result["traceback"] = traceback.format_exc()
     finally:
-        probe.close()
-    result["exit_codes"] = stopped
+        _close_probe(probe, result)
+    result["exit_codes"], result["unclean_exits"] = stopped, unclean
     return result
 
 

@@ -22,6 +22,8 @@ ON_PLAN_TOLERANCE_M = 1e-6
 def _common_checks(r):
     assert r["error"] is None, r.get("traceback", r["error"])
     assert all(r["alive"].values()), r["alive"]
+    # Every node ran to the end and exited with code 0 at SIGINT.
+    assert not r["unclean_exits"], "\n\n".join(r["unclean_exits"].values())
     assert r["dropped_datagrams"] > 0
     # Once on a verified plan, no UAV ever commanded off one (a first plan delivered late
     # by the lossy link is taken over late: first_plan_taken_over_s_after_epoch, reported),

@@ -5,9 +5,14 @@
   discovery on localhost only; also applied to this process for the in-test probe.
 - ``launch``: a context-manager factory that starts ``python -m bcbs_ros.ros.<node>`` (or
   any command) with ``--ros-args -p k:=v`` parameters and, on exit, stops it with SIGINT,
-  waits, then SIGTERM (never SIGKILL), and fails the test if it would not stop.
+  waits, then SIGTERM (never SIGKILL). Every node must still run when the test stops it
+  and exit with code 0 at SIGINT alone; a node that exits early, exits non-zero, or needs
+  SIGTERM fails the test at teardown, its log tail in the message. A node that must
+  refuse to start says so: ``launch(..., expect_exit=2)``.
 - ``probe``: an rclpy node in this process, on a private Context, spun by a background
   executor thread; callbacks notify a condition so tests wait on events with timeouts.
+  An error in a callback or in the spin thread is raised by the next ``wait_for`` and
+  by ``close()``.
 """
 from __future__ import annotations
 
@@ -26,7 +31,8 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy._rclpy_pybind11 import InvalidHandle  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 #: Valid domain ids with the default port mapping on Linux.
@@ -114,12 +120,24 @@ def ros_args(params: dict, name: str | None = None) -> list:
 
 
 class NodeProcess:
-    """A child process running one node; output goes to ``log_path``."""
+    """A child process running one node; output goes to ``log_path``.
 
-    def __init__(self, popen: subprocess.Popen, log_path: pathlib.Path, label: str):
+    ``expect_exit`` is what the harness checks after :meth:`stop`: 0 (a node that runs
+    until stopped and exits cleanly at SIGINT), another code (e.g. 2, refused to start),
+    or None once the test ended the node itself (:meth:`end_with`) and checks the code.
+    """
+
+    #: Characters of the node's log quoted in an exit failure.
+    LOG_TAIL_CHARS = 3000
+
+    def __init__(self, popen: subprocess.Popen, log_path: pathlib.Path, label: str, expect_exit: int | None = 0):
         self.popen = popen
         self.log_path = log_path
         self.label = label
+        self.expect_exit = expect_exit
+        #: Set by the first stop(): was it still running, and the signal it exited after.
+        self.alive_at_stop: bool | None = None
+        self.stopped_by: str | None = None
 
     def output(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
@@ -128,29 +146,66 @@ class NodeProcess:
         return self.popen.poll() is None
 
     def stop(self) -> int:
-        """SIGINT, wait, SIGTERM, wait; returns the exit code (raises if it will not stop)."""
+        """SIGINT, wait, SIGTERM, wait; returns the exit code (raises if it will not stop).
+        A second call returns the same code and keeps what the first recorded."""
+        if self.alive_at_stop is None:
+            self.alive_at_stop = self.alive()
         for sig in (signal.SIGINT, signal.SIGTERM):
             if self.popen.poll() is not None:
                 break
             self.popen.send_signal(sig)
             try:
                 self.popen.wait(timeout=STOP_TIMEOUT_S)
+                self.stopped_by = sig.name
             except subprocess.TimeoutExpired:
                 continue
         if self.popen.poll() is None:
-            raise RuntimeError(f"{self.label} did not stop after SIGINT and SIGTERM:\n{self.output()[-3000:]}")
+            raise RuntimeError(f"{self.label} did not stop after SIGINT and SIGTERM:\n"
+                               f"{self.output()[-self.LOG_TAIL_CHARS:]}")
         return self.popen.returncode
+
+    def end_with(self, sig: signal.Signals, timeout: float) -> int:
+        """Send ``sig`` (a crash or a stop the test itself makes) and wait for the exit;
+        returns the code, which the test then checks: the harness no longer does."""
+        self.expect_exit = None
+        self.popen.send_signal(sig)
+        return self.popen.wait(timeout=timeout)
+
+    def exit_problem(self) -> str | None:
+        """After :meth:`stop`: why the exit was not the one expected (with the log
+        tail), or None."""
+        code, want = self.popen.returncode, self.expect_exit
+        if want is None:
+            return None
+        if want != 0:
+            problem = None if code == want else f"exited with code {code}, expected {want}"
+        elif not self.alive_at_stop:
+            problem = f"exited on its own with code {code} before the test stopped it"
+        elif self.stopped_by != "SIGINT":
+            problem = f"did not exit within {STOP_TIMEOUT_S:g} s of SIGINT (exit code {code} after SIGTERM)"
+        else:
+            problem = None if code == 0 else f"exited with code {code} at SIGINT"
+        if problem is None:
+            return None
+        return f"{self.label} {problem}; its log ends:\n{self.output()[-self.LOG_TAIL_CHARS:]}"
 
 
 @pytest.fixture
 def launch(ros_env, tmp_path):
-    """``with launch("sim_uav", {"uav_id": "uav1"}) as proc:`` or ``launch(cmd=[...])``."""
+    """``with launch("sim_uav", {"uav_id": "uav1"}) as proc:`` or ``launch(cmd=[...])``.
+
+    At teardown every node launched must have exited as expected (see
+    :class:`NodeProcess`); all the nodes that did not are named in one failure.
+    """
     counter = [0]
+    launched = []
 
     @contextlib.contextmanager
     def _launch(node: str | None = None, params: dict | None = None, *, name: str | None = None,
-                cmd: list | None = None, env: dict | None = None, label: str | None = None):
-        """``name`` renames the node (-r __node:=name); ``label`` only names the log."""
+                cmd: list | None = None, env: dict | None = None, label: str | None = None,
+                expect_exit: int | None = 0):
+        """``name`` renames the node (-r __node:=name); ``label`` only names the log;
+        ``expect_exit`` is the exit code required (2: the node must refuse to start)."""
         counter[0] += 1
         label = label or name or node or pathlib.Path(cmd[0]).name
         log_path = tmp_path / f"{counter[0]:02d}_{label}.log"
@@ -160,13 +215,17 @@ def launch(ros_env, tmp_path):
         with open(log_path, "w") as log:
             popen = subprocess.Popen(full, env=env or ros_env, stdout=log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL)
-        proc = NodeProcess(popen, log_path, label)
+        proc = NodeProcess(popen, log_path, label, expect_exit)
+        launched.append(proc)
         try:
             yield proc
         finally:
             proc.stop()
 
-    return _launch
+    yield _launch
+    problems = [p for p in (proc.exit_problem() for proc in launched) if p]
+    if problems:
+        pytest.fail("unclean node exit:\n\n" + "\n\n".join(problems), pytrace=False)
 
 
 class Probe:
@@ -174,7 +233,9 @@ class Probe:
 
     ``record(topic, type, qos)`` keeps every message (with its receive time) in a list;
     ``wait_for(predicate, timeout)`` blocks until ``predicate()`` is true, re-checking
-    whenever a message arrives, and returns its last value.
+    whenever a message arrives, and returns its last value. An exception in a callback
+    or in the spin thread is kept in ``errors`` and raised by ``wait_for`` and ``close``,
+    so that it does not show as an unrelated timeout.
     """
 
     def __init__(self, use_sim_time: bool = True):
@@ -188,16 +249,36 @@ class Probe:
         self.cond = threading.Condition()
         self.messages: dict = {}
         self.subscriptions: dict = {}
+        #: (where, exception) of every failure: a topic's callback, or "spin".
         self.errors: list = []
+        self._raised = False  # an error already raised by wait_for is not raised again at close
+        self._closing = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self):
         try:
-            while self.context.ok():
+            while not self._closing.is_set() and self.context.ok():
                 self.executor.spin_once(timeout_sec=0.05)
-        except Exception:  # shutdown races end the thread
-            pass
+        except (ExternalShutdownException, InvalidHandle):
+            # The one race there is: close() gave up waiting for this thread (a callback
+            # ran long) and shut the context down or destroyed the node under spin_once.
+            if not self._closing.is_set():
+                self._fail("spin")
+        except Exception:
+            self._fail("spin")
+
+    def _fail(self, where):
+        with self.cond:
+            self.errors.append((where, sys.exc_info()[1]))
+            self.cond.notify_all()
+
+    def _raise_errors(self):
+        if self.errors:
+            self._raised = True
+            where, exc = self.errors[0]
+            raise RuntimeError(f"the probe failed in {where}: {exc!r} "
+                               f"({len(self.errors)} error(s) in all)") from exc
 
     def record(self, topic, msg_type, qos, callback=None):
         store = self.messages.setdefault(topic, [])
@@ -225,8 +306,7 @@ class Probe:
         deadline = time.monotonic() + timeout
         with self.cond:
             while True:
-                if self.errors:
-                    raise RuntimeError(f"a probe callback failed: {self.errors[0]!r}")
+                self._raise_errors()
                 value = predicate()
                 if value:
                     return value
@@ -237,10 +317,15 @@ class Probe:
                 self.cond.wait(min(remaining, 0.1))
 
     def close(self):
+        """Stop the spin thread, then the executor and node; raise what failed on the way."""
+        self._closing.set()
+        self._thread.join(timeout=5.0)
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=5.0)
+        if not self._raised:
+            self._raise_errors()
 
 
 @pytest.fixture

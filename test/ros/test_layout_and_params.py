@@ -66,7 +66,7 @@ def test_each_installed_executable_starts_and_stops_cleanly(colcon_install, ros_
     ("follower", {"uav_id": "9lives"}, ["uav_id", "ROS name"]),
 ])
 def test_bad_start_parameters_are_refused_with_a_reason(launch, node, params, words):
-    with launch(node, params) as proc:
+    with launch(node, params, expect_exit=2) as proc:
         proc.popen.wait(timeout=60)
     assert proc.popen.returncode == 2, proc.output()
     for w in words:

@@ -239,8 +239,7 @@ def _crash_and_restart(launch, probe, tmp_path, sig, speedup=SPEEDUP):
         planner = procs["planner"]
         if sig == signal.SIGKILL:  # it must not leave Fast DDS files behind in /dev/shm
             assert shared_memory_of(planner.popen.pid) == []
-        planner.popen.send_signal(sig)
-        code = planner.popen.wait(timeout=30.0)
+        code = planner.end_with(sig, timeout=30.0)
         assert code == (0 if sig == signal.SIGTERM else -signal.SIGKILL), planner.output()[-2000:]
         t_crash = rec.sim_time()
         rec.wait_sim_time(t_crash + 10_000_000_000, 30.0)  # ten sim seconds with no planner
