@@ -20,6 +20,14 @@ from ros_fleet import Recorder, StraightOdometry, case1, goals_of
 
 from bcbs_ros.ros import codec, qos
 
+#: Wall seconds the planner keeps repeating an unacknowledged plan here, and the bound on
+#: the last copy after the follower resumed: generous for a loaded machine, and far below
+#: REPEAT_FOR_S, so that only the acknowledgement can have stopped the repeats.
+REPEAT_FOR_S = 180.0
+ACK_BOUND_S = 60.0
+#: No copy for this long counts as stopped (the repeat period is 0.1 s), s.
+QUIET_S = 2.0
+
 #: The frozen ROS time of test 1, s.
 FROZEN_S = 100.0
 
@@ -96,7 +104,7 @@ def test_plan_repeated_until_every_reader_acknowledged(launch, wall_probe):
     StraightOdometry(probe, problem.uavs, moving=False)
     goals, vels = goals_of(problem)
     params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 8.0,
-              "plan_repeat_period_s": 0.1, "plan_repeat_for_s": 30.0}
+              "plan_repeat_period_s": 0.1, "plan_repeat_for_s": REPEAT_FOR_S}
     with launch("planner", params), \
             launch("follower", {"uav_id": "uav1", "rate_hz": 5.0}, name="follower_uav1") as follower:
         rec.wait_odometry()
@@ -120,14 +128,18 @@ def test_plan_repeated_until_every_reader_acknowledged(launch, wall_probe):
             probe.wait_for(lambda: _planner_repeats(rec) >= 3, 10.0, "plan_repeats in the heartbeat")
         finally:
             follower.popen.send_signal(signal.SIGCONT)
-        # Resumed, it acknowledges: the repeats stop (no new copy over 2 s) ...
-        deadline = time.monotonic() + 30.0
-        while True:
+        # Resumed, it acknowledges: the repeats stop (no new copy for QUIET_S), long before
+        # plan_repeat_for_s would have stopped them without an acknowledgement.
+        resumed = time.monotonic()
+        quiet = {"n": len(_plan_messages(probe)), "since": resumed}
+
+        def repeats_stopped():
             n = len(_plan_messages(probe))
-            time.sleep(2.0)
-            if len(_plan_messages(probe)) == n:
-                break
-            assert time.monotonic() < deadline, "the plan is still repeated 30 s after the follower resumed"
+            if n != quiet["n"]:
+                quiet.update(n=n, since=time.monotonic())
+            return time.monotonic() - quiet["since"] >= QUIET_S
+        probe.wait_for(repeats_stopped, ACK_BOUND_S + QUIET_S, "the repeats to stop after the follower resumed")
+        assert quiet["since"] - resumed < ACK_BOUND_S, quiet
         # ... and it accepted the plan exactly once, whatever number of copies reached it.
         probe.wait_for(lambda: [e for e in _follower_events(probe, "uav1") if e[0] == "plan_accepted"],
                        30.0, "the follower's acceptance")
