@@ -40,9 +40,9 @@ RECOVERY_BOUND_S = 30.0
 DISCOVERY_ALLOWANCE_S = 15.0
 #: Sim seconds the fleet flies with no planner between the crash and the restart.
 NO_PLANNER_SIM_S = 10.0
-#: solve_budget_s of the anytime check: long enough for the chain's degree 6 on a loaded
-#: machine, far too short for case 1 at degree 40.
-ANYTIME_BUDGET_S = 5.0
+#: solve_budget_s of the anytime check: long enough for the chain's first degree (6) on a
+#: loaded machine, and several times too short for case 1 at degree 40 on a quiet one.
+ANYTIME_BUDGET_S = 3.0
 
 
 def _plans(rng, k, ids=("uav1", "uav2", "uav3"), degree=6):
