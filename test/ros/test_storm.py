@@ -1,11 +1,10 @@
 """Trigger storm (issue 5, item 3): the planner stays responsive and bounded.
 
 Phase 1: 50 valid triggers within about a second, interleaved with 50 malformed ones,
-while the solves are slow (degree 8, 300 nodes: 4.5-6.5 s each measured on a loaded
-machine). At most
-one request waits and the latest wins: every valid trigger is answered once, either with
-a plan or as superseded; every malformed one is refused; ``/diagnostics`` keeps coming at
->= 1 Hz while the worker solves; the plan it ends on is the last valid trigger's.
+while the solves are slow (degree 8, 300 nodes). At most one request waits and the
+latest wins: every valid trigger is answered once, either with a plan or as superseded;
+every malformed one is refused; ``/diagnostics`` heartbeats keep coming while the worker
+solves; the plan it ends on is the last valid trigger's.
 Phase 2: 1000 more triggers (500 valid, 500 malformed) in ten bursts at 200 per second,
 with fast solves; the planner's resident memory grows by less than 20 MB and again the last
 valid trigger's plan is the one in force.
