@@ -16,10 +16,11 @@ setup(
         ("share/" + package_name + "/scenarios", glob("bcbs_ros/scenarios/*.yaml")),
         ("share/" + package_name + "/msg_schemas", glob("msg_schemas/*")),
     ],
-    python_requires=">=3.10",
+    python_requires=">=3.11",
     # rclpy and the message packages come from a ROS 2 Jazzy install; on a pip-only
     # machine the "ros" extra pulls the Jazzy wheels from PyPI.
-    install_requires=["numpy>=1.24", "scipy>=1.11", "PyYAML>=5.4"],
+    # The lower bounds are the versions tested: Ubuntu 24.04's (scripts/test-noble).
+    install_requires=["numpy>=1.26", "scipy>=1.11", "PyYAML>=6.0"],
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "plot": ["matplotlib>=3.6"],

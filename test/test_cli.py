@@ -192,6 +192,7 @@ def test_console_script_is_installed_and_agrees():
 
 
 def test_plot_option_writes_a_png(tmp_path):
+    pytest.importorskip("matplotlib")  # the optional "plot" extra (absent in scripts/test-noble's stack)
     out = tmp_path / "c1.png"
     proc = run_cli("case1", "--plot", out)
     assert proc.returncode == 0, proc.stderr

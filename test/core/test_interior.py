@@ -36,6 +36,7 @@ def case1_collocation_T(case1_problem):
     """Case 1's optimum T, s, by the Gauss pseudospectral baseline (CasADi + IPOPT, 50 LG
     roots, separation at the roots): another transcription of the same problem, the
     reference quality mode is judged by. Some seconds of IPOPT."""
+    pytest.importorskip("casadi")  # the optional "bench" extra (absent in scripts/test-noble's stack)
     from bcbs_ros.baseline.collocation import BaselineStatus, solve_collocation
     ref = solve_collocation(case1_problem, verify=False)
     assert ref.status is BaselineStatus.CONVERGED, ref.message
