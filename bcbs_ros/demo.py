@@ -1,8 +1,8 @@
 """``python -m bcbs_ros.demo`` (``bcbs-demo``): fly paper case 1 with a mid-flight reallocation.
 
 Every node runs in its own process over real DDS: ``sim_clock``, three ``sim_uav``, three
-``follower`` and the ``planner``. The demo itself is one more ROS node that sends the
-triggers and watches:
+``follower`` and the ``planner``. The demo itself is one more ROS node
+(:class:`bcbs_ros.demo_monitor.Monitor`) that sends the triggers and watches:
 
 1. the UAVs start from the Table 1 states; the demo sends the Table 1 mission points,
 2. at ``--swap-at`` seconds into that plan it swaps the goals of uav2 and uav3,
@@ -10,7 +10,10 @@ triggers and watches:
    measured from odometry so far,
 4. at the end: solve times, arrival spread, minimum separation, worst tracking error; a
    plot of the flown trajectories against the plans (``OUT/demo_case1.png``), a summary
-   (``OUT/demo_summary.json``) and every node's log (``OUT/logs/``).
+   (``OUT/demo_summary.json``) and every node's log (``OUT/logs/``),
+5. one line ``verdict: PASS (...)`` or ``verdict: FAIL: ...`` from the flight's own checks
+   (:mod:`bcbs_ros.demo_checks`); the exit status is 0 on PASS, 1 on FAIL. A node that
+   died, a timeout, a refused first trigger or Ctrl-C is a FAIL with that reason.
 
 Sim time runs at real speed while the first plan is solved and at x0.05 during the
 reallocation's solve (so a slow solve on a loaded machine costs little sim time and the
@@ -26,14 +29,22 @@ import pathlib
 import signal
 import subprocess
 import sys
-import threading
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import flight_metrics
+from . import demo_checks, flight_metrics
 
 SLOW = 0.05  # sim speed while a replan is being solved: 1 s start delay = 20 wall seconds
+#: The flight is watched until this long after the final plan's end, ns of sim time: the
+#: arrival window of :mod:`bcbs_ros.demo_checks` (closest approach to the goal) ends there.
+TAIL_NS = 5_000_000_000
+#: Wall seconds to wait for every node up, for a plan after its OK answer.
+UP_TIMEOUT_S, PLAN_TIMEOUT_S = 90.0, 30.0
+#: Age of the odometry, s of sim time, the demo waits for before trigger 2: well inside
+#: the planner's default ``max_odom_age_s`` (0.5 s), so the planner finds it fresh too.
+FRESH_ODOMETRY_S = 0.2
 
 
 def _ros_args(params: dict) -> list:
@@ -80,121 +91,193 @@ class Children:
         return [n for n, p, _ in self.procs if p.poll() is None]
 
 
-class Monitor:
-    """The demo's ROS node: records odometry, setpoints, plans and planner answers."""
+class FlightStopped(Exception):
+    """The flight cannot go on (a node died, the first trigger was refused); the message
+    is the verdict's reason."""
 
-    def __init__(self, ids):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from nav_msgs.msg import Odometry
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.parameter import Parameter
-        from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-        from .ros import codec, qos
-        self.codec = codec
-        rclpy.init()
-        self.node = rclpy.create_node("bcbs_demo", parameter_overrides=[Parameter("use_sim_time", value=True)])
-        self.ids = ids
-        self.lock = threading.Condition()
-        self.odom = {u: [] for u in ids}
-        self.setpoints = {u: [] for u in ids}
-        self.plans, self.answers, self.heartbeat = [], {}, {}
-        for u in ids:
-            self.node.create_subscription(Odometry, f"/{u}/odom", lambda m, u=u: self._add(self.odom[u],
-                                          codec.decode_odometry(m)), qos.ODOMETRY)
-            self.node.create_subscription(MultiDOFJointTrajectory, f"/{u}/command/trajectory",
-                                          lambda m, u=u: self._add(self.setpoints[u], codec.decode_setpoint(m)),
-                                          qos.COMMAND)
-        self.node.create_subscription(MultiDOFJointTrajectory, "/fleet/plan",
-                                      lambda m: self._add_plan(codec.decode_plan(m)), qos.PLAN)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, qos.DIAGNOSTICS)
-        self.trigger_pub = self.node.create_publisher(MultiDOFJointTrajectory, "/fleet/replan", qos.TRIGGER)
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+@dataclass(frozen=True)
+class Mission:
+    """What the demo asks for: ids, the Table 1 goals (N, 3) m and goal velocities
+    (N, 3) m/s, the same with uav2's and uav3's swapped, and E_d, m."""
 
-    def _spin(self):
-        import rclpy
-        while rclpy.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:
-                if not rclpy.ok():
-                    return
-                raise
+    ids: list
+    goals: np.ndarray
+    velocities: np.ndarray
+    swapped_goals: np.ndarray
+    swapped_velocities: np.ndarray
+    separation_m: float
 
-    def _add(self, store, item):
-        with self.lock:
-            store.append(item)
-            self.lock.notify_all()
+    @classmethod
+    def case1(cls):
+        from .core.scenario import load_scenario
+        problem = load_scenario("case1")
+        goals = np.array([u.goal.position for u in problem.uavs])
+        vels = np.array([u.goal.velocity for u in problem.uavs])
+        sg, sv = goals.copy(), vels.copy()
+        sg[[1, 2]], sv[[1, 2]] = goals[[2, 1]], vels[[2, 1]]
+        return problem, cls([u.id for u in problem.uavs], goals, vels, sg, sv, problem.separation_m)
 
-    def _add_plan(self, plan):
-        # The planner may send the newest plan again until every reader acknowledged it:
-        # a copy is not a new plan.
-        with self.lock:
-            if not (self.plans and self.plans[-1].same_as(plan)):
-                self.plans.append(plan)
-                self.lock.notify_all()
 
-    def _on_diag(self, msg):
-        for st in msg.status:
-            if st.name != self.codec.PLANNER_STATUS_NAME:
-                continue
-            kv = {v.key: v.value for v in st.values}
-            with self.lock:
-                if kv.get("event") == "heartbeat":
-                    self.heartbeat = kv
-                else:
-                    self.answers.setdefault(kv.get("trigger"), []).append(
-                        (self.codec.status_level(st), st.message, kv))
-                self.lock.notify_all()
+@dataclass
+class Flight:
+    """What happened: the plans flown (plan 2 None until received, or if refused), the
+    solve times, ms, and one record per trigger (the summary's ``triggers``)."""
 
-    def wait(self, predicate, timeout, what):
-        deadline = time.monotonic() + timeout
-        with self.lock:
-            while not predicate():
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
-                self.lock.wait(min(left, 0.2))
+    plan1: object = None
+    plan2: object = None
+    solve_ms: list = field(default_factory=list)
+    triggers: list = field(default_factory=list)
 
-    def sim_now(self):
-        return min((o[-1].stamp_ns for o in self.odom.values() if o), default=0)
+    @property
+    def final(self):
+        return self.plan2 or self.plan1
 
-    def set_speedup(self, value):
-        from rcl_interfaces.msg import Parameter as P
-        from rcl_interfaces.msg import ParameterType, ParameterValue
-        from rcl_interfaces.srv import SetParameters
-        client = self.node.create_client(SetParameters, "/sim_clock/set_parameters")
-        if not client.wait_for_service(timeout_sec=20.0):
-            raise TimeoutError("sim_clock parameter service")
-        req = SetParameters.Request(parameters=[P(name="speedup", value=ParameterValue(
-            type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))])
-        future = client.call_async(req)
-        deadline = time.monotonic() + 20.0
-        while not future.done() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        self.node.destroy_client(client)
-        # A mission flown at the wrong speed-up would still "succeed": say so instead.
-        if not future.done():
-            raise TimeoutError(f"sim_clock did not answer setting speedup = {value:g} within 20 s")
-        result = future.result().results[0]
-        if not result.successful:
-            raise RuntimeError(f"sim_clock refused speedup = {value:g}: {result.reason}")
 
-    def trigger(self, seq, ids, goals, velocities, timeout=120.0):
-        self.trigger_pub.publish(self.codec.encode_trigger(ids, goals, velocities,
-                                                           stamp=self.node.get_clock().now()))
-        self.wait(lambda: str(seq) in self.answers, timeout, f"the planner's answer to trigger {seq}")
-        return self.answers[str(seq)][-1]
+def _parse_args(argv):
+    parser = argparse.ArgumentParser(prog="bcbs-demo", description=(
+        "Fly paper case 1 with a mid-flight reallocation: sim_clock, three sim_uav, three follower "
+        "and the planner, each its own process over DDS; writes a summary, logs and a plot to --out. "
+        "Exit status 0 when the flight met its checks (see the verdict line), 1 otherwise."))
+    parser.add_argument("--out", default="out", help="output directory (default: out/)")
+    parser.add_argument("--speedup", type=float, default=5.0, help="sim seconds per wall second, in (0, 50] (default 5)")
+    parser.add_argument("--swap-at", type=float, default=60.0,
+                        help="sim seconds into the first plan at which uav2 and uav3 swap goals, > 0 (default 60)")
+    parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "42")),
+                        help="ROS_DOMAIN_ID for every node (default: $ROS_DOMAIN_ID or 42)")
+    args = parser.parse_args(argv)
+    if not 0 < args.speedup <= 50 or not 0 < args.swap_at:
+        parser.error("--speedup must be in (0, 50] and --swap-at > 0")
+    return args
 
-    def close(self):
-        import rclpy
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown()
+
+def _environment(domain_id: int, out: pathlib.Path) -> dict:
+    """The nodes' environment (domain, logs under ``out``, localhost discovery, one BLAS
+    thread each); the ROS part is applied to this process too, for the demo's own node."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_LOG_DIR=str((out / "logs" / "ros").resolve()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
+               PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    prefix = os.environ.get("AMENT_PREFIX_PATH", "")
+    if sys.prefix not in prefix.split(os.pathsep):  # rclpy's message packages live in the venv
+        prefix = os.pathsep.join(p for p in (sys.prefix, prefix) if p)
+    env["AMENT_PREFIX_PATH"] = prefix
+    for key in ("ROS_DOMAIN_ID", "ROS_LOG_DIR", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
+        os.environ[key] = env[key]
+    return env
+
+
+def _start_nodes(children: Children, problem) -> None:
+    """sim_clock (held until every /clock reader is up), a sim_uav and a follower per UAV,
+    the planner."""
+    ids = [u.id for u in problem.uavs]
+    children.start("sim_clock", "sim_clock", {"speedup": 1.0, "rate_hz": 50.0,
+                                              "wait_for_subscribers": 2 * len(ids) + 2})
+    for u in problem.uavs:
+        s = u.start
+        children.start("sim_uav", f"sim_{u.id}", {
+            "use_sim_time": True, "uav_id": u.id, "initial_position_m": list(s.position_m),
+            "initial_speed_mps": s.speed_mps, "initial_flight_path_angle_deg": math.degrees(s.flight_path_angle_rad),
+            "initial_heading_deg": math.degrees(s.heading_rad), "rate_hz": 10.0, "command_timeout_s": 3.0})
+        children.start("follower", f"follower_{u.id}", {"use_sim_time": True, "uav_id": u.id, "rate_hz": 5.0})
+    children.start("planner", "planner", {"use_sim_time": True, "uav_ids": ids,
+                                          "separation_m": problem.separation_m, "start_delay_s": 1.0})
+
+
+def _send_trigger(mon, flight: Flight, seq: int, goals, velocities, what: str):
+    """Trigger ``seq``, its answer printed and recorded; returns its plan, or None when
+    the planner did not answer OK."""
+    level, message, kv = mon.trigger(seq, mon.ids, goals, velocities)
+    print(f"trigger {seq} ({what}): {message}")
+    record = {"seq": seq, "answered_ok": level == 0, "plan_received": False, "answer": message}
+    flight.triggers.append(record)
+    if level != 0:
+        return None
+    mon.wait(lambda: len(mon.plans) >= seq, PLAN_TIMEOUT_S, f"plan {seq}")
+    record["plan_received"] = True
+    flight.solve_ms.append(float(kv["solve_time_ms"]))
+    return mon.plans[-1]
+
+
+def _status_line(mon, mission: Mission, flight: Flight, now_ns: int) -> str:
+    """Sim time, plan in force, each UAV's distance to its goal, separation so far."""
+    goals = mission.swapped_goals if flight.plan2 else mission.goals
+    with mon.lock:
+        togo = [f"{u} {np.linalg.norm(mon.odom[u][-1].position_m - g) / 1000:5.2f} km"
+                for u, g in zip(mission.ids, goals)]
+        sep = flight_metrics.min_separation(mon.odom, flight.plan1.stamp_ns, now_ns)
+    return (f"\rt = {now_ns * 1e-9:6.1f} s (plan {'2' if flight.plan2 else '1'})  to go: "
+            f"{', '.join(togo)}  min separation so far {sep:6.1f} m")
+
+
+def _fly(mon, children: Children, mission: Mission, args, logs: pathlib.Path) -> Flight:
+    """Trigger 1 when every node is up, trigger 2 at ``--swap-at``, then watch until
+    TAIL_NS after the final plan's end. Raises FlightStopped or TimeoutError."""
+    flight = Flight()
+    mon.wait(lambda: all(mon.odom.values()) and set(mission.ids) <= set(
+        mon.heartbeat.get("fresh_odometry", "").split(",")), UP_TIMEOUT_S, "every node up")
+    flight.plan1 = _send_trigger(mon, flight, 1, mission.goals, mission.velocities, "Table 1 mission points")
+    if flight.plan1 is None:
+        raise FlightStopped(f"trigger 1 refused: {flight.triggers[0]['answer']}")
+    mon.set_speedup(args.speedup)
+    t_swap = flight.plan1.stamp_ns + int(args.swap_at * 1e9)
+    last_print = 0.0
+    while True:
+        now = mon.sim_now()
+        if len(flight.triggers) == 1 and now >= t_swap:
+            print()
+            mon.set_speedup(SLOW)
+            mon.wait_fresh_odometry(FRESH_ODOMETRY_S, UP_TIMEOUT_S)
+            flight.plan2 = _send_trigger(mon, flight, 2, mission.swapped_goals, mission.swapped_velocities,
+                                         f"uav2 and uav3 swap goals at t = {args.swap_at:g} s")
+            mon.set_speedup(args.speedup)  # refused: the first plan stays in force
+        if now >= flight.final.end_ns + TAIL_NS:
+            print()
+            return flight
+        if children.dead():
+            print()
+            raise FlightStopped(f"node(s) died: {', '.join(children.dead())}; see {logs}")
+        if time.monotonic() - last_print > 0.5:
+            last_print = time.monotonic()
+            print(_status_line(mon, mission, flight, now), end="", flush=True)
+        time.sleep(0.1)
+
+
+def _measure(mon, mission: Mission, flight: Flight) -> dict:
+    """The summary: solve times, plans' T, arrivals at the final goals, separation and
+    tracking from odometry, the triggers, and the final plan's t0 + T."""
+    plan1, plan2, final = flight.plan1, flight.plan2, flight.final
+    goals = mission.swapped_goals if plan2 else mission.goals
+    with mon.lock:
+        arrivals = [flight_metrics.closest_approach(mon.odom[u], goals[k], final.stamp_ns, final.end_ns + TAIL_NS)
+                    for k, u in enumerate(mission.ids)]
+        sep = flight_metrics.min_separation(mon.odom, plan1.stamp_ns, final.end_ns)
+        errors = {u: flight_metrics.tracking_error(mon.setpoints[u], mon.odom[u], plan1.stamp_ns, final.end_ns)
+                  for u in mission.ids}
+    times = [a[0] for a in arrivals]
+    return {
+        "solve_time_ms": flight.solve_ms,
+        "T_s": [p.duration_s for p in (plan1, plan2) if p],
+        "arrival_time_s": dict(zip(mission.ids, times)),
+        "arrival_spread_s": max(times) - min(times),
+        "arrival_miss_m": dict(zip(mission.ids, [a[1] for a in arrivals])),
+        "min_separation_m": sep,
+        "separation_required_m": mission.separation_m,
+        "worst_tracking_error_m": max(errors.values()),
+        "tracking_error_m": errors,
+        "triggers": flight.triggers,
+        "arrival_due_s": final.end_ns * 1e-9,
+    }
+
+
+def _print_summary(summary: dict) -> None:
+    print("summary:")
+    print(f"  solve times: {', '.join(f'{t:.1f} ms' for t in summary['solve_time_ms'])}; flight times T: "
+          f"{', '.join(f'{t:.1f} s' for t in summary['T_s'])}")
+    print(f"  arrival spread {summary['arrival_spread_s']:.3f} s, largest miss "
+          f"{max(summary['arrival_miss_m'].values()):.2f} m")
+    print(f"  minimum separation (odometry) {summary['min_separation_m']:.1f} m "
+          f"(E_d = {summary['separation_required_m']:g} m)")
+    print(f"  worst tracking error {summary['worst_tracking_error_m']:.3f} m")
 
 
 def _plot(mon, plans_flown, path):
@@ -238,151 +321,72 @@ def _plot(mon, plans_flown, path):
     plt.close(fig)
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="bcbs-demo", description=(
-        "Fly paper case 1 with a mid-flight reallocation: sim_clock, three sim_uav, three follower "
-        "and the planner, each its own process over DDS; writes a summary, logs and a plot to --out."))
-    parser.add_argument("--out", default="out", help="output directory (default: out/)")
-    parser.add_argument("--speedup", type=float, default=5.0, help="sim seconds per wall second, in (0, 50] (default 5)")
-    parser.add_argument("--swap-at", type=float, default=60.0,
-                        help="sim seconds into the first plan at which uav2 and uav3 swap goals, > 0 (default 60)")
-    parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "42")),
-                        help="ROS_DOMAIN_ID for every node (default: $ROS_DOMAIN_ID or 42)")
-    args = parser.parse_args(argv)
-    if not 0 < args.speedup <= 50 or not 0 < args.swap_at:
-        parser.error("--speedup must be in (0, 50] and --swap-at > 0")
-
-    from .core.scenario import load_scenario
-    problem = load_scenario("case1")
-    ids = [u.id for u in problem.uavs]
-    out = pathlib.Path(args.out)
-    (out / "logs").mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain_id), ROS_LOG_DIR=str((out / "logs" / "ros").resolve()),
-               ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
-               PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    prefix = os.environ.get("AMENT_PREFIX_PATH", "")
-    if sys.prefix not in prefix.split(os.pathsep):  # rclpy's message packages live in the venv
-        prefix = os.pathsep.join(p for p in (sys.prefix, prefix) if p)
-    env["AMENT_PREFIX_PATH"] = prefix
-    for key in ("ROS_DOMAIN_ID", "ROS_LOG_DIR", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
-        os.environ[key] = env[key]
-
-    children = Children(env, out / "logs")
-    n_subscribers = 2 * len(ids) + 2
-    children.start("sim_clock", "sim_clock", {"speedup": 1.0, "rate_hz": 50.0,
-                                              "wait_for_subscribers": n_subscribers})
-    for u in problem.uavs:
-        s = u.start
-        children.start("sim_uav", f"sim_{u.id}", {
-            "use_sim_time": True, "uav_id": u.id, "initial_position_m": list(s.position_m),
-            "initial_speed_mps": s.speed_mps, "initial_flight_path_angle_deg": math.degrees(s.flight_path_angle_rad),
-            "initial_heading_deg": math.degrees(s.heading_rad), "rate_hz": 10.0, "command_timeout_s": 3.0})
-        children.start("follower", f"follower_{u.id}", {"use_sim_time": True, "uav_id": u.id, "rate_hz": 5.0})
-    children.start("planner", "planner", {"use_sim_time": True, "uav_ids": ids,
-                                          "separation_m": problem.separation_m, "start_delay_s": 1.0})
-    mon = Monitor(ids)
-    code = 1
+def _write_plot(mon, flight: Flight, out: pathlib.Path) -> None:
+    """The plot, each plan drawn up to where the next one took over."""
+    p1, p2 = flight.plan1, flight.plan2
+    flown = [(p1, p1.stamp_ns, p2.stamp_ns if p2 else p1.end_ns)] + ([(p2, p2.stamp_ns, p2.end_ns)] if p2 else [])
     try:
-        print(f"bcbs_ros demo: {len(children.procs)} node processes, ROS_DOMAIN_ID {args.domain_id}, logs in "
-              f"{out / 'logs'}")
-        mon.wait(lambda: all(mon.odom.values()) and set(ids) <= set(
-            mon.heartbeat.get("fresh_odometry", "").split(",")), 90.0, "every node up")
-        goals = np.array([u.goal.position for u in problem.uavs])
-        vels = np.array([u.goal.velocity for u in problem.uavs])
-        answer = mon.trigger(1, ids, goals, vels)
-        print(f"trigger 1 (Table 1 mission points): {answer[1]}")
-        if answer[0] != 0:
-            return 1
-        mon.wait(lambda: mon.plans, 30.0, "plan 1")
-        plan1 = mon.plans[-1]
-        mon.set_speedup(args.speedup)
+        _plot(mon, flown, out / "demo_case1.png")
+        print(f"  plot: {out / 'demo_case1.png'}; summary: {out / 'demo_summary.json'}")
+    except ImportError:
+        print("  (matplotlib not installed: no plot; pip install 'bcbs_ros[plot]')")
 
-        t_swap = plan1.stamp_ns + int(args.swap_at * 1e9)
-        swapped_g, swapped_v = goals.copy(), vels.copy()
-        swapped_g[[1, 2]], swapped_v[[1, 2]] = goals[[2, 1]], vels[[2, 1]]
-        state = {"plan2": None, "end": plan1.end_ns + 5_000_000_000}
-        solve_ms = [float(answer[2]["solve_time_ms"])]
-        last_print = 0.0
-        while True:
-            now = mon.sim_now()
-            if state["plan2"] is None and now >= t_swap:
-                print()
-                mon.set_speedup(SLOW)
-                answer = mon.trigger(2, ids, swapped_g, swapped_v)
-                print(f"trigger 2 (uav2 and uav3 swap goals at t = {args.swap_at:g} s): {answer[1]}")
-                if answer[0] == 0:
-                    mon.wait(lambda: len(mon.plans) >= 2, 30.0, "plan 2")
-                    state["plan2"] = mon.plans[-1]
-                    state["end"] = state["plan2"].end_ns + 5_000_000_000
-                    solve_ms.append(float(answer[2]["solve_time_ms"]))
-                else:
-                    state["plan2"] = False  # refused: the first plan stays in force
-                mon.set_speedup(args.speedup)
-            if now >= state["end"]:
-                break
-            if children.dead():
-                print(f"\nnode(s) died: {children.dead()}; see {out / 'logs'}")
-                return 1
-            if time.monotonic() - last_print > 0.5:
-                last_print = time.monotonic()
-                active = state["plan2"] or plan1
-                with mon.lock:
-                    togo = []
-                    for k, uid in enumerate(ids):
-                        g = (swapped_g if state["plan2"] else goals)[k]
-                        togo.append(f"{uid} {np.linalg.norm(mon.odom[uid][-1].position_m - g) / 1000:5.2f} km")
-                    sep = flight_metrics.min_separation(mon.odom, plan1.stamp_ns, now)
-                print(f"\rt = {now * 1e-9:6.1f} s (plan {'2' if active is not plan1 else '1'})  to go: "
-                      f"{', '.join(togo)}  min separation so far {sep:6.1f} m", end="", flush=True)
-            time.sleep(0.1)
-        print()
-        with mon.lock:
-            plan2 = state["plan2"] or None
-            final = plan2 or plan1
-            final_goals = swapped_g if plan2 else goals
-            arrivals = [flight_metrics.closest_approach(mon.odom[u], final_goals[k], final.stamp_ns,
-                                                        final.end_ns + 5_000_000_000)
-                        for k, u in enumerate(ids)]
-            sep = flight_metrics.min_separation(mon.odom, plan1.stamp_ns, final.end_ns)
-            errors = {u: flight_metrics.tracking_error(mon.setpoints[u], mon.odom[u], plan1.stamp_ns, final.end_ns)
-                      for u in ids}
-            flown = [(plan1, plan1.stamp_ns, plan2.stamp_ns if plan2 else plan1.end_ns)]
-            if plan2:
-                flown.append((plan2, plan2.stamp_ns, plan2.end_ns))
-        times = [a[0] for a in arrivals]
-        summary = {
-            "solve_time_ms": solve_ms,
-            "T_s": [p.duration_s for p, _, _ in flown],
-            "arrival_time_s": dict(zip(ids, times)),
-            "arrival_spread_s": max(times) - min(times),
-            "arrival_miss_m": dict(zip(ids, [a[1] for a in arrivals])),
-            "min_separation_m": sep,
-            "separation_required_m": problem.separation_m,
-            "worst_tracking_error_m": max(errors.values()),
-            "tracking_error_m": errors,
-        }
-        print("summary:")
-        print(f"  solve times: {', '.join(f'{t:.1f} ms' for t in solve_ms)}; flight times T: "
-              f"{', '.join(f'{t:.1f} s' for t in summary['T_s'])}")
-        print(f"  arrival spread {summary['arrival_spread_s']:.3f} s, largest miss "
-              f"{max(summary['arrival_miss_m'].values()):.2f} m")
-        print(f"  minimum separation (odometry) {sep:.1f} m (E_d = {problem.separation_m:g} m)")
-        print(f"  worst tracking error {summary['worst_tracking_error_m']:.3f} m")
-        (out / "demo_summary.json").write_text(json.dumps(summary, indent=2))
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
+    """Start the nodes, fly, measure and judge; every node stopped before it returns."""
+    problem, mission = Mission.case1()
+    children = Children(_environment(args.domain_id, out), out / "logs")
+    mon = None
+    try:
+        _start_nodes(children, problem)
+        from .demo_monitor import Monitor  # rclpy only for a flight
+        mon = Monitor(mission.ids)
+        print(f"bcbs_ros demo: {len(children.procs)} node processes, ROS_DOMAIN_ID {args.domain_id}, "
+              f"logs in {out / 'logs'}")
         try:
-            _plot(mon, flown, out / "demo_case1.png")
-            print(f"  plot: {out / 'demo_case1.png'}; summary: {out / 'demo_summary.json'}")
-        except ImportError:
-            print("  (matplotlib not installed: no plot; pip install 'bcbs_ros[plot]')")
-        code = 0
-    except (TimeoutError, KeyboardInterrupt) as exc:
-        print(f"\ndemo stopped: {exc!r}; node logs in {out / 'logs'}")
+            flight = _fly(mon, children, mission, args, out / "logs")
+        except (FlightStopped, TimeoutError, RuntimeError) as exc:  # RuntimeError: MonitorError, sim_clock
+            return demo_checks.stopped(f"{exc}")
+        summary = _measure(mon, mission, flight)
+        _print_summary(summary)
+        verdict = demo_checks.judge(summary)
+        (out / "demo_summary.json").write_text(json.dumps({**summary, **verdict.as_json()}, indent=2))
+        _write_plot(mon, flight, out)
+        return verdict
+    except KeyboardInterrupt as exc:
+        print()
+        return demo_checks.stopped(f"interrupted ({exc or 'SIGINT'})")
     finally:
-        mon.close()
+        # A second Ctrl-C must not break the clean-up half-way (it is bounded in time).
+        handlers = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+        if mon is not None:
+            mon.close()
         left = children.stop()
         if left:
             print(f"could not stop: {left}")
-    return code
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+
+
+def main(argv=None) -> int:
+    """Run the demo; print the verdict line; 0 on PASS, 1 on FAIL."""
+    args = _parse_args(argv)
+    out = pathlib.Path(args.out)
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    (out / "demo_summary.json").unlink(missing_ok=True)  # no stale summary beside a stopped run
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # stopped from outside: clean up as on Ctrl-C
+    try:
+        verdict = _run(args, out)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if verdict.stopped:
+        (out / "demo_summary.json").write_text(json.dumps(verdict.as_json(), indent=2))
+    print(verdict.line)
+    return verdict.exit_code
 
 
 if __name__ == "__main__":
