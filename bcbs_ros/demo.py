@@ -359,7 +359,7 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
         return verdict
     except KeyboardInterrupt as exc:
         print()
-        return demo_checks.stopped(f"interrupted ({exc or 'SIGINT'})")
+        return demo_checks.stopped(f"interrupted ({str(exc) or 'SIGINT'})")
     finally:
         # A second Ctrl-C must not break the clean-up half-way (it is bounded in time).
         handlers = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
