@@ -15,13 +15,15 @@ Every node runs in its own process over real DDS: ``sim_clock``, three ``sim_uav
    (:mod:`bcbs_ros.demo_checks`); the exit status is 0 on PASS, 1 on FAIL. A node that
    died, a timeout, a refused first trigger or Ctrl-C is a FAIL with that reason.
 
-Sim time runs at real speed while the first plan is solved and at x0.05 during the
-reallocation's solve (so a slow solve on a loaded machine costs little sim time and the
-1 s start delay holds), and at ``--speedup`` otherwise.
+Sim time runs at x0.05 while a plan is solved (so a slow solve on a loaded machine costs
+little sim time and the planner's 1 s start delay holds), at real speed until the first
+trigger, and at ``--speedup`` otherwise.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import faulthandler
 import json
 import math
 import os
@@ -45,6 +47,10 @@ UP_TIMEOUT_S, PLAN_TIMEOUT_S = 90.0, 30.0
 #: Age of the odometry, s of sim time, the demo waits for before trigger 2: well inside
 #: the planner's default ``max_odom_age_s`` (0.5 s), so the planner finds it fresh too.
 FRESH_ODOMETRY_S = 0.2
+#: Wall seconds a node gets to stop after each signal.
+STOP_WAIT_S = 10.0
+#: Wall seconds the demo node's close may take at Ctrl-C before the process ends anyway.
+TEARDOWN_TIMEOUT_S = 15.0
 
 
 def _ros_args(params: dict) -> list:
@@ -75,12 +81,16 @@ class Children:
     def dead(self):
         return [n for n, p, _ in self.procs if p.poll() is not None]
 
-    def stop(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
+    def stop(self, signalled: bool = False):
+        """Stop every node (SIGINT, then SIGTERM, each followed by up to STOP_WAIT_S);
+        returns the names of those still running. ``signalled``: the nodes have had a
+        SIGINT already (Ctrl-C in a terminal reaches the whole process group), so they
+        first get STOP_WAIT_S to stop on it: a second SIGINT would break their shutdown."""
+        for sig in ((None,) if signalled else ()) + (signal.SIGINT, signal.SIGTERM):
             for _, p, _ in self.procs:
-                if p.poll() is None:
+                if sig is not None and p.poll() is None:
                     p.send_signal(sig)
-            deadline = time.monotonic() + 10.0
+            deadline = time.monotonic() + STOP_WAIT_S
             for _, p, _ in self.procs:
                 try:
                     p.wait(timeout=max(0.1, deadline - time.monotonic()))
@@ -183,19 +193,22 @@ def _start_nodes(children: Children, problem) -> None:
                                           "separation_m": problem.separation_m, "start_delay_s": 1.0})
 
 
-def _send_trigger(mon, flight: Flight, seq: int, goals, velocities, what: str):
-    """Trigger ``seq``, its answer printed and recorded; returns its plan, or None when
-    the planner did not answer OK."""
+def _send_trigger(mon, flight: Flight, seq: int, goals, velocities, what: str, speedup: float):
+    """Trigger ``seq`` with sim time slowed to SLOW (and fresh odometry) for its solve,
+    its answer printed and recorded, then sim time back at ``speedup``; returns its plan,
+    or None when the planner did not answer OK."""
+    mon.set_speedup(SLOW)
+    mon.wait_fresh_odometry(FRESH_ODOMETRY_S, UP_TIMEOUT_S)
     level, message, kv = mon.trigger(seq, mon.ids, goals, velocities)
     print(f"trigger {seq} ({what}): {message}")
     record = {"seq": seq, "answered_ok": level == 0, "plan_received": False, "answer": message}
     flight.triggers.append(record)
-    if level != 0:
-        return None
-    mon.wait(lambda: len(mon.plans) >= seq, PLAN_TIMEOUT_S, f"plan {seq}")
-    record["plan_received"] = True
-    flight.solve_ms.append(float(kv["solve_time_ms"]))
-    return mon.plans[-1]
+    if level == 0:
+        mon.wait(lambda: len(mon.plans) >= seq, PLAN_TIMEOUT_S, f"plan {seq}")
+        record["plan_received"] = True
+        flight.solve_ms.append(float(kv["solve_time_ms"]))
+    mon.set_speedup(speedup)
+    return mon.plans[-1] if level == 0 else None
 
 
 def _status_line(mon, mission: Mission, flight: Flight, now_ns: int) -> str:
@@ -215,21 +228,19 @@ def _fly(mon, children: Children, mission: Mission, args, logs: pathlib.Path) ->
     flight = Flight()
     mon.wait(lambda: all(mon.odom.values()) and set(mission.ids) <= set(
         mon.heartbeat.get("fresh_odometry", "").split(",")), UP_TIMEOUT_S, "every node up")
-    flight.plan1 = _send_trigger(mon, flight, 1, mission.goals, mission.velocities, "Table 1 mission points")
+    flight.plan1 = _send_trigger(mon, flight, 1, mission.goals, mission.velocities, "Table 1 mission points",
+                                 args.speedup)
     if flight.plan1 is None:
-        raise FlightStopped(f"trigger 1 refused: {flight.triggers[0]['answer']}")
-    mon.set_speedup(args.speedup)
+        raise FlightStopped(flight.triggers[0]["answer"])
     t_swap = flight.plan1.stamp_ns + int(args.swap_at * 1e9)
     last_print = 0.0
     while True:
         now = mon.sim_now()
         if len(flight.triggers) == 1 and now >= t_swap:
             print()
-            mon.set_speedup(SLOW)
-            mon.wait_fresh_odometry(FRESH_ODOMETRY_S, UP_TIMEOUT_S)
+            # Refused, the first plan stays in force and the flight goes on (the verdict fails).
             flight.plan2 = _send_trigger(mon, flight, 2, mission.swapped_goals, mission.swapped_velocities,
-                                         f"uav2 and uav3 swap goals at t = {args.swap_at:g} s")
-            mon.set_speedup(args.speedup)  # refused: the first plan stays in force
+                                         f"uav2 and uav3 swap goals at t = {args.swap_at:g} s", args.speedup)
         if now >= flight.final.end_ns + TAIL_NS:
             print()
             return flight
@@ -336,11 +347,38 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
+@contextlib.contextmanager
+def _watchdog(log_path: pathlib.Path, armed: bool):
+    """If ``armed``, end the process (exit 1, Python's stacks in ``log_path``) when the
+    block takes longer than TEARDOWN_TIMEOUT_S: a DDS deadlock in the demo node's
+    destruction holds the GIL, and faulthandler's timer needs none."""
+    if not armed:
+        yield
+        return
+    with open(log_path, "w") as log:
+        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT_S, exit=True, file=log)
+        try:
+            yield
+        finally:
+            faulthandler.cancel_dump_traceback_later()
+    log_path.unlink()  # it did not fire: nothing to keep
+
+
+def _report(verdict: demo_checks.Verdict, out: pathlib.Path) -> None:
+    """The verdict line; for a flight that stopped early also its summary file."""
+    if verdict.stopped:
+        (out / "demo_summary.json").write_text(json.dumps(verdict.as_json(), indent=2))
+    print(verdict.line, flush=True)
+
+
 def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
-    """Start the nodes, fly, measure and judge; every node stopped before it returns."""
+    """Start the nodes, fly, measure, judge and report; every node stopped before it
+    returns. The demo's node is closed before the nodes are stopped (see
+    :mod:`bcbs_ros.demo_monitor`); at Ctrl-C in a terminal they are leaving already, so
+    the verdict is reported first and the close is guarded by :func:`_watchdog`."""
     problem, mission = Mission.case1()
     children = Children(_environment(args.domain_id, out), out / "logs")
-    mon = None
+    mon, verdict, group_ctrl_c = None, None, False
     try:
         _start_nodes(children, problem)
         from .demo_monitor import Monitor  # rclpy only for a flight
@@ -350,7 +388,8 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
         try:
             flight = _fly(mon, children, mission, args, out / "logs")
         except (FlightStopped, TimeoutError, RuntimeError) as exc:  # RuntimeError: MonitorError, sim_clock
-            return demo_checks.stopped(f"{exc}")
+            verdict = demo_checks.stopped(f"{exc}")
+            return verdict
         summary = _measure(mon, mission, flight)
         _print_summary(summary)
         verdict = demo_checks.judge(summary)
@@ -359,34 +398,37 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
         return verdict
     except KeyboardInterrupt as exc:
         print()
-        return demo_checks.stopped(f"interrupted ({str(exc) or 'SIGINT'})")
+        group_ctrl_c = not str(exc)  # Python's own SIGINT handler; SIGTERM is ours (_interrupt)
+        verdict = demo_checks.stopped(f"interrupted ({str(exc) or 'SIGINT'})")
+        if group_ctrl_c:
+            _report(verdict, out)
+        return verdict
     finally:
         # A second Ctrl-C must not break the clean-up half-way (it is bounded in time).
         handlers = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
         if mon is not None:
-            mon.close()
-        left = children.stop()
+            with _watchdog(out / "logs" / "demo_teardown.log", armed=group_ctrl_c):
+                mon.close()
+        left = children.stop(signalled=group_ctrl_c)
         if left:
             print(f"could not stop: {left}")
+        if verdict is not None and not group_ctrl_c:
+            _report(verdict, out)
         for sig, handler in handlers.items():
             signal.signal(sig, handler)
 
 
 def main(argv=None) -> int:
-    """Run the demo; print the verdict line; 0 on PASS, 1 on FAIL."""
+    """Run the demo; it prints the verdict line; 0 on PASS, 1 on FAIL."""
     args = _parse_args(argv)
     out = pathlib.Path(args.out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "demo_summary.json").unlink(missing_ok=True)  # no stale summary beside a stopped run
     previous = signal.signal(signal.SIGTERM, _interrupt)  # stopped from outside: clean up as on Ctrl-C
     try:
-        verdict = _run(args, out)
+        return _run(args, out).exit_code
     finally:
         signal.signal(signal.SIGTERM, previous)
-    if verdict.stopped:
-        (out / "demo_summary.json").write_text(json.dumps(verdict.as_json(), indent=2))
-    print(verdict.line)
-    return verdict.exit_code
 
 
 if __name__ == "__main__":

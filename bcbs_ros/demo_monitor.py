@@ -6,6 +6,8 @@ everything in order) and is spun by one background thread. :meth:`Monitor.close`
 that thread and joins it before it destroys the node and shuts the context down: a node
 destroyed while the executor still waits on it makes the spin thread fail with
 ``InvalidHandle`` (and ``Executor.shutdown`` does not wait for a spin in progress).
+Close it while the other nodes still run: Fast DDS can deadlock in the destruction of a
+participant or its writers while it processes other participants leaving.
 An exception in a callback ends the spin thread and is raised by the next
 :meth:`Monitor.wait`, so it is not lost and does not show as a timeout.
 """

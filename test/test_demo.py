@@ -145,7 +145,8 @@ class Demo:
     def __init__(self, domain, out, *extra):
         cmd = [sys.executable, "-m", "bcbs_ros.demo", "--out", str(out), "--domain-id", str(domain), *extra]
         self.popen = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                      text=True, env={**_env(), "PYTHONUNBUFFERED": "1"})
+                                      text=True, env={**_env(), "PYTHONUNBUFFERED": "1"},
+                                      start_new_session=True)  # its own process group, as in a terminal
         self.text, self.cond = "", threading.Condition()
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
@@ -210,16 +211,26 @@ def test_a_short_case1_mission_passes_its_checks_and_exits_without_a_traceback(d
     assert (out / "logs" / "planner.log").exists()
 
 
-def test_ctrl_c_mid_flight_stops_every_node_and_fails_with_one_verdict_line(domain_id, tmp_path):
+@pytest.mark.parametrize("group, sig", [(True, signal.SIGINT), (False, signal.SIGTERM)],
+                         ids=["ctrl_c_to_the_process_group", "sigterm_to_the_demo"])
+def test_stopped_mid_flight_it_stops_every_node_and_fails_with_one_verdict_line(domain_id, tmp_path, group, sig):
     out = tmp_path / "out"
     demo = Demo(domain_id, out, "--speedup", "1")
     assert demo.seen("trigger 1 (", DEMO_TIMEOUT_S), demo.text[-3000:]
-    demo.popen.send_signal(signal.SIGINT)
+    if group:  # Ctrl-C in a terminal: the demo and every node get SIGINT at once
+        os.killpg(demo.popen.pid, sig)
+    else:
+        demo.popen.send_signal(sig)
     code = demo.finish(STOP_TIMEOUT_S)
     assert "Traceback" not in demo.text, demo.text[-3000:]
     assert code == 1
     lines = [ln for ln in demo.text.replace("\r", "\n").splitlines() if ln.strip()]
-    assert lines[-1] == "verdict: FAIL: interrupted (SIGINT)", demo.text[-3000:]
+    assert lines[-1] == f"verdict: FAIL: interrupted ({sig.name})", demo.text[-3000:]
     assert sum(ln.startswith("verdict:") for ln in lines) == 1
     assert json.loads((out / "demo_summary.json").read_text()) == {"checks": [], "verdict": lines[-1]}
     assert "could not stop" not in demo.text
+    # Every node stopped on one signal, without a traceback of its own.
+    logs = sorted((out / "logs").glob("*.log"))
+    assert len(logs) == 8
+    for log in logs:
+        assert "Traceback" not in log.read_text(), f"{log.name}:\n{log.read_text()[-3000:]}"
