@@ -108,25 +108,26 @@ class FlightStopped(Exception):
 
 @dataclass(frozen=True)
 class Mission:
-    """What the demo asks for: ids, the Table 1 goals (N, 3) m and goal velocities
-    (N, 3) m/s, the same with uav2's and uav3's swapped, and E_d, m."""
+    """What the demo asks for: the case-1 problem (starts, goals, E_d), its UAV ids, the
+    Table 1 goals (N, 3) m and goal velocities (N, 3) m/s, and the same with uav2's and
+    uav3's swapped."""
 
+    problem: object
     ids: list
     goals: np.ndarray
     velocities: np.ndarray
     swapped_goals: np.ndarray
     swapped_velocities: np.ndarray
-    separation_m: float
 
     @classmethod
-    def case1(cls):
+    def case1(cls) -> "Mission":
         from .core.scenario import load_scenario
         problem = load_scenario("case1")
         goals = np.array([u.goal.position for u in problem.uavs])
         vels = np.array([u.goal.velocity for u in problem.uavs])
         sg, sv = goals.copy(), vels.copy()
         sg[[1, 2]], sv[[1, 2]] = goals[[2, 1]], vels[[2, 1]]
-        return problem, cls([u.id for u in problem.uavs], goals, vels, sg, sv, problem.separation_m)
+        return cls(problem, [u.id for u in problem.uavs], goals, vels, sg, sv)
 
 
 @dataclass
@@ -272,7 +273,7 @@ def _measure(mon, mission: Mission, flight: Flight) -> dict:
         "arrival_spread_s": max(times) - min(times),
         "arrival_miss_m": dict(zip(mission.ids, [a[1] for a in arrivals])),
         "min_separation_m": sep,
-        "separation_required_m": mission.separation_m,
+        "separation_required_m": mission.problem.separation_m,
         "worst_tracking_error_m": max(errors.values()),
         "tracking_error_m": errors,
         "triggers": flight.triggers,
@@ -376,11 +377,11 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     returns. The demo's node is closed before the nodes are stopped (see
     :mod:`bcbs_ros.demo_monitor`); at Ctrl-C in a terminal they are leaving already, so
     the verdict is reported first and the close is guarded by :func:`_watchdog`."""
-    problem, mission = Mission.case1()
+    mission = Mission.case1()
     children = Children(_environment(args.domain_id, out), out / "logs")
     mon, verdict, group_ctrl_c = None, None, False
     try:
-        _start_nodes(children, problem)
+        _start_nodes(children, mission.problem)
         from .demo_monitor import Monitor  # rclpy only for a flight
         mon = Monitor(mission.ids)
         print(f"bcbs_ros demo: {len(children.procs)} node processes, ROS_DOMAIN_ID {args.domain_id}, "

@@ -101,8 +101,8 @@ def check_triggers(summary: dict) -> Check:
     of ``{"seq", "answered_ok", "plan_received", "answer"}``)."""
     triggers = summary.get("triggers") or []
     good = [t for t in triggers if t.get("answered_ok") and t.get("plan_received")]
-    bad = [f"trigger {t.get('seq')}: " + (t.get("answer") or "no answer" if not t.get("answered_ok")
-                                          else "no plan received") for t in triggers if t not in good]
+    bad = [f"trigger {t.get('seq')}: " + ("no plan received" if t.get("answered_ok") else t.get("answer") or "no answer")
+           for t in triggers if t not in good]
     measured = f"{len(good)} of {N_TRIGGERS} answered OK with a plan" + "".join(f"; {b}" for b in bad)
     return Check("triggers", len(good) == len(triggers) == N_TRIGGERS, measured,
                  f"{N_TRIGGERS} of {N_TRIGGERS}")
