@@ -227,8 +227,10 @@ def _fly(mon, children: Children, mission: Mission, args, logs: pathlib.Path) ->
     """Trigger 1 when every node is up, trigger 2 at ``--swap-at``, then watch until
     TAIL_NS after the final plan's end. Raises FlightStopped or TimeoutError."""
     flight = Flight()
-    mon.wait(lambda: all(mon.odom.values()) and set(mission.ids) <= set(
+    mon.wait(lambda: children.dead() or all(mon.odom.values()) and set(mission.ids) <= set(
         mon.heartbeat.get("fresh_odometry", "").split(",")), UP_TIMEOUT_S, "every node up")
+    if children.dead():
+        raise FlightStopped(f"node(s) died at start: {', '.join(children.dead())}; see {logs}")
     flight.plan1 = _send_trigger(mon, flight, 1, mission.goals, mission.velocities, "Table 1 mission points",
                                  args.speedup)
     if flight.plan1 is None:
@@ -377,10 +379,10 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     returns. The demo's node is closed before the nodes are stopped (see
     :mod:`bcbs_ros.demo_monitor`); at Ctrl-C in a terminal they are leaving already, so
     the verdict is reported first and the close is guarded by :func:`_watchdog`."""
-    mission = Mission.case1()
     children = Children(_environment(args.domain_id, out), out / "logs")
     mon, verdict, group_ctrl_c = None, None, False
     try:
+        mission = Mission.case1()
         _start_nodes(children, mission.problem)
         from .demo_monitor import Monitor  # rclpy only for a flight
         mon = Monitor(mission.ids)

@@ -234,3 +234,23 @@ def test_stopped_mid_flight_it_stops_every_node_and_fails_with_one_verdict_line(
     assert len(logs) == 8
     for log in logs:
         assert "Traceback" not in log.read_text(), f"{log.name}:\n{log.read_text()[-3000:]}"
+
+
+def _child_running(parent_pid: int, module: str) -> int:
+    """Pid of the child of ``parent_pid`` running ``python -m <module>``."""
+    for pid in pathlib.Path(f"/proc/{parent_pid}/task/{parent_pid}/children").read_text().split():
+        if module in pathlib.Path(f"/proc/{pid}/cmdline").read_text().split("\0"):
+            return int(pid)
+    raise LookupError(module)
+
+
+def test_a_node_that_dies_mid_flight_fails_the_flight_naming_it(domain_id, tmp_path):
+    out = tmp_path / "out"
+    demo = Demo(domain_id, out, "--speedup", "1")
+    assert demo.seen("trigger 1 (", DEMO_TIMEOUT_S), demo.text[-3000:]
+    os.kill(_child_running(demo.popen.pid, "bcbs_ros.ros.planner"), signal.SIGTERM)
+    code = demo.finish(DEMO_TIMEOUT_S)
+    assert "Traceback" not in demo.text, demo.text[-3000:]
+    lines = [ln for ln in demo.text.replace("\r", "\n").splitlines() if ln.strip()]
+    assert code == 1 and lines[-1].startswith("verdict: FAIL: node(s) died: planner;"), demo.text[-3000:]
+    assert sum(ln.startswith("verdict:") for ln in lines) == 1
