@@ -38,13 +38,13 @@ import numpy as np
 
 from . import demo_checks, flight_metrics
 
-SLOW = 0.05  # sim speed while a replan is being solved: 1 s start delay = 20 wall seconds
+SLOW = 0.05  # sim speed while a plan is being solved: 1 s start delay = 20 wall seconds
 #: The flight is watched until this long after the final plan's end, ns of sim time: the
 #: arrival window of :mod:`bcbs_ros.demo_checks` (closest approach to the goal) ends there.
 TAIL_NS = 5_000_000_000
 #: Wall seconds to wait for every node up, for a plan after its OK answer.
 UP_TIMEOUT_S, PLAN_TIMEOUT_S = 90.0, 30.0
-#: Age of the odometry, s of sim time, the demo waits for before trigger 2: well inside
+#: Age of the odometry, s of sim time, the demo waits for before a trigger: well inside
 #: the planner's default ``max_odom_age_s`` (0.5 s), so the planner finds it fresh too.
 FRESH_ODOMETRY_S = 0.2
 #: Wall seconds a node gets to stop after each signal.
