@@ -44,6 +44,11 @@ def _follower_events(probe, uid):
     return out
 
 
+def _follower_heartbeat_heard(probe, uid):
+    return any(st.name == f"bcbs_follower/{uid}" and any(v.key == "event" and v.value == "heartbeat" for v in st.values)
+               for msg in list(probe.messages.get("/diagnostics", [])) for st in msg.status)
+
+
 def _plan_messages(probe):
     """Every /fleet/plan message the probe received, decoded, copies included."""
     return [codec.decode_plan(m) for m in list(probe.messages.get("/fleet/plan", []))]
@@ -77,6 +82,9 @@ def test_two_triggers_at_one_ros_time_get_distinct_increasing_epochs(launch, wal
             launch("follower", {"use_sim_time": True, "uav_id": "uav2", "rate_hz": 5.0}, name="follower_uav2"):
         rec.wait_odometry()
         probe.wait_for(lambda: probe.node.count_subscribers("/fleet/plan") >= 2, 60.0, "the follower subscribed")
+        # Its acceptances are read from /diagnostics (volatile): wait until a heartbeat of
+        # it has reached the probe, or a loaded machine can match that link after both plans.
+        probe.wait_for(lambda: _follower_heartbeat_heard(probe, "uav2"), 60.0, "a heartbeat of the follower")
         stamps = []
         for k, (g, v) in enumerate(((goals, vels), (swapped_g, swapped_v)), start=1):
             rec.trigger(ids, g, v)
