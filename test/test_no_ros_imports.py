@@ -61,3 +61,13 @@ def test_the_planner_logic_imports_without_ros():
         from bcbs_ros.core import plan, trigger
     """)
     assert out.returncode == 0, out.stderr
+
+
+def test_the_planner_parameters_take_the_optimizer_names_from_core_without_loading_scipy():
+    """One list of optimizer names (core.options), and the planner process imports SciPy
+    only in its worker: its parameter module must not pull SciPy in."""
+    code = ("import sys; from bcbs_ros.ros import planner_params; from bcbs_ros.core import options; "
+            "assert planner_params.OPTIMIZERS is options.OPTIMIZERS; "
+            "assert not any(m == 'scipy' or m.startswith('scipy.') for m in sys.modules), 'scipy loaded'")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr

@@ -6,12 +6,10 @@ planner's behaviour: ``docs/planner.md``.
 from __future__ import annotations
 
 from ..core.errors import InvalidInputError
+# The solver's options module imports no SciPy: the planner loads SciPy in its worker only.
+from ..core.options import OPTIMIZERS
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M
 from .params import DEGREE_PARAM_RANGE, Param, check_uav_id, validate_vehicle, vehicle_params
-
-#: Values of the ``optimizer`` parameter: ``bcbs_ros.core.solver.OPTIMIZERS``, repeated here
-#: because the solver module (SciPy's optimizers) is imported only by the planner's worker.
-OPTIMIZERS = ("slsqp", "interior")
 
 
 def planner_params():
