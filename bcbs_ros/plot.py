@@ -75,34 +75,8 @@ def _draw_distances(ax, problem, t, pairs, distances, cert):
                    label=f"certified >= {cert.min_lower_bound_m:.1f} m ({cert.status})")
 
 
-def figure_result(problem: Problem, result: PlanResult, *, title: str | None = None):
-    """Build the figure (a ``matplotlib.figure.Figure`` on an Agg canvas); see module doc.
-
-    Parameters
-    ----------
-    problem : the problem that was solved (vehicles and limits come from it).
-    result : its PlanResult; must carry control points and a finite T (any status:
-        an unsafe plan is drawn too, and the title says so).
-    title : first title line (default: the number of UAVs).
-    """
-    require_matplotlib()
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    trajs = _trajectories(problem, result)
-    T = result.T_s
-    t = np.linspace(0.0, T, PLOT_SAMPLES)
-    positions = [tr.sample(t)[0] for tr in trajs]
-    states = [tr.flight_state(t, u.vehicle) for tr, u in zip(trajs, problem.uavs)]
-
-    fig = Figure(figsize=(16, 13), layout="constrained")
-    FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(3, 3, height_ratios=[1.35, 1.0, 1.0], width_ratios=[1.2, 1.0, 1.0])
-    colours = [f"C{k % 10}" for k in range(len(trajs))]
-    # Symmetric teams fly identical profiles: later UAVs drawn thinner so all stay visible.
-    widths = [max(1.0, 2.8 - 0.8 * k) for k in range(len(trajs))]
-
-    ax3 = fig.add_subplot(grid[0, 0], projection="3d")
+def _draw_trajectories(ax3, problem, positions, colours):
+    """The 3-D panel: each UAV's path in km, start and goal marked."""
     for u, p, c in zip(problem.uavs, positions, colours):
         ax3.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, p[:, 2] / 1e3, color=c, linewidth=2.0, label=u.id)
         ax3.scatter(*(p[0] / 1e3), color=c, marker="o", s=30)
@@ -114,13 +88,16 @@ def figure_result(problem: Problem, result: PlanResult, *, title: str | None = N
     span = np.ptp(np.vstack(positions), axis=0)
     # Metres on every axis alike, but a thin climb still gets a readable height.
     ax3.set_box_aspect((max(span[0], 1.0), max(span[1], 1.0), max(span[2], 0.3 * max(span[:2].max(), 1.0))))
-    ax3.legend(loc="upper left", fontsize=7, ncol=1 if len(trajs) <= 6 else 2)
+    ax3.legend(loc="upper left", fontsize=7, ncol=1 if len(positions) <= 6 else 2)
 
+
+
+def _draw_separation(full, zoom, problem, result, t, positions):
+    """Pairwise distances over the flight, and a zoom on the closest approach (m)."""
+    T = t[-1]
     pairs = list(itertools.combinations(range(len(positions)), 2))
     distances = [np.linalg.norm(positions[i] - positions[j], axis=1) for i, j in pairs]
     cert = result.report.separation if result.report is not None else None
-    full = fig.add_subplot(grid[0, 1])
-    zoom = fig.add_subplot(grid[0, 2])
     for ax in (full, zoom):
         _draw_distances(ax, problem, t, pairs, distances, cert)
         ax.set_xlabel("t (s)")
@@ -144,6 +121,11 @@ def figure_result(problem: Problem, result: PlanResult, *, title: str | None = N
             ax.text(0.5, 0.5, "one UAV: no pairs", transform=ax.transAxes, ha="center")
         zoom.set_title("Closest approach")
 
+
+
+def _draw_limits(fig, grid, problem, t, states, colours, widths):
+    """Six panels, one per path limit: each UAV's value over t beside the limit lines."""
+    T = t[-1]
     vehicles = [u.vehicle for u in problem.uavs]
     panels = [
         ("Velocity", "v (m/s)", lambda s: s.speed_mps,
@@ -174,7 +156,40 @@ def figure_result(problem: Problem, result: PlanResult, *, title: str | None = N
         ax.set_xlim(0.0, T)
         ax.grid(True, alpha=0.3)
         if k == 0:
-            ax.legend(fontsize=7, loc="best", ncol=1 if len(trajs) <= 4 else 2)
+            ax.legend(fontsize=7, loc="best", ncol=1 if len(states) <= 4 else 2)
+
+
+
+def figure_result(problem: Problem, result: PlanResult, *, title: str | None = None):
+    """Build the figure (a ``matplotlib.figure.Figure`` on an Agg canvas); see module doc.
+
+    Parameters
+    ----------
+    problem : the problem that was solved (vehicles and limits come from it).
+    result : its PlanResult; must carry control points and a finite T (any status:
+        an unsafe plan is drawn too, and the title says so).
+    title : first title line (default: the number of UAVs).
+    """
+    require_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    trajs = _trajectories(problem, result)
+    T = result.T_s
+    t = np.linspace(0.0, T, PLOT_SAMPLES)
+    positions = [tr.sample(t)[0] for tr in trajs]
+    states = [tr.flight_state(t, u.vehicle) for tr, u in zip(trajs, problem.uavs)]
+
+    fig = Figure(figsize=(16, 13), layout="constrained")
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(3, 3, height_ratios=[1.35, 1.0, 1.0], width_ratios=[1.2, 1.0, 1.0])
+    colours = [f"C{k % 10}" for k in range(len(trajs))]
+    # Symmetric teams fly identical profiles: later UAVs drawn thinner so all stay visible.
+    widths = [max(1.0, 2.8 - 0.8 * k) for k in range(len(trajs))]
+
+    _draw_trajectories(fig.add_subplot(grid[0, 0], projection="3d"), problem, positions, colours)
+    _draw_separation(fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[0, 2]), problem, result, t, positions)
+    _draw_limits(fig, grid, problem, t, states, colours, widths)
 
     verdict = "SAFE" if result.safe else "NOT SAFE"
     head = title or f"{len(trajs)} UAV{'s' if len(trajs) != 1 else ''}"
