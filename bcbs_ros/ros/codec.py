@@ -17,7 +17,9 @@ sender finds its own mistakes.
 
 Times: ROS times as integer nanoseconds (``*_ns``) so that no epoch loses digits in
 float; durations and times relative to an epoch in float seconds. Positions m,
-velocities m/s, angles rad, ENU ``map`` frame (REP-103), body frames FLU.
+velocities m/s, angles rad, ENU world frame (REP-103; ``map`` unless the nodes'
+``world_frame`` parameter names another: every encoder and decoder of a world-frame
+message takes it as the keyword ``frame``), body frames FLU.
 
 Attitude convention used for setpoints and odometry: the rotation from the body frame
 to ``map`` is ``R = Rz(heading) Ry(-flight_path_angle) Rx(roll)`` (yaw about z up,
@@ -48,7 +50,8 @@ from ..core.trigger import ReplanRequest
 from ..core.plan import MAX_UAVS  # noqa: F401
 from ..core.trigger import MAX_ABS_VELOCITY_MPS  # noqa: F401
 
-#: The world frame every plan, trigger, setpoint and odometry pose is expressed in.
+#: The default world frame every plan, trigger, setpoint and odometry pose is expressed
+#: in (the ``frame`` keyword of the functions below, the nodes' ``world_frame``).
 MAP_FRAME = "map"
 #: |points[j].time_from_start - j T / n| allowed, s. Encoding rounds to 1 ns; a sender
 #: that computes j T / n in float and rounds differently is still within 1 us.
@@ -93,18 +96,18 @@ def duration_to_seconds(d: Duration) -> float:
 
 # --------------------------------------------------------------------------- checks
 
-def _check_frame(frame_id, field: str = "header.frame_id") -> None:
-    if frame_id != MAP_FRAME:
-        raise PlanFormatError(field, frame_id, f"must be '{MAP_FRAME}'")
+def _check_frame(frame_id, frame: str, field: str = "header.frame_id") -> None:
+    if frame_id != frame:
+        raise PlanFormatError(field, frame_id, f"must be '{frame}'")
 
 
 # --------------------------------------------------------------------------- plan
 
-def plan_to_msg(plan: FleetPlan) -> MultiDOFJointTrajectory:
-    """The ``/fleet/plan`` message of a validated plan (layout in msg_schemas/)."""
+def plan_to_msg(plan: FleetPlan, *, frame: str = MAP_FRAME) -> MultiDOFJointTrajectory:
+    """The ``/fleet/plan`` message of a validated plan (layout in msg_schemas/), in ``frame``."""
     msg = MultiDOFJointTrajectory()
     msg.header.stamp = ns_to_time(plan.stamp_ns)
-    msg.header.frame_id = MAP_FRAME
+    msg.header.frame_id = frame
     msg.joint_names = list(plan.uav_ids)
     n = plan.degree
     for j in range(n + 1):
@@ -119,27 +122,29 @@ def plan_to_msg(plan: FleetPlan) -> MultiDOFJointTrajectory:
     return msg
 
 
-def encode_plan(stamp, uav_ids, control_points, duration_s: float) -> MultiDOFJointTrajectory:
-    """``/fleet/plan`` from the epoch, ids, per-UAV control points (n_k+1, 3) and T (s).
+def encode_plan(stamp, uav_ids, control_points, duration_s: float, *,
+                frame: str = MAP_FRAME) -> MultiDOFJointTrajectory:
+    """``/fleet/plan`` from the epoch, ids, per-UAV control points (n_k+1, 3) m in ``frame``
+    and T (s).
 
     Degrees are elevated to a common one (see :func:`make_plan`); raises
     :class:`PlanFormatError` for anything :func:`decode_plan` would refuse.
     """
-    return plan_to_msg(make_plan(time_to_ns(stamp), uav_ids, control_points, duration_s))
+    return plan_to_msg(make_plan(time_to_ns(stamp), uav_ids, control_points, duration_s), frame=frame)
 
 
-def decode_plan(msg: MultiDOFJointTrajectory) -> FleetPlan:
+def decode_plan(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> FleetPlan:
     """Validate a ``/fleet/plan`` message and return its :class:`FleetPlan`.
 
     Raises
     ------
-    PlanFormatError naming the field: frame not ``map``; ids empty, duplicate or not ROS
+    PlanFormatError naming the field: frame not ``frame``; ids empty, duplicate or not ROS
     names; fewer than 2 or more than 41 points; a point whose transform count differs
     from the id count; velocities or accelerations present; a rotation that is not the
     identity; non-finite or out-of-range coordinates; times not equal to j T / n within
     TIME_TOLERANCE_S; T out of [MIN_PLAN_DURATION_S, MAX_PLAN_DURATION_S].
     """
-    _check_frame(msg.header.frame_id)
+    _check_frame(msg.header.frame_id, frame)
     ids = check_ids(msg.joint_names)
     points = msg.points
     if not 2 <= len(points) <= MAX_DEGREE + 1:
@@ -179,12 +184,14 @@ def decode_plan(msg: MultiDOFJointTrajectory) -> FleetPlan:
 
 # --------------------------------------------------------------------------- trigger
 
-def encode_trigger(uav_ids, goal_positions, goal_velocities, stamp=0) -> MultiDOFJointTrajectory:
-    """``/fleet/replan`` from ids, goal positions (N, 3) m and goal velocities (N, 3) m/s."""
+def encode_trigger(uav_ids, goal_positions, goal_velocities, stamp=0, *,
+                   frame: str = MAP_FRAME) -> MultiDOFJointTrajectory:
+    """``/fleet/replan`` from ids, goal positions (N, 3) m and goal velocities (N, 3) m/s,
+    both in ``frame``."""
     req = ReplanRequest(time_to_ns(stamp), tuple(uav_ids), goal_positions, goal_velocities)
     msg = MultiDOFJointTrajectory()
     msg.header.stamp = ns_to_time(req.stamp_ns)
-    msg.header.frame_id = MAP_FRAME
+    msg.header.frame_id = frame
     msg.joint_names = list(req.uav_ids)
     point = MultiDOFJointTrajectoryPoint()
     point.transforms = [Transform(translation=Vector3(x=float(p[0]), y=float(p[1]), z=float(p[2])),
@@ -195,9 +202,10 @@ def encode_trigger(uav_ids, goal_positions, goal_velocities, stamp=0) -> MultiDO
     return msg
 
 
-def decode_trigger(msg: MultiDOFJointTrajectory) -> ReplanRequest:
-    """Validate a ``/fleet/replan`` message; raises :class:`PlanFormatError` naming the field."""
-    _check_frame(msg.header.frame_id)
+def decode_trigger(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> ReplanRequest:
+    """Validate a ``/fleet/replan`` message in ``frame``; raises :class:`PlanFormatError`
+    naming the field."""
+    _check_frame(msg.header.frame_id, frame)
     ids = check_ids(msg.joint_names)
     if len(msg.points) != 1:
         raise PlanFormatError("points", len(msg.points), "a trigger has exactly one point")
@@ -259,7 +267,7 @@ class Setpoint:
     Attributes
     ----------
     stamp_ns : ROS time the setpoint is for, ns.
-    position_m, velocity_mps, acceleration_mps2 : ndarray (3,), ENU map.
+    position_m, velocity_mps, acceleration_mps2 : ndarray (3,), ENU world frame.
     heading_rad, flight_path_angle_rad : attitude of the velocity, rad.
     """
 
@@ -277,15 +285,16 @@ class Setpoint:
         return p, self.velocity_mps + self.acceleration_mps2 * dt
 
 
-def encode_setpoint(stamp, uav_id: str, position, velocity, acceleration) -> MultiDOFJointTrajectory:
+def encode_setpoint(stamp, uav_id: str, position, velocity, acceleration, *,
+                    frame: str = MAP_FRAME) -> MultiDOFJointTrajectory:
     """``/<id>/command/trajectory``: one point, pose (attitude from heading and flight-path
-    angle of ``velocity``), velocity and acceleration, all in ``map`` (m, m/s, m/s^2)."""
+    angle of ``velocity``), velocity and acceleration, all in ``frame`` (m, m/s, m/s^2)."""
     p, v, a = (np.asarray(x, dtype=float).reshape(3) for x in (position, velocity, acceleration))
     heading = math.atan2(v[1], v[0])
     gamma = math.atan2(v[2], math.hypot(v[0], v[1]))
     msg = MultiDOFJointTrajectory()
     msg.header.stamp = ns_to_time(time_to_ns(stamp))
-    msg.header.frame_id = MAP_FRAME
+    msg.header.frame_id = frame
     msg.joint_names = [uav_id]
     point = MultiDOFJointTrajectoryPoint()
     point.transforms = [Transform(translation=_vec(p), rotation=_quat_msg(quaternion_from_euler(heading, gamma)))]
@@ -295,9 +304,10 @@ def encode_setpoint(stamp, uav_id: str, position, velocity, acceleration) -> Mul
     return msg
 
 
-def decode_setpoint(msg: MultiDOFJointTrajectory) -> Setpoint:
-    """Inverse of :func:`encode_setpoint`; PlanFormatError on a malformed message."""
-    _check_frame(msg.header.frame_id)
+def decode_setpoint(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> Setpoint:
+    """Inverse of :func:`encode_setpoint`; PlanFormatError on a malformed message or one
+    not in ``frame``."""
+    _check_frame(msg.header.frame_id, frame)
     if len(msg.points) != 1 or len(msg.points[0].transforms) != 1 \
             or len(msg.points[0].velocities) != 1 or len(msg.points[0].accelerations) != 1:
         raise PlanFormatError("points", len(msg.points), "a setpoint has one point with one of each")
@@ -360,7 +370,7 @@ def encode_mode(mode: str) -> String:
 class OdometrySample:
     """A UAV's state from ``/<id>/odom``.
 
-    Attributes: stamp_ns (ns); position_m (3,) and velocity_mps (3,) in ``map``
+    Attributes: stamp_ns (ns); position_m (3,) and velocity_mps (3,) in the world frame
     (velocity = R twist.linear, REP-105).
     """
 
@@ -369,17 +379,18 @@ class OdometrySample:
     velocity_mps: np.ndarray
 
 
-def encode_odometry(stamp, uav_id: str, state, roll_rad: float = 0.0, rates=(0.0, 0.0, 0.0)) -> Odometry:
+def encode_odometry(stamp, uav_id: str, state, roll_rad: float = 0.0, rates=(0.0, 0.0, 0.0), *,
+                    frame: str = MAP_FRAME) -> Odometry:
     """nav_msgs/Odometry of a point-mass state, REP-105.
 
     Parameters
     ----------
-    state : array_like (6,): x, y, z (m, map), v (m/s), gamma (rad), psi (rad).
+    state : array_like (6,): x, y, z (m, ``frame``), v (m/s), gamma (rad), psi (rad).
     roll_rad : bank angle of the body frame about its x axis, rad, REP-103 sign
         (positive lowers the right wing): minus the phi of Eq. (1).
     rates : (roll rate, flight-path angle rate, heading rate), rad/s.
 
-    ``pose`` is in ``map``; ``child_frame_id`` is ``<uav_id>/base_link``, whose x axis
+    ``pose`` is in ``frame`` (default ``map``); ``child_frame_id`` is ``<uav_id>/base_link``, whose x axis
     is the velocity (the point mass has no sideslip and no attitude state beyond the
     velocity frame and its bank), so ``twist.linear = (v, 0, 0)`` and ``twist.angular`` is
     the body rate of ``R = Rz(psi) Ry(-gamma) Rx(roll)``.
@@ -388,7 +399,7 @@ def encode_odometry(stamp, uav_id: str, state, roll_rad: float = 0.0, rates=(0.0
     phidot, gammadot, psidot = (float(r) for r in rates)
     msg = Odometry()
     msg.header.stamp = ns_to_time(time_to_ns(stamp))
-    msg.header.frame_id = MAP_FRAME
+    msg.header.frame_id = frame
     msg.child_frame_id = f"{uav_id}/base_link"
     msg.pose.pose.position = Point(x=x, y=y, z=z)
     msg.pose.pose.orientation = _quat_msg(quaternion_from_euler(psi, gamma, roll_rad))
@@ -402,9 +413,10 @@ def encode_odometry(stamp, uav_id: str, state, roll_rad: float = 0.0, rates=(0.0
     return msg
 
 
-def decode_odometry(msg: Odometry) -> OdometrySample:
-    """Position and map-frame velocity from any REP-105 odometry in ``map``."""
-    _check_frame(msg.header.frame_id)
+def decode_odometry(msg: Odometry, *, frame: str = MAP_FRAME) -> OdometrySample:
+    """Position and world-frame velocity from any REP-105 odometry whose pose is in
+    ``frame``; PlanFormatError for another frame."""
+    _check_frame(msg.header.frame_id, frame)
     p, q, tl = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
     arr = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w, tl.x, tl.y, tl.z])
     if not np.all(np.isfinite(arr)) or np.linalg.norm(arr[3:7]) == 0.0:

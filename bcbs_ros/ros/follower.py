@@ -1,11 +1,17 @@
 """``follower``: one per UAV; turns the fleet plan into setpoints and feedforward.
 
+Names: its topics are relative (``odom``, ``command/...``), resolved in its namespace:
+``--ros-args -r __ns:=/uav2`` gives ``/uav2/...`` and uav_id ``uav2``; without a namespace
+it runs in ``/<uav_id>`` (:mod:`bcbs_ros.ros.names`). ``/fleet/plan`` and ``/diagnostics``
+are absolute. Frames: plans and odometry must be in ``world_frame`` (default ``map``;
+others are refused, naming it), and setpoints are stamped with it.
+
 Subscribes ``/fleet/plan`` and ``/<uav_id>/odom``. At ``rate_hz`` (ROS time) it
 publishes
 
 - ``/<uav_id>/command/trajectory`` (trajectory_msgs/MultiDOFJointTrajectory, one point:
   position, attitude from heading and flight-path angle, velocity and acceleration, in
-  ``map``; ``header.stamp`` = the time the setpoint is for),
+  ``world_frame``; ``header.stamp`` = the time the setpoint is for),
 - ``/<uav_id>/command/feedforward`` (sensor_msgs/JointState, names ``thrust``,
   ``angle_of_attack``, ``roll``; positions in N, rad, rad; roll with the sign of Eq. (1)),
   the exact inversion of Eq. (1) (:func:`bcbs_ros.core.dynamics.invert`) at the setpoint,
@@ -51,7 +57,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.logging import LoggingSeverity
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -60,12 +65,16 @@ from ..core.dynamics import invert
 from ..core.errors import BcbsError, InvalidInputError
 from ..core.plan import FleetPlan, PlanState
 from . import codec, fast_log, qos, run_node
-from .params import Param, ParameterBlock, check_uav_id, rate_param, uav_id_param, validate_vehicle, vehicle_params
+from .names import DEFAULT_UAV_ID, VehicleNode
+from .params import (Param, ParameterBlock, check_uav_id, check_world_frame, rate_param, uav_id_param,
+                     validate_vehicle, vehicle_params, world_frame_param)
 
 
-def follower_params():
+def follower_params(uav_id: str = DEFAULT_UAV_ID):
+    """The follower's parameters; ``uav_id`` the default of ``uav_id`` (its namespace's)."""
     return [
-        uav_id_param(),
+        uav_id_param(uav_id),
+        world_frame_param(),
         rate_param(50.0, "Setpoint and feedforward rate"),
         Param("late_plan_max_jump_m", 1.0,
               "A plan that arrives after its epoch is taken over only if the commanded position "
@@ -76,6 +85,7 @@ def follower_params():
 
 def _validate(values):
     check_uav_id(values["uav_id"])
+    check_world_frame(values["world_frame"])
     validate_vehicle(values)
 
 
@@ -121,25 +131,24 @@ class _Active:
         return self.flight.state_at(now_ns)
 
 
-class Follower(Node):
+class Follower(VehicleNode):
     def __init__(self):
-        super().__init__("follower")
-        self.params = ParameterBlock(self, follower_params(), validate=_validate)
-        self.uav_id = self.params["uav_id"]
+        super().__init__("follower", follower_params)
+        self.params = ParameterBlock(self, follower_params(self.uav_id), validate=_validate)
+        self.frame = self.params["world_frame"]
         self.log = self.get_logger()
         self._hold = None  # (stamp_ns, position, velocity) latched from the first odometry
         self._current: _Active | None = None
         self._pending: _Active | None = None  # accepted, epoch in the future
         self._mode = None
-        ns = f"/{self.uav_id}"
-        self._pub_traj = self.create_publisher(MultiDOFJointTrajectory, f"{ns}/command/trajectory", qos.COMMAND)
-        self._pub_ff = self.create_publisher(JointState, f"{ns}/command/feedforward", qos.COMMAND)
-        self._pub_mode = self.create_publisher(String, f"{ns}/command/mode", qos.MODE)
+        self._pub_traj = self.create_publisher(MultiDOFJointTrajectory, "command/trajectory", qos.COMMAND)
+        self._pub_ff = self.create_publisher(JointState, "command/feedforward", qos.COMMAND)
+        self._pub_mode = self.create_publisher(String, "command/mode", qos.MODE)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
         self._status_name = codec.FOLLOWER_STATUS_PREFIX + self.uav_id
         self.create_timer(1.0, self._heartbeat, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(MultiDOFJointTrajectory, "/fleet/plan", self._on_plan, qos.PLAN)
-        self.create_subscription(Odometry, f"{ns}/odom", self._on_odom, qos.ODOMETRY)
+        self.create_subscription(Odometry, "odom", self._on_odom, qos.ODOMETRY)
         self.create_timer(1.0 / self.params["rate_hz"], self._tick)
         self.log.info(f"follower {self.uav_id}: {self.params['rate_hz']:g} Hz, holding until a plan arrives")
 
@@ -186,7 +195,7 @@ class Follower(Node):
         if self._hold is not None:
             return
         try:
-            odom = codec.decode_odometry(msg)
+            odom = codec.decode_odometry(msg, frame=self.frame)
         except BcbsError as exc:
             self.log.warn(f"ignored odometry: {exc}")
             return
@@ -194,7 +203,7 @@ class Follower(Node):
 
     def _on_plan(self, msg):
         try:
-            plan = codec.decode_plan(msg)
+            plan = codec.decode_plan(msg, frame=self.frame)
         except BcbsError as exc:
             self._refuse(str(exc))
             return
@@ -259,7 +268,7 @@ class Follower(Node):
             return
         mode, p, v, a = self._command_of_current(now)
         fs = invert(v, a, self.params.vehicle())
-        self._pub_traj.publish(codec.encode_setpoint(now, self.uav_id, p, v, a))
+        self._pub_traj.publish(codec.encode_setpoint(now, self.uav_id, p, v, a, frame=self.frame))
         self._pub_ff.publish(codec.encode_feedforward(now, fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0]))
         if mode != self._mode:
             self._mode = mode

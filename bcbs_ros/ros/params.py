@@ -14,6 +14,7 @@ Vehicle parameters use the public names of :meth:`bcbs_ros.core.vehicle.Vehicle.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -246,8 +247,26 @@ def validate_vehicle(values: dict) -> None:
 
 
 def uav_id_param(default: str = "uav1") -> Param:
-    return Param("uav_id", default, "Id of this UAV, a ROS name; its topics are /<uav_id>/...",
-                 read_only=True)
+    return Param("uav_id", default, "Id of this UAV, a ROS name; by default the last segment of the "
+                 "node's namespace. Without a namespace the node runs in /<uav_id>; with one, they must "
+                 "agree.", read_only=True)
+
+
+#: A tf2 frame id as the nodes accept it: segments of letters, digits and '_' joined by
+#: '/', no leading '/' (tf2 refuses one), not starting with a digit.
+FRAME_ID_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
+
+
+def world_frame_param() -> Param:
+    return Param("world_frame", "map", "The world frame (ENU, REP-103) of odometry poses, triggers, plans "
+                 "and setpoints: messages are stamped with it, and odometry, triggers and plans in another "
+                 "frame are refused. A tf2 frame id (no leading '/').", read_only=True)
+
+
+def check_world_frame(value: str, name: str = "world_frame") -> None:
+    if not FRAME_ID_PATTERN.match(value):
+        raise InvalidInputError(name, value, "must be a frame id: segments of letters, digits and '_' "
+                                "(not starting with a digit) joined by '/', no leading '/'")
 
 
 def check_uav_id(value: str, name: str = "uav_id") -> None:

@@ -1,7 +1,9 @@
 """``planner``: the central vehicle's replanner, a ROS adapter over :mod:`bcbs_ros.fleet`.
 
-Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids``, ``/fleet/replan`` (triggers)
-and ``/diagnostics`` (the followers' statuses); publishes ``/fleet/plan``,
+Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids`` (absolute names, whatever the
+planner's own namespace), ``/fleet/replan`` (triggers) and ``/diagnostics`` (the
+followers' statuses); odometry and triggers must be in ``world_frame`` (default ``map``),
+and plans are stamped with it. Publishes ``/fleet/plan``,
 ``/fleet/plan_markers`` and ``/diagnostics`` (status ``bcbs_planner``: an answer to every
 trigger, and a heartbeat). A trigger is checked in the executor and solved in a worker
 thread, so the executor never blocks on a solve. The behaviour (queue, prediction, kept
@@ -46,6 +48,7 @@ class Planner(Node):
         self.params = ParameterBlock(self, planner_params(), validate=validate_planner)
         self.log = self.get_logger()
         self.uav_ids = tuple(self.params["uav_ids"])
+        self.frame = self.params["world_frame"]
         self._state_file = self.params["state_file"]
         self._state = PlannerState(self.uav_ids)
         self._startup_report = None  # an Answer for the first heartbeat with a reader
@@ -134,7 +137,7 @@ class Planner(Node):
 
     def _on_odom(self, uid, msg):
         try:
-            self._state.set_odometry(uid, codec.decode_odometry(msg))
+            self._state.set_odometry(uid, codec.decode_odometry(msg, frame=self.frame))
         except BcbsError as exc:
             self.log.warn(f"ignored odometry of {uid}: {exc}", throttle_duration_sec=5.0)
 
@@ -149,7 +152,7 @@ class Planner(Node):
             if now <= 0:  # use_sim_time before the first /clock: every epoch and age would be off
                 raise InvalidInputError("ROS time", now, "the clock has not started (use_sim_time and no /clock "
                                                          "received yet)")
-            trigger = codec.decode_trigger(msg)
+            trigger = codec.decode_trigger(msg, frame=self.frame)
             values = dict(self.params.values)
             odometry = self._state.odometry_snapshot()
             check_trigger(trigger, self.uav_ids, odometry, now, values["max_odom_age_s"])
@@ -271,7 +274,7 @@ class Planner(Node):
 
     def _publish_plan(self, plan, values):
         """Publish ``plan`` and its markers, and repeat it until acknowledged."""
-        msg = codec.plan_to_msg(plan)
+        msg = codec.plan_to_msg(plan, frame=self.frame)
         self._pub_plan.publish(msg)
         self._state.start_repeat(msg, plan.stamp_ns, values["plan_repeat_period_s"], values["plan_repeat_for_s"],
                                  time.monotonic())

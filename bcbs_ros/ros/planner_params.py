@@ -9,7 +9,8 @@ from ..core.errors import InvalidInputError
 # The solver's options module imports no SciPy: the planner loads SciPy in its worker only.
 from ..core.options import OPTIMIZERS
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M
-from .params import DEGREE_PARAM_RANGE, Param, check_uav_id, validate_vehicle, vehicle_params
+from .params import (DEGREE_PARAM_RANGE, Param, check_uav_id, check_world_frame, validate_vehicle, vehicle_params,
+                     world_frame_param)
 
 
 def planner_params():
@@ -17,6 +18,7 @@ def planner_params():
     return [
         Param("uav_ids", ["uav1", "uav2", "uav3"], "Ids of the UAVs this planner commands (ROS names).",
               read_only=True),
+        world_frame_param(),
         Param("separation_m", DEFAULT_SEPARATION_M, "Minimum separation E_d between every pair, m.", 1.0, 1.0e5),
         Param("degree", DEFAULT_DEGREE, "Bezier degree n of every axis (-).", *DEGREE_PARAM_RANGE),
         Param("nodes", DEFAULT_NODES, "LGL nodes m at which the NLP imposes the path constraints (-).", 10, 2000),
@@ -64,6 +66,7 @@ def validate_planner(values):
         raise InvalidInputError("uav_ids", ids, "ids must be unique")
     if values["optimizer"] not in OPTIMIZERS:
         raise InvalidInputError("optimizer", values["optimizer"], f"must be one of {', '.join(map(repr, OPTIMIZERS))}")
+    check_world_frame(values["world_frame"])
     if "\0" in values["state_file"]:
         raise InvalidInputError("state_file", values["state_file"], "must not contain NUL")
     validate_vehicle(values)

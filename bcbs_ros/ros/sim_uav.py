@@ -4,8 +4,13 @@ State ``s = (x, y, z, v, gamma, psi)``; controls ``u = (F_T, alpha, phi)``. Ever
 ``1 / rate_hz`` s of ROS time (sim time under ``use_sim_time``) it integrates Eq. (1)
 (:func:`bcbs_ros.core.dynamics.point_mass_rhs`, aerodynamics of Eq. (2)) with fixed-step
 RK4 over the elapsed time, controls held over each step, then publishes
-``/<uav_id>/odom`` (nav_msgs/Odometry, sensor-data QoS; pose in ``map``, twist in the child
-frame ``<uav_id>/base_link`` per REP-105, see :func:`bcbs_ros.ros.codec.encode_odometry`).
+``/<uav_id>/odom`` (nav_msgs/Odometry, sensor-data QoS; pose in ``world_frame``, default
+``map``, twist in the child frame ``<uav_id>/base_link`` per REP-105, see
+:func:`bcbs_ros.ros.codec.encode_odometry`), from the setpoints and feedforward of
+``/<uav_id>/command/trajectory`` (in ``world_frame``, others ignored with a warning) and
+``/<uav_id>/command/feedforward``. Its topic names are relative, resolved in its
+namespace as the follower's (``-r __ns:=/uav2``, or ``/<uav_id>`` without one:
+:mod:`bcbs_ros.ros.names`).
 It simulates the aircraft, not the plan: it never reads ``/fleet/plan``. The initial
 state parameters are the state at its first tick (the first ROS time it sees).
 
@@ -44,21 +49,24 @@ import math
 
 import numpy as np
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..core.dynamics import invert, point_mass_rhs
 from ..core.errors import BcbsError, InvalidInputError
 from . import codec, qos, run_node
-from .params import Param, ParameterBlock, check_uav_id, rate_param, uav_id_param, validate_vehicle, vehicle_params
+from .names import DEFAULT_UAV_ID, VehicleNode
+from .params import (Param, ParameterBlock, check_uav_id, check_world_frame, rate_param, uav_id_param,
+                     validate_vehicle, vehicle_params, world_frame_param)
 
 
-def sim_params():
+def sim_params(uav_id: str = DEFAULT_UAV_ID):
+    """The simulator's parameters; ``uav_id`` the default of ``uav_id`` (its namespace's)."""
     return [
-        uav_id_param(),
+        uav_id_param(uav_id),
+        world_frame_param(),
         Param("initial_position_m", [0.0, 0.0, 3000.0],
-              f"Initial position (x, y, z) in map, ENU, m; each |value| <= {codec.MAX_ABS_POSITION_M:g} m.",
+              f"Initial position (x, y, z) in world_frame, ENU, m; each |value| <= {codec.MAX_ABS_POSITION_M:g} m.",
               size=3, read_only=True),
         Param("initial_speed_mps", 25.0, "Initial speed v, m/s (no wind: airspeed and ground speed are one).", 0.1, 500.0, read_only=True),
         Param("initial_flight_path_angle_deg", 0.0, "Initial flight-path angle gamma, deg (positive climbing).",
@@ -75,6 +83,7 @@ def sim_params():
 
 def _validate(values):
     check_uav_id(values["uav_id"])
+    check_world_frame(values["world_frame"])
     validate_vehicle(values)
     p = values["initial_position_m"]
     if any(abs(c) > codec.MAX_ABS_POSITION_M for c in p):
@@ -180,11 +189,11 @@ class SetpointAgeRecord:
         return line
 
 
-class SimUav(Node):
+class SimUav(VehicleNode):
     def __init__(self):
-        super().__init__("sim_uav")
-        self.params = ParameterBlock(self, sim_params(), validate=_validate)
-        self.uav_id = self.params["uav_id"]
+        super().__init__("sim_uav", sim_params)
+        self.params = ParameterBlock(self, sim_params(self.uav_id), validate=_validate)
+        self.frame = self.params["world_frame"]
         self.log = self.get_logger()
         self.state = np.array([*self.params["initial_position_m"], self.params["initial_speed_mps"],
                                math.radians(self.params["initial_flight_path_angle_deg"]),
@@ -195,17 +204,16 @@ class SimUav(Node):
         self._last_ns = None
         self._dt_ns = int(round(1e9 / self.params["rate_hz"]))
         self._ages = SetpointAgeRecord()
-        ns = f"/{self.uav_id}"
-        self._pub = self.create_publisher(Odometry, f"{ns}/odom", qos.ODOMETRY)
-        self.create_subscription(MultiDOFJointTrajectory, f"{ns}/command/trajectory", self._on_setpoint, qos.COMMAND)
-        self.create_subscription(JointState, f"{ns}/command/feedforward", self._on_feedforward, qos.COMMAND)
+        self._pub = self.create_publisher(Odometry, "odom", qos.ODOMETRY)
+        self.create_subscription(MultiDOFJointTrajectory, "command/trajectory", self._on_setpoint, qos.COMMAND)
+        self.create_subscription(JointState, "command/feedforward", self._on_feedforward, qos.COMMAND)
         self.create_timer(1.0 / self.params["rate_hz"], self._tick)
         self.log.info(f"sim_uav {self.uav_id}: start {self.state.round(3).tolist()} "
                       "(x, y, z m, v m/s, gamma rad, psi rad)")
 
     def _on_setpoint(self, msg):
         try:
-            self._setpoint = codec.decode_setpoint(msg)
+            self._setpoint = codec.decode_setpoint(msg, frame=self.frame)
         except BcbsError as exc:
             self.log.warn(f"ignored setpoint: {exc}")
 
@@ -260,7 +268,7 @@ class SimUav(Node):
         phi = self.controls[2] if self.controls is not None else 0.0
         # REP-103 roll of the body frame is minus the phi of Eq. (1) (see codec).
         self._pub.publish(codec.encode_odometry(now, self.uav_id, self.state, roll_rad=-phi,
-                                                rates=(-rates[0], rates[1], rates[2])))
+                                                rates=(-rates[0], rates[1], rates[2]), frame=self.frame))
 
 
 def main(args=None):

@@ -110,10 +110,12 @@ def format_param(value) -> str:
     return str(value)
 
 
-def ros_args(params: dict, name: str | None = None) -> list:
+def ros_args(params: dict, name: str | None = None, namespace: str | None = None) -> list:
     args = ["--ros-args"]
     if name:
         args += ["-r", f"__node:={name}"]
+    if namespace:
+        args += ["-r", f"__ns:={namespace}"]
     for k, v in params.items():
         args += ["-p", f"{k}:={format_param(v)}"]
     return args
@@ -202,16 +204,18 @@ def launch(ros_env, tmp_path):
 
     @contextlib.contextmanager
     def _launch(node: str | None = None, params: dict | None = None, *, name: str | None = None,
-                cmd: list | None = None, env: dict | None = None, label: str | None = None,
-                expect_exit: int | None = 0):
-        """``name`` renames the node (-r __node:=name); ``label`` only names the log;
+                namespace: str | None = None, cmd: list | None = None, env: dict | None = None,
+                label: str | None = None, expect_exit: int | None = 0):
+        """``name`` renames the node (-r __node:=name), ``namespace`` puts it in one
+        (-r __ns:=namespace); ``label`` only names the log;
         ``expect_exit`` is the exit code required (2: the node must refuse to start)."""
         counter[0] += 1
-        label = label or name or node or pathlib.Path(cmd[0]).name
+        label = label or name or (node and namespace and f"{node}{namespace.replace('/', '_')}") or node \
+            or pathlib.Path(cmd[0]).name
         log_path = tmp_path / f"{counter[0]:02d}_{label}.log"
         if cmd is None:
             cmd = [sys.executable, "-m", f"bcbs_ros.ros.{node}"]
-        full = list(cmd) + ros_args(params or {}, name)
+        full = list(cmd) + ros_args(params or {}, name, namespace)
         with open(log_path, "w") as log:
             popen = subprocess.Popen(full, env=env or ros_env, stdout=log, stderr=subprocess.STDOUT,
                                      stdin=subprocess.DEVNULL)

@@ -197,7 +197,7 @@ def set_parameter(probe, node_name, name, value, timeout=30.0):
 
 @contextlib.contextmanager
 def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscribers=1,
-          sims=None, speedup=SPEEDUP, recorder=None, follower_params=None):
+          sims=None, speedup=SPEEDUP, recorder=None, follower_params=None, namespaced=False):
     """Start sim_clock, a sim_uav and a follower per UAV, and the planner.
 
     The clock holds until every node (and ``extra_subscribers`` probes) subscribed to
@@ -205,7 +205,9 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
     it also holds until the recorder's odometry subscriptions matched every simulator:
     a /clock subscription alone says nothing of /<id>/odom, and a best-effort sample
     sent before the match is gone (CI once recorded a first sample 1 s into the flight).
-    ``follower_params``: {uav id: extra parameters of that follower}.
+    ``follower_params``: {uav id: extra parameters of that follower}. ``namespaced``:
+    each simulator and follower is started in ``/<id>`` (``-r __ns:=/<id>``) with neither
+    a ``uav_id`` nor a node name (the names they take from the namespace).
     """
     ids = [u.id for u in problem.uavs]
     sims = ids if sims is None else sims
@@ -217,14 +219,19 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
                                                          "wait_for_subscribers": n_nodes}))
         procs = {"clock": clock}
         for u in problem.uavs:
+            naming = {"namespace": f"/{u.id}"} if namespaced else None
             if u.id in sims:
+                params = sim_params(u)
+                if naming:
+                    del params["uav_id"]
                 procs[f"sim_{u.id}"] = stack.enter_context(
-                    launch("sim_uav", sim_params(u), name=f"sim_{u.id}"))
+                    launch("sim_uav", params, **(naming or {"name": f"sim_{u.id}"})))
             if followers:
+                params = {"use_sim_time": True, "rate_hz": FOLLOWER_HZ, **(follower_params or {}).get(u.id, {})}
+                if not naming:
+                    params["uav_id"] = u.id
                 procs[f"follower_{u.id}"] = stack.enter_context(
-                    launch("follower", {"use_sim_time": True, "uav_id": u.id, "rate_hz": FOLLOWER_HZ,
-                                        **(follower_params or {}).get(u.id, {})},
-                           name=f"follower_{u.id}"))
+                    launch("follower", params, **(naming or {"name": f"follower_{u.id}"})))
         # max_odom_age_s 2 (sim s): at the test speed-up, 0.5 s of sim time is 0.1 s of
         # wall time, and a sim process starved that long on a busy 2-core machine tripped
         # the staleness check mid-mission (seen in CI beside other suites). The check

@@ -54,7 +54,7 @@ def test_a_refused_plan_is_reported_rejoined_once_and_the_refuser_planned_from_w
         assert len(rec.plans) == 2
 
         # The operator fixes uav2's limits and triggers again: one plan for everyone.
-        assert set_parameter(probe, "follower_uav2", "v_max_mps", 32.0).successful
+        assert set_parameter(probe, "uav2/follower_uav2", "v_max_mps", 32.0).successful
         rec.trigger(ids, goals, vels)
         level, message, kv = rec.wait_answer(2)
         assert level == OK, message
