@@ -492,3 +492,38 @@ def test_encode_plan_takes_a_builtin_time_stamp():
     stamp = codec.ns_to_time(1_700_000_000_123_456_789)
     msg = codec.encode_plan(stamp, ("a",), [np.zeros((4, 3))], 10.0)
     assert codec.decode_plan(msg).stamp_ns == 1_700_000_000_123_456_789
+
+
+# ---------------------------------------------------------------- world frame
+
+def _world_frame_messages(frame):
+    """(encoded message, its decoder) of every world-frame layout, in ``frame``
+    (``None``: the default), from the same values."""
+    kw = {} if frame is None else {"frame": frame}
+    rows = random_rows(np.random.default_rng(12345), (6, 6, 6))
+    return [
+        (codec.encode_plan(7, CASE1_IDS, rows, 100.0, **kw), codec.decode_plan),
+        (codec.encode_trigger(CASE1_IDS[:1], [[0.0, 10.0, 3000.0]], [[25.0, 0.0, 0.0]], stamp=7, **kw),
+         codec.decode_trigger),
+        (codec.encode_setpoint(7, "uav1", [1.0, 2.0, 3.0], [0.0, 20.0, 5.0], [0.5, -0.5, 0.0], **kw),
+         codec.decode_setpoint),
+        (codec.encode_odometry(7, "uav1", [100.0, -200.0, 3000.0, 25.0, 0.1, 2.5], **kw), codec.decode_odometry),
+    ]
+
+
+def _fields(value):
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in vars(value).items()}
+
+
+def test_the_frame_keyword_stamps_and_checks_the_world_frame():
+    default = _world_frame_messages(None)
+    for (msg, decode), (in_map, _) in zip(_world_frame_messages("uav1/odom"), default):
+        assert msg.header.frame_id == "uav1/odom" and in_map.header.frame_id == "map"
+        # Same values whichever frame they are declared in.
+        assert _fields(decode(serialize_roundtrip(msg), frame="uav1/odom")) == _fields(decode(in_map))
+        with pytest.raises(PlanFormatError) as info:
+            decode(msg)  # the default frame is map
+        assert str(info.value) == "header.frame_id = 'uav1/odom': must be 'map'", str(info.value)
+        with pytest.raises(PlanFormatError) as info:
+            decode(in_map, frame="uav1/odom")
+        assert str(info.value) == "header.frame_id = 'map': must be 'uav1/odom'", str(info.value)

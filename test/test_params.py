@@ -12,7 +12,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 
 from bcbs_ros.core.errors import InvalidInputError  # noqa: E402
 from bcbs_ros.core.vehicle import Vehicle  # noqa: E402
-from bcbs_ros.ros.params import Param, ParameterBlock, validate_vehicle, vehicle_params  # noqa: E402
+from bcbs_ros.ros.params import (Param, ParameterBlock, check_world_frame, validate_vehicle,  # noqa: E402
+                                 vehicle_params)
 
 
 @pytest.fixture
@@ -89,3 +90,15 @@ def test_planner_optimizer_values_are_the_solvers():
     from bcbs_ros.core.solver import OPTIMIZERS
     from bcbs_ros.ros.planner import OPTIMIZERS as PLANNER_OPTIMIZERS
     assert PLANNER_OPTIMIZERS == OPTIMIZERS
+
+
+@pytest.mark.parametrize("frame", ["map", "odom", "uav1/odom", "earth_2"])
+def test_world_frame_accepts_tf2_frame_ids(frame):
+    check_world_frame(frame)
+
+
+@pytest.mark.parametrize("frame", ["", "/map", "map/", "2map", "my frame", "map//odom"])
+def test_world_frame_refuses_what_is_not_a_frame_id(frame):
+    with pytest.raises(InvalidInputError) as info:
+        check_world_frame(frame)
+    assert info.value.field == "world_frame" and "frame id" in info.value.reason

@@ -50,10 +50,11 @@ def goals_of(problem):
 
 
 class Recorder:
-    """Subscribes the probe to the fleet's topics and decodes what arrives."""
+    """Subscribes the probe to the fleet's topics and decodes what arrives (in ``frame``)."""
 
-    def __init__(self, probe, ids, *, commands=True):
+    def __init__(self, probe, ids, *, commands=True, frame="map"):
         self.probe = probe
+        self.frame = frame
         self.ids = tuple(ids)
         self.odom = {u: [] for u in ids}
         self.setpoints = {u: [] for u in ids}
@@ -63,10 +64,10 @@ class Recorder:
         self.heartbeats = []
         for u in ids:
             probe.record(f"/{u}/odom", Odometry, qos.ODOMETRY,
-                         lambda m, u=u: self.odom[u].append(codec.decode_odometry(m)))
+                         lambda m, u=u: self.odom[u].append(codec.decode_odometry(m, frame=frame)))
             if commands:
                 probe.record(f"/{u}/command/trajectory", MultiDOFJointTrajectory, qos.COMMAND,
-                             lambda m, u=u: self.setpoints[u].append(codec.decode_setpoint(m)))
+                             lambda m, u=u: self.setpoints[u].append(codec.decode_setpoint(m, frame=frame)))
                 probe.record(f"/{u}/command/mode", String, qos.MODE,
                              lambda m, u=u: self.modes[u].append(m.data))
         self.bad_plans = []
@@ -86,7 +87,7 @@ class Recorder:
 
     def _on_plan(self, msg):
         try:
-            plan = codec.decode_plan(msg)
+            plan = codec.decode_plan(msg, frame=self.frame)
         except BcbsError as exc:  # tests publish malformed plans on purpose
             self.bad_plans.append(exc)
             return
@@ -262,8 +263,9 @@ class StraightOdometry:
     stops one UAV's odometry, so that it turns stale.
     """
 
-    def __init__(self, probe, uavs, period_s=0.05, moving=True):
+    def __init__(self, probe, uavs, period_s=0.05, moving=True, frame="map"):
         self.probe = probe
+        self.frame = frame
         self.uavs = {u.id: u for u in uavs}
         self.moving = moving
         self.silent = set()
@@ -286,7 +288,7 @@ class StraightOdometry:
             p, v = self.state(uid, now)
             speed = float(np.linalg.norm(v))
             gamma, psi = math.atan2(v[2], math.hypot(v[0], v[1])), math.atan2(v[1], v[0])
-            self._pubs[uid].publish(codec.encode_odometry(now, uid, [*p, speed, gamma, psi]))
+            self._pubs[uid].publish(codec.encode_odometry(now, uid, [*p, speed, gamma, psi], frame=self.frame))
 
     def silence(self, uid):
         self.silent.add(uid)

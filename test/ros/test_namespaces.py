@@ -4,7 +4,7 @@ import sys
 
 import numpy as np
 import pytest
-from ros_fleet import Recorder, case1, fleet, goals_of
+from ros_fleet import Recorder, StraightOdometry, case1, fleet, goals_of
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
@@ -122,3 +122,30 @@ def test_a_follower_in_world_frame_odom_takes_odom_inputs_and_refuses_map(launch
         probe.wait_for(lambda: codec.decode_setpoint(setpoints[-1], frame="odom").stamp_ns > epoch, 30.0,
                        "a setpoint past the epoch")
         assert {m.header.frame_id for m in setpoints} == {"odom"}
+
+
+def test_a_planner_in_world_frame_odom_plans_in_odom_and_refuses_a_map_trigger(launch, wall_probe):
+    probe = wall_probe
+    problem = case1()
+    ids = [u.id for u in problem.uavs]
+    rec = Recorder(probe, ids, commands=False, frame="odom")  # its plans decode in odom only
+    StraightOdometry(probe, problem.uavs, moving=False, frame="odom")
+    goals, vels = goals_of(problem)
+    with launch("planner", {"uav_ids": ids, "separation_m": problem.separation_m, "world_frame": "odom"}):
+        rec.wait_odometry()
+        rec.trigger(ids, goals, vels, frame="map")
+        level, message, _ = rec.wait_answer(1)
+        assert level == 2 and "header.frame_id = 'map': must be 'odom'" in message, message
+        rec.trigger(ids, goals, vels, frame="odom")
+        level, message, kv = rec.wait_answer(2)
+        assert level == 0, message
+        plan = probe.wait_for(lambda: rec.plans, 30.0, "the plan in odom")[-1]
+        assert f"{plan.stamp_ns * 1e-9:.9f}" == kv["plan_stamp"] and not rec.bad_plans
+
+
+@pytest.mark.parametrize("node", ["planner", "follower", "sim_uav"])
+def test_a_world_frame_that_is_not_a_frame_id_is_refused(launch, node):
+    with launch(node, {"world_frame": "/map"}, expect_exit=2) as proc:
+        proc.popen.wait(timeout=60)
+    assert proc.popen.returncode == 2, proc.output()
+    assert "world_frame" in proc.output() and "/map" in proc.output(), proc.output()
