@@ -1,0 +1,51 @@
+# Parameters of the bcbs_ros follower, one file for every follower whatever its name or
+# namespace. Values: the node's defaults, except where bcbs-demo runs it otherwise ("demo").
+# Per UAV, so not here: uav_id (start only), on the command line or in a fleet file:
+#   ros2 run bcbs_ros follower --ros-args -r __node:=follower_uav2 \
+#     --params-file $(ros2 pkg prefix bcbs_ros)/share/bcbs_ros/config/follower.yaml -p uav_id:=uav2
+# (config/case1_fleet.yaml holds uav_id of case 1's followers.)
+/**:
+  ros__parameters:
+    # Run on sim time from sim_clock's /clock (rclpy's own parameter). Demo (default
+    # false); false on a vehicle that flies on the wall clock.
+    use_sim_time: true
+    # Setpoint and feedforward rate, Hz of ROS time. Start only. Range [1, 1000].
+    # Demo: 5.0 (default 50.0).
+    rate_hz: 5.0
+    # A plan that arrives after its epoch is taken over only if the commanded position
+    # moves by at most this much, m. Range [0, 10000].
+    late_plan_max_jump_m: 1.0
+    # Vehicle (paper Table 2). The same values on the planner, every follower and every
+    # sim_uav: the planner plans, the follower checks and the simulator flies this airframe.
+    # Mass M, kg. Range [0.01, 10000].
+    mass_kg: 2.6
+    # Effective wing area S, m^2. Range [0.0001, 1000].
+    wing_area_m2: 0.2589
+    # Air density rho, kg/m^3. Range [0.01, 2].
+    air_density: 1.225
+    # Gravitational acceleration g, m/s^2. Range [0.1, 30].
+    gravity_mps2: 9.81
+    # Zero-lift drag coefficient C_D0 (-). Range [0, 1].
+    cd0: 0.01631
+    # Induced-drag factor K in C_D = C_D0 + K C_L^2 (-). Range [0, 10].
+    k_induced: 0.04525
+    # Lift slope C_L_alpha, 1/rad. Range [0.1, 20].
+    cl_alpha: 4.2
+    # Minimum airspeed, m/s (below v_max_mps). Range [0.1, 500].
+    v_min_mps: 18.0
+    # Maximum airspeed, m/s (above v_min_mps). Range [0.1, 500].
+    v_max_mps: 32.0
+    # Limit of the inertial acceleration |p''|, m/s^2. Range [0.01, 200].
+    a_max_mps2: 10.0
+    # Minimum flight-path angle, deg (positive climbing; below gamma_max_deg). Range [-89, 89].
+    gamma_min_deg: -20.0
+    # Maximum flight-path angle, deg (above gamma_min_deg). Range [-89, 89].
+    gamma_max_deg: 30.0
+    # Angle-of-attack limit |alpha|, deg (< 45: linear lift model). Range [0.1, 44.9].
+    alpha_max_deg: 10.0
+    # Roll limit |phi|, deg. Range [0.1, 89].
+    phi_max_deg: 24.0
+    # Minimum thrust, N (below thrust_max_n). Range [0, 100000].
+    thrust_min_n: 0.0
+    # Maximum thrust, N (above thrust_min_n). Range [0.001, 100000].
+    thrust_max_n: 10.0
