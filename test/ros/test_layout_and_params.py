@@ -18,7 +18,7 @@ def colcon_install(tmp_path_factory):
     root = tmp_path_factory.mktemp("colcon")
     src = root / "src" / "bcbs_ros"
     src.mkdir(parents=True)
-    for name in ("package.xml", "setup.py", "setup.cfg", "resource", "bcbs_ros", "msg_schemas"):
+    for name in ("package.xml", "setup.py", "setup.cfg", "resource", "bcbs_ros", "msg_schemas", "config", "launch"):
         path = REPO / name
         (shutil.copytree if path.is_dir() else shutil.copy2)(path, src / name)
     env = dict(os.environ)
@@ -42,6 +42,9 @@ def test_colcon_build_installs_every_executable_where_ros2_run_looks(colcon_inst
     share = Path(get_package_share_directory("bcbs_ros"))
     assert (share / "msg_schemas" / "fleet_plan.schema.json").is_file()
     assert (share / "scenarios" / "case1.yaml").is_file()
+    for name in ("planner", "follower", "sim_uav", "sim_clock", "case1_fleet"):
+        assert (share / "config" / f"{name}.yaml").is_file(), name
+    assert (share / "launch" / "sim_fleet.launch.py").is_file()
 
 
 def test_each_installed_executable_starts_and_stops_cleanly(colcon_install, ros_env, launch, probe):
