@@ -70,7 +70,7 @@ class NodeSpec:
 
 
 def start_parameters(start) -> dict:
-    """The sim_uav parameters of a :class:`bcbs_ros.core.problem.BoundaryState` start:
+    """The sim_uav parameters of a :class:`bcbs_ros.core.boundary.BoundaryState` start:
     position m, speed m/s, flight-path angle and heading in degrees."""
     return {"initial_position_m": list(start.position_m), "initial_speed_mps": start.speed_mps,
             "initial_flight_path_angle_deg": math.degrees(start.flight_path_angle_rad),
