@@ -13,6 +13,7 @@ pytest.importorskip("rclpy")
 
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
+from visualization_msgs.msg import Marker  # noqa: E402
 
 from bcbs_ros.core.bernstein import evaluate  # noqa: E402
 from bcbs_ros.core.errors import PlanFormatError  # noqa: E402
@@ -420,11 +421,13 @@ def test_setpoint_and_feedforward_roundtrip():
 
 
 def test_markers_one_line_strip_per_uav_on_the_curve():
+    # codec.plan_markers is markers.plan_markers (test_markers.py): a DELETEALL, then the curves.
     rng = np.random.default_rng(12345)
     rows = random_rows(rng, (6, 6, 6))
     markers = codec.plan_markers(codec.make_plan(0, CASE1_IDS, rows, 100.0), samples=11)
-    assert [m.type for m in markers.markers] == [codec.Marker.LINE_STRIP] * 3
-    p = markers.markers[1].points[5]
+    assert markers.markers[0].action == Marker.DELETEALL
+    assert [m.type for m in markers.markers[1:]] == [Marker.LINE_STRIP] * 3
+    p = markers.markers[2].points[5]
     np.testing.assert_allclose([p.x, p.y, p.z], evaluate(rows[1], 0.5)[0], atol=1e-9)
 
 

@@ -13,7 +13,8 @@ sender finds its own mistakes.
   ``transforms[k].translation`` = new mission point, ``velocities[k].linear`` = velocity
   there (ENU, m/s).
 - ``/<id>/command/trajectory``, ``/<id>/command/feedforward``, ``/<id>/command/mode``,
-  ``/<id>/odom``, ``/diagnostics`` and ``/fleet/plan_markers``: see the functions.
+  ``/<id>/odom`` and ``/diagnostics``: see the functions; ``/fleet/plan_markers``:
+  :mod:`bcbs_ros.ros.markers`.
 
 Times: ROS times as integer nanoseconds (``*_ns``) so that no epoch loses digits in
 float; durations and times relative to an epoch in float seconds. Positions m,
@@ -35,9 +36,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Quaternion, Transform, Twist, Vector3
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, String
+from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
-from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.bernstein import MAX_DEGREE
 from ..core.errors import PlanFormatError
@@ -47,6 +47,8 @@ from ..core.trigger import ReplanRequest
 # Not used here, re-exported for codec's importers: the bounds are core's (plan, trigger).
 from ..core.plan import MAX_UAVS  # noqa: F401
 from ..core.trigger import MAX_ABS_VELOCITY_MPS  # noqa: F401
+# ``/fleet/plan_markers`` has a module of its own; its builder stays importable from here.
+from .markers import plan_markers  # noqa: F401
 
 #: The world frame every plan, trigger, setpoint and odometry pose is expressed in.
 MAP_FRAME = "map"
@@ -448,39 +450,4 @@ def follower_statuses(msg: DiagnosticArray):
         if st.name.startswith(FOLLOWER_STATUS_PREFIX) and len(st.name) > len(FOLLOWER_STATUS_PREFIX):
             out.append((st.name[len(FOLLOWER_STATUS_PREFIX):], status_level(st), st.message,
                         {kv.key: kv.value for kv in st.values}))
-    return out
-
-
-# --------------------------------------------------------------------------- markers
-
-#: One colour per UAV in RViz, cycled.
-_PALETTE = ((0.89, 0.10, 0.11), (0.22, 0.49, 0.72), (0.30, 0.69, 0.29),
-            (0.60, 0.31, 0.64), (1.00, 0.50, 0.00), (0.65, 0.34, 0.16))
-
-
-def plan_markers(plan: FleetPlan, samples: int = 60, line_width_m: float = 20.0) -> MarkerArray:
-    """``/fleet/plan_markers``: one LINE_STRIP per UAV, ``samples`` points along its curve.
-
-    Namespace ``bcbs_plan``, marker id = index of the UAV in the plan; markers do not
-    expire (lifetime 0) and are replaced by the next plan's.
-    """
-    from ..core.bernstein import evaluate
-    tau = np.linspace(0.0, 1.0, int(samples))
-    out = MarkerArray()
-    for k, uid in enumerate(plan.uav_ids):
-        m = Marker()
-        m.header.stamp = ns_to_time(plan.stamp_ns)
-        m.header.frame_id = MAP_FRAME
-        m.ns = "bcbs_plan"
-        m.id = k
-        m.type = Marker.LINE_STRIP
-        m.action = Marker.ADD
-        m.pose.orientation.w = 1.0
-        m.scale.x = float(line_width_m)
-        r, g, b = _PALETTE[k % len(_PALETTE)]
-        m.color = ColorRGBA(r=r, g=g, b=b, a=1.0)
-        m.text = uid
-        m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
-                    for p in evaluate(plan.control_points[k], tau)]
-        out.markers.append(m)
     return out

@@ -2,8 +2,9 @@
 
 Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids``, ``/fleet/replan`` (triggers)
 and ``/diagnostics`` (the followers' statuses); publishes ``/fleet/plan``,
-``/fleet/plan_markers`` and ``/diagnostics`` (status ``bcbs_planner``: an answer to every
-trigger, and a heartbeat). A trigger is checked in the executor and solved in a worker
+``/fleet/plan_markers`` (:mod:`bcbs_ros.ros.markers`; the newest array again every second,
+for RViz) and ``/diagnostics`` (status ``bcbs_planner``: an answer to every trigger, and a
+heartbeat). A trigger is checked in the executor and solved in a worker
 thread, so the executor never blocks on a solve. The behaviour (queue, prediction, kept
 goals, rejoin, repeats, state file) and every key and event: ``docs/planner.md``.
 """
@@ -31,7 +32,7 @@ from ..fleet.planning import plan_request, warm_up
 from ..fleet.rejoin import MAX_REJOIN_ATTEMPTS, Retry, rejoin_delay_s
 from ..fleet.repeats import Repeat, Step, expired_text
 from ..fleet.state import PlannerState
-from . import codec, fast_log, plan_store, qos, run_node
+from . import codec, fast_log, markers, plan_store, qos, run_node
 from .params import ParameterBlock, vehicle_from_values
 from .planner_params import OPTIMIZERS, planner_params, validate_planner  # noqa: F401 (OPTIMIZERS re-exported)
 
@@ -52,6 +53,7 @@ class Planner(Node):
         self._state_problem = ""  # what the heartbeat says of the state file ("": fine)
         self._pub_plan = self.create_publisher(MultiDOFJointTrajectory, "/fleet/plan", qos.PLAN)
         self._pub_markers = self.create_publisher(MarkerArray, "/fleet/plan_markers", qos.MARKERS)
+        self._markers = None  # the array of the plan in force, re-published for volatile readers (RViz)
         # A reader that matches gets a heartbeat at once (and the start-up report, if it
         # still waits): a monitor, or the operator after a restart, learns the plan in force.
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS,
@@ -68,6 +70,7 @@ class Planner(Node):
         # its recovered plan without waiting for the first full period.
         self._early = self.create_timer(0.3, self._early_heartbeat, clock=steady)
         self.create_timer(0.5, self._rejoin_when_answered, clock=steady)  # a due rejoin's deadline
+        self.create_timer(markers.REPUBLISH_PERIOD_S, self._republish_markers, clock=steady)
         self._worker = threading.Thread(target=self._work, name="bcbs_solver", daemon=True)
         self._worker.start()
         fast_log(self.log, LoggingSeverity.INFO,
@@ -208,7 +211,7 @@ class Planner(Node):
         try:  # the first trigger of a process would otherwise pay for the first calls
             plan = warm_up(solve)
             if plan is not None:
-                codec.plan_markers(plan)
+                markers.plan_markers(plan, vehicle_from_values(self.params.values))
                 codec.plan_to_msg(plan)
         except Exception as exc:  # a warm-up must never stop the planner
             fast_log(self.log, LoggingSeverity.WARN, f"solver warm-up failed (the first trigger will be slower): {exc!r}")
@@ -275,7 +278,12 @@ class Planner(Node):
         self._pub_plan.publish(msg)
         self._state.start_repeat(msg, plan.stamp_ns, values["plan_repeat_period_s"], values["plan_repeat_for_s"],
                                  time.monotonic())
-        self._pub_markers.publish(codec.plan_markers(plan))
+        self._markers = markers.plan_markers(plan, vehicle_from_values(values))
+        self._pub_markers.publish(self._markers)
+
+    def _republish_markers(self):
+        if self._markers is not None:
+            self._pub_markers.publish(self._markers)
 
 
 #: Python's GIL hand-over interval in the planner process, s (CPython's default: 5 ms).

@@ -59,8 +59,17 @@ DIAGNOSTICS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: ``/fleet/plan_markers``: like PLAN, so RViz started later still draws the plan in force.
-MARKERS = PLAN
+#: ``/fleet/plan_markers``. Transient-local, depth 1: a late reader that asks for the
+#: latched sample (rviz/fleet.rviz does) draws the plan in force at once. RViz's MarkerArray
+#: display subscribes reliable and volatile by default: a transient-local writer serves a
+#: volatile reader too (only newer samples), and the planner re-publishes the newest array
+#: every markers.REPUBLISH_PERIOD_S for it. Reliable: it also serves a reliable reader,
+#: and a best-effort one; a best-effort writer would match no reliable reader.
+MARKERS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 #: ``/clock``. Best effort, depth 1: rclpy's time source subscribes that way, and only the
 #: newest time matters (the simulator integrates whatever time has elapsed).

@@ -10,6 +10,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from bcbs_ros.core.solver import solve
 from bcbs_ros.ros import qos
+from bcbs_ros.ros.markers import PLAN_NAMESPACE
 
 #: Wall seconds allowed per sim second beyond the nominal speed-up (a loaded 2-core CI).
 SLACK = 4.0
@@ -67,8 +68,10 @@ def test_case1_closed_loop_arrives_together_separated_and_tracked(launch, probe)
         assert float(kv["certified_min_separation_m"]) >= problem.separation_m
         assert float(kv["solve_time_ms"]) > 0 and int(kv["iterations"]) > 0
         markers = probe.wait_for(lambda: markers_seen, 30.0, "plan markers")[-1]
-        assert [m.type for m in markers.markers] == [Marker.LINE_STRIP] * 3
-        assert [m.text for m in markers.markers] == ids
+        assert markers.markers[0].action == Marker.DELETEALL
+        curves = [m for m in markers.markers if m.ns == PLAN_NAMESPACE]
+        assert [m.type for m in curves] == [Marker.LINE_STRIP] * 3
+        assert [m.text for m in curves] == ids
         t0, T = plan.stamp_ns, plan.duration_s
         # Until t0 the UAVs hold straight flight: the plan is the paper's case 1 from the
         # Table 1 states carried along their headings to t0, counted from the sim's first
