@@ -1,0 +1,84 @@
+"""``/fleet/plan_markers`` reaches a reader that starts late with RViz's default QoS.
+
+RViz's MarkerArray display subscribes reliable, volatile, depth 10 unless told otherwise:
+the latched sample never reaches it. The planner re-publishes the newest array every
+second: such a reader, created after the plan was published, still draws it (the curves
+of the plan on /fleet/plan, as BezierTrajectory samples them), and so does a
+transient-local reader (the profile serves both). After a second plan, the first array
+that reader gets of it starts with DELETEALL. Planner alone, on wall time.
+"""
+import numpy as np
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from ros_fleet import Recorder, StraightOdometry, case1, goals_of
+from visualization_msgs.msg import Marker, MarkerArray
+
+from bcbs_ros.ros import qos
+from bcbs_ros.ros.markers import LOITER_NAMESPACE, PLAN_NAMESPACE
+
+#: A MarkerArray display's subscription when its QoS is left alone.
+RVIZ_DEFAULT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+#: Wall bound on a late reader's first array, s: several re-publication periods and DDS
+#: discovery on a loaded 2-core machine.
+LATE_READER_BOUND_S = 30.0
+
+
+def _curves(array):
+    return [m for m in array.markers if m.ns == PLAN_NAMESPACE]
+
+
+def _draws(array, plan) -> bool:
+    """Whether ``array``'s curves are ``plan``'s (1e-9 m), sampled by its trajectories."""
+    curves = _curves(array)
+    if [m.text for m in curves] != list(plan.uav_ids):
+        return False
+    for m in curves:
+        xyz = np.array([[p.x, p.y, p.z] for p in m.points])
+        t = np.linspace(0.0, plan.duration_s, len(xyz))
+        want = plan.trajectory_of(m.text).sample(t)[0]
+        if not np.allclose(xyz, want, rtol=0.0, atol=1e-9):
+            return False
+    return True
+
+
+def test_a_late_default_qos_reader_gets_the_markers_and_deleteall_heads_a_new_plan(launch, wall_probe):
+    probe = wall_probe
+    problem = case1()
+    ids = [u.id for u in problem.uavs]
+    rec = Recorder(probe, ids, commands=False)
+    StraightOdometry(probe, problem.uavs, moving=False)
+    goals, vels = goals_of(problem)
+    swapped_g, swapped_v = goals.copy(), vels.copy()
+    swapped_g[[1, 2]], swapped_v[[1, 2]] = goals[[2, 1]], vels[[2, 1]]
+    params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 8.0}
+    with launch("planner", params):
+        rec.wait_odometry()
+        rec.trigger(ids, goals, vels)
+        level, message, kv = rec.wait_answer(1, 60.0)
+        assert level == 0 and kv["event"] == "plan_published", message
+        first = probe.wait_for(lambda: rec.plans, 30.0, "the first plan")[0]
+        # Only now the readers: one as RViz subscribes by default, one transient-local.
+        late = probe.record("/fleet/plan_markers", MarkerArray, RVIZ_DEFAULT)
+        arrays = probe.wait_for(lambda: late[:1], LATE_READER_BOUND_S, "markers at the late default-QoS reader")
+        assert _draws(arrays[0], first)
+        assert arrays[0].markers[0].action == Marker.DELETEALL
+        assert [m.id for m in arrays[0].markers if m.ns == LOITER_NAMESPACE] == [0, 1, 2]
+        latched = []
+        probe.node.create_subscription(MarkerArray, "/fleet/plan_markers", latched.append, qos.MARKERS)
+        probe.wait_for(lambda: latched, LATE_READER_BOUND_S, "markers at a late transient-local reader")
+        assert _draws(latched[0], first)
+        # Re-published, not only sent once: a second array of the same plan.
+        probe.wait_for(lambda: len(late) >= 2, LATE_READER_BOUND_S, "a re-publication")
+        assert _draws(late[1], first)
+
+        rec.trigger(ids, swapped_g, swapped_v)
+        level, message, kv = rec.wait_answer(2, 60.0)
+        assert level == 0 and kv["event"] == "plan_published", message
+        second = probe.wait_for(lambda: rec.plans[1:], 30.0, "the second plan")[0]
+        assert not _draws(late[0], second)  # the two plans differ where the markers show
+
+        def first_of_second():
+            return next((a for a in list(late) if _draws(a, second)), None)
+        array = probe.wait_for(first_of_second, LATE_READER_BOUND_S, "markers of the second plan")
+        assert array.markers[0].action == Marker.DELETEALL and array.markers[0].ns == ""
+        assert all(a.markers[0].action == Marker.DELETEALL for a in list(late))
