@@ -15,6 +15,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/scenarios", glob("bcbs_ros/scenarios/*.yaml")),
         ("share/" + package_name + "/msg_schemas", glob("msg_schemas/*")),
+        ("share/" + package_name + "/rviz", glob("rviz/*.rviz")),
     ],
     python_requires=">=3.11",
     # rclpy and the message packages come from a ROS 2 Jazzy install; on a pip-only
