@@ -42,16 +42,14 @@ def _draws(array, plan) -> bool:
 
 
 def test_a_late_default_qos_reader_gets_the_markers_and_deleteall_heads_a_new_plan(launch, wall_probe):
-    probe = wall_probe
-    problem = case1()
-    ids = [u.id for u in problem.uavs]
-    rec = Recorder(probe, ids, commands=False)
+    probe, problem = wall_probe, case1()
+    rec = Recorder(probe, [u.id for u in problem.uavs], commands=False)
     StraightOdometry(probe, problem.uavs, moving=False)
+    ids = list(rec.ids)
+    # The second trigger sends uav2 and uav3 to each other's goals: other curves.
     goals, vels = goals_of(problem)
-    swapped_g, swapped_v = goals.copy(), vels.copy()
-    swapped_g[[1, 2]], swapped_v[[1, 2]] = goals[[2, 1]], vels[[2, 1]]
-    params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 8.0}
-    with launch("planner", params):
+    order = [0, 2, 1]
+    with launch("planner", {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 8.0}):
         rec.wait_odometry()
         rec.trigger(ids, goals, vels)
         level, message, kv = rec.wait_answer(1, 60.0)
@@ -71,7 +69,7 @@ def test_a_late_default_qos_reader_gets_the_markers_and_deleteall_heads_a_new_pl
         probe.wait_for(lambda: len(late) >= 2, LATE_READER_BOUND_S, "a re-publication")
         assert _draws(late[1], first)
 
-        rec.trigger(ids, swapped_g, swapped_v)
+        rec.trigger(ids, goals[order], vels[order])
         level, message, kv = rec.wait_answer(2, 60.0)
         assert level == 0 and kv["event"] == "plan_published", message
         second = probe.wait_for(lambda: rec.plans[1:], 30.0, "the second plan")[0]
