@@ -21,6 +21,9 @@ RVIZ_DEFAULT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability
 #: Wall bound on a late reader's first array, s: several re-publication periods and DDS
 #: discovery on a loaded 2-core machine.
 LATE_READER_BOUND_S = 30.0
+#: The planner's start_delay_s: the epochs do not matter here, and a solve on a loaded
+#: machine must not outlast it (the plan would be refused).
+START_DELAY_S = 60.0
 
 
 def _curves(array):
@@ -49,7 +52,7 @@ def test_a_late_default_qos_reader_gets_the_markers_and_deleteall_heads_a_new_pl
     # The second trigger sends uav2 and uav3 to each other's goals: other curves.
     goals, vels = goals_of(problem)
     order = [0, 2, 1]
-    with launch("planner", {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 8.0}):
+    with launch("planner", {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": START_DELAY_S}):
         rec.wait_odometry()
         rec.trigger(ids, goals, vels)
         level, message, kv = rec.wait_answer(1, 60.0)
