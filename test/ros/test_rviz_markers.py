@@ -5,14 +5,16 @@ the latched sample never reaches it. The planner re-publishes the newest array e
 second: such a reader, created after the plan was published, still draws it (the curves
 of the plan on /fleet/plan, as BezierTrajectory samples them), and so does a
 transient-local reader (the profile serves both). After a second plan, the first array
-that reader gets of it starts with DELETEALL. Planner alone, on wall time.
+that reader gets of it starts with DELETEALL. A planner that recovers its plan from its
+state file draws it for such a reader too, without a trigger. Planner alone, on wall time.
 """
 import numpy as np
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from ros_fleet import Recorder, StraightOdometry, case1, goals_of
 from visualization_msgs.msg import Marker, MarkerArray
 
-from bcbs_ros.ros import qos
+from bcbs_ros.core.plan import make_plan
+from bcbs_ros.ros import plan_store, qos
 from bcbs_ros.ros.markers import LOITER_NAMESPACE, PLAN_NAMESPACE
 
 #: A MarkerArray display's subscription when its QoS is left alone.
@@ -83,3 +85,21 @@ def test_a_late_default_qos_reader_gets_the_markers_and_deleteall_heads_a_new_pl
         array = probe.wait_for(first_of_second, LATE_READER_BOUND_S, "markers of the second plan")
         assert array.markers[0].action == Marker.DELETEALL and array.markers[0].ns == ""
         assert all(a.markers[0].action == Marker.DELETEALL for a in list(late))
+
+
+def test_a_recovered_plan_is_drawn_for_a_late_default_qos_reader(launch, wall_probe, tmp_path):
+    probe, problem = wall_probe, case1()
+    ids = [u.id for u in problem.uavs]
+    goals, _ = goals_of(problem)
+    rows = [np.linspace(u.start.position, g, 4) for u, g in zip(problem.uavs, goals)]  # straight, degree 3
+    plan = make_plan(probe.now_ns() + 10**10, ids, rows, 400.0)
+    state = tmp_path / "state.json"
+    plan_store.save_plans(state, [plan_store.StoredPlan(plan, problem.separation_m)])
+    rec = Recorder(probe, ids, commands=False)
+    with launch("planner", {"uav_ids": ids, "state_file": str(state)}):
+        probe.wait_for(lambda: rec.plans, 60.0, "the recovered plan on /fleet/plan")
+        assert rec.plans[0].same_as(plan)
+        late = probe.record("/fleet/plan_markers", MarkerArray, RVIZ_DEFAULT)
+        array = probe.wait_for(lambda: late[:1], LATE_READER_BOUND_S, "markers of the recovered plan")[0]
+        assert array.markers[0].action == Marker.DELETEALL and _draws(array, plan)
+        assert [m.id for m in array.markers if m.ns == LOITER_NAMESPACE] == [0, 1, 2]
