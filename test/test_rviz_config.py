@@ -6,7 +6,6 @@ subscriptions that rclpy's QoS rules match to this package's publishers; setup.p
 installs it under share/bcbs_ros/rviz/. That RViz2 draws it is not tested here.
 """
 import pathlib
-from distutils.core import run_setup
 
 import pytest
 import yaml
@@ -78,6 +77,7 @@ def test_the_rviz_defaults_would_match_markers_but_not_odometry():
 
 
 def test_setup_installs_the_config_under_share_rviz(monkeypatch):
+    run_setup = pytest.importorskip("distutils.core").run_setup  # setuptools' shim from Python 3.12
     monkeypatch.chdir(REPO)
     dist = run_setup("setup.py", stop_after="init")
     assert ("share/bcbs_ros/rviz", ["rviz/fleet.rviz"]) in dist.data_files
