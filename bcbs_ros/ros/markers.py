@@ -22,7 +22,6 @@ reader this layout is made for; any MarkerArray reader gets the same geometry.
 from __future__ import annotations
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
@@ -52,19 +51,17 @@ REPUBLISH_PERIOD_S = 1.0
 PALETTE = ((0.89, 0.10, 0.11), (0.22, 0.49, 0.72), (0.30, 0.69, 0.29),
            (0.60, 0.31, 0.64), (1.00, 0.50, 0.00), (0.65, 0.34, 0.16))
 
-# The stamp of every marker: zero. RViz2 transforms a marker once, on arrival, at its
-# header stamp (rviz_default_plugins MarkerBase::transform) and shows nothing when that
-# lookup fails: the plan epoch lies in the future (extrapolation error whenever the fixed
-# frame is not frame_id), and "now" is the planner's clock, which under use_sim_time is
-# not RViz's. A zero stamp is tf2's "latest transform", which is right for geometry
-# that is fixed in the world frame. frame_locked stays False: the world frame does not
-# move, so there is nothing to re-transform at every rendered frame.
-_STAMP = Time(sec=0, nanosec=0)
+# The stamp of every marker stays zero (a new Marker's). RViz2 transforms a marker once,
+# on arrival, at its header stamp (rviz_default_plugins MarkerBase::transform) and shows
+# nothing when that lookup fails: the plan epoch lies in the future (an extrapolation
+# error whenever the fixed frame is not frame_id), and the planner's "now" need not be on
+# RViz's clock (use_sim_time on one side only). A zero stamp asks tf2 for the latest
+# transform, which is right for geometry fixed in the world frame. frame_locked stays
+# False: the world frame does not move, so nothing needs re-transforming at every frame.
 
 
 def _marker(frame_id: str, ns: str, marker_id: int, marker_type: int) -> Marker:
     m = Marker()
-    m.header.stamp = _STAMP
     m.header.frame_id = frame_id
     m.ns = ns
     m.id = int(marker_id)
