@@ -18,7 +18,7 @@ def colcon_install(tmp_path_factory):
     root = tmp_path_factory.mktemp("colcon")
     src = root / "src" / "bcbs_ros"
     src.mkdir(parents=True)
-    for name in ("package.xml", "setup.py", "setup.cfg", "resource", "bcbs_ros", "msg_schemas", "config", "launch"):
+    for name in ("package.xml", "setup.py", "setup.cfg", "resource", "bcbs_ros", "msg_schemas", "config", "launch", "rviz"):
         path = REPO / name
         (shutil.copytree if path.is_dir() else shutil.copy2)(path, src / name)
     env = dict(os.environ)
@@ -45,6 +45,7 @@ def test_colcon_build_installs_every_executable_where_ros2_run_looks(colcon_inst
     for name in ("planner", "follower", "sim_uav", "sim_clock", "case1_fleet"):
         assert (share / "config" / f"{name}.yaml").is_file(), name
     assert (share / "launch" / "sim_fleet.launch.py").is_file()
+    assert (share / "rviz" / "fleet.rviz").is_file()
 
 
 def test_each_installed_executable_starts_and_stops_cleanly(colcon_install, ros_env, launch, probe):
