@@ -20,8 +20,7 @@ from wherever the UAVs are) one after another and, for each, measures:
   state taken from the previous plan at the new epoch, as the planner predicts it when
   odometry agrees with the plan) and solved in this process between triggers, so that
   the planner's solve can be compared with the same solve under the same load. A replan
-  from mid-flight states takes more SLSQP iterations than case 1 from its Table 1 start
-  (12): 12-42 measured.
+  from mid-flight states takes more SLSQP iterations than case 1 from its Table 1 start.
 
 Prints medians (and min / max) after one warm-up trigger, which is shown on its own, and
 the load average before and after.
@@ -32,7 +31,9 @@ only (as ``test/faults/netns.py`` does, and for the reasons it gives).
 ``--planner-param NAME=VALUE`` overrides a planner parameter (e.g.
 ``plan_repeat_period_s=0`` to switch the plan repeats off).
 
-    python bench/bench_replan_latency.py [--triggers 20] [--domain-id 57] [--loss 20]
+    python bench/bench_replan_latency.py [--triggers 20] [--domain-id 57] [--loss 20] [--docs [PAGE]]
+
+``--docs`` also writes the run as docs/bench/replan_latency.md (or PAGE).
 """
 from __future__ import annotations
 
@@ -49,6 +50,9 @@ import time
 
 import numpy as np
 
+import docs_page  # bench/ is on sys.path when run as a script
+
+DOCS_PAGE = "docs/bench/replan_latency.md"
 NETNS_ENV = "BCBS_LATENCY_NETNS"  # set in the re-executed child: the namespace it runs in
 
 
@@ -131,6 +135,7 @@ def main(argv=None) -> int:
                          "is read as an int, a float, true/false, else text)")
     ap.add_argument("--accept-timeout", type=float, default=20.0,
                     help="wall seconds to wait for every follower's acceptance of a plan")
+    docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
     if args.triggers < 1:
         ap.error("--triggers must be >= 1")
@@ -144,6 +149,13 @@ def main(argv=None) -> int:
         overrides[name] = _param_value(value)
     if args.loss and not os.environ.get(NETNS_ENV):
         return _run_in_netns(args, argv)
+    with docs_page.record(args.docs, "Replan latency over real DDS", script=__file__, argv=argv,
+                          extras=("rclpy",)):
+        return run(args, overrides)
+
+
+def run(args, overrides) -> int:
+    """Start the nodes, send the triggers, print the table; 1 if no replan succeeded."""
     import pathlib
     import tempfile
 
@@ -242,7 +254,7 @@ def main(argv=None) -> int:
     try:
         # Up: the planner has everyone's odometry and has loaded its solver (heartbeat not
         # busy), and every follower's /fleet/plan subscription is known here, so that the
-        # first trigger does not measure discovery (measured once: 1 s for the first plan).
+        # first trigger does not measure discovery (which delays the first plan).
         wait(lambda: set(ids) <= set(fresh[0].split(",")) and not busy[0]
              and node.count_subscribers("/fleet/replan") >= 1
              and node.count_subscribers("/fleet/plan") >= len(ids) + 1, 120.0, "nodes up")
@@ -312,7 +324,7 @@ def main(argv=None) -> int:
     params = f", planner {overrides}" if overrides else ""
     print(f"case 1, 3 UAVs, {len(rows)} replans over real DDS (after one warm-up){mode}{params}, ms; "
           f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, load average "
-          f"{load_before[0]:.2f} before, {load_after[0]:.2f} after; logs {logs}")
+          f"{load_before[0]:.2f} before, {load_after[0]:.2f} after; logs {logs}\n")
     names = ("trigger -> every follower accepted the plan",
              "  the same, from the followers' log stamps",
              "planner published -> every follower accepted (log stamps)",
@@ -330,10 +342,6 @@ def main(argv=None) -> int:
             print(f"| {name} | {f:.1f} | {statistics.median(a):.1f} | {a.min():.1f} | {a.max():.1f} |")
         else:
             print(f"| {name} | {f:.1f} | - | - | - |")
-    delivery = cols[2]
-    if np.isfinite(delivery).any():
-        d = np.sort(delivery[np.isfinite(delivery)])
-        print(f"delivery (planner published -> every follower accepted), sorted, ms: {' '.join(f'{x:.0f}' for x in d)}")
     if rows and np.isfinite(cols[0] - cols[5]).any():
         lat, solve_ms = cols[0], cols[5]
         d = (lat - solve_ms)[np.isfinite(lat - solve_ms)]
@@ -348,6 +356,11 @@ def main(argv=None) -> int:
         print(f"planner solve / same solve here, median of the ratios: "
               f"{statistics.median(mine / ref[ok]):.2f}; SLSQP iterations here: "
               f"{[r[1] for r in reference[1:] if math.isfinite(r[0])]}")
+    delivery = cols[2]
+    if np.isfinite(delivery).any():
+        d = np.sort(delivery[np.isfinite(delivery)])
+        print(f"\ndelivery (planner published -> every follower accepted), sorted, ms: "
+              f"{' '.join(f'{x:.0f}' for x in d)}")
     return 0
 
 

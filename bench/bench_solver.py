@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Solver benchmark (issue 2): median solve time over repeated runs after a warm-up.
+"""Solver benchmark: median solve time over repeated runs after a warm-up.
 
-Prints, per problem: T (s), SLSQP iterations, rounds, median and min wall time of the
+Prints a markdown table, per problem: T (s), SLSQP iterations, rounds, median and min wall time of the
 whole solve *including verification* (dense check + separation certificate), median
 CPU time of this process, and whether the plan is certified safe.
 
@@ -9,13 +9,12 @@ Problems: paper case 1 (n = 6, m = 100, E_d = 300 m); Table 4 degrees n = 6, 10,
 n = 16 and 20 with the interior-point optimizer (quality mode); N = 3, 6, 10 UAVs on the 3 km circle (bcbs_ros.core.scenario.circle_problem).
 
 Run: python bench/bench_solver.py [--runs 7] [--quick] [--only case1,c10] [--profile]
-(``--profile``: after each problem, where one more solve's time goes, by stage: cProfile
+[--docs [PAGE]] (``--docs``: also write the run as docs/bench/solver.md, or PAGE;
+``--profile``: after each problem, where one more solve's time goes, by stage: cProfile
 cumulative times, which the profiler inflates, as in bench/scaling.py.)
 One thread: bcbs_ros sets OPENBLAS_NUM_THREADS=1 unless the caller set it.
 """
 import argparse
-import os
-import platform
 import statistics
 import sys
 import time
@@ -23,6 +22,10 @@ import time
 import bcbs_ros  # noqa: F401  (sets the BLAS thread default before numpy loads)
 from bcbs_ros.core.scenario import circle_problem, load_scenario
 from bcbs_ros.core.solver import SolverOptions, solve
+
+import docs_page  # bench/ is on sys.path when run as a script
+
+DOCS_PAGE = "docs/bench/solver.md"
 
 DEFAULT = SolverOptions()
 INTERIOR = SolverOptions(optimizer="interior")
@@ -46,38 +49,29 @@ def problems(quick: bool):
         yield f"circle N={N}", circle_problem(N), DEFAULT
 
 
-def machine() -> str:
-    cpu = "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    import numpy
-    import scipy
-    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-            f"numpy {numpy.__version__}, scipy {scipy.__version__}, "
-            f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, "
-            f"load average {os.getloadavg()[0]:.2f}")
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=7, help="timed runs per problem (after one warm-up)")
     ap.add_argument("--quick", action="store_true", help="skip n = 16 and 20")
     ap.add_argument("--only", default="", help="comma-separated substrings of problem names")
     ap.add_argument("--profile", action="store_true", help="print one profiled solve's stages per problem")
+    docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
-    print(f"# machine: {machine()}")
-    print(f"# {args.runs} timed runs after 1 warm-up; times include verification")
-    header = f"{'problem':18s} {'T [s]':>9s} {'iter':>5s} {'rounds':>6s} {'median [ms]':>11s} " \
-             f"{'min [ms]':>9s} {'cpu [ms]':>9s} {'min sep [m]':>11s} safe"
-    print(header)
-    print("-" * len(header))
-    worst = 0
+    with docs_page.record(args.docs, "Solver benchmark", script=__file__, argv=argv):
+        worst = table(args)
+    return 1 if worst else 0
+
+
+def table(args) -> bool:
+    """Solve every problem asked for and print its row; True if any plan was not safe."""
+    print(f"{args.runs} timed runs per problem after one warm-up; every time includes the verification "
+          "(dense check on 2 001 tau per UAV and the separation certificate). Wall time is what the "
+          "targets count; the CPU time of this process is the figure that carries over to another "
+          "machine or another load.\n")
+    print("| problem | T (s) | iterations | rounds | median wall (ms) | min wall (ms) | median CPU (ms) "
+          "| certified min separation (m) | safe |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    worst = False
     for name, problem, options in problems(args.quick):
         if args.only and not any(s in name for s in args.only.split(",")):
             continue
@@ -89,17 +83,18 @@ def main(argv=None) -> int:
             cpus.append(time.process_time() - c0)
             walls.append(r.solve_time_s)
         sep = r.report.separation.min_lower_bound_m if r.report else float("nan")
-        print(f"{name:18s} {r.T_s:9.3f} {r.iterations:5d} {r.rounds:6d} {statistics.median(walls) * 1e3:11.1f} "
-              f"{min(walls) * 1e3:9.1f} {statistics.median(cpus) * 1e3:9.1f} {sep:11.2f} "
-              f"{'yes' if r.success else 'NO: ' + r.message}", flush=True)
+        print(f"| {name} | {r.T_s:.3f} | {r.iterations} | {r.rounds} | {statistics.median(walls) * 1e3:.1f} "
+              f"| {min(walls) * 1e3:.1f} | {statistics.median(cpus) * 1e3:.1f} | {sep:.2f} "
+              f"| {'yes' if r.success else 'NO: ' + r.message} |", flush=True)
         worst |= not r.success
         if args.profile:
             from scaling import profile_bcbs  # bench/ is on sys.path when run as a script
 
             total, _, stages = profile_bcbs(problem, options=options)
-            print(f"{'':18s} profiled solve {total * 1e3:.1f} ms: "
-                  + "; ".join(f"{name} {t * 1e3:.1f} ms ({pct:.0f} %)" for name, t, pct in stages), flush=True)
-    return 1 if worst else 0
+            print(f"\n{name}, one profiled solve {total * 1e3:.1f} ms: "
+                  + "; ".join(f"{stage} {t * 1e3:.1f} ms ({pct:.0f} %)" for stage, t, pct in stages) + "\n",
+                  flush=True)
+    return worst
 
 
 if __name__ == "__main__":

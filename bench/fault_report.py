@@ -1,4 +1,4 @@
-"""Fault report (issue 5, item 7): every fault scenario run several times, one table.
+"""Fault report: every fault scenario run several times, one table.
 
 Each mission is paper case 1 flown closed loop (3 sim_uav, 3 followers, the planner,
 sim_clock, every node its own process) inside a fresh network namespace with Fast DDS on
@@ -11,11 +11,11 @@ speed, ``np.random.default_rng(k)``). Scenarios:
   are cut (every datagram to or from its sockets dropped) for 10 s from the moment the
   trigger is sent; the plan epoch is 20 s after the trigger.
 - ``cut12_late``: the same with a 12 s cut and the epoch 8 s after the trigger, so it
-  passes during the cut (solves here take up to ~7 s under load): the follower's
+  passes during the cut (a solve under load can take seconds): the follower's
   late-plan policy decides.
 - ``probe``: the loss reaches DDS: a best-effort topic under 0, 20 and 30 % rules.
 - ``storm`` (no namespace): 50 valid and 50 malformed triggers within 1 s, then 1000 more,
-  against a running planner (issue 5 item 3, measured on the current planner).
+  against a running planner: answers, heartbeat gaps and memory.
 
 Columns: runs; safe arrivals (no error, every node alive, every setpoint on a verified
 plan, separation from odometry >= E_d - 10 m, every UAV within 10 m of its plan's end
@@ -48,6 +48,10 @@ FAULTS = ROOT / "test" / "faults"
 sys.path.insert(0, str(FAULTS))
 
 from netns import UDP_ONLY_ENV, NetNamespace, unavailable_reason  # noqa: E402
+
+import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
+
+DOCS_PAGE = "docs/bench/faults.md"
 
 DRIVER = FAULTS / "fault_mission.py"
 SEPARATION_MARGIN_M = 10.0
@@ -132,14 +136,21 @@ def main(argv=None) -> int:
     ap.add_argument("--from-json", help="print the report of a previous --json file, run nothing")
     ap.add_argument("--planner-param", action="append", default=[], metavar="NAME=JSON",
                     help="a planner parameter for every mission, e.g. rejoin_on_refusal=true (repeatable)")
+    docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
-    if args.from_json:
-        print_report(json.loads(pathlib.Path(args.from_json).read_text()))
-        return 0
-    reason = unavailable_reason()
+    reason = None if args.from_json else unavailable_reason()
     if reason:
         print(f"fault_report: {reason}", file=sys.stderr)
         return 2
+    with docs_page.record(args.docs, "Fault report", script=__file__, argv=argv, extras=("rclpy",)):
+        return run(args)
+
+
+def run(args) -> int:
+    """Fly every scenario asked for (or read them from --from-json) and print the report."""
+    if args.from_json:
+        print_report(json.loads(pathlib.Path(args.from_json).read_text()))
+        return 0
     work = pathlib.Path(args.work or tempfile.mkdtemp(prefix="bcbs_faults_"))
     work.mkdir(parents=True, exist_ok=True)
     env = _env(work)
@@ -156,7 +167,7 @@ def main(argv=None) -> int:
         for seed in range(runs):
             r = run_driver(SCENARIOS[name] + ["--seed", str(seed)] + extra, env, work, f"{name}_{seed}")
             results[name].append(r)
-            print(f"[{time.monotonic() - t0:6.0f} s] {name} seed {seed}: {'safe' if safe(r) else 'NOT SAFE'}"
+            print(f"- [{time.monotonic() - t0:6.0f} s] {name} seed {seed}: {'safe' if safe(r) else 'NOT SAFE'}"
                   f" sep {r.get('min_separation_m', float('nan')):.1f} m,"
                   f" tracking {r.get('tracking_error_m', float('nan')):.2f} m, refused/lost {refused_lost(r)}"
                   f"{'' if r.get('error') is None else ', error: ' + str(r['error'])}", flush=True)
@@ -189,12 +200,12 @@ def print_report(results: dict) -> None:
               f"{min(seps) if seps else float('nan'):.1f} | {max(trk) if trk else float('nan'):.2f} | "
               f"{sum(a for a, _ in rl)} / {sum(b for _, b in rl)} | {max(_late_takeover(r) for r in runs):.1f} |")
     if results.get("probe"):
-        print("\nloss probe (best-effort std_msgs/String, 300 samples at 100 Hz from the first one received):")
+        print("\nloss probe (best-effort std_msgs/String, 300 samples at 100 Hz from the first one received):\n")
         for r in results["probe"]:
             if r.get("error"):
-                print(f"  error {r['error']}")
+                print(f"- error {r['error']}")
                 continue
-            print(f"  rule {r['loss_percent']:3d} %: {r['received']} of {r['window']} arrived "
+            print(f"- rule {r['loss_percent']:3d} %: {r['received']} of {r['window']} arrived "
                   f"({100 * r['lost_share']:.1f} % lost), {r['dropped_datagrams']} datagrams dropped by the rule")
     for r in results.get("storm", []):
         if r.get("error"):

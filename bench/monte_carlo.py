@@ -16,7 +16,9 @@ the BCBS plan, for Delta/GPM. Prints success and certified-safe rates and the
 distributions (percentiles) of T, solve time and Delta; ``--plot`` writes histograms.
 
 Usage: ``python bench/monte_carlo.py [--runs 100] [--baseline-runs 10] [--degree 16]
-[--optimizer interior] [--plot mc.png]``
+[--optimizer interior] [--plot mc.png] [--docs [PAGE]]``; ``--docs`` alone writes
+docs/bench/monte_carlo.md with docs/reproduction/monte_carlo.png (with ``--optimizer interior``:
+docs/bench/monte_carlo_interior.md and monte_carlo_interior.png).
 """
 from __future__ import annotations
 
@@ -32,6 +34,13 @@ from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.core.solver import SolverOptions, solve
 
 import numpy as np  # noqa: E402  (after bcbs_ros: it sets one BLAS thread before numpy loads)
+
+import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
+
+DOCS_PAGE = "docs/bench/monte_carlo.md"
+DOCS_PLOT = "docs/reproduction/monte_carlo.png"  # the figure a --docs run draws when --plot is not given
+#: --docs alone with --optimizer interior: quality mode's page and figure beside the default's.
+DOCS_PAGE_INTERIOR, DOCS_PLOT_INTERIOR = "docs/bench/monte_carlo_interior.md", "docs/reproduction/monte_carlo_interior.png"
 
 
 def perturbed(problem, rng, args):
@@ -95,7 +104,23 @@ def main(argv=None):
     ap.add_argument("--baseline-nodes", type=int, default=50, help="collocation roots of the baseline (default 50)")
     ap.add_argument("--plot", help="write histograms to this PNG")
     ap.add_argument("--json", help="write every run to this file")
+    docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
+    default_plot = DOCS_PLOT
+    if args.docs == DOCS_PAGE and args.optimizer == "interior":
+        args.docs, default_plot = DOCS_PAGE_INTERIOR, DOCS_PLOT_INTERIOR
+    with docs_page.record(args.docs, "Monte Carlo over perturbed case-1 starts", script=__file__, argv=argv,
+                          extras=("CasADi",)) as page:
+        if args.docs and not args.plot:
+            args.plot = docs_page.relative_to_cwd(default_plot)
+        status = run(args)
+        if args.plot:
+            page.figure(args.plot, "histograms of T, solve time and the gap to the baseline")
+    return status
+
+
+def run(args):
+    """The run itself, printing its tables to stdout."""
 
     base = load_scenario(args.scenario)
     if args.degree is not None:

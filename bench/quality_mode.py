@@ -30,7 +30,7 @@ It ends with the trade-off: for each CPU-time class, the lowest verified T reach
 Usage: ``python bench/quality_mode.py [--degrees 8 10 12 14 16] [--nodes-m 60 100]
 [--interior-degrees 12 16 20] [--interior-nodes-m 100]
 [--reference-s 190.918 190.996 [--reference-names GPM GPM+]] [--variants '{"degree": 16, "nodes": 40, "warm_start_degrees": [6, 10]}']
-[--json out.json]``
+[--json out.json] [--docs [PAGE]]``; ``--docs`` alone writes docs/bench/quality_mode.md.
 """
 from __future__ import annotations
 
@@ -42,6 +42,10 @@ import time
 
 from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.core.solver import SolverOptions, solve
+
+import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
+
+DOCS_PAGE = "docs/bench/quality_mode.md"
 
 TARGET = 0.005
 #: Warm-start chains tried (``SolverOptions.warm_start_degrees``), each cut to the degrees
@@ -77,7 +81,16 @@ def main(argv=None):
     ap.add_argument("--variants", nargs="*", type=json.loads, default=[],
                     help="extra candidates: JSON objects with degree, nodes and SolverOptions fields")
     ap.add_argument("--json", help="write every row to this JSON file")
+    docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
+    with docs_page.record(args.docs, "Quality mode: the fastest verified plan within 0.5 % of the optimum", script=__file__, argv=argv,
+                          extras=("CasADi",)) as page:
+        status = run(args)
+    return status
+
+
+def run(args):
+    """The run itself, printing its tables to stdout."""
 
     base = load_scenario("case1")
     if args.reference_s:

@@ -13,9 +13,8 @@ with the BCBS plan as in the paper), measured here in one process.
 
 The seeded baseline warm-starts IPOPT (``WARM_START_IPOPT_OPTIONS``), as an IPOPT user
 given a nearly optimal point would. Two more baseline timings put that in context
-(``--no-alternatives`` skips them): the same seed with IPOPT's defaults (what this report
-used before commit 0cc3781; case 1 then took 119 iterations instead of 23), and the GPM
-from a straight line, the start of a user who has no BCBS plan. The time ratio is given
+(``--no-alternatives`` skips them): the same seed with IPOPT's defaults (without the warm
+start IPOPT spends several times the iterations), and the GPM from a straight line, the start of a user who has no BCBS plan. The time ratio is given
 against the seeded GPM (the paper's protocol) and against the fastest of the three that
 reached the best T.
 
@@ -26,7 +25,9 @@ the wall time inflates and the CPU time does not, so the time ratio is taken on 
 Delta/GPM = (T_BCBS - T_GPM) / T_GPM.
 
 Usage: ``python bench/reproduce_paper.py [--cases case1 case5 ...] [--repeats 5]
-[--baseline-repeats 3] [--degrees 6 10 16 20] [--json out.json] [--plot sep.png]``
+[--baseline-repeats 3] [--degrees 6 10 16 20] [--json out.json] [--plot sep.png] [--docs [PAGE]]``;
+``--docs`` alone writes docs/bench/reproduction.md, with the plot as
+docs/reproduction/separation_case1.png unless ``--plot`` names another file.
 """
 from __future__ import annotations
 
@@ -40,6 +41,11 @@ from bcbs_ros.baseline import BaselineStatus, solve_collocation, solve_collocati
 from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.core.solver import solve
 from bcbs_ros.core.verify import VERIFY_RTOL
+
+import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
+
+DOCS_PAGE = "docs/bench/reproduction.md"
+DOCS_PLOT = "docs/reproduction/separation_case1.png"  # the figure a --docs run draws when --plot is not given
 
 #: Paper Table 3: case -> (changed parameter, value, T Bezier s, T GPM s, Delta/GPM %,
 #: time Bezier s, time GPM s, Bezier/GPM time %). MATLAB on an i7-10710U (ERRATA item 12).
@@ -272,10 +278,23 @@ def main(argv=None):
                     help="skip the baseline timings with IPOPT's defaults and from a straight line")
     ap.add_argument("--json", help="write all figures to this file")
     ap.add_argument("--plot", help="case 1: closest-pair distance against t, BCBS and baseline (PNG)")
+    docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
     for name in args.cases:
         if name not in PAPER_TABLE3:
             ap.error(f"--cases: {name!r} is not one of {sorted(PAPER_TABLE3)}")
+    with docs_page.record(args.docs, "The paper's Tables 3 and 4, reproduced", script=__file__, argv=argv,
+                          extras=("CasADi",)) as page:
+        if args.docs and not args.plot:
+            args.plot = docs_page.relative_to_cwd(DOCS_PLOT)
+        status = run(args)
+        if args.plot:
+            page.figure(args.plot, "case 1: closest-pair distance against t, BCBS and the collocation baseline")
+    return status
+
+
+def run(args):
+    """The run itself, printing its tables to stdout."""
     out: dict = {"nodes": args.nodes}
     rows = table3(args.cases, args.repeats, args.baseline_repeats, args.nodes, not args.no_refine, out,
                   args.plot, alternatives=not args.no_alternatives) if args.cases else []

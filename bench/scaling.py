@@ -22,7 +22,8 @@
 
 Usage: ``python bench/scaling.py [--n 3 6 10 16 24] [--degrees 6 8 10 12]
 [--nodes 20 30 40 50] [--baseline-max-wall-s 600] [--profile-n 3 10] [--plot scaling.png]
-[--json out.json]``
+[--json out.json] [--docs [PAGE]]``; ``--docs`` alone writes docs/bench/scaling.md, with the
+plot as docs/reproduction/scaling.png unless ``--plot`` names another file.
 """
 from __future__ import annotations
 
@@ -39,6 +40,11 @@ from bcbs_ros.core.scenario import circle_problem, load_scenario
 from bcbs_ros.core.solver import SolverOptions, solve
 
 import numpy as np  # noqa: E402  (after bcbs_ros: it sets one BLAS thread before numpy loads)
+
+import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
+
+DOCS_PAGE = "docs/bench/scaling.md"
+DOCS_PLOT = "docs/reproduction/scaling.png"  # the figure a --docs run draws when --plot is not given
 
 
 def bcbs(problem, repeats, single_above_s=30.0, budget_s=None, options=None):
@@ -90,7 +96,9 @@ def profile_bcbs(problem, top=8, options=None):
     total = sum(v[2] for v in st.stats.values())
     by_module: dict = {}
     for (fname, _line, func), (_cc, _nc, tt, _ct, _) in st.stats.items():
-        where = fname.split("site-packages/")[-1].split("/work/main/")[-1]
+        where = fname.split("site-packages/")[-1]
+        if where.startswith(str(docs_page.ROOT) + "/"):  # this checkout's own modules, from its root
+            where = where[len(str(docs_page.ROOT)) + 1:]
         key = func if where == "~" else where  # C built-ins (SLSQP's Fortran) by name
         by_module[key] = by_module.get(key, 0.0) + tt
     rows = sorted(by_module.items(), key=lambda kv: -kv[1])[:top]
@@ -174,7 +182,20 @@ def main(argv=None):
     ap.add_argument("--plot", help="write the log-log plot of solve time against N to this PNG")
     ap.add_argument("--plot-from", help="only redraw --plot from a saved --json output")
     ap.add_argument("--json", help="write every row to this JSON file")
+    docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
+    with docs_page.record(args.docs, "Scaling: solve time against N, degree and collocation roots", script=__file__, argv=argv,
+                          extras=("CasADi",)) as page:
+        if args.docs and not args.plot:
+            args.plot = docs_page.relative_to_cwd(DOCS_PLOT)
+        status = run(args)
+        if args.plot:
+            page.figure(args.plot, "solve time against the number of UAVs (log-log)")
+    return status
+
+
+def run(args):
+    """The run itself, printing its tables to stdout."""
     if args.plot_from:
         with open(args.plot_from, encoding="utf-8") as fh:
             plot(json.load(fh), args.plot or "scaling.png")

@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """Tracking error at a plan switch against setpoint age, offline (no DDS, no clock).
 
-The fault report's cut10 scenario saw up to 2.63 m of tracking error 2-5 s after the
-epoch of a replan that reached the followers in time (docs/faults.md). This script flies
-a switch like it with the real pieces and nothing else:
+A replan that reaches the followers in time still leaves a tracking error for a few
+seconds after its epoch (the fault report's cut10 scenario, docs/faults.md). This script
+flies a switch like it with the real pieces and nothing else:
 
 - plan A: paper case 1 (:func:`bcbs_ros.core.solver.solve`);
 - at ``--epoch-s`` into plan A, plan B: uav2 and uav3 swap goals (as in cut10), every
@@ -30,7 +30,8 @@ thrust, braking), the correction saturates and the error grows further.
 
 Usage: ``python bench/switch_transient.py [--epoch-s 80] [--latency-s 0 0.02 0.05 0.1 0.2]
 [--follower-hz 50] [--sim-hz 50] [--phases 5]``; the ROS tests' fleet is
-``--follower-hz 5 --sim-hz 10`` (test/ros/ros_fleet.py).
+``--follower-hz 5 --sim-hz 10`` (test/ros/ros_fleet.py). ``--docs`` also writes the run as
+docs/bench/switch_transient.md (or PAGE).
 """
 from __future__ import annotations
 
@@ -47,6 +48,10 @@ from bcbs_ros.core.solver import solve
 from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.ros.codec import Feedforward, Setpoint
 from bcbs_ros.ros.sim_uav import control_law, rk4_step
+
+import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
+
+DOCS_PAGE = "docs/bench/switch_transient.md"
 
 KP_PER_S2, KD_PER_S = 0.16, 0.8  # sim_uav's defaults
 AFTER_S = 30.0  # flown past the epoch, s
@@ -121,12 +126,20 @@ def main(argv=None):
     ap.add_argument("--sim-hz", type=float, default=50.0, help="sim rate, sim Hz (its default: 50)")
     ap.add_argument("--phases", type=int, default=5,
                     help="follower tick grids, shifted by fractions of its period (each one flown)")
+    docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
+    with docs_page.record(args.docs, "Tracking error at a plan switch", script=__file__, argv=argv) as page:
+        status = run(args)
+    return status
+
+
+def run(args):
+    """The run itself, printing its tables to stdout."""
     problem, a, b = plans(args.epoch_s)
     vehicle = problem.uavs[0].vehicle
     print(f"plan A: T = {a.T_s:.3f} s ({a.status.value}); plan B from t = {args.epoch_s:g} s: "
           f"T = {b.T_s:.3f} s ({b.status.value}); follower {args.follower_hz:g} Hz, sim {args.sim_hz:g} Hz\n")
-    print("| UAV | acceleration jump at the switch (m/s^2) | plan B's first 10 s: thrust (N), |roll| max (rad) |")
+    print("| UAV | acceleration jump at the switch (m/s^2) | plan B's first 10 s: thrust (N), largest roll magnitude (rad) |")
     print("|---|---|---|")
     for P_a, P_b, u in zip(a.control_points, b.control_points, problem.uavs):
         acc_a = BezierTrajectory(P_a, a.T_s).sample(np.array([args.epoch_s]))[2][0]
