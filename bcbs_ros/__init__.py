@@ -7,8 +7,8 @@ import logging
 import os
 
 # The solver's matrices are small (at most a few hundred rows by ~100 columns). OpenBLAS
-# threads cost far more than they save there, and on a loaded 2-core onboard computer
-# their spinning made a case-1 solve 10x slower (320 ms against 33 ms, measured here).
+# threads cost far more than they save there, and on a loaded onboard computer with few
+# cores their spinning makes a solve many times slower.
 # setdefault: an explicit user setting wins. Takes effect only if numpy is not imported yet.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")

@@ -39,12 +39,11 @@ def run_node(factory, args=None) -> int:
     except RuntimeError:
         # rclpy's SIGINT/SIGTERM handler shuts the context down; if that lands between the
         # executor's check of the context and its wait set, spin raises RCLError instead
-        # of ExternalShutdownException (seen on SIGTERM), or a plain RuntimeError from
-        # take_message on a subscription being torn down ("Unable to convert call
-        # argument '0' to Python object", once in more than 60 SIGINTs). A stop, not a
-        # failure, once the context is shut down; the error can come a moment before the
-        # context says so (a planner at the end of a fault mission, 2026-12-15: exit code
-        # 1 on SIGINT), so that moment is waited for. Anything else is raised.
+        # of ExternalShutdownException, or a plain RuntimeError from take_message on a
+        # subscription being torn down ("Unable to convert call argument '0' to Python
+        # object"). A stop, not a failure, once the context is shut down; the error can
+        # come a moment before the context says so, so that moment is waited for.
+        # Anything else is raised.
         if not _shut_down_within(rclpy.ok, SHUTDOWN_GRACE_S):
             raise
     except (InvalidParameterValueException, InvalidParameterTypeException, ParameterException,
@@ -66,9 +65,9 @@ def run_node(factory, args=None) -> int:
             if rclpy.ok():
                 raise
         if hung:
-            # rclpy's destroy_node once spun at 100 % CPU for over an hour in its loop over
-            # the node's timers (a sim_clock after SIGINT, SIGTERM ignored): leave without
-            # the interpreter's clean-up rather than never.
+            # rclpy's destroy_node can spin without end in its loop over the node's timers
+            # (seen in a sim_clock after SIGINT, SIGTERM ignored): leave without the
+            # interpreter's clean-up rather than never.
             print(f"[bcbs_ros] destroy_node did not return within {DESTROY_TIMEOUT_S:g} s; exiting",
                   file=sys.stderr, flush=True)
             os._exit(code)
@@ -106,11 +105,11 @@ def fast_log(logger, severity, message):
     ``rclpy.logging.LoggingSeverity``).
 
     rclpy finds the calling frame with ``inspect.getframeinfo`` on every call, which reads
-    source files: 1 ms of the 1.2 ms the executor spent on a refused trigger, and 0.54 s
-    for the first call of the process, on a restarted planner's path to its recovery
-    report (measured), enough for a storm of triggers to outrun the executor; 0.5-1.5 ms of
-    a follower's path from a plan to its acceptance. The line goes to rcutils (console,
-    log file, /rosout) exactly as rclpy would send it, attributed to this function.
+    source files: most of the executor's time on a refused trigger, a long first call on
+    a restarted planner's path to its recovery report, and a share of a follower's path
+    from a plan to its acceptance, enough for a storm of triggers to outrun the executor.
+    The line goes to rcutils (console, log file, /rosout) exactly as rclpy would send it,
+    attributed to this function.
     """
     if not logger.is_enabled_for(severity):
         return

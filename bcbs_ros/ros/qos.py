@@ -7,7 +7,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
                        qos_profile_sensor_data)
 
 #: ``/fleet/plan``. Reliable: a lost plan would leave a UAV on an old one, and a plan is
-#: one small message (1.4 kB for case 1), so retransmission costs nothing. Transient-local
+#: one small message (the control points only), so retransmission costs little. Transient-local
 #: with depth 1: a follower that starts (or restarts) late gets the plan in force, and
 #: only the newest plan matters.
 PLAN = QoSProfile(
@@ -19,8 +19,8 @@ PLAN = QoSProfile(
 #: ``/fleet/replan``. Reliable: an operator's trigger must not vanish. Volatile: a trigger
 #: is an order for now; replaying an old one to a restarted planner would re-fly it.
 #: Depth 100 absorbs a burst while the planner's executor is slowed by a solve, so that
-#: every trigger is answered (the planner keeps only the latest request anyway). Measured:
-#: at 200 triggers/s during solves, a reader depth of 10 dropped 30 of 1100 triggers.
+#: every trigger is answered (the planner keeps only the latest request anyway): in a
+#: storm of triggers during solves, a reader depth of 10 dropped some.
 TRIGGER = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
@@ -52,7 +52,7 @@ MODE = QoSProfile(
 #: ``/diagnostics``: reliable and volatile, as diagnostic aggregators expect; each status
 #: is self-contained, so history beyond a burst is useless. Depth 100: the planner answers
 #: every trigger, and in a storm (hundreds a second) a writer history of 10 overwrote
-#: answers before a reader had acknowledged them (measured: 49 of 1070 lost).
+#: answers before a reader had acknowledged them.
 DIAGNOSTICS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE,

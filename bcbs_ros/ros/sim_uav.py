@@ -125,8 +125,8 @@ def control_law(state, setpoint, feedforward, now_ns, vehicle, kp, kd):
 #: Window of the setpoint-age record, s of ROS time.
 SETPOINT_AGE_WINDOW_S = 10.0
 #: Ages and tick gaps up to this are not logged, s: two periods of the follower's and the
-#: sim's default 50 Hz plus a local delivery. (The ROS tests' 5 Hz followers make every
-#: window log about 200 ms.)
+#: sim's default 50 Hz plus a local delivery. (Slower followers, such as the ROS tests'
+#: 5 Hz ones, make every window log.)
 SETPOINT_AGE_LOG_S = 0.05
 
 
