@@ -202,3 +202,17 @@ def record(page: str | os.PathLike | None, title: str, *, script: str, argv: lis
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text, encoding="utf-8")
     print(f"docs page: {os.path.relpath(path, ROOT)}", file=sys.stderr)
+
+
+def run_with_page(args, run, *, title: str, script: str, argv: list[str] | None = None,
+                  extras: tuple[str, ...] = (), plot: str | None = None, caption: str = ""):
+    """``run(args)`` recorded into the page ``args.docs`` (see :func:`record`); returns what
+    ``run`` returns. With ``plot`` (a repository path), a page run without ``--plot`` draws
+    its figure there, and the page links whatever ``args.plot`` names."""
+    with record(args.docs, title, script=script, argv=argv, extras=extras) as page:
+        if plot is not None and args.docs and not args.plot:
+            args.plot = relative_to_cwd(plot)
+        status = run(args)
+        if plot is not None and args.plot:
+            page.figure(args.plot, caption)
+    return status

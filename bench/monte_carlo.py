@@ -40,7 +40,8 @@ import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
 DOCS_PAGE = "docs/bench/monte_carlo.md"
 DOCS_PLOT = "docs/reproduction/monte_carlo.png"  # the figure a --docs run draws when --plot is not given
 #: --docs alone with --optimizer interior: quality mode's page and figure beside the default's.
-DOCS_PAGE_INTERIOR, DOCS_PLOT_INTERIOR = "docs/bench/monte_carlo_interior.md", "docs/reproduction/monte_carlo_interior.png"
+DOCS_PAGE_INTERIOR = "docs/bench/monte_carlo_interior.md"
+DOCS_PLOT_INTERIOR = "docs/reproduction/monte_carlo_interior.png"
 
 
 def perturbed(problem, rng, args):
@@ -109,14 +110,9 @@ def main(argv=None):
     default_plot = DOCS_PLOT
     if args.docs == DOCS_PAGE and args.optimizer == "interior":
         args.docs, default_plot = DOCS_PAGE_INTERIOR, DOCS_PLOT_INTERIOR
-    with docs_page.record(args.docs, "Monte Carlo over perturbed case-1 starts", script=__file__, argv=argv,
-                          extras=("CasADi",)) as page:
-        if args.docs and not args.plot:
-            args.plot = docs_page.relative_to_cwd(default_plot)
-        status = run(args)
-        if args.plot:
-            page.figure(args.plot, "histograms of T, solve time and the gap to the baseline")
-    return status
+    return docs_page.run_with_page(args, run, title="Monte Carlo over perturbed case-1 starts",
+                                   script=__file__, argv=argv, extras=("CasADi",), plot=default_plot,
+                                   caption="histograms of T, solve time and the gap to the baseline")
 
 
 def run(args):

@@ -83,10 +83,9 @@ def main(argv=None):
     ap.add_argument("--json", help="write every row to this JSON file")
     docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
-    with docs_page.record(args.docs, "Quality mode: the fastest verified plan within 0.5 % of the optimum", script=__file__, argv=argv,
-                          extras=("CasADi",)) as page:
-        status = run(args)
-    return status
+    return docs_page.run_with_page(args, run,
+                                   title="Quality mode: the fastest verified plan within 0.5 % of the optimum",
+                                   script=__file__, argv=argv, extras=("CasADi",))
 
 
 def run(args):

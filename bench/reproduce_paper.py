@@ -283,14 +283,10 @@ def main(argv=None):
     for name in args.cases:
         if name not in PAPER_TABLE3:
             ap.error(f"--cases: {name!r} is not one of {sorted(PAPER_TABLE3)}")
-    with docs_page.record(args.docs, "The paper's Tables 3 and 4, reproduced", script=__file__, argv=argv,
-                          extras=("CasADi",)) as page:
-        if args.docs and not args.plot:
-            args.plot = docs_page.relative_to_cwd(DOCS_PLOT)
-        status = run(args)
-        if args.plot:
-            page.figure(args.plot, "case 1: closest-pair distance against t, BCBS and the collocation baseline")
-    return status
+    return docs_page.run_with_page(
+        args, run, title="The paper's Tables 3 and 4, reproduced", script=__file__, argv=argv,
+        extras=("CasADi",), plot=DOCS_PLOT,
+        caption="case 1: closest-pair distance against t, BCBS and the collocation baseline")
 
 
 def run(args):

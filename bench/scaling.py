@@ -184,14 +184,10 @@ def main(argv=None):
     ap.add_argument("--json", help="write every row to this JSON file")
     docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
-    with docs_page.record(args.docs, "Scaling: solve time against N, degree and collocation roots", script=__file__, argv=argv,
-                          extras=("CasADi",)) as page:
-        if args.docs and not args.plot:
-            args.plot = docs_page.relative_to_cwd(DOCS_PLOT)
-        status = run(args)
-        if args.plot:
-            page.figure(args.plot, "solve time against the number of UAVs (log-log)")
-    return status
+    return docs_page.run_with_page(args, run, title="Scaling: solve time against N, degree and collocation roots",
+                                   script=__file__, argv=argv,
+                                   extras=("CasADi",), plot=DOCS_PLOT,
+                                   caption="solve time against the number of UAVs (log-log)")
 
 
 def run(args):

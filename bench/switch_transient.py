@@ -128,9 +128,8 @@ def main(argv=None):
                     help="follower tick grids, shifted by fractions of its period (each one flown)")
     docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
-    with docs_page.record(args.docs, "Tracking error at a plan switch", script=__file__, argv=argv) as page:
-        status = run(args)
-    return status
+    return docs_page.run_with_page(args, run, title="Tracking error at a plan switch", script=__file__,
+                                   argv=argv)
 
 
 def run(args):
