@@ -353,7 +353,7 @@ def run(args, overrides) -> int:
         mine = cols[5][ok[:len(cols[5])]]
         print(f"| the same problems solved in this process (solve_time_s), {ok.sum()} of them | - | "
               f"{statistics.median(ref[ok]):.1f} | {ref[ok].min():.1f} | {ref[ok].max():.1f} |")
-        print(f"planner solve / same solve here, median of the ratios: "
+        print(f"\nplanner solve / same solve here, median of the ratios: "
               f"{statistics.median(mine / ref[ok]):.2f}; SLSQP iterations here: "
               f"{[r[1] for r in reference[1:] if math.isfinite(r[0])]}")
     delivery = cols[2]
