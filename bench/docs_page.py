@@ -85,11 +85,21 @@ class Page:
         return "\n".join(lines)
 
 
-def _version(dist: str) -> str:
-    try:
-        return importlib.metadata.version(dist)
-    except importlib.metadata.PackageNotFoundError:
+def _version(module: str) -> str:
+    """``module``'s version; every distribution that installs it, when more than one does
+    (a pip-installed ROS can carry two rclpy distributions)."""
+    dists = importlib.metadata.packages_distributions().get(module, [module])
+    found = []
+    for dist in dict.fromkeys(dists):
+        try:
+            found.append((dist, importlib.metadata.version(dist)))
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    if not found:
         return "not installed"
+    if len(found) == 1:
+        return found[0][1]
+    return "(" + ", ".join(f"{dist} {version}" for dist, version in found) + ")"
 
 
 def _cpu_model() -> str:
