@@ -7,7 +7,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
                        qos_profile_sensor_data)
 
 #: ``/fleet/plan``. Reliable: a lost plan would leave a UAV on an old one, and a plan is
-#: one small message (1.4 kB for case 1), so retransmission costs nothing. Transient-local
+#: one small message (the control points only), so retransmission costs little. Transient-local
 #: with depth 1: a follower that starts (or restarts) late gets the plan in force, and
 #: only the newest plan matters.
 PLAN = QoSProfile(
@@ -19,8 +19,8 @@ PLAN = QoSProfile(
 #: ``/fleet/replan``. Reliable: an operator's trigger must not vanish. Volatile: a trigger
 #: is an order for now; replaying an old one to a restarted planner would re-fly it.
 #: Depth 100 absorbs a burst while the planner's executor is slowed by a solve, so that
-#: every trigger is answered (the planner keeps only the latest request anyway). Measured:
-#: at 200 triggers/s during solves, a reader depth of 10 dropped 30 of 1100 triggers.
+#: every trigger is answered (the planner keeps only the latest request anyway): in a
+#: storm of triggers during solves, a reader depth of 10 dropped some.
 TRIGGER = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
@@ -52,15 +52,24 @@ MODE = QoSProfile(
 #: ``/diagnostics``: reliable and volatile, as diagnostic aggregators expect; each status
 #: is self-contained, so history beyond a burst is useless. Depth 100: the planner answers
 #: every trigger, and in a storm (hundreds a second) a writer history of 10 overwrote
-#: answers before a reader had acknowledged them (measured: 49 of 1070 lost).
+#: answers before a reader had acknowledged them.
 DIAGNOSTICS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: ``/fleet/plan_markers``: like PLAN, so RViz started later still draws the plan in force.
-MARKERS = PLAN
+#: ``/fleet/plan_markers``. Transient-local, depth 1: a late reader that asks for the
+#: latched sample (rviz/fleet.rviz does) draws the plan in force at once. RViz's MarkerArray
+#: display subscribes reliable and volatile by default: a transient-local writer serves a
+#: volatile reader too (only newer samples), and the planner re-publishes the newest array
+#: every markers.REPUBLISH_PERIOD_S for it. Reliable: it also serves a reliable reader,
+#: and a best-effort one; a best-effort writer would match no reliable reader.
+MARKERS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 #: ``/clock``. Best effort, depth 1: rclpy's time source subscribes that way, and only the
 #: newest time matters (the simulator integrates whatever time has elapsed).
