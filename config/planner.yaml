@@ -79,3 +79,6 @@
     thrust_min_n: 0.0
     # Maximum thrust, N (above thrust_min_n). Range [0.001, 100000].
     thrust_max_n: 10.0
+    # World frame (ENU, REP-103) of odometry, triggers, plans and setpoints: messages are
+    # stamped with it, odometry, triggers and plans in another frame are refused. Start only.
+    world_frame: map

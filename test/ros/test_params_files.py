@@ -33,6 +33,9 @@ RCLPY_DEFAULTS = {"use_sim_time": False}
 #: so that their uav_id is not the default uav1.
 NODES = (("planner", "planner"), ("follower", "follower_uav2"), ("sim_uav", "sim_uav3"),
          ("sim_clock", "sim_clock"))
+#: Where each runs: a follower or simulator started without a namespace runs in /<uav_id>.
+NODE_PATHS = {"planner": "planner", "follower_uav2": "uav2/follower_uav2", "sim_uav3": "uav3/sim_uav3",
+              "sim_clock": "sim_clock"}
 
 
 def _file_values(executable) -> dict:
@@ -128,7 +131,7 @@ def test_node_started_with_its_params_files_reports_their_values(launch, wall_pr
     # Not all defaults: a node that ignored its files would fail below.
     assert _differences(_defaults(executable), want)
     with launch(cmd=_command(executable, CONFIG / f"{executable}.yaml", FLEET_FILE), name=name):
-        got = get_parameters(wall_probe, name, sorted(want))
+        got = get_parameters(wall_probe, NODE_PATHS[name], sorted(want))
     assert _differences(got, want) == {}
 
 
