@@ -27,6 +27,9 @@ setup(
         "test": ["pytest>=7", "hypothesis>=6"],
         "bench": ["casadi>=3.6", "matplotlib>=3.6"],
         "build": ["colcon-common-extensions"],
+        # bcbs-demo --bag: rosbags writes the bag; mcap reads it back in the tests, apart from
+        # the writer. Neither has a rosdep key on Jazzy to rely on, hence an optional extra.
+        "bag": ["rosbags>=0.11.9", "mcap>=1.6"],
     },
     zip_safe=True,
     maintainer="bcbs_ros developers",

@@ -10,7 +10,8 @@ Every node runs in its own process over real DDS: ``sim_clock``, three ``sim_uav
    measured from odometry so far,
 4. at the end: solve times, arrival spread, minimum separation, worst tracking error; a
    plot of the flown trajectories against the plans (``OUT/demo_case1.png``), a summary
-   (``OUT/demo_summary.json``) and every node's log (``OUT/logs/``),
+   (``OUT/demo_summary.json``) and every node's log (``OUT/logs/``); with ``--bag`` every
+   topic of the flight in a rosbag2 MCAP bag (``OUT/bag/``, :mod:`bcbs_ros.ros.bag_recorder`),
 5. one line ``verdict: PASS (...)`` or ``verdict: FAIL: ...`` from the flight's own checks
    (:mod:`bcbs_ros.demo_checks`); the exit status is 0 on PASS, 1 on FAIL. A node that
    died, a timeout, a refused first trigger or Ctrl-C is a FAIL with that reason.
@@ -51,6 +52,8 @@ FRESH_ODOMETRY_S = 0.2
 STOP_WAIT_S = 10.0
 #: Wall seconds the demo node's close may take at Ctrl-C before the process ends anyway.
 TEARDOWN_TIMEOUT_S = 15.0
+#: Why ``--bag`` is refused when the optional extra is missing, and how to get it.
+BAG_HINT = "--bag needs the rosbags library: pip install 'bcbs_ros[bag]' (or pip install rosbags)"
 
 
 def _ros_args(params: dict) -> list:
@@ -156,9 +159,19 @@ def _parse_args(argv):
                         help="sim seconds into the first plan at which uav2 and uav3 swap goals, > 0 (default 60)")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "42")),
                         help="ROS_DOMAIN_ID for every node (default: $ROS_DOMAIN_ID or 42)")
+    parser.add_argument("--bag", nargs="?", const="", default=None, metavar="PATH",
+                        help="record every topic of the flight to a rosbag2 bag in MCAP storage, a new "
+                             "directory (default: OUT/bag/); needs the extra 'bag'")
     args = parser.parse_args(argv)
     if not 0 < args.speedup <= 50 or not 0 < args.swap_at:
         parser.error("--speedup must be in (0, 50] and --swap-at > 0")
+    if args.bag is not None:
+        import importlib.util
+        if importlib.util.find_spec("rosbags") is None:
+            parser.error(BAG_HINT)
+        args.bag = pathlib.Path(args.bag or pathlib.Path(args.out) / "bag")
+        if args.bag.exists():  # as ros2 bag record: a bag is never overwritten or appended to
+            parser.error(f"--bag: {args.bag} exists already; remove it or name another directory")
     return args
 
 
@@ -177,12 +190,12 @@ def _environment(domain_id: int, out: pathlib.Path) -> dict:
     return env
 
 
-def _start_nodes(children: Children, problem) -> None:
-    """sim_clock (held until every /clock reader is up), a sim_uav and a follower per UAV,
-    the planner."""
+def _start_nodes(children: Children, problem, bag: bool) -> None:
+    """sim_clock (held until every /clock reader is up: each node's time source, and the
+    bag's recorder if ``bag``), a sim_uav and a follower per UAV, the planner."""
     ids = [u.id for u in problem.uavs]
     children.start("sim_clock", "sim_clock", {"speedup": 1.0, "rate_hz": 50.0,
-                                              "wait_for_subscribers": 2 * len(ids) + 2})
+                                              "wait_for_subscribers": 2 * len(ids) + 2 + bool(bag)})
     for u in problem.uavs:
         s = u.start
         children.start("sim_uav", f"sim_{u.id}", {
@@ -374,6 +387,18 @@ def _report(verdict: demo_checks.Verdict, out: pathlib.Path) -> None:
     print(verdict.line, flush=True)
 
 
+def _close_monitor(mon, bag, quiet: bool) -> None:
+    """Close the demo's node and with it the bag (named, unless ``quiet``: the verdict
+    line must stay the last one); a bag that failed is said, the clean-up goes on."""
+    try:
+        mon.close()
+    except RuntimeError as exc:  # the bag's writer failed; the node is closed all the same
+        print(f"  bag incomplete: {exc}", flush=True)
+        return
+    if bag is not None and not quiet:
+        print(f"  bag: {bag}", flush=True)
+
+
 def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     """Start the nodes, fly, measure, judge and report; every node stopped before it
     returns. The demo's node is closed before the nodes are stopped (see
@@ -383,9 +408,9 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     mon, verdict, group_ctrl_c = None, None, False
     try:
         mission = Mission.case1()
-        _start_nodes(children, mission.problem)
+        _start_nodes(children, mission.problem, args.bag is not None)
         from .demo_monitor import Monitor  # rclpy only for a flight
-        mon = Monitor(mission.ids)
+        mon = Monitor(mission.ids, bag=args.bag)
         print(f"bcbs_ros demo: {len(children.procs)} node processes, ROS_DOMAIN_ID {args.domain_id}, "
               f"logs in {out / 'logs'}")
         try:
@@ -411,7 +436,7 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
         handlers = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
         if mon is not None:
             with _watchdog(out / "logs" / "demo_teardown.log", armed=group_ctrl_c):
-                mon.close()
+                _close_monitor(mon, args.bag, quiet=group_ctrl_c)
         left = children.stop(signalled=group_ctrl_c)
         if left:
             print(f"could not stop: {left}")

@@ -70,6 +70,10 @@ class Monitor:
                                       lambda m: self._add_plan(codec.decode_plan(m)), qos.PLAN)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, qos.DIAGNOSTICS)
         self.trigger_pub = self.node.create_publisher(MultiDOFJointTrajectory, "/fleet/replan", qos.TRIGGER)
+        self.recorder = None
+        if bag is not None:
+            from .ros.bag_recorder import BagRecorder, fleet_topics  # the optional extra "bag"
+            self.recorder = BagRecorder(self.node, bag, fleet_topics(self.ids))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -170,12 +174,17 @@ class Monitor:
             return self.answers[str(seq)][0]
 
     def close(self):
-        """Stop and join the spin thread, then destroy the node and shut the context down."""
+        """Stop and join the spin thread, close the bag (no callback writes to it any
+        more), then destroy the node and shut the context down. Raises what the bag's
+        close raised, after the rest."""
         self._stop.set()
         self.executor.wake()
         self._thread.join(timeout=JOIN_TIMEOUT_S)
-        if self._thread.is_alive():  # a callback hangs: destroying under it would fail in it
-            return
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        try:
+            if self.recorder is not None:  # kept even when a callback hangs: it only queues
+                self.recorder.close()
+        finally:
+            if not self._thread.is_alive():  # a callback hangs: destroying under it would fail in it
+                self.executor.shutdown()
+                self.node.destroy_node()
+                rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,165 @@
+"""``bcbs-demo --bag``: the bag is read back by a reader written apart from the recorder.
+
+The recorder writes with ``rosbags``; these tests read with the ``mcap`` library (its own
+MCAP parser) and decode each message with rclpy's ``deserialize_message`` into the ROS
+message type the topic must carry, so a wrong type, a truncated record or a bad schema
+fails here. The flight is the short mission of ``test/test_demo.py`` with ``--bag``.
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("rclpy")
+pytest.importorskip("rosbags")
+mcap_reader = pytest.importorskip("mcap.reader")
+yaml = pytest.importorskip("yaml")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.msg import Log  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+from test_demo import DEMO_TIMEOUT_S, SPEEDUP, SWAP_AT_S, Demo, domain_id  # noqa: E402,F401 (fixture)
+from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from bcbs_ros.ros import codec  # noqa: E402
+from bcbs_ros.ros.bag_recorder import BagWriter, Topic, fleet_topics  # noqa: E402
+from bcbs_ros.ros import qos  # noqa: E402
+
+IDS = ("uav1", "uav2", "uav3")
+#: The topics of a flight and the type each must carry, written out here (not taken from
+#: the recorder's list).
+EXPECTED = {"/clock": Clock, "/fleet/replan": MultiDOFJointTrajectory, "/fleet/plan": MultiDOFJointTrajectory,
+            "/fleet/plan_markers": MarkerArray, "/diagnostics": DiagnosticArray, "/rosout": Log,
+            **{f"/{u}/odom": Odometry for u in IDS},
+            **{f"/{u}/command/trajectory": MultiDOFJointTrajectory for u in IDS},
+            **{f"/{u}/command/feedforward": JointState for u in IDS},
+            **{f"/{u}/command/mode": String for u in IDS}}
+#: Rates of the demo's nodes, Hz of sim time (bcbs_ros/demo.py): the followers' setpoints
+#: and the sims' odometry.
+SETPOINT_HZ, ODOMETRY_HZ = 5.0, 10.0
+
+
+def ros_type_name(cls) -> str:
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
+def read_bag(path):
+    """{topic: [(log_time_ns, decoded message)]} and {topic: schema name} of the single
+    MCAP file of the bag directory ``path``, every message decoded into EXPECTED's type."""
+    files = sorted(path.glob("*.mcap"))
+    assert len(files) == 1, files
+    messages, schemas = {}, {}
+    with open(files[0], "rb") as f:
+        reader = mcap_reader.make_reader(f)
+        for channel in reader.get_summary().channels.values():
+            assert channel.message_encoding == "cdr"
+            schemas[channel.topic] = reader.get_summary().schemas[channel.schema_id].name
+            messages.setdefault(channel.topic, [])
+        for schema, channel, message in reader.iter_messages(log_time_order=True):
+            msg = deserialize_message(message.data, EXPECTED.get(channel.topic, String))
+            messages[channel.topic].append((message.log_time, msg))
+    return messages, schemas
+
+
+def metadata(path) -> dict:
+    """metadata.yaml of the bag at ``path``: {topic name: topic_metadata with its count}."""
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["storage_identifier"] == "mcap" and info["version"] == 9
+    return {t["topic_metadata"]["name"]: {**t["topic_metadata"], "count": t["message_count"]}
+            for t in info["topics_with_message_count"]}
+
+
+def test_a_few_messages_written_come_back_decoded_in_order_with_their_type_and_qos(tmp_path):
+    topics = [Topic("/uav1/command/mode", String, qos.MODE), Topic("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN),
+              Topic("/clock", Clock, qos.CLOCK)]
+    writer = BagWriter(tmp_path / "bag", topics)
+    modes = ["hold", "plan", "loiter"]
+    for k, mode in enumerate(modes):
+        writer.put("/uav1/command/mode", 1_000 + 10 * k, serialize_message(String(data=mode)))
+    plan = codec.encode_plan(7_000_000_000, ["uav1"], [[[0.0, 0.0, 100.0], [50.0, 0.0, 100.0],
+                                                        [100.0, 10.0, 110.0]]], 12.5)
+    writer.put("/fleet/plan", 2_000, serialize_message(plan))
+    writer.close()
+    writer.put("/uav1/command/mode", 3_000, serialize_message(String(data="late")))  # dropped, no error
+    messages, schemas = read_bag(tmp_path / "bag")
+    assert [(t, m.data) for t, m in messages["/uav1/command/mode"]] == [(1_000, "hold"), (1_010, "plan"),
+                                                                       (1_020, "loiter")]
+    (t, back), = messages["/fleet/plan"]
+    assert t == 2_000 and codec.decode_plan(back).same_as(codec.decode_plan(plan))
+    assert messages["/clock"] == []
+    assert schemas == {"/uav1/command/mode": "std_msgs/msg/String", "/clock": "rosgraph_msgs/msg/Clock",
+                       "/fleet/plan": "trajectory_msgs/msg/MultiDOFJointTrajectory"}
+    meta = metadata(tmp_path / "bag")
+    assert {k: v["count"] for k, v in meta.items()} == {"/uav1/command/mode": 3, "/fleet/plan": 1, "/clock": 0}
+    (plan_qos,) = meta["/fleet/plan"]["offered_qos_profiles"]
+    assert (plan_qos["reliability"], plan_qos["durability"], plan_qos["depth"]) == ("reliable", "transient_local", 1)
+    (clock_qos,) = meta["/clock"]["offered_qos_profiles"]
+    assert (clock_qos["reliability"], clock_qos["durability"]) == ("best_effort", "volatile")
+
+
+def test_a_bag_is_never_written_over(tmp_path):
+    (tmp_path / "bag").mkdir()
+    with pytest.raises(Exception, match="exists"):
+        BagWriter(tmp_path / "bag", fleet_topics(["uav1"]))
+
+
+def test_the_fleet_topics_are_those_of_a_flight_with_their_types():
+    assert {t.name: t.type_name for t in fleet_topics(IDS)} == {k: ros_type_name(v) for k, v in EXPECTED.items()}
+
+
+def test_bag_refused_at_start_when_its_directory_exists(tmp_path, capsys):
+    from bcbs_ros import demo
+    (tmp_path / "bag").mkdir()
+    with pytest.raises(SystemExit) as exc:
+        demo.main(["--out", str(tmp_path), "--bag"])
+    assert exc.value.code == 2 and "exists already" in capsys.readouterr().err
+
+
+def _stamps_s(records, stamp_of):
+    s = [stamp_of(m) for _, m in records]
+    return (max(s) - min(s)) * 1e-9
+
+
+def test_a_demo_flight_with_bag_records_every_topic_and_an_independent_reader_decodes_it(domain_id, tmp_path):
+    out = tmp_path / "out"
+    demo = Demo(domain_id, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}", "--bag")
+    code = demo.finish(DEMO_TIMEOUT_S)
+    assert "Traceback" not in demo.text and code == 0, demo.text[-3000:]
+    assert f"bag: {out / 'bag'}" in demo.text
+    summary = json.loads((out / "demo_summary.json").read_text())
+    messages, schemas = read_bag(out / "bag")
+    assert schemas == {k: ros_type_name(v) for k, v in EXPECTED.items()}
+    meta = metadata(out / "bag")
+    assert {k: v["type"] for k, v in meta.items()} == schemas
+    assert {k: v["count"] for k, v in meta.items()} == {k: len(v) for k, v in messages.items()}
+
+    # Plans: exactly the ones the summary reports (a resent copy is the same plan).
+    plans = []
+    for _, msg in messages["/fleet/plan"]:
+        plan = codec.decode_plan(msg)
+        if not (plans and plans[-1].same_as(plan)):
+            plans.append(plan)
+    assert [p.duration_s for p in plans] == pytest.approx(summary["T_s"]) and len(plans) == 2
+    assert len(messages["/fleet/replan"]) == 2 and messages["/fleet/plan_markers"]
+    answers = {kv.get("trigger") for _, msg in messages["/diagnostics"] for st in msg.status
+               if st.name == codec.PLANNER_STATUS_NAME for kv in [{v.key: v.value for v in st.values}]}
+    assert {"1", "2"} <= answers
+    assert messages["/clock"] and messages["/rosout"]
+    for u in IDS:
+        setpoints = messages[f"/{u}/command/trajectory"]
+        span = _stamps_s(setpoints, lambda m: codec.decode_setpoint(m).stamp_ns)
+        assert 0.3 * SETPOINT_HZ * span <= len(setpoints) <= 1.2 * SETPOINT_HZ * span + 1, (u, len(setpoints), span)
+        assert abs(len(messages[f"/{u}/command/feedforward"]) - len(setpoints)) <= 0.1 * len(setpoints) + 5
+        odometry = messages[f"/{u}/odom"]
+        span = _stamps_s(odometry, lambda m: codec.decode_odometry(m).stamp_ns)
+        # The sim's 10 Hz timer fires once per clock step (0.2 s of sim time at speedup 10).
+        assert 0.25 * ODOMETRY_HZ * span <= len(odometry) <= 1.2 * ODOMETRY_HZ * span + 1, (u, len(odometry), span)
+        assert "plan" in [m.data for _, m in messages[f"/{u}/command/mode"]]
+    # The sim time of the last odometry lies past the final plan's end: the whole flight is in.
+    assert max(codec.decode_odometry(m).stamp_ns for _, m in messages["/uav1/odom"]) * 1e-9 >= summary["arrival_due_s"]
