@@ -47,10 +47,11 @@ class Monitor:
     Everything recorded is guarded by ``lock`` (a Condition notified on every record):
     ``odom`` and ``setpoints`` ({uav_id: [samples]}), ``plans`` (distinct plans in order
     of arrival), ``answers`` ({trigger seq as str: [(level, message, key-values)]}) and
-    ``heartbeat`` (the planner's latest heartbeat key-values).
+    ``heartbeat`` (the planner's latest heartbeat key-values). With ``bag`` (a path) every
+    topic of the flight is also recorded there (:mod:`bcbs_ros.ros.bag_recorder`).
     """
 
-    def __init__(self, ids):
+    def __init__(self, ids, bag=None):
         self.ids = list(ids)
         self.lock = threading.Condition()
         self.odom = {u: [] for u in self.ids}
