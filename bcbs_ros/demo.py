@@ -396,7 +396,9 @@ def _close_monitor(mon, bag, quiet: bool) -> None:
         print(f"  bag incomplete: {exc}", flush=True)
         return
     if bag is not None and not quiet:
-        print(f"  bag: {bag}", flush=True)
+        counts = mon.recorder.received.values()
+        print(f"  bag: {bag} ({sum(counts)} messages, {sum(c > 0 for c in counts)} of {len(counts)} topics)",
+              flush=True)
 
 
 def _run(args, out: pathlib.Path) -> demo_checks.Verdict:

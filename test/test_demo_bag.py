@@ -121,6 +121,71 @@ def test_bag_refused_at_start_when_its_directory_exists(tmp_path, capsys):
     assert exc.value.code == 2 and "exists already" in capsys.readouterr().err
 
 
+#: Wall seconds the recorder's test waits for discovery and for its messages.
+GRAPH_TIMEOUT_S = 30.0
+
+
+def _spin_until(executor, predicate, what):
+    import time
+    deadline = time.monotonic() + GRAPH_TIMEOUT_S
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        executor.spin_once(timeout_sec=0.1)
+
+
+def test_the_recorder_writes_what_its_node_receives_with_the_publishers_qos(domain_id, tmp_path):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from bcbs_ros.ros.bag_recorder import BagRecorder
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        talker = rclpy.create_node("bag_test_talker", context=context)
+        listener = rclpy.create_node("bag_test_listener", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(talker)
+        executor.add_node(listener)
+        topics = [t for t in fleet_topics(["uav1"]) if t.name in ("/uav1/command/mode", "/diagnostics")]
+        recorder = BagRecorder(listener, tmp_path / "bag", topics)
+        mode_pub = talker.create_publisher(String, "/uav1/command/mode", qos.MODE)
+        diag_pub = talker.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
+        _spin_until(executor, lambda: diag_pub.get_subscription_count() >= 1, "the recorder to match")
+        mode_pub.publish(String(data="plan"))  # transient-local: kept for the late link too
+        for level in range(3):
+            diag_pub.publish(codec.diagnostic_array(level * 1_000_000_000, level, f"status {level}", {"k": "v"}))
+        _spin_until(executor, lambda: recorder.received == {"/uav1/command/mode": 1, "/diagnostics": 3},
+                    "the recorder to receive 4 messages")
+        executor.shutdown()
+        recorder.close()
+    finally:
+        rclpy.try_shutdown(context=context)
+    messages, schemas = read_bag(tmp_path / "bag")
+    assert [m.data for _, m in messages["/uav1/command/mode"]] == ["plan"]
+    assert [m.status[0].message for _, m in messages["/diagnostics"]] == ["status 0", "status 1", "status 2"]
+    # Stamped with the receive time on the system clock (not the messages' own 0, 1, 2 s).
+    assert all(t > 1_600_000_000 * 10**9 for t, _ in messages["/diagnostics"])
+    assert metadata(tmp_path / "bag")["/uav1/command/mode"]["offered_qos_profiles"][0]["durability"] == \
+        "transient_local"
+
+
+def test_ctrl_c_mid_flight_leaves_a_closed_readable_bag(domain_id, tmp_path):
+    import os
+    import signal
+    from test_demo import STOP_TIMEOUT_S
+    out = tmp_path / "out"
+    demo = Demo(domain_id, out, "--speedup", "1", "--bag")
+    assert demo.seen("trigger 1 (", DEMO_TIMEOUT_S), demo.text[-3000:]
+    os.killpg(demo.popen.pid, signal.SIGINT)
+    assert demo.finish(STOP_TIMEOUT_S) == 1 and "Traceback" not in demo.text, demo.text[-3000:]
+    lines = [ln for ln in demo.text.replace("\r", "\n").splitlines() if ln.strip()]
+    assert lines[-1] == "verdict: FAIL: interrupted (SIGINT)", demo.text[-3000:]
+    messages, _ = read_bag(out / "bag")
+    assert {k: v["count"] for k, v in metadata(out / "bag").items()} == {k: len(v) for k, v in messages.items()}
+    assert len(messages["/fleet/replan"]) == 1 and messages["/uav1/odom"]
+
+
 def _stamps_s(records, stamp_of):
     s = [stamp_of(m) for _, m in records]
     return (max(s) - min(s)) * 1e-9

@@ -144,17 +144,21 @@ class BagRecorder:
     """Records ``topics`` as ``node`` receives them into a new bag at ``path``.
 
     The subscriptions are created on ``node`` (before its executor spins, or between
-    spins); :meth:`close` after the executor stopped.
+    spins); :meth:`close` after the executor stopped. ``received`` counts the messages
+    received per topic ({name: int}, written by the executor's thread).
     """
 
     def __init__(self, node, path, topics):
         self.writer = BagWriter(path, topics)
+        self.received = {t.name: 0 for t in topics}
         self._subs = [node.create_subscription(t.msg_type, t.name, self._callback(t.name), t.qos, raw=True)
                       for t in topics]
 
     def _callback(self, topic):
-        put = self.writer.put
-        return lambda data: put(topic, time.time_ns(), data)
+        def record(data):
+            self.received[topic] += 1
+            self.writer.put(topic, time.time_ns(), data)
+        return record
 
     def close(self) -> None:
         """Close the bag (see :meth:`BagWriter.close`)."""
