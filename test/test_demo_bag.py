@@ -186,6 +186,20 @@ def test_ctrl_c_mid_flight_leaves_a_closed_readable_bag(domain_id, tmp_path):
     assert len(messages["/fleet/replan"]) == 1 and messages["/uav1/odom"]
 
 
+def test_bag_refused_at_start_with_the_install_hint_when_rosbags_is_missing(tmp_path):
+    import subprocess
+    import sys
+    # A child whose import path lost site-packages once the demo module is loaded: rosbags
+    # (never imported before --bag asks for it) is then missing, as without the extra.
+    script = ("import sys; from bcbs_ros import demo; "
+              "sys.path[:] = [p for p in sys.path if 'site-packages' not in p]; "
+              f"demo.main(['--out', {str(tmp_path)!r}, '--bag'])")
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2, run.stderr
+    assert "pip install 'bcbs_ros[bag]'" in run.stderr and not (tmp_path / "bag").exists()
+    assert not (tmp_path / "logs").exists()  # refused before anything started
+
+
 def _stamps_s(records, stamp_of):
     s = [stamp_of(m) for _, m in records]
     return (max(s) - min(s)) * 1e-9
