@@ -209,9 +209,12 @@ def test_a_demo_flight_with_bag_records_every_topic_and_an_independent_reader_de
     out = tmp_path / "out"
     demo = Demo(domain_id, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}", "--bag")
     code = demo.finish(DEMO_TIMEOUT_S)
-    assert "Traceback" not in demo.text and code == 0, demo.text[-3000:]
-    assert f"bag: {out / 'bag'}" in demo.text
+    # The flight's own verdict is test_demo.py's business (a machine loaded enough to make a
+    # solve late fails it): here the bag must hold whatever the flight did.
+    assert "Traceback" not in demo.text and code in (0, 1), demo.text[-3000:]
+    assert f"bag: {out / 'bag'} (" in demo.text and f"{len(EXPECTED)} of {len(EXPECTED)} topics" in demo.text, demo.text[-3000:]
     summary = json.loads((out / "demo_summary.json").read_text())
+    assert "T_s" in summary, summary  # the flight was flown to its end
     messages, schemas = read_bag(out / "bag")
     assert schemas == {k: ros_type_name(v) for k, v in EXPECTED.items()}
     meta = metadata(out / "bag")
@@ -224,11 +227,11 @@ def test_a_demo_flight_with_bag_records_every_topic_and_an_independent_reader_de
         plan = codec.decode_plan(msg)
         if not (plans and plans[-1].same_as(plan)):
             plans.append(plan)
-    assert [p.duration_s for p in plans] == pytest.approx(summary["T_s"]) and len(plans) == 2
-    assert len(messages["/fleet/replan"]) == 2 and messages["/fleet/plan_markers"]
+    assert [p.duration_s for p in plans] == pytest.approx(summary["T_s"]) and plans
+    assert len(messages["/fleet/replan"]) == len(summary["triggers"]) == 2 and messages["/fleet/plan_markers"]
     answers = {kv.get("trigger") for _, msg in messages["/diagnostics"] for st in msg.status
                if st.name == codec.PLANNER_STATUS_NAME for kv in [{v.key: v.value for v in st.values}]}
-    assert {"1", "2"} <= answers
+    assert {"1", "2"} <= answers  # the planner's answer to each trigger, OK or not
     assert messages["/clock"] and messages["/rosout"]
     for u in IDS:
         setpoints = messages[f"/{u}/command/trajectory"]
