@@ -212,7 +212,8 @@ def test_a_demo_flight_with_bag_records_every_topic_and_an_independent_reader_de
     # The flight's own verdict is test_demo.py's business (a machine loaded enough to make a
     # solve late fails it): here the bag must hold whatever the flight did.
     assert "Traceback" not in demo.text and code in (0, 1), demo.text[-3000:]
-    assert f"bag: {out / 'bag'} (" in demo.text and f"{len(EXPECTED)} of {len(EXPECTED)} topics" in demo.text, demo.text[-3000:]
+    every = f"{len(EXPECTED)} of {len(EXPECTED)} topics"
+    assert f"bag: {out / 'bag'} (" in demo.text and every in demo.text, demo.text[-3000:]
     summary = json.loads((out / "demo_summary.json").read_text())
     assert "T_s" in summary, summary  # the flight was flown to its end
     messages, schemas = read_bag(out / "bag")
