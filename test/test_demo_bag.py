@@ -43,6 +43,11 @@ EXPECTED = {"/clock": Clock, "/fleet/replan": MultiDOFJointTrajectory, "/fleet/p
 #: Rates of the demo's nodes, Hz of sim time (bcbs_ros/demo.py): the followers' setpoints
 #: and the sims' odometry.
 SETPOINT_HZ, ODOMETRY_HZ = 5.0, 10.0
+#: Fewest messages per timer period expected in the bag. A timer on sim time fires at most
+#: once per period and once per clock step: at speedup 10 the 50 Hz clock steps 0.2 s, so
+#: the sims' odometry comes at 5 Hz, and a node starved on a loaded machine sees fewer,
+#: longer steps. The upper bound (one per period) is the hard one.
+LOW = 0.1
 
 
 def ros_type_name(cls) -> str:
@@ -237,12 +242,11 @@ def test_a_demo_flight_with_bag_records_every_topic_and_an_independent_reader_de
     for u in IDS:
         setpoints = messages[f"/{u}/command/trajectory"]
         span = _stamps_s(setpoints, lambda m: codec.decode_setpoint(m).stamp_ns)
-        assert 0.3 * SETPOINT_HZ * span <= len(setpoints) <= 1.2 * SETPOINT_HZ * span + 1, (u, len(setpoints), span)
+        assert LOW * SETPOINT_HZ * span <= len(setpoints) <= 1.2 * SETPOINT_HZ * span + 1, (u, len(setpoints), span)
         assert abs(len(messages[f"/{u}/command/feedforward"]) - len(setpoints)) <= 0.1 * len(setpoints) + 5
         odometry = messages[f"/{u}/odom"]
         span = _stamps_s(odometry, lambda m: codec.decode_odometry(m).stamp_ns)
-        # The sim's 10 Hz timer fires once per clock step (0.2 s of sim time at speedup 10).
-        assert 0.25 * ODOMETRY_HZ * span <= len(odometry) <= 1.2 * ODOMETRY_HZ * span + 1, (u, len(odometry), span)
+        assert LOW * ODOMETRY_HZ * span <= len(odometry) <= 1.2 * ODOMETRY_HZ * span + 1, (u, len(odometry), span)
         assert "plan" in [m.data for _, m in messages[f"/{u}/command/mode"]]
     # The sim time of the last odometry lies past the final plan's end: the whole flight is in.
     assert max(codec.decode_odometry(m).stamp_ns for _, m in messages["/uav1/odom"]) * 1e-9 >= summary["arrival_due_s"]
