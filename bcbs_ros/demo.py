@@ -26,7 +26,6 @@ import argparse
 import contextlib
 import faulthandler
 import json
-import math
 import os
 import pathlib
 import signal
@@ -191,20 +190,12 @@ def _environment(domain_id: int, out: pathlib.Path) -> dict:
 
 
 def _start_nodes(children: Children, problem, bag: bool) -> None:
-    """sim_clock (held until every /clock reader is up: each node's time source, and the
-    bag's recorder if ``bag``), a sim_uav and a follower per UAV, the planner."""
-    ids = [u.id for u in problem.uavs]
-    children.start("sim_clock", "sim_clock", {"speedup": 1.0, "rate_hz": 50.0,
-                                              "wait_for_subscribers": 2 * len(ids) + 2 + bool(bag)})
-    for u in problem.uavs:
-        s = u.start
-        children.start("sim_uav", f"sim_{u.id}", {
-            "use_sim_time": True, "uav_id": u.id, "initial_position_m": list(s.position_m),
-            "initial_speed_mps": s.speed_mps, "initial_flight_path_angle_deg": math.degrees(s.flight_path_angle_rad),
-            "initial_heading_deg": math.degrees(s.heading_rad), "rate_hz": 10.0, "command_timeout_s": 3.0})
-        children.start("follower", f"follower_{u.id}", {"use_sim_time": True, "uav_id": u.id, "rate_hz": 5.0})
-    children.start("planner", "planner", {"use_sim_time": True, "uav_ids": ids,
-                                          "separation_m": problem.separation_m, "start_delay_s": 1.0})
+    """The fleet of :func:`bcbs_ros.fleet_layout.fleet_layout` (what launch/sim_fleet.launch.py
+    starts too): sim_clock held until every /clock reader is up (each node's time source,
+    this monitor, and the bag's recorder if ``bag``), a sim_uav and a follower per UAV, the
+    planner."""
+    for spec in fleet_layout(problem, clock_observers=1 + bool(bag)):
+        children.start(spec.executable, spec.name, spec.parameters)
 
 
 def _send_trigger(mon, flight: Flight, seq: int, goals, velocities, what: str, speedup: float):

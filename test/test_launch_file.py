@@ -113,9 +113,14 @@ class _StartRecord:
 def test_layout_of_case1_with_the_demo_monitor_is_the_node_set_the_demo_starts():
     problem = load_scenario("case1")
     record = _StartRecord()
-    demo._start_nodes(record, problem)
+    demo._start_nodes(record, problem, bag=False)
     layout = fleet_layout(problem, clock_observers=1)  # the demo's monitor reads /clock too
     assert [(s.executable, s.name, s.parameters) for s in layout] == record.starts
+    # With --bag the recorder is one more /clock reader sim time must wait for.
+    record = _StartRecord()
+    demo._start_nodes(record, problem, bag=True)
+    clock = dict(record.starts[0][2])
+    assert record.starts[0][:2] == ("sim_clock", "sim_clock") and clock["wait_for_subscribers"] == 9
 
 
 def test_layout_of_case1_holds_table_1_starts_and_waits_for_every_node_of_the_fleet():
