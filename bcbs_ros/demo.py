@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import demo_checks, flight_metrics
+from .fleet_layout import fleet_layout
 
 SLOW = 0.05  # sim speed while a plan is being solved: 1 s start delay = 20 wall seconds
 #: The flight is watched until this long after the final plan's end, ns of sim time: the
