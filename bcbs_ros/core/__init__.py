@@ -1,8 +1,11 @@
 """Numerical core of bcbs_ros: numpy and scipy only (and PyYAML in :mod:`.scenario`, which
 reads scenario files), no ROS, no I/O at import time.
 
-Data flow: :class:`Problem` -> :func:`solve` -> :class:`PlanResult` (verified by
-:mod:`.verify`); :class:`BezierTrajectory` evaluates a plan at any time.
+Data flow: :class:`Problem` -> :func:`solve` (:mod:`.solver`) -> :class:`PlanResult`
+(verified by :mod:`.verify`, counters in :class:`SolveStats`) -> :class:`.plan.FleetPlan`,
+the plan as data that the planner publishes and each follower flies
+(:meth:`.plan.UavFlight.state_at`: the curve, then the loiter circle); a trigger as data
+is :class:`.trigger.ReplanRequest`.
 """
 from .boundary import BoundaryState
 from .errors import BcbsError, InvalidInputError, PlanFormatError, ScenarioError

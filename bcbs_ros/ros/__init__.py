@@ -65,9 +65,9 @@ def run_node(factory, args=None) -> int:
             if rclpy.ok():
                 raise
         if hung:
-            # rclpy's destroy_node can spin without end in its loop over the node's timers
-            # (seen in a sim_clock after SIGINT, SIGTERM ignored): leave without the
-            # interpreter's clean-up rather than never.
+            # rclpy's destroy_node can spin without end in its loop over the node's timers,
+            # deaf to SIGTERM meanwhile: leave without the interpreter's clean-up rather
+            # than never.
             print(f"[bcbs_ros] destroy_node did not return within {DESTROY_TIMEOUT_S:g} s; exiting",
                   file=sys.stderr, flush=True)
             os._exit(code)

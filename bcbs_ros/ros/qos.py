@@ -19,8 +19,8 @@ PLAN = QoSProfile(
 #: ``/fleet/replan``. Reliable: an operator's trigger must not vanish. Volatile: a trigger
 #: is an order for now; replaying an old one to a restarted planner would re-fly it.
 #: Depth 100 absorbs a burst while the planner's executor is slowed by a solve, so that
-#: every trigger is answered (the planner keeps only the latest request anyway): in a
-#: storm of triggers during solves, a reader depth of 10 dropped some.
+#: every trigger is answered (the planner keeps only the latest request anyway); a depth
+#: below the triggers that arrive during one solve would drop some unanswered.
 TRIGGER = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
@@ -51,8 +51,8 @@ MODE = QoSProfile(
 
 #: ``/diagnostics``: reliable and volatile, as diagnostic aggregators expect; each status
 #: is self-contained, so history beyond a burst is useless. Depth 100: the planner answers
-#: every trigger, and in a storm (hundreds a second) a writer history of 10 overwrote
-#: answers before a reader had acknowledged them.
+#: every trigger, and a writer history shorter than a storm's answers would overwrite
+#: some before a reader acknowledged them.
 DIAGNOSTICS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE,
