@@ -28,3 +28,42 @@ def test_an_already_shut_down_context_needs_no_wait():
     t0 = time.monotonic()
     assert _shut_down_within(lambda: False, LONG_TIMEOUT_S)
     assert time.monotonic() - t0 < LONG_TIMEOUT_S / 6
+
+
+#: A node whose destruction blocks in C with the GIL held, as rmw_destroy_node can when
+#: Fast DDS deadlocks: ctypes.PyDLL keeps the GIL through the call. It stops itself with
+#: SIGINT once spinning.
+_STUCK_NODE = r"""
+import ctypes, os, signal
+from rclpy.node import Node
+from bcbs_ros.ros import run_node
+
+class Stuck(Node):
+    def __init__(self):
+        super().__init__("stuck_at_exit")
+        self.create_timer(0.2, lambda: os.kill(os.getpid(), signal.SIGINT))
+
+    def destroy_node(self):
+        ctypes.PyDLL(None).sleep(600)
+
+raise SystemExit(run_node(Stuck))
+"""
+
+
+def test_a_teardown_stuck_in_c_with_the_gil_held_still_ends_the_process():
+    # Seen: a sim_clock spinning at half a core for half an hour after its SIGINT, inside
+    # rmw_destroy_node; the Python-level destroy timeout never ran without the GIL.
+    import os
+    import subprocess
+    import sys
+
+    import pytest
+    pytest.importorskip("rclpy")
+    from bcbs_ros.ros import EXIT_WATCHDOG_S
+    env = dict(os.environ, ROS_DOMAIN_ID="0", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-c", _STUCK_NODE], env=env, capture_output=True, text=True,
+                          timeout=EXIT_WATCHDOG_S + LONG_TIMEOUT_S)
+    assert proc.returncode == 1, (proc.returncode, proc.stderr[-2000:])
+    assert "Timeout" in proc.stderr and "destroy_node" in proc.stderr, proc.stderr[-2000:]
+    assert time.monotonic() - t0 >= EXIT_WATCHDOG_S  # the watchdog, not an early exit

@@ -7,6 +7,7 @@ packages; :mod:`bcbs_ros.core` never does.
 """
 from __future__ import annotations
 
+import faulthandler
 import os
 import sys
 import threading
@@ -52,6 +53,11 @@ def run_node(factory, args=None) -> int:
         code = 2
     finally:
         hung = False
+        # The teardown can hang inside rmw (Fast DDS's participant destruction waiting on
+        # its own receive threads) while holding the GIL, where no Python timeout runs:
+        # faulthandler's watchdog thread needs no GIL, prints every stack and ends the
+        # process (exit code 1) instead of leaving it spinning after the signal.
+        faulthandler.dump_traceback_later(EXIT_WATCHDOG_S, exit=True)
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
@@ -64,6 +70,8 @@ def run_node(factory, args=None) -> int:
             # between try_shutdown's check and its own shutdown ("already called").
             if rclpy.ok():
                 raise
+        finally:
+            faulthandler.cancel_dump_traceback_later()
         if hung:
             # rclpy's destroy_node can spin without end in its loop over the node's timers,
             # deaf to SIGTERM meanwhile: leave without the interpreter's clean-up rather
@@ -76,6 +84,8 @@ def run_node(factory, args=None) -> int:
 
 #: Seconds a node's destruction may take at exit before the process leaves without it.
 DESTROY_TIMEOUT_S = 5.0
+#: Seconds the whole teardown may take before the watchdog ends the process (above).
+EXIT_WATCHDOG_S = DESTROY_TIMEOUT_S + 10.0
 
 
 #: Seconds a RuntimeError out of spin waits for the context's shutdown to show (above).
