@@ -1,14 +1,14 @@
 """``/fleet/plan_markers`` builders (bcbs_ros.ros.markers), without a ROS graph.
 
-References: the Bernstein sum written out with binomials (curves); circle identities (one
+References: the binomial Bernstein sum of test/reference.py (curves); circle identities (one
 distance to the centre, level, through the curve's end, centre square to the end
 velocity) and core.loiter's radius (circles); a model of what a marker display keeps,
 as visualization_msgs/Marker documents ADD and DELETEALL (clearing).
 """
-import math
 
 import numpy as np
 import pytest
+from reference import bezier
 
 pytest.importorskip("rclpy")
 
@@ -37,11 +37,6 @@ def _xyz(marker):
 
 def _layer(array, ns):
     return [m for m in array.markers if m.ns == ns]
-
-
-def _bernstein_sum(P, tau):
-    n = len(P) - 1
-    return sum(math.comb(n, j) * tau ** j * (1.0 - tau) ** (n - j) * P[j] for j in range(n + 1))
 
 
 class _Display:
@@ -76,7 +71,7 @@ def test_curve_points_are_the_bernstein_sum_of_the_control_points():
     curves = _layer(markers.plan_markers(plan, samples=samples), markers.PLAN_NAMESPACE)
     for k, m in enumerate(curves):
         P = plan.control_points[k]
-        want = np.array([_bernstein_sum(P, j / (samples - 1)) for j in range(samples)])
+        want = bezier(P, np.linspace(0.0, 1.0, samples))
         np.testing.assert_allclose(_xyz(m), want, rtol=0.0, atol=1e-9)
         np.testing.assert_array_equal(_xyz(m)[[0, -1]], P[[0, -1]])
 

@@ -15,7 +15,7 @@ from bcbs_ros.core.vehicle import Vehicle
 from bcbs_ros.core.verify import verify
 
 from core_cases import straight_flight_bound_s
-from independent import assert_plan_within_limits
+from reference import assert_plan_within_limits
 
 RNG_SEED = 12345
 #: Case 1's collocation optimum (GPM, 50 LG roots, roots-only separation) as

@@ -13,7 +13,7 @@ from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.core.verify import verify
 
 from core_cases import make_case1, straight_flight_bound_s
-from independent import assert_plan_within_limits
+from reference import assert_plan_within_limits
 
 RNG_SEED = 12345
 PAPER_CASE1_BCBS_T = 197.8359  # Table 3

@@ -10,7 +10,7 @@ from bcbs_ros.core.bernstein import MAX_DEGREE
 from bcbs_ros.core.verify import (CONSTRAINT_NAMES, MAX_SUBDIVISIONS, VERIFY_RTOL, certify_separation,
                                   squared_distance_coefficients, verify)
 
-from independent import bezier, closest_pair
+from reference import bezier, closest_pair
 
 RNG_SEED = 12345
 

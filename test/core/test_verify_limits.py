@@ -3,7 +3,7 @@
 Each plan is one short constant-acceleration arc p(t) = p0 + u0 t + w t^2 / 2 (a quadratic
 Bezier curve, exact) of the default vehicle (Table 2), chosen so that exactly one limit is
 broken; verify() must report that constraint with a negative margin, by the amount a
-closed form or the independent inversion of test/core/independent.py gives, and every
+closed form or the independent inversion of test/reference.py gives, and every
 other constraint met.
 """
 import math
@@ -15,7 +15,7 @@ import pytest
 from bcbs_ros.core import BoundaryState, Problem, UavSpec, Vehicle
 from bcbs_ros.core.verify import CONSTRAINT_NAMES, DEFAULT_SAMPLES, verify
 
-from independent import flight, limit_margins
+from reference import flight, limit_margins
 
 VEH = Vehicle()
 START = np.array([0.0, 0.0, 3000.0])

@@ -9,7 +9,7 @@ circle), giving finite setpoints or a BcbsError the follower catches.
 Random plans almost never pass the follower's flyability check, so the plan fuzz mixes
 in plans built inside the vehicle's envelope (:func:`flyable_plans`): the follower must
 accept every one, and its commands for every plan it accepts are checked against an
-independent evaluation of the curve and of Eq. (1) (:mod:`references`), on the curve and
+independent evaluation of the curve and of Eq. (1) (:mod:`reference`), on the curve and
 on the loiter circle after T.
 
 Hypothesis runs derandomized (fixed seed, no example database); even so, the examples of
@@ -25,7 +25,7 @@ from hostile import (PLAN_FIELD_ROOTS, TRIGGER_FIELD_ROOTS, build_plan, build_tr
                      check_trigger, field_root_ok, hostile_plans, hostile_triggers)
 from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
-from references import bezier, envelope_curve, inversion
+from reference import curve_at_times, envelope_curve, inversion
 
 from bcbs_ros.core.dynamics import invert
 from bcbs_ros.core.errors import BcbsError, PlanFormatError
@@ -56,7 +56,7 @@ MIN_HORIZONTAL_SPEED_MPS = 1.0
 def flyable_plans(draw, vehicle=VEHICLE):
     """A plan of 1-3 UAVs, degree 2-MAX_DEGREE: each row a curve from a random state at a
     speed inside the limits, bent by a random share of the largest bend that
-    :func:`references.envelope_curve` proves keeps speed and acceleration inside."""
+    :func:`reference.envelope_curve` proves keeps speed and acceleration inside."""
     ids = [f"uav{k + 1}" for k in range(draw(st.integers(1, 3)))]
     n = draw(st.integers(2, 12) | st.integers(2, MAX_DEGREE))
     T = draw(st.floats(5.0, 600.0))
@@ -75,11 +75,11 @@ def flyable_plans(draw, vehicle=VEHICLE):
 
 def _check_commands(plan, uid, active, vehicle) -> int:
     """The follower's setpoints and feedforward for an accepted plan, on the curve and
-    on the loiter, against :mod:`references`; returns the number of samples checked."""
+    on the loiter, against :mod:`reference`; returns the number of samples checked."""
     P, T = plan.control_points_of(uid), plan.duration_s
     n = P.shape[0] - 1
     scale = max(1.0, float(np.abs(P).max()))
-    _, v_end, _ = bezier(P, T, [T])
+    _, v_end, _ = curve_at_times(P, T, [T])
     checked = 0
     for t in (0.0, 0.37 * T, T, T + 1.0, T + 10.0):
         mode, p, v, a = active.command(plan.stamp_ns + round(t * 1e9))
@@ -87,7 +87,7 @@ def _check_commands(plan, uid, active, vehicle) -> int:
         assert np.all(np.isfinite(np.r_[p, v, a])), (p, v, a)
         if t_plan <= T:
             assert mode == "plan", (t, mode)
-            ref = bezier(P, T, [t_plan])
+            ref = curve_at_times(P, T, [t_plan])
             for got, want, k in zip((p, v, a), ref, range(3)):
                 err = float(np.abs(got - want[0]).max())
                 assert err <= REL_TOL * scale * (n / T) ** k, (("p", "v", "a")[k], t, err)

@@ -2,14 +2,14 @@
 
 A follower on wall time holds from one odometry, then flies a curved, climbing plan the
 probe publishes, then loiters. Every feedforward sample (thrust N, angle of attack rad,
-roll rad) is compared with :func:`references.inversion` of the velocity and acceleration
+roll rad) is compared with :func:`reference.inversion` of the velocity and acceleration
 of the probe's own Bernstein evaluation of the curve at the sample's stamp; in hold and
 loiter, of the straight line and of the commanded circle. The setpoint published with the
 same stamp is checked against the same evaluation.
 """
 import numpy as np
 from nav_msgs.msg import Odometry
-from references import bezier, envelope_curve, inversion
+from reference import curve_at_times, envelope_curve, inversion
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -77,7 +77,7 @@ def test_feedforward_is_the_inversion_of_eq1_along_the_plan_and_the_loiter(launc
 
     # The plan: the setpoint and the controls from the curve itself at each stamp.
     t = np.array([plan.time_into_plan_s(f.stamp_ns) for f, _ in on_plan])
-    p, v, a = bezier(P, T_S, t)
+    p, v, a = curve_at_times(P, T_S, t)
     for key, ref in (("p", p), ("v", v), ("a", a)):
         got = np.array([getattr(s, {"p": "position_m", "v": "velocity_mps", "a": "acceleration_mps2"}[key])
                         for _, s in on_plan])
@@ -89,7 +89,7 @@ def test_feedforward_is_the_inversion_of_eq1_along_the_plan_and_the_loiter(launc
 
     # The loiter: a level circle at the final speed through the final altitude; the
     # controls those of the commanded velocity and acceleration.
-    _, v_end, _ = bezier(P, T_S, [T_S])
+    _, v_end, _ = curve_at_times(P, T_S, [T_S])
     sp_v = np.array([s.velocity_mps for _, s in loiter])
     sp_a = np.array([s.acceleration_mps2 for _, s in loiter])
     assert np.abs(np.linalg.norm(sp_v, axis=1) - np.linalg.norm(v_end)).max() < 1e-9

@@ -1,25 +1,33 @@
-"""An independent reference for the core tests: Bezier curves, flight state and controls
+r"""The tests' one independent reference: Bezier curves, flight state and controls
 computed here from the definitions, without bcbs_ros.core.bernstein or .dynamics.
 
 - Curves: the binomial sum p(tau) = sum_j C(n, j) tau^j (1 - tau)^(n - j) P_j, its
-  tau-derivatives from the difference curves n (P_{j+1} - P_j).
-- Controls: Eq. (1) inverted as ERRATA item 1 writes it,
+  tau-derivatives from the difference curves n (P_{j+1} - P_j) (:func:`bezier`), and in
+  time, tau = t / T (:func:`curve_at_times`).
+- Controls: Eq. (1) inverted as ERRATA item 1 writes it (:func:`inversion`),
   phi = atan2(v cos(gamma) psidot, v gammadot + g cos gamma),
   Q = M sqrt((v gammadot + g cos gamma)^2 + (v cos(gamma) psidot)^2) = L(alpha) + F_T sin(alpha),
   F_T cos(alpha) = M vdot + D(alpha) + M g sin(gamma),
   the last two solved together for (F_T, alpha) by a 2 x 2 Newton iteration (no small-angle
-  approximation), gamma dot and psi dot from Eq. (4) with ERRATA items 2-3.
+  approximation), gamma dot and psi dot from Eq. (4) with ERRATA items 2-3
+  (:func:`flight_path_rates`).
+- :func:`envelope_curve`: control points whose curve provably stays inside the speed
+  and acceleration envelope (convex-hull property of the derivative curves), so that a
+  follower must accept it.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 #: Newton steps of the (F_T, alpha) system; it converges quadratically from the
 #: drag-free estimate, so this is many more than needed.
 NEWTON_STEPS = 30
+#: Largest force residual of the (F_T, alpha) equations :func:`inversion` accepts, N.
+RESIDUAL_TOL_N = 1e-8
 
 
 def bezier(P, tau, derivative: int = 0) -> np.ndarray:
@@ -45,6 +53,36 @@ def _powers(t, n):
     return out
 
 
+class CurveState(NamedTuple):
+    """Position m, velocity m/s and acceleration m/s^2, each (k, 3)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+
+def curve_at_times(P, T: float, t) -> CurveState:
+    """The curve with control points ``P`` (n+1, 3) flown in ``T`` s, at the times ``t``
+    (k,) s from its start, 0 <= t <= T."""
+    tau = np.atleast_1d(np.asarray(t, dtype=float)) / T
+    return CurveState(bezier(P, tau), bezier(P, tau, 1) / T, bezier(P, tau, 2) / T**2)
+
+
+def flight_path_rates(u, a):
+    """(v, gamma, v dot, gamma dot, psi dot), each (k,), from velocity ``u`` (k, 3) m/s and
+    acceleration ``a`` (k, 3) m/s^2: v = |u|, gamma = atan2(u_z, |u_xy|) and the time
+    derivatives of v, gamma and psi = atan2(u_y, u_x)."""
+    u, a = np.atleast_2d(u), np.atleast_2d(a)
+    v = np.linalg.norm(u, axis=1)
+    vh = np.hypot(u[:, 0], u[:, 1])
+    vh_dot = (u[:, 0] * a[:, 0] + u[:, 1] * a[:, 1]) / vh
+    gamma = np.arctan2(u[:, 2], vh)
+    v_dot = np.einsum("ij,ij->i", u, a) / v
+    gamma_dot = (a[:, 2] * vh - u[:, 2] * vh_dot) / v**2
+    psi_dot = (u[:, 0] * a[:, 1] - u[:, 1] * a[:, 0]) / vh**2
+    return v, gamma, v_dot, gamma_dot, psi_dot
+
+
 @dataclass(frozen=True)
 class Flight:
     """Flight variables at k samples, each ndarray (k,): speed m/s, gamma rad, |a| m/s^2,
@@ -62,16 +100,27 @@ class Flight:
 
 def flight(P, T: float, tau, vehicle) -> Flight:
     """Flight state and controls of the curve ``P`` (m) flown in ``T`` s, at ``tau``."""
-    vh = vehicle
     u = bezier(P, tau, 1) / T
     w = bezier(P, tau, 2) / T**2
-    v = np.linalg.norm(u, axis=1)
-    v_h = np.hypot(u[:, 0], u[:, 1])
-    gamma = np.arctan2(u[:, 2], v_h)
-    vdot = np.sum(u * w, axis=1) / v
-    # Eq. (4): gamma = asin(zdot / v) differentiated; psi = atan2(ydot, xdot) differentiated.
-    gammadot = (w[:, 2] - u[:, 2] * vdot / v) / v_h
-    psidot = (w[:, 1] * u[:, 0] - u[:, 1] * w[:, 0]) / v_h**2
+    speed, gamma, thrust, alpha, phi, residual = _controls(u, w, vehicle)
+    return Flight(speed, gamma, np.linalg.norm(w, axis=1), phi, thrust, alpha, residual)
+
+
+def inversion(u, a, vehicle):
+    """(thrust N, angle of attack rad, roll rad), each (k,), that make the point mass of
+    Eq. (1) with ``vehicle``'s constants fly velocity ``u`` (k, 3) m/s with acceleration
+    ``a`` (k, 3) m/s^2; lift upright, roll positive toward increasing heading. Raises
+    ArithmeticError where the Newton iteration did not converge."""
+    _, _, thrust, alpha, phi, residual = _controls(u, a, vehicle)
+    if residual.max() > RESIDUAL_TOL_N:
+        k = int(np.argmax(residual))
+        raise ArithmeticError(f"Eq. (1) inversion did not converge at sample {k}: residual {residual[k]} N")
+    return thrust, alpha, phi
+
+
+def _controls(u, a, vh):
+    """(speed, gamma, F_T, alpha, phi, residual), each (k,), of velocity u, acceleration a."""
+    v, gamma, vdot, gammadot, psidot = flight_path_rates(u, a)
     g, M = vh.gravity_mps2, vh.mass_kg
     normal_up = v * gammadot + g * np.cos(gamma)
     normal_side = v * np.cos(gamma) * psidot
@@ -80,7 +129,7 @@ def flight(P, T: float, tau, vehicle) -> Flight:
     tangential = M * vdot + M * g * np.sin(gamma)
     thrust, alpha, residual = _thrust_and_alpha(0.5 * vh.air_density * v**2 * vh.wing_area_m2,
                                                 tangential, Q, vh)
-    return Flight(v, gamma, np.linalg.norm(w, axis=1), phi, thrust, alpha, residual)
+    return v, gamma, thrust, alpha, phi, residual
 
 
 def _thrust_and_alpha(qS, tangential, Q, vh):
@@ -160,3 +209,25 @@ def assert_plan_within_limits(problem, T: float, control_points, samples: int = 
     closest = min_pair_distance(control_points, tau) if len(control_points) > 1 else math.inf
     assert closest >= problem.separation_m, closest
     return closest
+
+
+def envelope_curve(start, velocity, T: float, shape, vehicle, fraction: float = 0.9):
+    """Control points (n+1, 3) of a curve from ``start`` (3,) m, that would fly
+    ``velocity`` (3,) m/s straight for ``T`` s, bent by ``c * shape`` ((n+1, 3), first
+    row ignored) with the largest c that keeps, by the convex-hull property of the
+    derivative curves, |p dot - velocity| <= ``fraction`` * the distance of |velocity| to
+    the nearer speed limit, and |p ddot| <= ``fraction`` * a_max, everywhere on the curve."""
+    start, velocity = np.asarray(start, float), np.asarray(velocity, float)
+    shape = np.array(shape, dtype=float)
+    shape[0] = 0.0
+    n = shape.shape[0] - 1
+    speed = float(np.linalg.norm(velocity))
+    room = min(speed - vehicle.v_min_mps, vehicle.v_max_mps - speed)
+    if room <= 0.0:
+        raise ValueError(f"|velocity| = {speed} m/s is not inside the speed limits")
+    straight = start + np.outer(np.arange(n + 1) / n, velocity * T)
+    dev_v = np.max(np.linalg.norm(n * np.diff(shape, axis=0) / T, axis=1))
+    dev_a = np.max(np.linalg.norm(n * (n - 1) * np.diff(shape, 2, axis=0) / T**2, axis=1)) if n >= 2 else 0.0
+    scale = min(fraction * room / dev_v if dev_v > 0 else np.inf,
+                fraction * vehicle.a_max_mps2 / dev_a if dev_a > 0 else np.inf)
+    return straight + scale * shape if np.isfinite(scale) else straight

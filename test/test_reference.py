@@ -1,14 +1,16 @@
-"""The tests' independent reference (independent.py) checked on its own: closed forms, and
-Eq. (1) integrated forward with its controls reproduces the curve it inverted."""
+"""The tests' independent reference (reference.py) checked on its own: closed forms, Eq. (1)
+integrated forward with its controls reproduces the curve it inverted, and its Newton
+inversion agrees with scipy's fsolve on the same equations."""
 import math
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.optimize import fsolve
 
 from bcbs_ros.core import Vehicle
 
-from independent import bezier, flight
+from reference import bezier, curve_at_times, envelope_curve, flight, inversion
 
 VEH = Vehicle()
 
@@ -74,3 +76,46 @@ def test_integrating_eq1_with_the_inverted_controls_reproduces_the_curve():
     assert sol.success
     np.testing.assert_allclose(sol.y[:3].T, bezier(P, sol.t / T), atol=0.05)  # m, over ~3.4 km
     np.testing.assert_allclose(sol.y[3], flight(P, T, sol.t / T, VEH).speed, atol=1e-4)
+
+
+def _fsolve_controls(u, a, vh):
+    """(thrust, alpha) of one sample solved by fsolve from the drag-free estimate."""
+    v = np.linalg.norm(u)
+    vh_speed = math.hypot(u[0], u[1])
+    gamma = math.atan2(u[2], vh_speed)
+    vdot = float(u @ a) / v
+    gammadot = (a[2] * vh_speed - u[2] * (u[0] * a[0] + u[1] * a[1]) / vh_speed) / v**2
+    psidot = (u[0] * a[1] - u[1] * a[0]) / vh_speed**2
+    M, g = vh.mass_kg, vh.gravity_mps2
+    Q = M * math.hypot(v * gammadot + g * math.cos(gamma), v * math.cos(gamma) * psidot)
+    tangential = M * vdot + M * g * math.sin(gamma)
+    qS = 0.5 * vh.air_density * v**2 * vh.wing_area_m2
+
+    def residual(x):
+        F, al = x
+        CL = vh.cl_alpha * al
+        return [F * math.cos(al) - tangential - qS * (vh.cd0 + vh.k_induced * CL * CL), qS * CL + F * math.sin(al) - Q]
+
+    x, _, ok, msg = fsolve(residual, [tangential + qS * vh.cd0, Q / (qS * vh.cl_alpha)], xtol=1e-12, full_output=True)
+    assert max(abs(r) for r in residual(x)) < 1e-8, msg
+    return x
+
+
+def test_newton_inversion_agrees_with_fsolve_along_a_bent_curve():
+    P = envelope_curve([0.0, 0.0, 3000.0], [24.0, 3.0, 1.0], 15.0,
+                       np.random.default_rng(7).normal(size=(7, 3)) * 100.0, VEH, fraction=0.95)
+    _, u, a = curve_at_times(P, 15.0, np.linspace(0.0, 15.0, 41))
+    thrust, alpha, _ = inversion(u, a, VEH)
+    want = np.array([_fsolve_controls(u[k], a[k], VEH) for k in range(len(u))])
+    assert np.ptp(thrust) > 1.0 and np.ptp(alpha) > 0.01  # the samples differ: the check means something
+    np.testing.assert_allclose(thrust, want[:, 0], rtol=0.0, atol=1e-7)
+    np.testing.assert_allclose(alpha, want[:, 1], rtol=0.0, atol=1e-10)
+
+
+def test_curve_at_times_is_the_tau_curve_with_chain_rule_factors():
+    P = np.random.default_rng(8).normal(size=(6, 3)) * 500.0
+    T, t = 40.0, np.array([0.0, 7.5, 40.0])
+    p, v, a = curve_at_times(P, T, t)
+    np.testing.assert_array_equal(p[[0, -1]], P[[0, -1]])
+    np.testing.assert_allclose(v[0], 5 * (P[1] - P[0]) / T, rtol=1e-12)      # p'(0) = n (P1 - P0) / T
+    np.testing.assert_allclose(a[-1], 20 * (P[5] - 2 * P[4] + P[3]) / T**2, rtol=1e-12)
