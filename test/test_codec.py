@@ -11,13 +11,16 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from geometry_msgs.msg import Transform, Twist, Vector3  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
 from visualization_msgs.msg import Marker  # noqa: E402
 
 from bcbs_ros.core.bernstein import evaluate  # noqa: E402
 from bcbs_ros.core.errors import PlanFormatError  # noqa: E402
+from bcbs_ros.core.plan import make_plan  # noqa: E402
 from bcbs_ros.ros import codec  # noqa: E402
+from bcbs_ros.ros.markers import plan_markers  # noqa: E402
 
 SCHEMAS = pathlib.Path(__file__).resolve().parents[1] / "msg_schemas"
 
@@ -214,7 +217,7 @@ def serialize_roundtrip(msg):
 def test_plan_is_read_only_and_stamps_are_exact():
     rng = np.random.default_rng(12345)
     big_ns = 1_797_215_446_950_005_002  # a wall-clock stamp, past float64's ns resolution
-    plan = codec.make_plan(big_ns, ("a",), random_rows(rng, (3,)), 10.0)
+    plan = make_plan(big_ns, ("a",), random_rows(rng, (3,)), 10.0)
     assert codec.decode_plan(codec.plan_to_msg(plan)).stamp_ns == big_ns
     with pytest.raises(ValueError):
         plan.control_points[0, 0, 0] = 1.0
@@ -240,7 +243,7 @@ BAD_PLANS = {
     "one point": (lambda m: setattr(m, "points", m.points[:1]), "points"),
     "too many transforms": (lambda m: m.points[3].transforms.append(m.points[3].transforms[0]),
                             "points[3].transforms"),
-    "velocities present": (lambda m: m.points[2].velocities.append(codec.Twist()),
+    "velocities present": (lambda m: m.points[2].velocities.append(Twist()),
                            "points[2].velocities/accelerations"),
     "rotation": (lambda m: setattr(m.points[1].transforms[0].rotation, "w", 0.5),
                  "points[1].transforms[0].rotation"),
@@ -326,7 +329,7 @@ BAD_TRIGGERS = {
                      "points[0].transforms[k].translation[1, 0]"),
     "inf velocity": (lambda m: setattr(m.points[0].velocities[2].linear, "z", float("-inf")),
                      "points[0].velocities[k].linear[2, 2]"),
-    "zero velocity": (lambda m: setattr(m.points[0].velocities[0], "linear", codec.Vector3()),
+    "zero velocity": (lambda m: setattr(m.points[0].velocities[0], "linear", Vector3()),
                       "points[0].velocities[0].linear"),
     "duplicate id": (lambda m: setattr(m, "joint_names", ["uav1", "uav2", "uav2"]), "joint_names"),
     "empty id": (lambda m: setattr(m, "joint_names", ["uav1", "", "uav3"]), "joint_names[1]"),
@@ -421,10 +424,10 @@ def test_setpoint_and_feedforward_roundtrip():
 
 
 def test_markers_one_line_strip_per_uav_on_the_curve():
-    # codec.plan_markers is markers.plan_markers (test_markers.py): a DELETEALL, then the curves.
+    # markers.plan_markers (test_markers.py) on a codec-sized plan: a DELETEALL, then the curves.
     rng = np.random.default_rng(12345)
     rows = random_rows(rng, (6, 6, 6))
-    markers = codec.plan_markers(codec.make_plan(0, CASE1_IDS, rows, 100.0), samples=11)
+    markers = plan_markers(make_plan(0, CASE1_IDS, rows, 100.0), samples=11)
     assert markers.markers[0].action == Marker.DELETEALL
     assert [m.type for m in markers.markers[1:]] == [Marker.LINE_STRIP] * 3
     p = markers.markers[2].points[5]
@@ -440,9 +443,9 @@ def sampled_trajectory_msg(n_samples, n_uavs):
     msg.joint_names = [f"uav{k + 1}" for k in range(n_uavs)]
     for j in range(n_samples):
         point = MultiDOFJointTrajectoryPoint()
-        point.transforms = [codec.Transform() for _ in range(n_uavs)]
-        point.velocities = [codec.Twist() for _ in range(n_uavs)]
-        point.accelerations = [codec.Twist() for _ in range(n_uavs)]
+        point.transforms = [Transform() for _ in range(n_uavs)]
+        point.velocities = [Twist() for _ in range(n_uavs)]
+        point.accelerations = [Twist() for _ in range(n_uavs)]
         point.time_from_start = codec.seconds_to_duration(j * 2.0)
         msg.points.append(point)
     return msg
@@ -484,11 +487,10 @@ def test_the_planner_answer_levels_are_the_diagnostic_status_bytes():
         (DiagnosticStatus.OK[0], DiagnosticStatus.WARN[0], DiagnosticStatus.ERROR[0])
 
 
-def test_codec_re_exports_the_plan_and_trigger_types_of_core():
-    from bcbs_ros.core import plan, trigger
-    assert codec.FleetPlan is plan.FleetPlan and codec.make_plan is plan.make_plan
-    assert codec.ReplanRequest is trigger.ReplanRequest
-    assert codec.MAX_UAVS == plan.MAX_UAVS and codec.MAX_ABS_VELOCITY_MPS == trigger.MAX_ABS_VELOCITY_MPS
+def test_codec_only_converts_messages_and_re_exports_no_bound_or_builder():
+    # The bounds live in core (plan, trigger) and the marker builder in ros.markers.
+    for name in ("MAX_UAVS", "MAX_ABS_VELOCITY_MPS", "plan_markers"):
+        assert not hasattr(codec, name), name
 
 
 def test_encode_plan_takes_a_builtin_time_stamp():

@@ -46,11 +46,6 @@ from ..core.errors import PlanFormatError
 from ..core.plan import (MAX_ABS_POSITION_M, MAX_PLAN_DURATION_S, MIN_PLAN_DURATION_S, NS_PER_S as _NS_PER_S,
                          FleetPlan, check_finite_bounded, check_ids, make_plan)
 from ..core.trigger import ReplanRequest
-# Not used here, re-exported for codec's importers: the bounds are core's (plan, trigger).
-from ..core.plan import MAX_UAVS  # noqa: F401
-from ..core.trigger import MAX_ABS_VELOCITY_MPS  # noqa: F401
-# ``/fleet/plan_markers`` has a module of its own; its builder stays importable from here.
-from .markers import plan_markers  # noqa: F401
 
 #: The default world frame every plan, trigger, setpoint and odometry pose is expressed
 #: in (the ``frame`` keyword of the functions below, the nodes' ``world_frame``).

@@ -54,6 +54,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from ..core.dynamics import invert, point_mass_rhs
 from ..core.errors import BcbsError, InvalidInputError
+from ..core.plan import MAX_ABS_POSITION_M
 from . import codec, qos, run_node
 from .names import DEFAULT_UAV_ID, VehicleNode
 from .params import (Param, ParameterBlock, check_uav_id, check_world_frame, rate_param, uav_id_param,
@@ -66,7 +67,7 @@ def sim_params(uav_id: str = DEFAULT_UAV_ID):
         uav_id_param(uav_id),
         world_frame_param(),
         Param("initial_position_m", [0.0, 0.0, 3000.0],
-              f"Initial position (x, y, z) in world_frame, ENU, m; each |value| <= {codec.MAX_ABS_POSITION_M:g} m.",
+              f"Initial position (x, y, z) in world_frame, ENU, m; each |value| <= {MAX_ABS_POSITION_M:g} m.",
               size=3, read_only=True),
         Param("initial_speed_mps", 25.0, "Initial speed v, m/s (no wind: airspeed and ground speed are one).", 0.1, 500.0, read_only=True),
         Param("initial_flight_path_angle_deg", 0.0, "Initial flight-path angle gamma, deg (positive climbing).",
@@ -86,8 +87,8 @@ def _validate(values):
     check_world_frame(values["world_frame"])
     validate_vehicle(values)
     p = values["initial_position_m"]
-    if any(abs(c) > codec.MAX_ABS_POSITION_M for c in p):
-        raise InvalidInputError("initial_position_m", p, f"|value| must be <= {codec.MAX_ABS_POSITION_M:g} m")
+    if any(abs(c) > MAX_ABS_POSITION_M for c in p):
+        raise InvalidInputError("initial_position_m", p, f"|value| must be <= {MAX_ABS_POSITION_M:g} m")
 
 
 def rk4_step(state, controls, dt, vehicle):

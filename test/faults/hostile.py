@@ -25,6 +25,8 @@ from hypothesis import strategies as st
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from bcbs_ros.core.bernstein import MAX_DEGREE
+from bcbs_ros.core.plan import MAX_ABS_POSITION_M, MAX_PLAN_DURATION_S, MAX_UAVS, MIN_PLAN_DURATION_S, FleetPlan
+from bcbs_ros.core.trigger import MAX_ABS_VELOCITY_MPS, ReplanRequest
 from bcbs_ros.ros import codec
 
 INT32 = (-2**31, 2**31 - 1)
@@ -37,9 +39,9 @@ _ID = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,62}$")
 #: Floats a hostile sender likes: non-finite, the largest doubles, the codec's bounds
 #: and the doubles either side of them, subnormals, negative zero.
 SPECIAL_FLOATS = (math.nan, math.inf, -math.inf, 1.7976931348623157e308, -1.7976931348623157e308,
-                  codec.MAX_ABS_POSITION_M, -codec.MAX_ABS_POSITION_M,
-                  math.nextafter(codec.MAX_ABS_POSITION_M, math.inf), 1e300, 5e-324, -0.0, 0.0,
-                  codec.MAX_ABS_VELOCITY_MPS, math.nextafter(codec.MAX_ABS_VELOCITY_MPS, math.inf))
+                  MAX_ABS_POSITION_M, -MAX_ABS_POSITION_M,
+                  math.nextafter(MAX_ABS_POSITION_M, math.inf), 1e300, 5e-324, -0.0, 0.0,
+                  MAX_ABS_VELOCITY_MPS, math.nextafter(MAX_ABS_VELOCITY_MPS, math.inf))
 hostile_float = st.one_of(st.sampled_from(SPECIAL_FLOATS),
                           st.floats(allow_nan=True, allow_infinity=True),
                           st.floats(-1e4, 1e4))
@@ -128,7 +130,7 @@ def m_ids_empty(draw, msg):
 
 
 def m_ids_many(draw, msg):
-    msg.joint_names = [f"u{k}" for k in range(draw(st.sampled_from([codec.MAX_UAVS, codec.MAX_UAVS + 1, 1000])))]
+    msg.joint_names = [f"u{k}" for k in range(draw(st.sampled_from([MAX_UAVS, MAX_UAVS + 1, 1000])))]
 
 
 def m_ids_drop(draw, msg):
@@ -283,7 +285,7 @@ def hostile_plans(draw, ids=None, stamp_ns=None, max_mutations=3):
     """
     uav_ids = list(ids) if ids is not None else [f"uav{k + 1}" for k in range(draw(st.integers(1, 4)))]
     n = draw(st.integers(1, 8) | st.integers(1, MAX_DEGREE))
-    T = draw(st.floats(codec.MIN_PLAN_DURATION_S, codec.MAX_PLAN_DURATION_S) | st.sampled_from([1e-3, 3600.0]))
+    T = draw(st.floats(MIN_PLAN_DURATION_S, MAX_PLAN_DURATION_S) | st.sampled_from([1e-3, 3600.0]))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     scale = draw(st.sampled_from([1.0, 1e3, 1e5]))
     P = rng.uniform(-scale, scale, size=(len(uav_ids), n + 1, 3))
@@ -320,20 +322,20 @@ def _seconds(d) -> float:
     return d.sec + d.nanosec * 1e-9
 
 
-def check_plan(msg: MultiDOFJointTrajectory, plan: codec.FleetPlan) -> None:
+def check_plan(msg: MultiDOFJointTrajectory, plan: FleetPlan) -> None:
     """Every promise of a decoded plan, restated from the message (AssertionError if not)."""
     assert msg.header.frame_id == "map"
     ids = tuple(msg.joint_names)
-    assert plan.uav_ids == ids and 1 <= len(ids) <= codec.MAX_UAVS and len(set(ids)) == len(ids)
+    assert plan.uav_ids == ids and 1 <= len(ids) <= MAX_UAVS and len(set(ids)) == len(ids)
     assert all(_ID.match(u) for u in ids), ids
     n = len(msg.points) - 1
     assert 1 <= n <= MAX_DEGREE and plan.degree == n
     P = plan.control_points
     assert P.shape == (len(ids), n + 1, 3) and not P.flags.writeable
-    assert np.all(np.isfinite(P)) and np.all(np.abs(P) <= codec.MAX_ABS_POSITION_M)
+    assert np.all(np.isfinite(P)) and np.all(np.abs(P) <= MAX_ABS_POSITION_M)
     times = np.array([_seconds(pt.time_from_start) for pt in msg.points])
     T = plan.duration_s
-    assert math.isfinite(T) and codec.MIN_PLAN_DURATION_S <= T <= codec.MAX_PLAN_DURATION_S
+    assert math.isfinite(T) and MIN_PLAN_DURATION_S <= T <= MAX_PLAN_DURATION_S
     assert T == times[-1]
     assert np.all(np.diff(times) > 0.0), times
     for j, t in enumerate(times):
@@ -347,11 +349,11 @@ def check_plan(msg: MultiDOFJointTrajectory, plan: codec.FleetPlan) -> None:
     assert plan.stamp_ns == msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec >= 0
 
 
-def check_trigger(msg: MultiDOFJointTrajectory, req: codec.ReplanRequest) -> None:
+def check_trigger(msg: MultiDOFJointTrajectory, req: ReplanRequest) -> None:
     """Every promise of a decoded trigger, restated from the message."""
     assert msg.header.frame_id == "map"
     ids = tuple(msg.joint_names)
-    assert req.uav_ids == ids and 1 <= len(ids) <= codec.MAX_UAVS and len(set(ids)) == len(ids)
+    assert req.uav_ids == ids and 1 <= len(ids) <= MAX_UAVS and len(set(ids)) == len(ids)
     assert all(_ID.match(u) for u in ids), ids
     assert len(msg.points) == 1
     pt = msg.points[0]
@@ -359,8 +361,8 @@ def check_trigger(msg: MultiDOFJointTrajectory, req: codec.ReplanRequest) -> Non
     pos = np.array([(t.translation.x, t.translation.y, t.translation.z) for t in pt.transforms])
     vel = np.array([(v.linear.x, v.linear.y, v.linear.z) for v in pt.velocities])
     assert np.array_equal(req.goal_positions, pos) and np.array_equal(req.goal_velocities, vel)
-    assert np.all(np.isfinite(pos)) and np.all(np.abs(pos) <= codec.MAX_ABS_POSITION_M)
-    assert np.all(np.isfinite(vel)) and np.all(np.abs(vel) <= codec.MAX_ABS_VELOCITY_MPS)
+    assert np.all(np.isfinite(pos)) and np.all(np.abs(pos) <= MAX_ABS_POSITION_M)
+    assert np.all(np.isfinite(vel)) and np.all(np.abs(vel) <= MAX_ABS_VELOCITY_MPS)
     assert np.all(np.linalg.norm(vel, axis=1) > 0.0)
 
 

@@ -28,6 +28,7 @@ from ros_harness import harness, ros_fleet
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from bcbs_ros.core.errors import BcbsError
+from bcbs_ros.core.plan import make_plan
 from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.ros import codec, qos
 
@@ -68,7 +69,7 @@ def _line_plan(epoch_ns, ids, T=600.0):
     for k, _ in enumerate(ids):
         start = np.array([0.0, 1000.0 * k, 3000.0])
         P.append(np.linspace(start, start + [25.0 * T, 0.0, 0.0], 4))
-    return codec.make_plan(epoch_ns, ids, P, T)
+    return make_plan(epoch_ns, ids, P, T)
 
 
 def test_follower_refuses_500_hostile_plans_and_flies_only_the_valid_one(launch, wall_probe):

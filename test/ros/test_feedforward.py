@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from bcbs_ros.core.vehicle import Vehicle
+from bcbs_ros.core.plan import make_plan
 from bcbs_ros.ros import codec, qos
 
 UID = "uav1"
@@ -57,7 +58,7 @@ def test_feedforward_is_the_inversion_of_eq1_along_the_plan_and_the_loiter(launc
                     -500.0, 0.0, 3000.0, float(np.linalg.norm(hold_v)), 0.0, float(np.arctan2(hold_v[1], hold_v[0]))]))
             return len(ffs) >= 5
         probe.wait_for(holding, 60.0, "the follower's feedforward in hold")
-        plan = codec.make_plan(probe.now_ns() + 2_000_000_000, (UID,), [P], T_S)
+        plan = make_plan(probe.now_ns() + 2_000_000_000, (UID,), [P], T_S)
         plan_pub.publish(codec.plan_to_msg(plan))
         end_ns = plan.stamp_ns + int((T_S + LOITER_S) * 1e9)
         probe.wait_for(lambda: ffs and ffs[-1].stamp_ns >= end_ns, 60.0 + T_S + LOITER_S, "the loiter after T")

@@ -1,7 +1,9 @@
 """The follower against hand-made plans: takeover at the epoch, refusals, late joining."""
 import numpy as np
 from ros_fleet import Recorder, case1, fleet, goals_of
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from bcbs_ros.core.plan import make_plan
 from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.ros import codec, qos
 
@@ -11,7 +13,7 @@ def _plan(epoch_ns, start, velocity, T=60.0, lateral=(0.0, 0.0, 0.0)):
     start, velocity, lateral = (np.asarray(x, float) for x in (start, velocity, lateral))
     P = np.array([start, start + velocity * T / 3, start + 2 * velocity * T / 3 + lateral,
                   start + velocity * T + lateral])
-    return codec.make_plan(epoch_ns, ("uav1",), [P], T)
+    return make_plan(epoch_ns, ("uav1",), [P], T)
 
 
 def _on_curve(setpoints, plan, t_from_ns, t_to_ns):
@@ -27,7 +29,7 @@ def test_plan_takes_over_at_its_epoch_and_bad_plans_are_refused(launch, probe):
     problem = case1()
     one = problem.__class__(uavs=problem.uavs[:1], separation_m=problem.separation_m)
     rec = Recorder(probe, ["uav1"])
-    plan_pub = probe.publisher("/fleet/plan", codec.MultiDOFJointTrajectory, qos.PLAN)
+    plan_pub = probe.publisher("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN)
     with fleet(launch, one) as procs:
         follower = procs["follower_uav1"]
         probe.wait_for(lambda: rec.setpoints["uav1"] and rec.modes["uav1"] == ["hold"], 60.0, "holding")

@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from ros_fleet import Recorder, StraightOdometry, case1
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from bcbs_ros.core.plan import make_plan
 from bcbs_ros.ros import codec, qos
 
 OK, WARN = 0, 1
@@ -61,7 +62,7 @@ def test_follower_heartbeat_reports_hold_plan_and_loiter(launch, wall_probe):
         start, _ = hold.extrapolate(epoch)
         T = 4.0
         P = np.array([start + hold.velocity_mps * T * j / 3 for j in range(4)])
-        plan = codec.make_plan(epoch, (uid,), [P], T)
+        plan = make_plan(epoch, (uid,), [P], T)
         plan_pub.publish(codec.plan_to_msg(plan))
         stamp = f"{plan.stamp_ns * 1e-9:.9f}"
         level, message, kv, _ = beats.wait(probe, lambda h: h[2]["pending_plan_stamp"] == stamp,

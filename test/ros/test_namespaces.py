@@ -10,6 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from bcbs_ros.core.plan import make_plan
 from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.ros import codec, qos
 
@@ -112,8 +113,8 @@ def test_a_follower_in_world_frame_odom_takes_odom_inputs_and_refuses_map(launch
         epoch = hold.stamp_ns + 3_000_000_000
         start, _ = hold.extrapolate(epoch)
         P = np.array([start + hold.velocity_mps * 60.0 * k / 3 for k in range(4)])
-        plan = codec.make_plan(epoch, ("uav1",), [P], 60.0)
-        in_map = codec.plan_to_msg(codec.make_plan(epoch - 1_000_000_000, ("uav1",), [P], 60.0))
+        plan = make_plan(epoch, ("uav1",), [P], 60.0)
+        in_map = codec.plan_to_msg(make_plan(epoch - 1_000_000_000, ("uav1",), [P], 60.0))
         plan_pub.publish(in_map)
         probe.wait_for(lambda: "plan refused: header.frame_id = 'map': must be 'odom'" in follower.output(), 30.0,
                        "the map plan refused")

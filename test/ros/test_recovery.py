@@ -26,6 +26,7 @@ from ros_fleet import (SPEEDUP, Recorder, StraightOdometry, case1, fleet, goals_
                        shared_memory_of)
 
 from bcbs_ros.core.errors import InvalidInputError
+from bcbs_ros.core.plan import FleetPlan
 from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.ros import codec, plan_store, qos
 
@@ -50,12 +51,12 @@ def _plans(rng, k, ids=("uav1", "uav2", "uav3"), degree=6):
     for _ in range(k):
         stamp += int(rng.integers(1, 10**12))
         P = rng.normal(scale=3000.0, size=(len(ids), degree + 1, 3))
-        plan = codec.FleetPlan(stamp, ids, P, float(rng.uniform(1.0, 600.0)))
+        plan = FleetPlan(stamp, ids, P, float(rng.uniform(1.0, 600.0)))
         out.append(plan_store.StoredPlan(plan, float(rng.uniform(300.0, 900.0))))
     return out
 
 
-def _same(a: codec.FleetPlan, b: codec.FleetPlan) -> bool:
+def _same(a: FleetPlan, b: FleetPlan) -> bool:
     return a.stamp_ns == b.stamp_ns and a.uav_ids == b.uav_ids and a.duration_s == b.duration_s \
         and np.array_equal(a.control_points, b.control_points)
 
@@ -85,7 +86,7 @@ def test_a_one_uav_plan_with_its_infinite_certificate_is_stored_and_read_back(tm
     rng = np.random.default_rng(12345)
     single = _plans(rng, 1, ids=("uav1",))[0]
     stored = [plan_store.StoredPlan(single.plan, math.inf), _plans(rng, 1)[0]]
-    stored[1] = plan_store.StoredPlan(codec.FleetPlan(single.plan.stamp_ns + 1, stored[1].plan.uav_ids,
+    stored[1] = plan_store.StoredPlan(FleetPlan(single.plan.stamp_ns + 1, stored[1].plan.uav_ids,
                                                       stored[1].plan.control_points, stored[1].plan.duration_s),
                                       math.nan)
     path = tmp_path / "state.json"
@@ -107,10 +108,11 @@ def test_an_unwritable_state_file_raises_and_leaves_the_old_one(tmp_path):
 
 _WRITER = """
 import sys, numpy as np
-from bcbs_ros.ros import codec, plan_store
+from bcbs_ros.core.plan import FleetPlan
+from bcbs_ros.ros import plan_store
 ids = ("uav1", "uav2", "uav3")
-big = [plan_store.StoredPlan(codec.FleetPlan(2 * 10**9, ids, np.full((3, 41, 3), 1234.5678), 100.0), 400.0)]
-small = [plan_store.StoredPlan(codec.FleetPlan(10**9, ids, np.zeros((3, 7, 3)), 50.0), 300.0)]
+big = [plan_store.StoredPlan(FleetPlan(2 * 10**9, ids, np.full((3, 41, 3), 1234.5678), 100.0), 400.0)]
+small = [plan_store.StoredPlan(FleetPlan(10**9, ids, np.zeros((3, 7, 3)), 50.0), 300.0)]
 print("ready", flush=True)
 k = 0
 while True:
@@ -429,7 +431,7 @@ def test_a_bad_state_file_is_reported_and_the_planner_still_plans(launch, wall_p
     damaged = tmp_path / "damaged.json"
     damaged.write_text('{"format": "bcbs_ros planner state", "version": 1, "plans": [{"stamp_ns": 1}]}')
     foreign = tmp_path / "foreign.json"
-    other = codec.FleetPlan(10**9, ("uav1", "uav7"), np.zeros((2, 4, 3)) + [[[0.0]], [[500.0]]], 60.0)
+    other = FleetPlan(10**9, ("uav1", "uav7"), np.zeros((2, 4, 3)) + [[[0.0]], [[500.0]]], 60.0)
     plan_store.save_plans(foreign, [plan_store.StoredPlan(other, 400.0)])
     cases = [(damaged, "plans[0]"), (foreign, "uav7"), (tmp_path / "no_such_dir" / "state.json", None)]
     for k, (path, word) in enumerate(cases):
