@@ -234,8 +234,8 @@ def test_quality_mode_case1_degree16_within_half_percent_of_the_collocation_opti
     # this guards the interior-point route (about 20 iterations, no refinement round).
     r = case1_degree16_quality
     assert r.status is SolveStatus.CONVERGED and r.safe, r.message
-    # The interior optimizer gave the plan itself (pinned below; not the SLSQP fallback, which also
-    # gets within 0.5 %, at 191.866 s): T to within 10 ms of its measured 191.824 s.
+    # The interior optimizer gave the plan itself, not the SLSQP fallback (which also gets
+    # within 0.5 %, so T alone would not tell them apart).
     assert r.stats.optimizer == "interior" and not r.stats.interior_fallback
     assert "optimality not confirmed" not in r.message
     assert case1_collocation_T == pytest.approx(CASE1_GPM_T, abs=1e-3)

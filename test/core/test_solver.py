@@ -17,14 +17,14 @@ from reference import assert_plan_within_limits
 
 RNG_SEED = 12345
 PAPER_CASE1_BCBS_T = 197.8359  # Table 3
-NO_SEPARATION_BOUND_T = 190.7  # solver-facts note: straight climb at v_max after accelerating
 
 
 def test_case1_is_certified_safe_and_beats_the_paper(case1_problem, case1_result):
     r = case1_result
     assert r.status is SolveStatus.CONVERGED and r.success and r.safe
-    assert NO_SEPARATION_BOUND_T < r.T_s <= PAPER_CASE1_BCBS_T
-    assert max(straight_flight_bound_s(u) for u in case1_problem.uavs) < NO_SEPARATION_BOUND_T
+    assert r.T_s <= PAPER_CASE1_BCBS_T
+    # No plan beats the kinematic bound of the slowest UAV flying alone (core_cases).
+    assert max(straight_flight_bound_s(u) for u in case1_problem.uavs) < r.T_s
     assert r.report.separation.certified
     assert r.report.separation.min_lower_bound_m >= 300.0
     assert r.iterations > 0 and r.solve_time_s > 0

@@ -70,8 +70,8 @@ def _one_uav_problem(breach: Breach) -> Problem:
     # inside the envelope as a UavSpec requires) only carry the vehicle and the id.
     P = breach.control_points()
     speeds = np.linalg.norm([breach.u0, np.add(breach.u0, np.multiply(breach.w, breach.T))], axis=1)
-    start = BoundaryState(tuple(P[0]), float(np.clip(speeds[0], 18.0, 32.0)), 0.0, 0.0)
-    goal = BoundaryState(tuple(P[-1]), float(np.clip(speeds[1], 18.0, 32.0)), 0.0, 0.0)
+    start = BoundaryState(tuple(P[0]), float(np.clip(speeds[0], VEH.v_min_mps, VEH.v_max_mps)), 0.0, 0.0)
+    goal = BoundaryState(tuple(P[-1]), float(np.clip(speeds[1], VEH.v_min_mps, VEH.v_max_mps)), 0.0, 0.0)
     return Problem((UavSpec("u", start, goal, vehicle=VEH, degree=6),))
 
 
