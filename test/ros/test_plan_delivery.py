@@ -32,21 +32,26 @@ QUIET_S = 2.0
 FROZEN_S = 100.0
 
 
+def _follower_statuses(probe, uid):
+    """[(key-values, message)] of follower ``uid``'s statuses on /diagnostics, in order."""
+    return [({v.key: v.value for v in st.values}, st.message)
+            for msg in list(probe.messages.get("/diagnostics", [])) for st in msg.status
+            if st.name == f"bcbs_follower/{uid}"]
+
+
 def _follower_events(probe, uid):
-    """[(event, plan_stamp, message)] of follower ``uid``'s statuses on /diagnostics."""
-    out = []
-    for msg in list(probe.messages.get("/diagnostics", [])):
-        for st in msg.status:
-            if st.name == f"bcbs_follower/{uid}":
-                kv = {v.key: v.value for v in st.values}
-                if kv.get("event") != "heartbeat":
-                    out.append((kv.get("event"), kv.get("plan_stamp"), st.message))
-    return out
+    """[(event, plan_stamp, message)] of follower ``uid``'s statuses other than heartbeats."""
+    return [(kv.get("event"), kv.get("plan_stamp"), message) for kv, message in _follower_statuses(probe, uid)
+            if kv.get("event") != "heartbeat"]
+
+
+def _follower_heartbeats(probe, uid) -> int:
+    """How many heartbeats of follower ``uid`` the probe has heard."""
+    return sum(kv.get("event") == "heartbeat" for kv, _ in _follower_statuses(probe, uid))
 
 
 def _follower_heartbeat_heard(probe, uid):
-    return any(st.name == f"bcbs_follower/{uid}" and any(v.key == "event" and v.value == "heartbeat" for v in st.values)
-               for msg in list(probe.messages.get("/diagnostics", [])) for st in msg.status)
+    return _follower_heartbeats(probe, uid) > 0
 
 
 def _plan_messages(probe):
@@ -151,7 +156,10 @@ def test_plan_repeated_until_every_reader_acknowledged(launch, wall_probe):
         # ... and it accepted the plan exactly once, whatever number of copies reached it.
         probe.wait_for(lambda: [e for e in _follower_events(probe, "uav1") if e[0] == "plan_accepted"],
                        30.0, "the follower's acceptance")
-        time.sleep(1.0)
+        # The repeats have stopped; a heartbeat sent after this point follows every copy the
+        # follower handled, so any second acceptance would be on /diagnostics before it.
+        beats = _follower_heartbeats(probe, "uav1")
+        probe.wait_for(lambda: _follower_heartbeats(probe, "uav1") > beats, 30.0, "the follower's next heartbeat")
         accepted = [e for e in _follower_events(probe, "uav1") if e[0] == "plan_accepted"]
         assert [e[1] for e in accepted] == [kv["plan_stamp"]], accepted
         assert not [e for e in _follower_events(probe, "uav1") if e[0] == "plan_refused"]
