@@ -10,7 +10,8 @@ Every node runs in its own process over real DDS: ``sim_clock``, three ``sim_uav
    measured from odometry so far,
 4. at the end: solve times, arrival spread, minimum separation, worst tracking error; a
    plot of the flown trajectories against the plans (``OUT/demo_case1.png``), a summary
-   (``OUT/demo_summary.json``) and every node's log (``OUT/logs/``),
+   (``OUT/demo_summary.json``) and every node's log (``OUT/logs/``); with ``--bag`` every
+   topic of the flight in a rosbag2 MCAP bag (``OUT/bag/``, :mod:`bcbs_ros.ros.bag_recorder`),
 5. one line ``verdict: PASS (...)`` or ``verdict: FAIL: ...`` from the flight's own checks
    (:mod:`bcbs_ros.demo_checks`); the exit status is 0 on PASS, 1 on FAIL. A node that
    died, a timeout, a refused first trigger or Ctrl-C is a FAIL with that reason.
@@ -25,7 +26,6 @@ import argparse
 import contextlib
 import faulthandler
 import json
-import math
 import os
 import pathlib
 import signal
@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import demo_checks, flight_metrics
+from .fleet_layout import fleet_layout
 
 SLOW = 0.05  # sim speed while a plan is being solved: 1 s start delay = 20 wall seconds
 #: The flight is watched until this long after the final plan's end, ns of sim time: the
@@ -51,6 +52,8 @@ FRESH_ODOMETRY_S = 0.2
 STOP_WAIT_S = 10.0
 #: Wall seconds the demo node's close may take at Ctrl-C before the process ends anyway.
 TEARDOWN_TIMEOUT_S = 15.0
+#: Why ``--bag`` is refused when the optional extra is missing, and how to get it.
+BAG_HINT = "--bag needs the rosbags library: pip install 'bcbs_ros[bag]' (or pip install rosbags)"
 
 
 def _ros_args(params: dict) -> list:
@@ -156,9 +159,19 @@ def _parse_args(argv):
                         help="sim seconds into the first plan at which uav2 and uav3 swap goals, > 0 (default 60)")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "42")),
                         help="ROS_DOMAIN_ID for every node (default: $ROS_DOMAIN_ID or 42)")
+    parser.add_argument("--bag", nargs="?", const="", default=None, metavar="PATH",
+                        help="record every topic of the flight to a rosbag2 bag in MCAP storage, a new "
+                             "directory (default: OUT/bag/); needs the extra 'bag'")
     args = parser.parse_args(argv)
     if not 0 < args.speedup <= 50 or not 0 < args.swap_at:
         parser.error("--speedup must be in (0, 50] and --swap-at > 0")
+    if args.bag is not None:
+        import importlib.util
+        if importlib.util.find_spec("rosbags") is None:
+            parser.error(BAG_HINT)
+        args.bag = pathlib.Path(args.bag or pathlib.Path(args.out) / "bag")
+        if args.bag.exists():  # as ros2 bag record: a bag is never overwritten or appended to
+            parser.error(f"--bag: {args.bag} exists already; remove it or name another directory")
     return args
 
 
@@ -177,21 +190,13 @@ def _environment(domain_id: int, out: pathlib.Path) -> dict:
     return env
 
 
-def _start_nodes(children: Children, problem) -> None:
-    """sim_clock (held until every /clock reader is up), a sim_uav and a follower per UAV,
-    the planner."""
-    ids = [u.id for u in problem.uavs]
-    children.start("sim_clock", "sim_clock", {"speedup": 1.0, "rate_hz": 50.0,
-                                              "wait_for_subscribers": 2 * len(ids) + 2})
-    for u in problem.uavs:
-        s = u.start
-        children.start("sim_uav", f"sim_{u.id}", {
-            "use_sim_time": True, "uav_id": u.id, "initial_position_m": list(s.position_m),
-            "initial_speed_mps": s.speed_mps, "initial_flight_path_angle_deg": math.degrees(s.flight_path_angle_rad),
-            "initial_heading_deg": math.degrees(s.heading_rad), "rate_hz": 10.0, "command_timeout_s": 3.0})
-        children.start("follower", f"follower_{u.id}", {"use_sim_time": True, "uav_id": u.id, "rate_hz": 5.0})
-    children.start("planner", "planner", {"use_sim_time": True, "uav_ids": ids,
-                                          "separation_m": problem.separation_m, "start_delay_s": 1.0})
+def _start_nodes(children: Children, problem, bag: bool) -> None:
+    """The fleet of :func:`bcbs_ros.fleet_layout.fleet_layout` (what launch/sim_fleet.launch.py
+    starts too): sim_clock held until every /clock reader is up (each node's time source,
+    this monitor, and the bag's recorder if ``bag``), a sim_uav and a follower per UAV, the
+    planner."""
+    for spec in fleet_layout(problem, clock_observers=1 + bool(bag)):
+        children.start(spec.executable, spec.name, spec.parameters)
 
 
 def _send_trigger(mon, flight: Flight, seq: int, goals, velocities, what: str, speedup: float):
@@ -374,6 +379,20 @@ def _report(verdict: demo_checks.Verdict, out: pathlib.Path) -> None:
     print(verdict.line, flush=True)
 
 
+def _close_monitor(mon, bag, quiet: bool) -> None:
+    """Close the demo's node and with it the bag (named, unless ``quiet``: the verdict
+    line must stay the last one); a bag that failed is said, the clean-up goes on."""
+    try:
+        mon.close()
+    except RuntimeError as exc:  # the bag's writer failed; the node is closed all the same
+        print(f"  bag incomplete: {exc}", flush=True)
+        return
+    if bag is not None and not quiet:
+        counts = mon.recorder.received.values()
+        print(f"  bag: {bag} ({sum(counts)} messages, {sum(c > 0 for c in counts)} of {len(counts)} topics)",
+              flush=True)
+
+
 def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     """Start the nodes, fly, measure, judge and report; every node stopped before it
     returns. The demo's node is closed before the nodes are stopped (see
@@ -383,9 +402,9 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     mon, verdict, group_ctrl_c = None, None, False
     try:
         mission = Mission.case1()
-        _start_nodes(children, mission.problem)
+        _start_nodes(children, mission.problem, args.bag is not None)
         from .demo_monitor import Monitor  # rclpy only for a flight
-        mon = Monitor(mission.ids)
+        mon = Monitor(mission.ids, bag=args.bag)
         print(f"bcbs_ros demo: {len(children.procs)} node processes, ROS_DOMAIN_ID {args.domain_id}, "
               f"logs in {out / 'logs'}")
         try:
@@ -411,7 +430,7 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
         handlers = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
         if mon is not None:
             with _watchdog(out / "logs" / "demo_teardown.log", armed=group_ctrl_c):
-                mon.close()
+                _close_monitor(mon, args.bag, quiet=group_ctrl_c)
         left = children.stop(signalled=group_ctrl_c)
         if left:
             print(f"could not stop: {left}")
