@@ -3,7 +3,7 @@
 Each plan is one short constant-acceleration arc p(t) = p0 + u0 t + w t^2 / 2 (a quadratic
 Bezier curve, exact) of the default vehicle (Table 2), chosen so that exactly one limit is
 broken; verify() must report that constraint with a negative margin, by the amount a
-closed form or the independent inversion of test/core/independent.py gives, and every
+closed form or the independent inversion of test/reference.py gives, and every
 other constraint met.
 """
 import math
@@ -15,7 +15,7 @@ import pytest
 from bcbs_ros.core import BoundaryState, Problem, UavSpec, Vehicle
 from bcbs_ros.core.verify import CONSTRAINT_NAMES, DEFAULT_SAMPLES, verify
 
-from independent import flight, limit_margins
+from reference import flight, limit_margins
 
 VEH = Vehicle()
 START = np.array([0.0, 0.0, 3000.0])
@@ -70,8 +70,8 @@ def _one_uav_problem(breach: Breach) -> Problem:
     # inside the envelope as a UavSpec requires) only carry the vehicle and the id.
     P = breach.control_points()
     speeds = np.linalg.norm([breach.u0, np.add(breach.u0, np.multiply(breach.w, breach.T))], axis=1)
-    start = BoundaryState(tuple(P[0]), float(np.clip(speeds[0], 18.0, 32.0)), 0.0, 0.0)
-    goal = BoundaryState(tuple(P[-1]), float(np.clip(speeds[1], 18.0, 32.0)), 0.0, 0.0)
+    start = BoundaryState(tuple(P[0]), float(np.clip(speeds[0], VEH.v_min_mps, VEH.v_max_mps)), 0.0, 0.0)
+    goal = BoundaryState(tuple(P[-1]), float(np.clip(speeds[1], VEH.v_min_mps, VEH.v_max_mps)), 0.0, 0.0)
     return Problem((UavSpec("u", start, goal, vehicle=VEH, degree=6),))
 
 
