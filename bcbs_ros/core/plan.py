@@ -211,11 +211,6 @@ class FleetPlan:
         return FleetPlan(int(t_ns), self.uav_ids, rows, self.duration_s * (1.0 - tau0))
 
 
-def final_state(plan: FleetPlan, uav_id: str) -> EndState:
-    """:meth:`FleetPlan.final_state` as a function: ``p, v = final_state(plan, uid)``."""
-    return plan.final_state(uav_id)
-
-
 class UavFlight:
     """One UAV's flight under one plan: its curve on [t0, t0 + T], then its loiter circle.
 

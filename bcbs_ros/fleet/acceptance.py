@@ -18,8 +18,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..core.plan import NS_PER_S
+
 #: Refusals remembered per plan stamp, and plan stamps remembered (the newest few).
 MAX_PLANS = 8
+
+
+def stamp_text(ns) -> str:
+    """A ROS time (ns) as the statuses carry it: seconds with 9 decimals, "" for None.
+    :func:`stamp_ns_of` reads it back exactly."""
+    return "" if ns is None else f"{ns * 1e-9:.9f}"
 
 
 def stamp_ns_of(text: str):
@@ -29,7 +37,7 @@ def stamp_ns_of(text: str):
         whole, _, frac = text.strip().partition(".")
         if not whole.isdigit() or (frac and not frac.isdigit()):
             return None
-        return int(whole) * 1_000_000_000 + int((frac + "000000000")[:9])
+        return int(whole) * NS_PER_S + int((frac + "000000000")[:9])
     except (AttributeError, ValueError):
         return None
 

@@ -11,13 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .acceptance import stamp_text
+
 #: Levels of diagnostic_msgs/DiagnosticStatus (its OK, WARN and ERROR bytes, as ints).
 OK, WARN, ERROR = 0, 1, 2
-
-
-def stamp_text(ns) -> str:
-    """A ROS time (ns) as seconds with 9 decimals, "" for None."""
-    return "" if ns is None else f"{ns * 1e-9:.9f}"
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..core.dynamics import invert
 from ..core.errors import BcbsError, InvalidInputError
 from ..core.plan import FleetPlan, PlanState
+from ..fleet.acceptance import stamp_text
 from . import codec, fast_log, qos, run_node
 from .names import DEFAULT_UAV_ID, VehicleNode
 from .params import (Param, ParameterBlock, check_uav_id, check_world_frame, rate_param, uav_id_param,
@@ -162,10 +163,10 @@ class Follower(VehicleNode):
             plan = self._current.plan
         pending = self._pending.plan if self._pending is not None else None
         values = {"event": event, "mode": self._mode or "",
-                  "plan_stamp": "" if plan is None else f"{plan.stamp_ns * 1e-9:.9f}",
+                  "plan_stamp": stamp_text(None if plan is None else plan.stamp_ns),
                   "time_into_plan_s": "" if plan is None else f"{plan.time_into_plan_s(now):.3f}",
                   "T_s": "" if plan is None else f"{plan.duration_s:.3f}",
-                  "pending_plan_stamp": "" if pending is None else f"{pending.stamp_ns * 1e-9:.9f}"}
+                  "pending_plan_stamp": stamp_text(None if pending is None else pending.stamp_ns)}
         self._pub_diag.publish(codec.diagnostic_array(now, level, message, values, name=self._status_name))
 
     def _refuse(self, reason, plan=None):

@@ -181,23 +181,24 @@ class Planner(Node):
             self._enqueue_rejoin(plan)
 
     def _enqueue_rejoin(self, plan, attempt=0):
-        """A rejoin toward ``plan``'s goals, epoch now + start_delay_s * 2**attempt."""
+        """A rejoin toward ``plan``'s goals, epoch now + start_delay_s * 2**attempt; returns
+        that delay, s."""
         values = dict(self.params.values)
         values["start_delay_s"] = rejoin_delay_s(values["start_delay_s"], attempt)
         try:
             self._state.enqueue_rejoin(plan, attempt, self.get_clock().now().nanoseconds, values)
         except BcbsError as exc:
             self._answer(answers.rejoin_impossible(self._state.seq, exc))
+        return values["start_delay_s"]
 
     def _retry_rejoin(self, req):
         step = self._state.retry_after(req)
         if step is Retry.ABANDON:
             self._answer(answers.rejoin_abandoned(req, MAX_REJOIN_ATTEMPTS))
         elif step is Retry.AGAIN:
+            delay_s = self._enqueue_rejoin(req.rejoin_target, req.attempt + 1)
             fast_log(self.log, LoggingSeverity.WARN, f"{req.label}: trying again with start_delay_s "
-                     f"{rejoin_delay_s(req.values['start_delay_s'], 1):g} s (attempt {req.attempt + 2} of "
-                     f"{MAX_REJOIN_ATTEMPTS})")
-            self._enqueue_rejoin(req.rejoin_target, req.attempt + 1)
+                     f"{delay_s:g} s (attempt {req.attempt + 2} of {MAX_REJOIN_ATTEMPTS})")
 
     def _work(self):
         # The solver (SciPy's optimizers) is imported here, not at module import: a

@@ -14,7 +14,7 @@ from numpy.polynomial import Polynomial
 
 from bcbs_ros.core.errors import InvalidInputError, PlanFormatError
 from bcbs_ros.core.loiter import loiter_circle
-from bcbs_ros.core.plan import FleetPlan, final_state, make_plan
+from bcbs_ros.core.plan import FleetPlan, make_plan
 from bcbs_ros.core.vehicle import Vehicle
 
 T0_NS = 1_700_000_000_123_456_789  # a wall-clock epoch: ns digits a float would lose
@@ -43,7 +43,7 @@ def test_final_state_is_the_end_point_and_the_derivative_of_the_curve_at_T():
         plan = random_plan(rng, degree=degree, T=float(rng.uniform(5.0, 600.0)))
         for uid in plan.uav_ids:
             polys = power_basis(plan.control_points_of(uid))
-            p, v = final_state(plan, uid)
+            p, v = plan.final_state(uid)
             np.testing.assert_allclose(p, at(polys, 1.0), rtol=1e-9, atol=1e-6)
             # p'(T) = (dp/dtau)(1) / T
             np.testing.assert_allclose(v, at(polys, 1.0, 1) / plan.duration_s, rtol=1e-7, atol=1e-6)

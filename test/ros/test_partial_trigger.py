@@ -16,7 +16,6 @@ from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.problem import Problem
 from bcbs_ros.core.solver import solve
 from bcbs_ros.core.trajectory import BezierTrajectory
-from bcbs_ros.core.plan import final_state
 
 ERROR = 2
 #: uav1's new goal: 3 km from the centre at azimuth 300 deg, flying on at heading 30 deg.
@@ -71,11 +70,11 @@ def test_partial_trigger_replans_and_certifies_the_whole_fleet(launch, wall_prob
     assert (kv["named"], kv["kept_goals"], kv["uav_ids"]) == ("uav1", "uav2,uav3", "uav1,uav2,uav3"), kv
     assert "goals kept for uav2, uav3" in message
     for uid in ("uav2", "uav3"):
-        p_a, v_a = final_state(plan_a, uid)
-        p_b, v_b = final_state(plan_b, uid)
+        p_a, v_a = plan_a.final_state(uid)
+        p_b, v_b = plan_b.final_state(uid)
         np.testing.assert_allclose(p_b, p_a, atol=1e-6)
         np.testing.assert_allclose(v_b, v_a, atol=1e-6)
-    p1, v1 = final_state(plan_b, "uav1")
+    p1, v1 = plan_b.final_state("uav1")
     np.testing.assert_allclose(p1, NEW_GOAL, atol=1e-6)
     np.testing.assert_allclose(v1, NEW_GOAL_VELOCITY, atol=1e-6)
     # Certified pairwise over all three, and the dense sample agrees.

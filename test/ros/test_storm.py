@@ -22,7 +22,6 @@ from ros_fleet import Recorder, StraightOdometry, case1, goals_of, set_parameter
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from bcbs_ros.ros import codec, qos
-from bcbs_ros.core.plan import final_state
 
 #: The operator's side keeps every trigger it sends until acknowledged (writer history
 #: deep enough for a whole phase); compatible with the planner's reader (qos.TRIGGER).
@@ -151,7 +150,7 @@ def test_trigger_storm_latest_wins_heartbeats_flow_memory_bounded(launch, wall_p
             p.control_points_of("uav1")[-1], storm.valid_goals[last1][0], atol=1e-6)], 30.0, "plan 1")[-1]
         assert rec.plans[-1] is final1
         for k, uid in enumerate(ids):
-            np.testing.assert_allclose(final_state(final1, uid)[0], storm.valid_goals[last1][k], atol=1e-6)
+            np.testing.assert_allclose(final1.final_state(uid)[0], storm.valid_goals[last1][k], atol=1e-6)
 
         # ---------------------------------------------------------------- phase 2
         assert set_parameter(probe, "planner", "degree", 6).successful
@@ -177,7 +176,7 @@ def test_trigger_storm_latest_wins_heartbeats_flow_memory_bounded(launch, wall_p
             rec.plans[-1].control_points_of("uav1")[-1], storm.valid_goals[last2][0], atol=1e-6) and rec.plans,
             30.0, "plan 2")[-1]
         for k, uid in enumerate(ids):
-            np.testing.assert_allclose(final_state(final2, uid)[0], storm.valid_goals[last2][k], atol=1e-6)
+            np.testing.assert_allclose(final2.final_state(uid)[0], storm.valid_goals[last2][k], atol=1e-6)
         assert not [d for d in rec.diags if d[2]["event"] in ("internal_error", "late", "solve_failed")]
         assert planner.alive()
     odometry.close()
