@@ -8,7 +8,9 @@ With ``tau = t/T`` the end conditions on position and velocity fix, per axis,
     P_{n-1} = p_f - T \dot p_f / n, \quad P_n = p_f,
 
 so only ``P_2 .. P_{n-2}`` (n-3 per axis, ERRATA item 7) are free, and the fixed ones
-depend linearly on the flight time T.
+depend linearly on the flight time T. A boundary state's speed and angles are
+air-relative (what the autopilot holds); the curve is ground-relative, so in a wind w
+the end derivatives are the ground velocities :math:`\dot p = v_a + w`.
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InvalidInputError
+from .wind import ground_velocity
 
 
 #: Largest |coordinate| of a boundary position, m: the same bound the plan message
@@ -31,10 +34,11 @@ class BoundaryState:
 
     Attributes
     ----------
-    position_m : tuple of 3 floats, ENU ``map`` frame, m.
-    speed_mps : v > 0, m/s.
-    flight_path_angle_rad : gamma, rad, positive climbing.
-    heading_rad : psi, rad, in the x-y plane from +x (east) toward +y (north): ENU yaw.
+    position_m : tuple of 3 floats, ENU ``map`` frame, m (ground position).
+    speed_mps : v > 0, m/s (airspeed; the ground speed in still air).
+    flight_path_angle_rad : gamma, rad, positive climbing (air-relative).
+    heading_rad : psi, rad, in the x-y plane from +x (east) toward +y (north): ENU yaw
+        of the air-relative velocity.
     """
 
     position_m: tuple
@@ -77,6 +81,10 @@ class BoundaryState:
         g, psi, v = self.flight_path_angle_rad, self.heading_rad, self.speed_mps
         return v * np.array([math.cos(g) * math.cos(psi), math.cos(g) * math.sin(psi), math.sin(g)])
 
+    def ground_velocity(self, wind_mps=None) -> np.ndarray:
+        """:attr:`velocity` plus the wind (3,) m/s (default still air), shape (3,), m/s."""
+        return ground_velocity(self.velocity, wind_mps)
+
     @classmethod
     def from_position_velocity(cls, position, velocity, *, field: str = "velocity",
                                position_field: str = "position_m") -> "BoundaryState":
@@ -100,7 +108,8 @@ class BoundaryState:
             raise InvalidInputError(position_field, exc.value, exc.reason) from None
 
 
-def fixed_control_points(start: BoundaryState, goal: BoundaryState, degree: int, T: float):
+def fixed_control_points(start: BoundaryState, goal: BoundaryState, degree: int, T: float, *,
+                         wind_mps=None):
     """The four fixed control points of one axis set, Eq. (16).
 
     Parameters
@@ -109,27 +118,31 @@ def fixed_control_points(start: BoundaryState, goal: BoundaryState, degree: int,
     degree : n >= 3, shared by the three axes here (see :func:`fixed_points_affine` for
         per-axis degrees).
     T : flight time, s.
+    wind_mps : (3,) m/s, default still air.
 
     Returns
     -------
     ndarray, shape (4, 3): rows P_0, P_1, P_{n-1}, P_n.
     """
-    pi, vi, pf, vf = start.position, start.velocity, goal.position, goal.velocity
+    pi, pf = start.position, goal.position
+    vi, vf = start.ground_velocity(wind_mps), goal.ground_velocity(wind_mps)
     return np.array([pi, pi + T * vi / degree, pf - T * vf / degree, pf])
 
 
-def fixed_points_affine(start: BoundaryState, goal: BoundaryState, degrees):
+def fixed_points_affine(start: BoundaryState, goal: BoundaryState, degrees, *, wind_mps=None):
     """Fixed control points as an affine function of T: ``F(T) = F0 + T * F1``.
 
     Parameters
     ----------
     degrees : sequence of 3 ints, the degree of the x, y and z curves.
+    wind_mps : (3,) m/s, default still air.
 
     Returns
     -------
     (F0, F1): each ndarray, shape (4, 3); row order P_0, P_1, P_{n-1}, P_n, column = axis.
     """
-    pi, vi, pf, vf = start.position, start.velocity, goal.position, goal.velocity
+    pi, pf = start.position, goal.position
+    vi, vf = start.ground_velocity(wind_mps), goal.ground_velocity(wind_mps)
     n = np.asarray(degrees, dtype=float)
     F0 = np.array([pi, pi, pf, pf])
     F1 = np.array([np.zeros(3), vi / n, -vf / n, np.zeros(3)])

@@ -33,6 +33,10 @@ above, i.e. a left bank in ENU), the sign Eq. (1) gives it.
 
 The same quantities, scaled and with analytic gradients with respect to ``u`` and
 ``w``, are the NLP's path-constraint rows (:func:`path_rows`).
+
+Wind (:mod:`bcbs_ros.core.wind`): with a constant wind w the model holds for the
+air-relative velocity, ``u = p' - w``, and ``p''`` (unchanged): :func:`invert` and
+:func:`point_mass_rhs` take ``wind_mps`` and their (v, gamma, psi) are air-relative.
 """
 from __future__ import annotations
 
@@ -41,6 +45,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .vehicle import Vehicle
+from .wind import is_still, wind_vector
 
 #: Newton steps on f(alpha) = 0. From the linear (small-angle) start the error falls
 #: below 1e-14 rad within 4 steps for |alpha| < 25 deg; 6 leaves headroom.
@@ -57,6 +62,8 @@ _TINY = 1e-12
 class FlightState:
     """Flight variables along a curve; every attribute an ndarray of shape (k,).
 
+    The speed, angles and their rates are those of the air-relative velocity (airspeed,
+    air-relative flight-path angle and heading; ground-relative in still air).
     speed_mps (v), flight_path_angle_rad (gamma), heading_rad (psi, ENU yaw),
     speed_rate_mps2 (v dot), flight_path_rate_radps (gamma dot), heading_rate_radps
     (psi dot), accel_mps2 (|p ddot|), thrust_n (F_T), alpha_rad (angle of attack),
@@ -133,21 +140,26 @@ def solve_alpha(qS, P, Q, cl_alpha, cd0, k_induced, *, small_angle: bool = False
     return alpha, thrust, fa
 
 
-def invert(velocity, acceleration, vehicle: Vehicle, *, small_angle: bool = False) -> FlightState:
+def invert(velocity, acceleration, vehicle: Vehicle, *, small_angle: bool = False,
+           wind_mps=None) -> FlightState:
     """Exact inversion of Eq. (1): flight state and controls from (p dot, p ddot).
 
     Parameters
     ----------
-    velocity : array_like, shape (k, 3) or (3,), inertial velocity, m/s (ENU).
+    velocity : array_like, shape (k, 3) or (3,), ground velocity p dot, m/s (ENU).
     acceleration : array_like, shape (k, 3) or (3,), inertial acceleration, m/s^2.
     vehicle : model and limits.
     small_angle : the paper's sin(alpha) ~ alpha, cos(alpha) ~ 1 (default: exact).
+    wind_mps : array_like (3,), constant wind, m/s (default still air); the inversion
+        uses the air-relative velocity p dot - w.
 
     Returns
     -------
-    FlightState with arrays of shape (k,).
+    FlightState with arrays of shape (k,), air-relative.
     """
     u = _as_k3(velocity, "velocity")
+    if not is_still(wind_mps):
+        u = u - wind_vector(wind_mps)
     w = _as_k3(acceleration, "acceleration")
     g, M = vehicle.gravity_mps2, vehicle.mass_kg
     h = w.copy()
@@ -180,14 +192,16 @@ def invert(velocity, acceleration, vehicle: Vehicle, *, small_angle: bool = Fals
     )
 
 
-def point_mass_rhs(state, thrust_n, alpha_rad, phi_rad, vehicle: Vehicle) -> np.ndarray:
+def point_mass_rhs(state, thrust_n, alpha_rad, phi_rad, vehicle: Vehicle, *, wind_mps=None) -> np.ndarray:
     """Right-hand side of Eq. (1).
 
     Parameters
     ----------
     state : array_like (6,) ``(x, y, z, v, gamma, psi)`` in m, m, m, m/s, rad, rad;
-        or (6, k) for k states at once.
+        or (6, k) for k states at once. (v, gamma, psi) are air-relative; the position
+        is ground-relative, its rate the air-relative velocity plus the wind.
     thrust_n, alpha_rad, phi_rad : controls F_T (N), alpha (rad), phi (rad), scalars or (k,).
+    wind_mps : array_like (3,), constant wind, m/s (default still air).
 
     Returns
     -------
@@ -202,7 +216,7 @@ def point_mass_rhs(state, thrust_n, alpha_rad, phi_rad, vehicle: Vehicle) -> np.
     D = qS * (vehicle.cd0 + vehicle.k_induced * CL**2)
     normal = L + thrust_n * np.sin(alpha_rad)
     cg = np.cos(gam)
-    return np.array([
+    rhs = np.array([
         v * cg * np.cos(psi),
         v * cg * np.sin(psi),
         v * np.sin(gam),
@@ -210,6 +224,10 @@ def point_mass_rhs(state, thrust_n, alpha_rad, phi_rad, vehicle: Vehicle) -> np.
         (normal * np.cos(phi_rad) - M * g * cg) / (M * v),
         normal * np.sin(phi_rad) / (M * v * cg),
     ])
+    if not is_still(wind_mps):
+        w = wind_vector(wind_mps)
+        rhs[:3] += w.reshape((3,) + (1,) * (rhs.ndim - 1))
+    return rhs
 
 
 # --------------------------------------------------------------------------- NLP rows

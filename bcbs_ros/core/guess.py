@@ -7,6 +7,10 @@ symmetric head-on start is a saddle the optimiser is slow to leave). T0 is the l
 straight distance over 15/16 of the slowest v_max (about v_max: minimum-time plans fly
 near it). ``bench/bench_solver.py`` measures the effect of the start.
 
+In a wind, the fixed end points take the ground velocities (airspeed plus wind) and T0
+is the longest flight along each UAV's straight line at the ground speed that airspeed
+gives in that wind (:func:`bcbs_ros.core.wind.ground_speed_along`).
+
 ``"paper"``: Eq. (21)-(24): :math:`T_{APP} = S / ((v_{min}+v_{max})/2)` and the cubic
 Bezier of the boundary conditions, fitted by least squares (ERRATA item 5: Eq. (24)
 "inverts" a non-square matrix; it means a least-squares fit).
@@ -20,6 +24,7 @@ import numpy as np
 from . import bernstein
 from .errors import InvalidInputError
 from .problem import Problem
+from .wind import ground_speed_along, is_still
 
 #: Fraction of v_max the offset start assumes.
 START_SPEED_FRACTION = 15.0 / 16.0
@@ -32,7 +37,8 @@ def _right_of(direction: np.ndarray) -> np.ndarray:
     return r / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
 
 
-def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.ndarray):
+def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.ndarray, *,
+                    wind_mps=None):
     """Least-squares control points of given degrees through ``path`` with the fixed ends.
 
     Parameters
@@ -40,12 +46,14 @@ def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.nd
     degrees : 3 ints (x, y, z).
     T : s; fixes P_1 and P_{n-1} (Eq. (16)).
     tau : ndarray (k,); path : ndarray (k, 3), m.
+    wind_mps : (3,) m/s, default still air (the ends take the ground velocities).
 
     Returns
     -------
     list of 3 ndarrays (n_a+1,): control points per axis, m.
     """
-    p0, pf, v0, vf = start.position, goal.position, start.velocity, goal.velocity
+    p0, pf = start.position, goal.position
+    v0, vf = start.ground_velocity(wind_mps), goal.ground_velocity(wind_mps)
     axes = []
     for a, n in enumerate(degrees):
         fixed = np.array([p0[a], p0[a] + T * v0[a] / n, pf[a] - T * vf[a] / n, pf[a]])
@@ -56,14 +64,26 @@ def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.nd
     return axes
 
 
+def _longest_flight_s(problem: Problem, airspeed_mps: float) -> float:
+    """Longest straight start-to-goal flight at ``airspeed_mps`` in the problem's wind, s."""
+    dists = [u.straight_distance_m for u in problem.uavs]
+    if is_still(problem.wind_mps):
+        return max(dists) / airspeed_mps
+    times = []
+    for u, d in zip(problem.uavs, dists):
+        line = (u.goal.position - u.start.position) / max(d, 1e-9)
+        times.append(d / float(ground_speed_along(line, airspeed_mps, problem.wind_mps)))
+    return max(times)
+
+
 def initial_guess(problem: Problem, *, method: str = "offset"):
     """(T0 in s, per UAV a list of 3 control-point arrays) for ``method``."""
     tau = bernstein.lgl_nodes(problem.nodes)
     N = len(problem.uavs)
-    dists = [u.straight_distance_m for u in problem.uavs]
+    wind = problem.wind_mps
     if method == "offset":
         v = min(u.vehicle.v_max_mps for u in problem.uavs) * START_SPEED_FRACTION
-        T0 = max(max(dists) / v, 1.0)
+        T0 = max(_longest_flight_s(problem, v), 1.0)
         A = problem.separation_m / (2.0 * math.sin(math.pi / N)) if N >= 2 else 0.0
         out = []
         for u in problem.uavs:
@@ -71,15 +91,15 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
             d = pf - p0
             right = _right_of(d / max(np.linalg.norm(d), 1e-9))
             path = p0 + np.outer(tau, d) + np.outer(A * np.sin(np.pi * tau), right)
-            out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path))
+            out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path, wind_mps=wind))
         return T0, out
     if method == "paper":
         u0 = problem.uavs[0]
-        T0 = max(max(dists) / (0.5 * (u0.vehicle.v_min_mps + u0.vehicle.v_max_mps)), 1.0)
+        T0 = max(_longest_flight_s(problem, 0.5 * (u0.vehicle.v_min_mps + u0.vehicle.v_max_mps)), 1.0)
         out = []
         for u in problem.uavs:
-            cubic = fit_free_points(u.start, u.goal, (3, 3, 3), T0, tau, np.zeros((tau.size, 3)))
+            cubic = fit_free_points(u.start, u.goal, (3, 3, 3), T0, tau, np.zeros((tau.size, 3)), wind_mps=wind)
             path = np.stack([bernstein.evaluate(c, tau)[:, 0] for c in cubic], axis=1)
-            out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path))
+            out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path, wind_mps=wind))
         return T0, out
     raise InvalidInputError("initial_guess", method, "must be 'offset' or 'paper'")

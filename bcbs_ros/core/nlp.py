@@ -23,6 +23,9 @@ With ``p^{(r)}(\tau) = B^{(r)}_{fixed} F(T) + B^{(r)}_{free} X`` (``F`` affine i
     \frac{\partial \ddot p}{\partial T} = \frac{B''_{fixed}F_1}{T^2} - \frac{2\ddot p}{T}.
 
 Jacobians are assembled only for the rows a caller selects (the solver's working set).
+
+Wind: the path rows take the air-relative velocity ``u - w`` (``problem.wind``); for a
+constant w its derivatives are those of u, so the Jacobian and Hessian are unchanged.
 """
 from __future__ import annotations
 
@@ -78,10 +81,11 @@ class CooperativeNlp:
         self.k = self.path_tau.size
         self.ks = self.sep_tau.size
         self.E2 = problem.separation_m**2
+        self.wind = problem.wind
         curves = []
         col = 1
         for i, uav in enumerate(problem.uavs):
-            F0, F1 = fixed_points_affine(uav.start, uav.goal, uav.degree)
+            F0, F1 = fixed_points_affine(uav.start, uav.goal, uav.degree, wind_mps=problem.wind_mps)
             for a in range(3):
                 n = uav.degree[a]
                 cols = np.arange(col, col + n - 3)
@@ -209,7 +213,8 @@ class CooperativeNlp:
         w = p2 / T**2
         delta = p0[:, self.pairs[:, 0], :] - p0[:, self.pairs[:, 1], :]  # (ks, P, 3)
         sep = (np.einsum("qpa,qpa->pq", delta, delta) - self.E2) / self.E2  # (P, ks)
-        self._cache = dict(T=T, u=u, w=w, uf=u.transpose(1, 0, 2).reshape(-1, 3),
+        # uf, the rows' velocity, is air-relative; u stays ground (its T-derivative).
+        self._cache = dict(T=T, u=u, w=w, uf=(u - self.wind).transpose(1, 0, 2).reshape(-1, 3),
                            wf=w.transpose(1, 0, 2).reshape(-1, 3), delta=delta, sep=sep)
         self._cache_x = x.copy()
         self._path_cache = {}

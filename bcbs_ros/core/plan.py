@@ -3,7 +3,9 @@ r"""The fleet plan as data: epoch, ids, flight time and Bezier control points pe
 A plan gives UAV k the curve :math:`p_k(t) = \sum_j B_{n,j}(\tau) P_{k,j}` with
 :math:`\tau = (t - t_0)/T`, flown from the epoch t0 to t0 + T; after t0 + T the UAV
 loiters on the level circle through p_k(T) tangent to p_k'(T)
-(:func:`bcbs_ros.core.loiter.loiter_circle`). :meth:`UavFlight.state_at` is the one
+(:func:`bcbs_ros.core.loiter.loiter_circle`). The plan carries the wind it was made for
+(``wind_mps``): the curves are ground-relative, and every follower inverts them, and
+sizes its loiter, with that same wind. :meth:`UavFlight.state_at` is the one
 implementation of "on the curve, then on the loiter circle" that the planner (to predict)
 and the follower (to command) share.
 
@@ -16,7 +18,7 @@ layout (``msg_schemas/``). numpy only.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -27,6 +29,7 @@ from .loiter import LoiterCircle, loiter_circle
 from .problem import UAV_ID_PATTERN, UAV_ID_RULE
 from .trajectory import BezierTrajectory
 from .vehicle import Vehicle
+from .wind import MAX_WIND_MPS, ZERO_WIND, wind_vector
 
 #: Longest plan accepted, s. An hour is far past any leg a fixed-wing replanner is used
 #: for; the bound keeps a hostile plan from making a follower sample absurd horizons.
@@ -111,12 +114,15 @@ class FleetPlan:
     control_points : read-only ndarray, shape (N, n+1, 3), ENU m: row k is UAV
         ``uav_ids[k]``, all at the common degree n.
     duration_s : flight time T, s; tau = (t - t0) / T.
+    wind_mps : read-only ndarray (3,), ENU m/s, the wind the plan was made for (default
+        still air); finite, each |component| <= MAX_WIND_MPS.
     """
 
     stamp_ns: int
     uav_ids: tuple
     control_points: np.ndarray
     duration_s: float
+    wind_mps: np.ndarray = field(default_factory=lambda: ZERO_WIND)
 
     def __post_init__(self):
         if isinstance(self.stamp_ns, bool) or not isinstance(self.stamp_ns, (int, np.integer)) \
@@ -140,6 +146,14 @@ class FleetPlan:
             raise PlanFormatError("T (points[n].time_from_start)", T,
                                   f"must be in [{MIN_PLAN_DURATION_S:g}, {MAX_PLAN_DURATION_S:g}] s")
         object.__setattr__(self, "duration_s", float(T))
+        try:
+            wind = np.array(self.wind_mps, dtype=float)
+        except (TypeError, ValueError):
+            raise PlanFormatError("wind_mps", self.wind_mps, "must be 3 numbers (m/s)") from None
+        if wind.shape != (3,):
+            raise PlanFormatError("wind_mps", self.wind_mps, f"must be 3 numbers (m/s), got shape {wind.shape}")
+        check_finite_bounded(wind, MAX_WIND_MPS, "wind_mps", "m/s")
+        object.__setattr__(self, "wind_mps", wind_vector(wind))
 
     @property
     def degree(self) -> int:
@@ -172,11 +186,12 @@ class FleetPlan:
         return (int(now_ns) - self.stamp_ns) * 1e-9
 
     def same_as(self, other) -> bool:
-        """Whether ``other`` is this very plan: same epoch, ids, T and control points (a
-        copy the planner sends again, or a re-publication after its restart)."""
+        """Whether ``other`` is this very plan: same epoch, ids, T, control points and wind
+        (a copy the planner sends again, or a re-publication after its restart)."""
         return (isinstance(other, FleetPlan) and other.stamp_ns == self.stamp_ns
                 and other.uav_ids == self.uav_ids and other.duration_s == self.duration_s
-                and np.array_equal(other.control_points, self.control_points))
+                and np.array_equal(other.control_points, self.control_points)
+                and np.array_equal(other.wind_mps, self.wind_mps))
 
     def final_state(self, uav_id: str) -> EndState:
         """p(T) = P_n and p'(T) = n (P_n - P_{n-1}) / T of one UAV (m, m/s), the closed
@@ -208,7 +223,7 @@ class FleetPlan:
         if not 0.0 < tau0 < 1.0:
             raise InvalidInputError("t_ns", t_ns, f"must be inside the plan ({self.stamp_ns}, {self.end_ns}) ns")
         rows = np.stack([subdivide(P, tau0)[1] for P in self.control_points])
-        return FleetPlan(int(t_ns), self.uav_ids, rows, self.duration_s * (1.0 - tau0))
+        return FleetPlan(int(t_ns), self.uav_ids, rows, self.duration_s * (1.0 - tau0), self.wind_mps)
 
 
 class UavFlight:
@@ -222,7 +237,7 @@ class UavFlight:
     ----------
     plan : the FleetPlan.
     uav_id : a UAV of ``plan``; KeyError otherwise.
-    vehicle : the airframe whose limits set the loiter radius.
+    vehicle : the airframe whose limits set the loiter radius (in the plan's wind).
     """
 
     def __init__(self, plan: FleetPlan, uav_id: str, vehicle: Vehicle):
@@ -238,7 +253,7 @@ class UavFlight:
         no horizontal component."""
         if self._loiter is None:
             p_end, v_end, _ = self.trajectory.sample(self.plan.duration_s)
-            self._loiter = loiter_circle(p_end[0], v_end[0], self.vehicle)
+            self._loiter = loiter_circle(p_end[0], v_end[0], self.vehicle, wind_mps=self.plan.wind_mps)
         return self._loiter
 
     def state_at(self, t_ns: int) -> PlanState:
@@ -254,7 +269,7 @@ class UavFlight:
         return PlanState("loiter", p[0], v[0], a[0])
 
 
-def make_plan(stamp_ns: int, uav_ids, control_points, duration_s: float) -> FleetPlan:
+def make_plan(stamp_ns: int, uav_ids, control_points, duration_s: float, *, wind_mps=None) -> FleetPlan:
     """A :class:`FleetPlan` from per-UAV control points of possibly different degrees.
 
     Parameters
@@ -265,6 +280,7 @@ def make_plan(stamp_ns: int, uav_ids, control_points, duration_s: float) -> Flee
         common degree max(n_k) with :func:`bcbs_ros.core.bernstein.elevate` (exact: the
         curve does not change).
     duration_s : T, s.
+    wind_mps : (3,) m/s, the wind the plan was made for (default still air).
     """
     ids = check_ids(uav_ids)
     rows = [np.asarray(P, dtype=float) for P in control_points]
@@ -276,4 +292,4 @@ def make_plan(stamp_ns: int, uav_ids, control_points, duration_s: float) -> Flee
                                   f"must have shape (n+1, 3) with n in [1, {MAX_DEGREE}]")
     n = max(P.shape[0] - 1 for P in rows)
     stacked = np.stack([P if P.shape[0] == n + 1 else elevate(P, n) for P in rows])
-    return FleetPlan(stamp_ns, ids, stacked, duration_s)
+    return FleetPlan(stamp_ns, ids, stacked, duration_s, ZERO_WIND if wind_mps is None else wind_mps)

@@ -15,6 +15,7 @@ from .boundary import BoundaryState
 from .errors import InvalidInputError
 from .limits import boundary_limit_violation
 from .vehicle import Vehicle
+from .wind import check_wind, wind_vector
 
 #: A UAV id becomes its ROS namespace (``/<id>/odom``): one ROS name token, a letter, then
 #: up to 62 letters, digits or '_'. The one rule for scenario files, plans and parameters.
@@ -107,11 +108,15 @@ class Problem:
     separation_m : E_d, minimum distance between every pair at every t in [0, T], m (> 0).
     nodes : m, number of LGL nodes in tau at which the NLP imposes the path constraints
         (>= 10). Separation is imposed on a finer grid and certified afterwards.
+    wind_mps : constant wind (wx, wy, wz), ENU m/s, a tuple of 3 floats (default still
+        air); |w| must stay below every UAV's v_min. Boundary speeds and angles are
+        air-relative, positions and curves ground-relative (:mod:`bcbs_ros.core.wind`).
     """
 
     uavs: tuple
     separation_m: float = DEFAULT_SEPARATION_M
     nodes: int = DEFAULT_NODES
+    wind_mps: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         uavs = tuple(self.uavs)
@@ -134,6 +139,9 @@ class Problem:
                 or not 10 <= self.nodes <= 2000:
             raise InvalidInputError("nodes", self.nodes, "must be an integer in [10, 2000]")
         object.__setattr__(self, "nodes", int(self.nodes))
+        slowest = min(uavs, key=lambda u: u.vehicle.v_min_mps)
+        wind = check_wind(self.wind_mps, slowest.vehicle)
+        object.__setattr__(self, "wind_mps", tuple(float(c) for c in wind))
         for u in uavs:
             for end in ("start", "goal"):
                 p = getattr(u, end).position
@@ -151,11 +159,17 @@ class Problem:
     def ids(self) -> tuple:
         return tuple(u.id for u in self.uavs)
 
-    def with_changes(self, *, degree=None, nodes=None, separation_m=None) -> "Problem":
-        """A copy with every UAV's degree, and/or nodes and separation, replaced."""
+    @property
+    def wind(self) -> np.ndarray:
+        """The wind as a read-only ndarray (3,), m/s."""
+        return wind_vector(self.wind_mps)
+
+    def with_changes(self, *, degree=None, nodes=None, separation_m=None, wind_mps=None) -> "Problem":
+        """A copy with every UAV's degree, and/or nodes, separation and wind, replaced."""
         uavs = self.uavs
         if degree is not None:
             uavs = tuple(replace(u, degree=degree) for u in uavs)
         return replace(self, uavs=uavs,
                        nodes=self.nodes if nodes is None else nodes,
-                       separation_m=self.separation_m if separation_m is None else separation_m)
+                       separation_m=self.separation_m if separation_m is None else separation_m,
+                       wind_mps=self.wind_mps if wind_mps is None else wind_mps)

@@ -75,7 +75,11 @@ class BezierTrajectory:
         acc = (bernstein.basis(n - 2, tau) @ self._D2 if n >= 2 else np.zeros_like(pos)) / self._T**2
         return pos, vel, acc
 
-    def flight_state(self, t_s, vehicle: Vehicle, *, small_angle: bool = False) -> FlightState:
-        """Flight variables and controls (F_T, alpha, phi) at ``t_s``; arrays (k,)."""
+    def flight_state(self, t_s, vehicle: Vehicle, *, small_angle: bool = False,
+                     wind_mps=None) -> FlightState:
+        """Flight variables and controls (F_T, alpha, phi) at ``t_s``; arrays (k,).
+
+        ``wind_mps`` (3,) m/s, default still air: the state is air-relative
+        (:func:`bcbs_ros.core.dynamics.invert`)."""
         _, vel, acc = self.sample(t_s)
-        return invert(vel, acc, vehicle, small_angle=small_angle)
+        return invert(vel, acc, vehicle, small_angle=small_angle, wind_mps=wind_mps)

@@ -48,20 +48,21 @@ CONSTRAINTS = (
 CONSTRAINT_NAMES = tuple(name for name, _ in CONSTRAINTS)
 
 
-def constraint_margins(vehicle, velocity, acceleration):
+def constraint_margins(vehicle, velocity, acceleration, *, wind_mps=None):
     """Margins of every path constraint, in their units, at k samples.
 
     Parameters
     ----------
     vehicle : Vehicle.
-    velocity, acceleration : ndarray (k, 3), m/s and m/s^2.
+    velocity, acceleration : ndarray (k, 3), ground velocity m/s and acceleration m/s^2.
+    wind_mps : (3,) m/s, default still air; the margins are of the air-relative state.
 
     Returns
     -------
     (margins, limits, scales): ndarray (k, 10) in the order of ``CONSTRAINTS`` (>= 0
     satisfied), ndarray (10,) the bounds, ndarray (10,) the scale the tolerance applies to.
     """
-    fs = invert(velocity, acceleration, vehicle)
+    fs = invert(velocity, acceleration, vehicle, wind_mps=wind_mps)
     vh = vehicle
     margins = np.stack((
         fs.speed_mps - vh.v_min_mps,
@@ -84,7 +85,8 @@ def constraint_margins(vehicle, velocity, acceleration):
 
 
 def dense_margins(problem: Problem, T: float, control_points, samples: int = DEFAULT_SAMPLES):
-    """Path-constraint margins of every UAV on a uniform grid.
+    """Path-constraint margins of every UAV on a uniform grid, air-relative in the
+    problem's wind.
 
     Returns
     -------
@@ -97,7 +99,7 @@ def dense_margins(problem: Problem, T: float, control_points, samples: int = DEF
         B = bernstein.uniform_basis_matrices(P.shape[0] - 1, samples)
         vel = B.B1 @ P / T
         acc = B.B2 @ P / T**2
-        m, lim, sc = constraint_margins(uav.vehicle, vel, acc)
+        m, lim, sc = constraint_margins(uav.vehicle, vel, acc, wind_mps=problem.wind_mps)
         out.append(m)
         lims.append(lim)
         scs.append(sc)
