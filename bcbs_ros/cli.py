@@ -2,8 +2,8 @@
 
 ::
 
-    bcbs-plan SCENARIO [--degree N] [--nodes M] [--separation METRES] [--budget S]
-              [--json OUT] [--plot OUT.png]
+    bcbs-plan SCENARIO [--degree N] [--nodes M] [--separation METRES] [--wind WX,WY,WZ]
+              [--budget S] [--json OUT] [--plot OUT.png]
     bcbs-plan --list
 
 SCENARIO is a YAML file (layout: :mod:`bcbs_ros.core.scenario`) or a packaged name
@@ -17,8 +17,10 @@ The ``--json`` file has these keys, which other tools rely on: ``status``, ``saf
 ``constraints[].unit``; ``separation_m`` in m) and ``uavs`` (list of ``{id, degree,
 control_points}``, control points as a list of [x, y, z] in ENU metres, tau = t / T).
 Values that do not exist (T of a refused problem, the separation of a single UAV) are
-``null``. Extra keys (``message``, ``constraints``, ``optimizer``: what gave the plan,
-``slsqp`` or ``interior``, ...) are informative.
+``null``. ``wind_mps`` is the wind planned for, [wx, wy, wz] in ENU m/s (the scenario's,
+or ``--wind``'s). Extra keys (``message``, ``constraints``, ``optimizer``: what gave the
+plan, ``slsqp`` or ``interior``, ``airspeed_mps`` and ``ground_speed_mps``: [min, max]
+over the dense grid, ...) are informative.
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ from pathlib import Path
 from . import __version__
 from .core.errors import BcbsError, InvalidInputError, ScenarioError
 from .core.result import PlanResult, SolveStatus
+from .core.wind import speed_ranges
 
 __all__ = ["main", "result_to_json", "format_summary"]
 
@@ -43,10 +46,18 @@ def _finite_or_none(x):
     return float(x) if x is not None and math.isfinite(x) else None
 
 
+def _speeds(problem, result: PlanResult):
+    """The result's SpeedRanges, or None without curves."""
+    if not result.control_points or not math.isfinite(result.T_s):
+        return None
+    return speed_ranges(result.control_points, result.T_s, problem.wind_mps)
+
+
 def result_to_json(problem, result: PlanResult, *, scenario: str | None = None) -> dict:
     """The ``--json`` document (see module doc); plain types, no NaN or inf."""
     report = result.report
     cert = report.separation if report is not None else None
+    speeds = _speeds(problem, result)
     doc = {
         "scenario": scenario,
         "status": result.status.value,
@@ -59,6 +70,9 @@ def result_to_json(problem, result: PlanResult, *, scenario: str | None = None) 
         "optimizer": result.stats.optimizer or None,
         "separation_m": problem.separation_m,
         "nodes": problem.nodes,
+        "wind_mps": [float(c) for c in problem.wind_mps],
+        "airspeed_mps": [speeds.air_min_mps, speeds.air_max_mps] if speeds else None,
+        "ground_speed_mps": [speeds.ground_min_mps, speeds.ground_max_mps] if speeds else None,
         "certified_min_separation_m": _finite_or_none(cert.min_lower_bound_m) if cert else None,
         "sampled_min_separation_m": _finite_or_none(cert.min_sampled_m) if cert else None,
         "separation_status": cert.status if cert else None,
@@ -92,6 +106,12 @@ def format_summary(problem, result: PlanResult, *, scenario: str = "") -> str:
         lines.append(f"T           {result.T_s:.4f} s")
     lines.append(f"solve time  {result.solve_time_s * 1e3:.1f} ms  ({result.iterations} iterations, "
                  f"{result.rounds} rounds)")
+    wx, wy, wz = problem.wind_mps
+    lines.append(f"wind        ({wx:g}, {wy:g}, {wz:g}) m/s ENU, |w| {math.sqrt(wx * wx + wy * wy + wz * wz):.2f} m/s")
+    speeds = _speeds(problem, result)
+    if speeds is not None:
+        lines.append(f"speed       air {speeds.air_min_mps:.2f} .. {speeds.air_max_mps:.2f} m/s, "
+                     f"ground {speeds.ground_min_mps:.2f} .. {speeds.ground_max_mps:.2f} m/s")
     report = result.report
     if report is not None:
         lines.append(f"constraints worst over {report.samples_per_uav} samples per UAV "
@@ -127,6 +147,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--degree", type=int, metavar="N", help="Bezier degree of every axis of every UAV")
     p.add_argument("--nodes", type=int, metavar="M", help="LGL nodes per UAV in the NLP")
     p.add_argument("--separation", type=float, metavar="METRES", help="minimum separation E_d, m")
+    p.add_argument("--wind", metavar="WX,WY,WZ",
+                   help="constant wind, ENU m/s (the air mass's velocity over the ground); "
+                        "overrides the scenario's wind_mps")
     p.add_argument("--budget", type=float, metavar="S", help="solve time budget, s (default: none)")
     p.add_argument("--optimizer", default="slsqp", metavar="NAME",
                    help="what solves the requested degree: slsqp (default) or interior (quality mode: "
@@ -155,6 +178,17 @@ def _apply_overrides(problem, args):
             problem = problem.with_changes(**{key: value})
         except InvalidInputError as exc:
             raise InvalidInputError(option, value, exc.reason) from None
+    if args.wind is not None:
+        try:
+            wind = [float(c) for c in args.wind.split(",")]
+        except ValueError:
+            raise InvalidInputError("--wind", args.wind, "must be three numbers WX,WY,WZ (m/s)") from None
+        if len(wind) != 3:
+            raise InvalidInputError("--wind", args.wind, "must be three numbers WX,WY,WZ (m/s)")
+        try:
+            problem = problem.with_changes(wind_mps=wind)
+        except InvalidInputError as exc:
+            raise InvalidInputError("--wind", args.wind, exc.reason) from None
     return problem
 
 

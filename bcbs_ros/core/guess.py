@@ -28,6 +28,13 @@ from .wind import ground_speed_along, is_still
 
 #: Fraction of v_max the offset start assumes.
 START_SPEED_FRACTION = 15.0 / 16.0
+#: In wind, the offset start bends a line further until its airspeed stays this share
+#: of (v_max - v_min) above v_min (a little room for the fit's end segments).
+WIND_AIRSPEED_MARGIN = 0.1
+#: Amplitudes tried per straight distance by that search.
+WIND_BEND_STEPS = 40
+#: Samples of a bent line for its length and arc-length timing (the curve is smooth).
+ARC_SAMPLES = 257
 
 
 def _right_of(direction: np.ndarray) -> np.ndarray:
@@ -76,6 +83,35 @@ def _longest_flight_s(problem: Problem, airspeed_mps: float) -> float:
     return max(times)
 
 
+def _bent_line(p0, d, right, bend: float, sigma):
+    """Points p0 + sigma d + bend sin(pi sigma) right, (k, 3) m, and their sigma-tangents."""
+    pts = p0 + np.outer(sigma, d) + np.outer(bend * np.sin(np.pi * sigma), right)
+    return pts, d + np.outer(bend * np.pi * np.cos(np.pi * sigma), right)
+
+
+def _wind_path(p0, d, right, T0: float, A: float, vehicle, wind, tau):
+    """A UAV's start path in a wind, (k, 3) m at ``tau``: the bent line flown at constant
+    ground speed (arc-length timing, so a longer path is faster everywhere), its amplitude
+    the smallest of A, A + |d|/WIND_BEND_STEPS, ... (up to A + |d|) whose airspeed stays
+    above v_min + WIND_AIRSPEED_MARGIN (v_max - v_min), else the one with the highest
+    minimum: a downwind UAV given the headwind UAV's T0 must fly further to stay above v_min."""
+    sigma = np.linspace(0.0, 1.0, ARC_SAMPLES)
+    target = vehicle.v_min_mps + WIND_AIRSPEED_MARGIN * (vehicle.v_max_mps - vehicle.v_min_mps)
+    best, best_air = A, -math.inf
+    for bend in A + np.linspace(0.0, float(np.linalg.norm(d)), WIND_BEND_STEPS + 1):
+        _, tangent = _bent_line(p0, d, right, bend, sigma)
+        norm = np.linalg.norm(tangent, axis=1)
+        length = float(np.sum(0.5 * (norm[1:] + norm[:-1]) * np.diff(sigma)))
+        air = float(np.linalg.norm(length / T0 * tangent / norm[:, None] - wind, axis=1).min())
+        if air > best_air:
+            best, best_air = float(bend), air
+        if air >= target:
+            break
+    pts, _ = _bent_line(p0, d, right, best, sigma)
+    arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))))
+    return _bent_line(p0, d, right, best, np.interp(tau * arc[-1], arc, sigma))[0]
+
+
 def initial_guess(problem: Problem, *, method: str = "offset"):
     """(T0 in s, per UAV a list of 3 control-point arrays) for ``method``."""
     tau = bernstein.lgl_nodes(problem.nodes)
@@ -90,7 +126,10 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
             p0, pf = u.start.position, u.goal.position
             d = pf - p0
             right = _right_of(d / max(np.linalg.norm(d), 1e-9))
-            path = p0 + np.outer(tau, d) + np.outer(A * np.sin(np.pi * tau), right)
+            if is_still(wind):
+                path = p0 + np.outer(tau, d) + np.outer(A * np.sin(np.pi * tau), right)
+            else:
+                path = _wind_path(p0, d, right, T0, A, u.vehicle, problem.wind, tau)
             out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path, wind_mps=wind))
         return T0, out
     if method == "paper":

@@ -8,6 +8,7 @@ positions in the ENU ``map`` frame, z up)::
     separation_m: 300.0              # optional, E_d in m (default 300, ERRATA item 8)
     degree: 6                        # optional, int or [n_x, n_y, n_z] (default 6)
     nodes: 100                       # optional, m, LGL nodes per UAV (default 100)
+    wind_mps: [0.0, 0.0, 0.0]        # optional, constant wind [wx, wy, wz], ENU m/s
     vehicle:                         # optional, Table 2 for every key left out
       mass_kg: 2.6
       wing_area_m2: 0.2589
@@ -37,6 +38,9 @@ positions in the ENU ``map`` frame, z up)::
 ``heading_deg`` is psi, in the x-y plane from +x (east) toward +y (north) (ENU yaw);
 ``flight_path_angle_deg`` is gamma, positive climbing. Every start and goal key is
 required: a heading that silently defaults to east is a worse failure than a refusal.
+``speed_mps``, ``heading_deg`` and ``flight_path_angle_deg`` are **air-relative** (what
+the autopilot holds and the limits apply to); positions are ground positions. The wind
+(the air mass's velocity over the ground) must stay below every UAV's v_min.
 
 Every refusal is a :class:`~bcbs_ros.core.errors.ScenarioError` whose ``field`` is the
 dotted key path (``uavs[1].start.speed_mps``) and whose message shows the value; YAML
@@ -64,6 +68,7 @@ from .errors import InvalidInputError, ScenarioError
 from .limits import boundary_limit_violation
 from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, UAV_ID_PATTERN, UAV_ID_RULE, Problem, UavSpec
 from .vehicle import Vehicle
+from .wind import check_wind, is_still
 
 __all__ = ["load_scenario", "read_scenario", "scenario_from_dict", "scenario_to_dict", "dump_scenario",
            "list_scenarios", "circle_problem", "MAX_FILE_BYTES"]
@@ -72,7 +77,7 @@ __all__ = ["load_scenario", "read_scenario", "scenario_from_dict", "scenario_to_
 #: a binary) from being parsed into memory.
 MAX_FILE_BYTES = 1 << 20
 
-_TOP_KEYS = ("name", "description", "separation_m", "degree", "nodes", "vehicle", "uavs")
+_TOP_KEYS = ("name", "description", "separation_m", "degree", "nodes", "wind_mps", "vehicle", "uavs")
 _UAV_KEYS = ("id", "start", "goal", "vehicle", "degree")
 _END_KEYS = ("position_m", "speed_mps", "flight_path_angle_deg", "heading_deg")
 # Angles are written in the fewest significant digits (at least this many) that map
@@ -240,6 +245,19 @@ def _respell_vehicle_error(exc: InvalidInputError, path: str) -> ScenarioError:
     return ScenarioError(field, value, reason)
 
 
+def _wind(value, uavs) -> tuple:
+    """The ``wind_mps`` list as 3 floats, below the v_min of every UAV's vehicle."""
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise ScenarioError("wind_mps", value, "must be a list of 3 numbers [wx, wy, wz] (m/s)")
+    wind = tuple(_number(c, f"wind_mps[{k}]") for k, c in enumerate(value))
+    try:
+        for u in uavs:
+            check_wind(wind, u.vehicle)
+    except InvalidInputError as exc:
+        raise ScenarioError("wind_mps", value, exc.reason) from None
+    return wind
+
+
 def _boundary(value, path: str, vehicle: Vehicle) -> BoundaryState:
     data = _mapping(value, path, _END_KEYS, required=_END_KEYS)
     pos = data["position_m"]
@@ -329,8 +347,9 @@ def scenario_from_dict(data, *, where: str = "scenario") -> Problem:
                         f"uavs[{i}].{end}.position_m", list(getattr(a, end).position_m),
                         f"is {d:.1f} m from uavs[{j}].{end}.position_m, closer than "
                         f"separation_m = {separation:g}: no separated plan exists")
+    wind = _wind(top.get("wind_mps", [0.0, 0.0, 0.0]), uavs)
     try:
-        return Problem(uavs=tuple(uavs), separation_m=separation, nodes=nodes)
+        return Problem(uavs=tuple(uavs), separation_m=separation, nodes=nodes, wind_mps=wind)
     except InvalidInputError as exc:  # pragma: no cover - every case is checked above
         raise ScenarioError(exc.field, exc.value, exc.reason) from None
 
@@ -489,6 +508,8 @@ def scenario_to_dict(problem: Problem, *, name: str | None = None,
     out["separation_m"] = problem.separation_m
     out["degree"] = _degree_value(common_degree)
     out["nodes"] = problem.nodes
+    if not is_still(problem.wind_mps):  # still air is the default: files stay as they were
+        out["wind_mps"] = [c + 0.0 for c in problem.wind_mps]
     base = _vehicle_dict(common_vehicle)
     out["vehicle"] = base
     out["uavs"] = []

@@ -11,8 +11,11 @@ heading holds against it), so :func:`check_wind` refuses it. numpy only.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from . import bernstein
 from .errors import InvalidInputError
 from .vehicle import Vehicle
 
@@ -93,3 +96,37 @@ def ground_speed_along(direction, airspeed_mps, wind_mps) -> np.ndarray:
     w = wind_vector(wind_mps)
     along = np.asarray(direction, dtype=float) @ w
     return along + np.sqrt(along * along - float(w @ w) + np.asarray(airspeed_mps, dtype=float) ** 2)
+
+
+@dataclass(frozen=True)
+class SpeedRanges:
+    """Airspeed and ground speed extremes over a fleet's curves, m/s.
+
+    Attributes
+    ----------
+    air_min_mps, air_max_mps : smallest and largest |p' - w|.
+    ground_min_mps, ground_max_mps : smallest and largest |p'|.
+    """
+
+    air_min_mps: float
+    air_max_mps: float
+    ground_min_mps: float
+    ground_max_mps: float
+
+
+#: Uniform samples per curve of :func:`speed_ranges` (the dense check's grid size).
+SPEED_SAMPLES = 2001
+
+
+def speed_ranges(control_points, duration_s: float, wind_mps, *, samples: int = SPEED_SAMPLES) -> SpeedRanges:
+    """Air and ground speed ranges of curves ``control_points`` (each (n+1, 3), m) flown
+    in ``duration_s`` s in the wind ``wind_mps`` (3,) m/s, on ``samples`` uniform tau."""
+    w = wind_vector(wind_mps)
+    air, ground = [], []
+    for P in control_points:
+        P = np.asarray(P, dtype=float)
+        vel = bernstein.uniform_basis_matrices(P.shape[0] - 1, samples).B1 @ P / duration_s
+        ground.append(np.linalg.norm(vel, axis=1))
+        air.append(np.linalg.norm(vel - w, axis=1))
+    air, ground = np.concatenate(air), np.concatenate(ground)
+    return SpeedRanges(float(air.min()), float(air.max()), float(ground.min()), float(ground.max()))
