@@ -149,6 +149,10 @@ uavs:
     (["case1", "--json", "{tmp}/missing_dir/out.json"], "--json = "),
     (["case1", "--separation", "6000"], "--separation = 6000.0: "),
     (["case1", "--optimizer", "ipopt"], "--optimizer = 'ipopt': must be one of 'slsqp', 'interior'"),
+    (["case1", "--wind", "1,2"], "--wind = '1,2': must be three numbers WX,WY,WZ"),
+    (["case1", "--wind", "east"], "--wind = 'east': must be three numbers WX,WY,WZ"),
+    (["case1", "--wind", "nan,0,0"], "--wind = 'nan,0,0': every component must be finite"),
+    (["case1", "--wind", "0,18,0"], "--wind = '0,18,0': |w| = 18 m/s must be below the vehicle's v_min"),
 ])
 def test_bad_input_exits_2_with_key_and_value(args, words, tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
@@ -198,3 +202,44 @@ def test_plot_option_writes_a_png(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert f"plot        {out}" in proc.stdout
+
+
+WINDY_SCENARIO = """\
+wind_mps: [5, 0, 0]
+uavs:
+  - id: a
+    start: {position_m: [0, 0, 1000], speed_mps: 25, flight_path_angle_deg: 0, heading_deg: 0}
+    goal: {position_m: [4000, 0, 1000], speed_mps: 25, flight_path_angle_deg: 0, heading_deg: 0}
+"""
+
+
+def test_wind_option_plans_in_that_wind_and_reports_air_and_ground_speeds(tmp_path, capsys):
+    out = tmp_path / "w.json"
+    assert main(["case1", "--wind", "0,-8,0", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["wind_mps"] == [0.0, -8.0, 0.0] and doc["safe"]
+    lo, hi = doc["airspeed_mps"]
+    assert 18.0 - 1e-4 <= lo and hi <= 32.0 + 1e-4
+    g_lo, g_hi = doc["ground_speed_mps"]
+    assert g_hi > 32.5  # the ground speed leaves the envelope that the airspeed keeps
+    text = capsys.readouterr().out
+    assert "wind        (0, -8, 0) m/s ENU, |w| 8.00 m/s" in text
+    assert f"speed       air {lo:.2f} .. {hi:.2f} m/s, ground {g_lo:.2f} .. {g_hi:.2f} m/s" in text
+    # The same curves, checked independently: air = |p' - w|, ground = |p'|.
+    speeds = []
+    for u in doc["uavs"]:
+        _, vel, _ = BezierTrajectory(np.array(u["control_points"]), doc["T_s"]).sample(np.linspace(0, doc["T_s"], 2001))
+        speeds.append(np.linalg.norm(vel - [0.0, -8.0, 0.0], axis=1))
+    assert min(s.min() for s in speeds) == pytest.approx(lo, abs=1e-9)
+
+
+def test_wind_option_overrides_the_scenarios_wind(tmp_path, capsys):
+    scenario = tmp_path / "windy.yaml"
+    scenario.write_text(WINDY_SCENARIO)
+    for extra, wind in (([], [5.0, 0.0, 0.0]), (["--wind", "0,0,0"], [0.0, 0.0, 0.0])):
+        out = tmp_path / "o.json"
+        assert main([str(scenario), *extra, "--json", str(out)]) == 0
+        doc = json.loads(out.read_text())
+        assert doc["wind_mps"] == wind
+        # One UAV flying east at minimum time: airspeed v_max, ground speed v_max + w_x.
+        assert doc["ground_speed_mps"][1] == pytest.approx(32.0 + wind[0], abs=0.01)

@@ -288,6 +288,12 @@ REFUSALS = [
     ("uavs[1].start", None, "uavs[1].start", "mapping"),
     ("uavs[1].start.position_m", [10.0, 3000.0, 3000.0], "uavs[1].start.position_m", "closer than separation_m"),
     ("uavs[2].goal.position_m", [0.0, -2900.0, 3900.0], "uavs[2].goal.position_m", "141.4 m from uavs[0]"),
+    ("wind_mps", [1.0, 2.0], "wind_mps", "3 numbers"),
+    ("wind_mps", "10, 0, 0", "wind_mps", "3 numbers"),
+    ("wind_mps", [0.0, math.nan, 0.0], "wind_mps[1]", "finite"),
+    ("wind_mps", [0.0, "5", 0.0], "wind_mps[1]", "must be a number"),
+    ("wind_mps", [18.0, 0.0, 0.0], "wind_mps", "below the vehicle's v_min = 18"),
+    ("wnd_mps", [1.0, 0.0, 0.0], "wnd_mps", "did you mean 'wind_mps'"),
 ]
 
 
@@ -487,3 +493,38 @@ def test_angles_are_written_as_typed_and_otherwise_within_one_ulp():
     back = np.array([math.radians(_write_degrees(x)) for x in angles])
     assert np.all(np.abs(back - angles) <= np.spacing(np.abs(angles)))
     assert np.mean(back == angles) > 0.85
+
+
+# ------------------------------------------------------------------------- wind
+
+def test_wind_round_trips_and_still_air_files_stay_without_the_key(tmp_path):
+    d = case1_dict()
+    assert "wind_mps" not in d
+    d["wind_mps"] = [6.5, -2.0, 0.25]
+    p = scenario_from_dict(d)
+    assert p.wind_mps == (6.5, -2.0, 0.25)
+    assert scenario_to_dict(p)["wind_mps"] == [6.5, -2.0, 0.25]
+    dump_scenario(p, tmp_path / "w.yaml")
+    assert "wind_mps: [6.5, -2.0, 0.25]" in (tmp_path / "w.yaml").read_text()
+    assert load_scenario(tmp_path / "w.yaml") == p
+    assert load_scenario("case1").wind_mps == (0.0, 0.0, 0.0)
+
+
+def test_wind_is_checked_against_each_uavs_own_v_min():
+    d = case1_dict()
+    d["wind_mps"] = [0.0, 16.0, 0.0]
+    assert scenario_from_dict(d).wind_mps == (0.0, 16.0, 0.0)
+    d["uavs"][2]["vehicle"] = {"v_min_mps": 15.0}
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_dict(d)
+    assert info.value.field == "wind_mps" and "v_min = 15" in info.value.reason
+
+
+def test_a_goal_airspeed_outside_the_limits_is_refused_whatever_the_wind():
+    """Boundary speeds are air-relative: a tailwind does not make 35 m/s flyable."""
+    d = case1_dict()
+    d["wind_mps"] = [-10.0, 0.0, 0.0]
+    d["uavs"][1]["goal"]["speed_mps"] = 35.0
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_dict(d)
+    assert info.value.field == "uavs[1].goal.speed_mps" and "speed limits [18, 32]" in info.value.reason
