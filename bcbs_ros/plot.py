@@ -178,7 +178,7 @@ def figure_result(problem: Problem, result: PlanResult, *, title: str | None = N
     T = result.T_s
     t = np.linspace(0.0, T, PLOT_SAMPLES)
     positions = [tr.sample(t)[0] for tr in trajs]
-    states = [tr.flight_state(t, u.vehicle) for tr, u in zip(trajs, problem.uavs)]
+    states = [tr.flight_state(t, u.vehicle, wind_mps=problem.wind_mps) for tr, u in zip(trajs, problem.uavs)]
 
     fig = Figure(figsize=(16, 13), layout="constrained")
     FigureCanvasAgg(fig)
