@@ -4,7 +4,8 @@ A start or goal whose speed lies outside [v_min, v_max] or whose flight-path ang
 outside [gamma_min, gamma_max] has no feasible plan: the curve's end derivatives are
 fixed by it. Every place that takes a boundary state (the problem, scenario files, the
 CLI, the planner's triggers) asks this function, and words the answer in its own
-vocabulary (its field names and units), so the rule itself lives here once.
+vocabulary (its field names and units), so the rule itself lives here once. The speed
+and angle are air-relative (:mod:`bcbs_ros.core.wind`): the limits are the airframe's.
 """
 from __future__ import annotations
 
@@ -49,8 +50,8 @@ def boundary_limit_violation(speed_mps: float, flight_path_angle_rad: float,
 
     Parameters
     ----------
-    speed_mps : speed at the boundary, m/s.
-    flight_path_angle_rad : flight-path angle there, rad (positive climbing).
+    speed_mps : airspeed at the boundary, m/s.
+    flight_path_angle_rad : air-relative flight-path angle there, rad (positive climbing).
     vehicle : whose ``v_min_mps``, ``v_max_mps``, ``gamma_min_rad``, ``gamma_max_rad`` apply.
 
     A NaN value is outside every interval and so is reported.
