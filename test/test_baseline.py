@@ -153,6 +153,14 @@ def test_bad_inputs_are_refused_by_name(kwargs, field):
     assert err.value.field == field
 
 
+def test_a_windy_problem_is_refused_because_the_baseline_models_still_air():
+    pytest.importorskip("casadi")
+    windy = straight_problem().with_changes(wind_mps=(5.0, 0.0, 0.0))
+    with pytest.raises(InvalidInputError) as err:
+        col.solve_collocation(windy)
+    assert err.value.field == "problem.wind_mps" and "still air" in str(err.value)
+
+
 def test_importing_the_baseline_does_not_need_casadi():
     code = ("import sys; sys.modules['casadi'] = None\n"
             "import bcbs_ros.baseline as b\n"

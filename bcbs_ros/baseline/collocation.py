@@ -44,6 +44,7 @@ import numpy as np
 
 from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.problem import Problem
+from bcbs_ros.core.wind import is_still
 
 from .lg import DEFAULT_COLLOCATION_NODES, differentiation_matrix, gauss_nodes, lagrange_matrix, support_points
 from .results import IPOPT_STATUS, BaselineStatus, CollocationResult, CollocationStats, CollocationTrajectory
@@ -220,6 +221,11 @@ def _checked_arguments(problem, nodes, separation_points, warm_start):
     a bool or None."""
     if not isinstance(problem, Problem):
         raise InvalidInputError("problem", problem, "must be a bcbs_ros.core.problem.Problem")
+    if not is_still(problem.wind_mps):
+        # The transcription integrates Eq. (1) in still air; a windy problem would get a
+        # plan for the wrong air mass, silently.
+        raise InvalidInputError("problem.wind_mps", problem.wind_mps,
+                                "the collocation baseline models still air only")
     gauss_nodes(nodes)  # validates
     if isinstance(separation_points, bool) or not isinstance(separation_points, (int, np.integer)) \
             or not 0 <= separation_points <= 20000:
