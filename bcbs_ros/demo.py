@@ -1,7 +1,10 @@
 """``python -m bcbs_ros.demo`` (``bcbs-demo``): fly paper case 1 with a mid-flight reallocation.
 
 Every node runs in its own process over real DDS: ``sim_clock``, three ``sim_uav``, three
-``follower`` and the ``planner``. The demo itself is one more ROS node
+``follower`` and the ``planner``, started as a user would (``ros2 run``'s executables,
+:mod:`bcbs_ros.installation`) with only ``--ros-args``, a namespace ``/<id>`` for a UAV's
+nodes and params files: the installed ``config/<executable>.yaml`` and the fleet file
+``OUT/fleet_params.yaml`` (:func:`bcbs_ros.fleet_layout.fleet_params`). The demo itself is one more ROS node
 (:class:`bcbs_ros.demo_monitor.Monitor`) that sends the triggers and watches:
 
 1. the UAVs start from the Table 1 states; the demo sends the Table 1 mission points,
@@ -37,7 +40,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import demo_checks, flight_metrics
-from .fleet_layout import fleet_layout
+from .core.errors import InvalidInputError
+from .fleet_layout import DEMO_PARAMETERS, fleet_layout, fleet_params, ros_arguments, write_params_file
+from .installation import find_installation
 
 SLOW = 0.05  # sim speed while a plan is being solved: 1 s start delay = 20 wall seconds
 #: The flight is watched until this long after the final plan's end, ns of sim time: the
@@ -52,6 +57,9 @@ FRESH_ODOMETRY_S = 0.2
 STOP_WAIT_S = 10.0
 #: Wall seconds the demo node's close may take at Ctrl-C before the process ends anyway.
 TEARDOWN_TIMEOUT_S = 15.0
+#: The fleet file the demo writes in ``--out`` and gives every node (its rates and
+#: delays with the scenario's values, :func:`bcbs_ros.fleet_layout.fleet_params`).
+FLEET_FILE = "fleet_params.yaml"
 #: Why ``--bag`` is refused when the optional extra is missing, and how to get it.
 BAG_HINT = "--bag needs the rosbags library: pip install 'bcbs_ros[bag]' (or pip install rosbags)"
 
@@ -76,10 +84,14 @@ class Children:
         self.env, self.log_dir, self.procs = env, log_dir, []
 
     def start(self, module, name, params):
-        log = open(self.log_dir / f"{name}.log", "w")
-        cmd = [sys.executable, "-m", f"bcbs_ros.ros.{module}"] + _ros_args(params) + ["-r", f"__node:={name}"]
-        self.procs.append((name, subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                                  stdin=subprocess.DEVNULL), log))
+        """``python -m bcbs_ros.ros.<module>`` named ``name`` with ``params`` set by ``-p``."""
+        self.run(name, [sys.executable, "-m", f"bcbs_ros.ros.{module}"] + _ros_args(params) + ["-r", f"__node:={name}"])
+
+    def run(self, label, cmd):
+        """Run the command ``cmd`` (argv), its output in ``<log_dir>/<label>.log``."""
+        log = open(self.log_dir / f"{label}.log", "w")
+        self.procs.append((label, subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                                   stdin=subprocess.DEVNULL), log))
 
     def dead(self):
         return [n for n, p, _ in self.procs if p.poll() is not None]
@@ -190,13 +202,27 @@ def _environment(domain_id: int, out: pathlib.Path) -> dict:
     return env
 
 
-def _start_nodes(children: Children, problem, bag: bool) -> None:
-    """The fleet of :func:`bcbs_ros.fleet_layout.fleet_layout` (what launch/sim_fleet.launch.py
-    starts too): sim_clock held until every /clock reader is up (each node's time source,
-    this monitor, and the bag's recorder if ``bag``), a sim_uav and a follower per UAV, the
-    planner."""
-    for spec in fleet_layout(problem, clock_observers=1 + bool(bag)):
-        children.start(spec.executable, spec.name, spec.parameters)
+def _start_nodes(children: Children, problem, out: pathlib.Path, *, bag: bool, extra: dict | None = None):
+    """Start the fleet of :func:`bcbs_ros.fleet_layout.fleet_layout` (what
+    launch/sim_fleet.launch.py starts too): sim_clock held until every /clock reader is up
+    (each node's time source, this monitor, and the bag's recorder if ``bag``), a sim_uav
+    and a follower per UAV in ``/<id>``, the planner. Each node is the installed executable
+    (:func:`bcbs_ros.installation.find_installation`) started only with its namespace, its
+    ``/**`` params file and the fleet file written to ``out/FLEET_FILE``.
+
+    ``extra`` : {executable: {name: value}} for every node of that executable, beside the
+    demo's own :data:`bcbs_ros.fleet_layout.DEMO_PARAMETERS` (the place for a flag's
+    parameters). Returns the :class:`bcbs_ros.installation.Installation` used.
+    """
+    observers = 1 + bool(bag)
+    extra = extra or {}
+    values = {exe: {**DEMO_PARAMETERS.get(exe, {}), **extra.get(exe, {})} for exe in {*DEMO_PARAMETERS, *extra}}
+    fleet_file = write_params_file(fleet_params(problem, clock_observers=observers, extra=values), out / FLEET_FILE)
+    installation = find_installation()
+    for spec in fleet_layout(problem, clock_observers=observers):
+        files = (installation.params_file(spec.params_file), fleet_file)
+        children.run(spec.label, installation.command(spec.executable) + ros_arguments(spec, files))
+    return installation
 
 
 def _send_trigger(mon, flight: Flight, seq: int, goals, velocities, what: str, speedup: float):
@@ -402,11 +428,18 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     mon, verdict, group_ctrl_c = None, None, False
     try:
         mission = Mission.case1()
-        _start_nodes(children, mission.problem, args.bag is not None)
+        try:
+            installation = _start_nodes(children, mission.problem, out, bag=args.bag is not None)
+        except InvalidInputError as exc:  # no install or source tree to start the nodes from
+            verdict = demo_checks.stopped(f"cannot start the fleet: {exc}")
+            return verdict
         from .demo_monitor import Monitor  # rclpy only for a flight
         mon = Monitor(mission.ids, bag=args.bag)
         print(f"bcbs_ros demo: {len(children.procs)} node processes, ROS_DOMAIN_ID {args.domain_id}, "
               f"logs in {out / 'logs'}")
+        where = installation.prefix / "lib" / "bcbs_ros" if installation.prefix else "python -m bcbs_ros.ros.*"
+        print(f"  nodes: {where}, each with --ros-args [-r __ns:=/<id>] --params-file "
+              f"{installation.share_dir / 'config'}/<executable>.yaml --params-file {out / FLEET_FILE}")
         try:
             flight = _fly(mon, children, mission, args, out / "logs")
         except (FlightStopped, TimeoutError, RuntimeError) as exc:  # RuntimeError: MonitorError, sim_clock

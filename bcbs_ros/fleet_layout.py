@@ -1,14 +1,17 @@
 """The node set of a simulated fleet: what ``bcbs-demo`` and ``launch/sim_fleet.launch.py`` start.
 
-For a scenario's problem: ``sim_clock``; per UAV a ``sim_uav`` named ``sim_<id>`` that
-starts from the UAV's start state and a ``follower`` named ``follower_<id>``; then the
-``planner``, commanding every UAV at the scenario's separation. Every node runs on sim
-time. The rates and delays are bcbs-demo's (a light simulation; a planner start delay
-that suffices because the demo slows sim time while a plan is solved); every other
-parameter keeps the node's default, as listed in ``config/<executable>.yaml``. A
-scenario's vehicle, where it differs from the nodes' default (paper Table 2), goes to
-every node, so that the simulators fly, the followers check and the planner plans for
-the same airframe.
+For a scenario's problem: ``sim_clock``; per UAV, in the namespace ``/<id>``, a ``sim_uav``
+that starts from the UAV's start state and a ``follower``; then the ``planner``,
+commanding every UAV at the scenario's separation. Each node is started only with its
+namespace and params files (:func:`ros_arguments`): first the ``/**`` file of its
+executable, ``config/<executable>.yaml``, which holds bcbs-demo's rates and delays
+(:data:`DEMO_PARAMETERS`: a light simulation; a planner start delay that suffices because
+the demo slows sim time while a plan is solved), then the scenario's fleet file,
+:func:`fleet_params` (``config/case1_fleet.yaml`` for case 1), keyed by each node's fully
+qualified name: start states, UAV ids, separation, the sim clock's wait count and, where
+it differs from the nodes' default (paper Table 2), the scenario's vehicle, given to every
+node so that the simulators fly, the followers check and the planner plans for the same
+airframe. A per-UAV node takes its ``uav_id`` and its name from the namespace.
 
 Plain Python without ROS imports: the launch file, the demo and the tests share it.
 """
@@ -16,6 +19,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from pathlib import Path
+
+import yaml
 
 from .core.errors import InvalidInputError
 from .core.vehicle import Vehicle
@@ -35,14 +41,29 @@ SIM_COMMAND_TIMEOUT_S = 3.0
 #: Plan epoch = trigger time + this, s of sim time.
 PLANNER_START_DELAY_S = 1.0
 
-#: Parameters that differ from UAV to UAV, by executable: the per-UAV sections of a
-#: fleet file (``config/case1_fleet.yaml``) or the command line give them, not the
-#: ``/**`` file every node of that executable reads.
+
+#: bcbs-demo's rates and delays, by executable: the values of the ``/**`` files
+#: ``config/<executable>.yaml`` too (so a fleet started with those files runs as the demo).
+DEMO_PARAMETERS = {
+    "sim_clock": {"speedup": CLOCK_SPEEDUP, "rate_hz": CLOCK_RATE_HZ},
+    "sim_uav": {"use_sim_time": True, "rate_hz": SIM_RATE_HZ, "command_timeout_s": SIM_COMMAND_TIMEOUT_S},
+    "follower": {"use_sim_time": True, "rate_hz": FOLLOWER_RATE_HZ},
+    "planner": {"use_sim_time": True, "start_delay_s": PLANNER_START_DELAY_S},
+}
+
+#: Parameters that differ from UAV to UAV, by executable: a fleet file gives them, not the
+#: ``/**`` file every node of that executable reads (``uav_id`` only to a node started by
+#: name outside a namespace; in ``/<id>`` the namespace gives it).
 PER_UAV_PARAMETERS = {
     "sim_uav": ("uav_id", "initial_position_m", "initial_speed_mps", "initial_flight_path_angle_deg",
                 "initial_heading_deg"),
     "follower": ("uav_id",),
 }
+
+#: Node name, by executable, of a per-UAV node started by name without a namespace
+#: (``-r __node:=sim_uav2 -p uav_id:=uav2``): the fleet file keeps a section under that
+#: name too, with the ``uav_id`` the namespace would give.
+NAMED_BY_UAV = {"sim_uav": "sim_{uav_id}", "follower": "follower_{uav_id}"}
 
 
 @dataclass(frozen=True)
@@ -53,14 +74,18 @@ class NodeSpec:
     ----------
     executable : console script (``ros2 run bcbs_ros <executable>``), also the module
         ``bcbs_ros.ros.<executable>``.
-    name : node name (``-r __node:=<name>``).
-    parameters : {name: value} set beside the node's defaults (``-p name:=value``), each
-        value of the type the node declares (float, int, bool, str, list of str or float).
+    name : node name, the executable's own (no ``__node`` remap needed).
+    parameters : {name: value} of the scenario for this node, beside its ``/**`` file: its
+        section of the fleet file; each value of the type the node declares (float, int,
+        bool, str, list of str or float).
+    namespace : ``/<uav_id>`` for a per-UAV node (``-r __ns:=/<uav_id>``), "" for a node
+        of the whole fleet in the root namespace.
     """
 
     executable: str
     name: str
     parameters: dict
+    namespace: str = ""
 
     @property
     def params_file(self) -> str:
@@ -68,11 +93,22 @@ class NodeSpec:
         directory and to the source tree."""
         return f"config/{self.executable}.yaml"
 
+    @property
+    def fqn(self) -> str:
+        """Fully qualified node name, e.g. ``/uav2/sim_uav`` or ``/planner``: its key in a
+        fleet file."""
+        return f"{self.namespace}/{self.name}"
+
+    @property
+    def label(self) -> str:
+        """A file name for the node's log, unique in the fleet: ``uav2_sim_uav``, ``planner``."""
+        return self.fqn.strip("/").replace("/", "_")
+
 
 def start_parameters(start) -> dict:
     """The sim_uav parameters of a :class:`bcbs_ros.core.boundary.BoundaryState` start:
     position m, speed m/s, flight-path angle and heading in degrees."""
-    return {"initial_position_m": list(start.position_m), "initial_speed_mps": start.speed_mps,
+    return {"initial_position_m": [float(x) for x in start.position_m], "initial_speed_mps": float(start.speed_mps),
             "initial_flight_path_angle_deg": math.degrees(start.flight_path_angle_rad),
             "initial_heading_deg": math.degrees(start.heading_rad)}
 
@@ -97,7 +133,7 @@ def _fleet_vehicle(problem) -> Vehicle:
 
 def fleet_layout(problem, *, clock_observers: int = 0) -> tuple:
     """The nodes of ``problem``'s fleet, a tuple of :class:`NodeSpec` in start order:
-    sim_clock, then per UAV its sim_uav and its follower, then the planner.
+    sim_clock, then per UAV its sim_uav and its follower in ``/<id>``, then the planner.
 
     Parameters
     ----------
@@ -114,16 +150,56 @@ def fleet_layout(problem, *, clock_observers: int = 0) -> tuple:
         raise InvalidInputError("clock_observers", clock_observers, "must be an integer >= 0")
     ids = [u.id for u in problem.uavs]
     fleet_vehicle = vehicle_overrides(_fleet_vehicle(problem))
-    nodes = [NodeSpec("sim_clock", "sim_clock", {
-        "speedup": CLOCK_SPEEDUP, "rate_hz": CLOCK_RATE_HZ,
-        "wait_for_subscribers": 2 * len(ids) + 1 + clock_observers})]
+    nodes = [NodeSpec("sim_clock", "sim_clock", {"wait_for_subscribers": 2 * len(ids) + 1 + clock_observers})]
     for u in problem.uavs:
-        nodes.append(NodeSpec("sim_uav", f"sim_{u.id}", {
-            "use_sim_time": True, "uav_id": u.id, **start_parameters(u.start), "rate_hz": SIM_RATE_HZ,
-            "command_timeout_s": SIM_COMMAND_TIMEOUT_S, **fleet_vehicle}))
-        nodes.append(NodeSpec("follower", f"follower_{u.id}", {
-            "use_sim_time": True, "uav_id": u.id, "rate_hz": FOLLOWER_RATE_HZ, **fleet_vehicle}))
-    nodes.append(NodeSpec("planner", "planner", {
-        "use_sim_time": True, "uav_ids": ids, "separation_m": problem.separation_m,
-        "start_delay_s": PLANNER_START_DELAY_S, **fleet_vehicle}))
+        nodes.append(NodeSpec("sim_uav", "sim_uav", {**start_parameters(u.start), **fleet_vehicle}, f"/{u.id}"))
+        nodes.append(NodeSpec("follower", "follower", dict(fleet_vehicle), f"/{u.id}"))
+    nodes.append(NodeSpec("planner", "planner", {"uav_ids": ids, "separation_m": float(problem.separation_m),
+                                                 **fleet_vehicle}))
     return tuple(nodes)
+
+
+def fleet_params(problem, *, clock_observers: int = 0, extra: dict | None = None) -> dict:
+    """The fleet file of ``problem``: a ROS 2 params-file document (``yaml.safe_dump`` it),
+    read by each node of :func:`fleet_layout` after its ``/**`` file.
+
+    One section per node under its fully qualified name (``/uav2/sim_uav``, ``/planner``:
+    :attr:`NodeSpec.parameters`), then, for a per-UAV node started by name outside a
+    namespace, the same values and its ``uav_id`` under that name (``sim_uav2``,
+    :data:`NAMED_BY_UAV`). ``extra`` : {executable: {name: value}} added to every node of
+    that executable (bcbs-demo: :data:`DEMO_PARAMETERS` and its flags' values); it wins
+    over the scenario's values. A node with nothing to set has no section (case 1's
+    followers in their namespaces). Raises as :func:`fleet_layout`.
+    """
+    specs = fleet_layout(problem, clock_observers=clock_observers)
+    sections = {spec.fqn: {**spec.parameters, **(extra or {}).get(spec.executable, {})} for spec in specs}
+    for spec in specs:
+        if spec.namespace and spec.executable in NAMED_BY_UAV:
+            uav_id = spec.namespace.rsplit("/", 1)[-1]
+            sections[NAMED_BY_UAV[spec.executable].format(uav_id=uav_id)] = {"uav_id": uav_id, **sections[spec.fqn]}
+    return {key: {"ros__parameters": values} for key, values in sections.items() if values}
+
+
+def ros_arguments(spec: NodeSpec, params_files) -> list:
+    """The ROS arguments that start ``spec`` as a user would: its namespace, if any, and the
+    params files in order (its ``/**`` file, then the fleet file), nothing else."""
+    args = ["--ros-args"] + (["-r", f"__ns:={spec.namespace}"] if spec.namespace else [])
+    for path in params_files:
+        args += ["--params-file", str(path)]
+    return args
+
+
+def write_params_file(document: dict, path) -> Path:
+    """Write a params-file ``document`` (e.g. :func:`fleet_params`) as YAML to ``path``
+    (its directory created); returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.dump(document, Dumper=_PlainDumper, sort_keys=False, default_flow_style=None))
+    return path
+
+
+class _PlainDumper(yaml.SafeDumper):
+    """Writes a value seen twice in full: rcl's params-file parser takes no YAML aliases."""
+
+    def ignore_aliases(self, data):
+        return True

@@ -1,9 +1,10 @@
 # Parameters of the bcbs_ros follower, one file for every follower whatever its name or
 # namespace. Values: the node's defaults, except where bcbs-demo runs it otherwise ("demo").
-# Per UAV, so not here: uav_id (start only), on the command line or in a fleet file:
-#   ros2 run bcbs_ros follower --ros-args -r __node:=follower_uav2 \
-#     --params-file $(ros2 pkg prefix bcbs_ros)/share/bcbs_ros/config/follower.yaml -p uav_id:=uav2
-# (config/case1_fleet.yaml holds uav_id of case 1's followers.)
+# Per UAV, so not here: uav_id (start only), from the namespace (or -p uav_id:=uav2 outside one):
+#   ros2 run bcbs_ros follower --ros-args -r __ns:=/uav2 \
+#     --params-file $(ros2 pkg prefix bcbs_ros)/share/bcbs_ros/config/follower.yaml \
+#     --params-file $(ros2 pkg prefix bcbs_ros)/share/bcbs_ros/config/case1_fleet.yaml
+# (a fleet file, here case 1's, adds what a scenario changes, e.g. its vehicle).
 /**:
   ros__parameters:
     # Run on sim time from sim_clock's /clock (rclpy's own parameter). Demo (default

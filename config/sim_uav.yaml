@@ -1,13 +1,13 @@
 # Parameters of the bcbs_ros sim_uav (one simulated UAV), one file for every simulator
 # whatever its name or namespace. Values: the node's defaults, except where bcbs-demo
 # runs it otherwise ("demo").
-# Per UAV, so not here (all start only): uav_id; initial_position_m [x, y, z] in map,
-# ENU, m; initial_speed_mps, m/s; initial_flight_path_angle_deg, deg (positive climbing);
-# initial_heading_deg, deg from +x (east) toward +y (north). On the command line or in a
-# fleet file (config/case1_fleet.yaml holds case 1's):
-#   ros2 run bcbs_ros sim_uav --ros-args -r __node:=sim_uav2 \
+# Per UAV, so not here (all start only): uav_id, from the namespace (or -p uav_id:=uav2
+# outside one); initial_position_m [x, y, z] in map, ENU, m; initial_speed_mps, m/s;
+# initial_flight_path_angle_deg, deg (positive climbing); initial_heading_deg, deg from +x
+# (east) toward +y (north). In a fleet file (config/case1_fleet.yaml holds case 1's):
+#   ros2 run bcbs_ros sim_uav --ros-args -r __ns:=/uav2 \
 #     --params-file $(ros2 pkg prefix bcbs_ros)/share/bcbs_ros/config/sim_uav.yaml \
-#     -p uav_id:=uav2 -p "initial_position_m:=[2600.0, -1500.0, 3000.0]" -p initial_heading_deg:=150.0
+#     --params-file $(ros2 pkg prefix bcbs_ros)/share/bcbs_ros/config/case1_fleet.yaml
 /**:
   ros__parameters:
     # Run on sim time from sim_clock's /clock (rclpy's own parameter). Demo (default false).

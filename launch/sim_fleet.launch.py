@@ -2,14 +2,17 @@
 
     ros2 launch bcbs_ros sim_fleet.launch.py [scenario:=case1] [clock_observers:=0]
 
-The node set (executables, node names, per-node parameters) is
-:func:`bcbs_ros.fleet_layout.fleet_layout` of the scenario; each node first reads its
-installed ``share/bcbs_ros/config/<executable>.yaml``, then its per-node values. The
+The node set (executables, namespaces) is :func:`bcbs_ros.fleet_layout.fleet_layout` of the
+scenario, each node started as bcbs-demo starts it: a UAV's sim_uav and follower in
+``/<id>``, which gives their uav_id and names, every node with two params files, its
+installed ``share/bcbs_ros/config/<executable>.yaml`` and the scenario's fleet file
+(:func:`bcbs_ros.fleet_layout.fleet_params`, written to a temporary directory). The
 clock starts once every node of the fleet (and ``clock_observers`` more /clock readers)
 is up, at real speed: ``ros2 param set /sim_clock speedup 5.0`` speeds it up. Triggers go
 to ``/fleet/replan`` (``msg_schemas/fleet_replan.schema.json``).
 """
 import os
+import tempfile
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -18,7 +21,7 @@ from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
 from bcbs_ros.core.scenario import load_scenario
-from bcbs_ros.fleet_layout import fleet_layout
+from bcbs_ros.fleet_layout import fleet_layout, fleet_params, write_params_file
 
 
 def _fleet(context):
@@ -26,8 +29,10 @@ def _fleet(context):
     share = FindPackageShare("bcbs_ros").perform(context)
     problem = load_scenario(LaunchConfiguration("scenario").perform(context))
     observers = int(LaunchConfiguration("clock_observers").perform(context))
-    return [Node(package="bcbs_ros", executable=spec.executable, name=spec.name, output="screen",
-                 parameters=[os.path.join(share, spec.params_file), dict(spec.parameters)])
+    fleet_file = str(write_params_file(fleet_params(problem, clock_observers=observers),
+                                       os.path.join(tempfile.mkdtemp(prefix="bcbs_fleet_"), "fleet_params.yaml")))
+    return [Node(package="bcbs_ros", executable=spec.executable, namespace=spec.namespace or None, output="screen",
+                 parameters=[os.path.join(share, spec.params_file), fleet_file])
             for spec in fleet_layout(problem, clock_observers=observers)]
 
 

@@ -9,11 +9,13 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import yaml
 
 from bcbs_ros import demo
 from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.scenario import load_scenario
-from bcbs_ros.fleet_layout import PER_UAV_PARAMETERS, fleet_layout
+from bcbs_ros.fleet_layout import (DEMO_PARAMETERS, PER_UAV_PARAMETERS, fleet_layout, fleet_params, ros_arguments,
+                                   write_params_file)
 
 REPO = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = REPO / "launch" / "sim_fleet.launch.py"
@@ -67,15 +69,20 @@ def test_launch_file_declares_the_scenario_and_clock_observer_arguments_with_loa
                                                                                   "generate_launch_description"]
 
 
-def test_launch_file_starts_each_node_of_the_layout_with_its_params_file_then_its_values(tree):
+def test_launch_file_starts_each_node_of_the_layout_in_its_namespace_with_its_params_files_only(tree):
     (node,) = _calls(tree, "Node")
     kw = _keywords(node)
     assert kw["package"].value == "bcbs_ros"
-    for key in ("executable", "name"):
-        assert isinstance(kw[key], ast.Attribute) and kw[key].attr == key and kw[key].value.id == "spec"
-    files, values = kw["parameters"].elts
+    assert isinstance(kw["executable"], ast.Attribute) and ast.unparse(kw["executable"]) == "spec.executable"
+    assert ast.unparse(kw["namespace"]) == "spec.namespace or None"
+    # No node name, no parameter values: the namespace and the files give them (as the demo).
+    assert set(kw) == {"package", "executable", "namespace", "output", "parameters"}
+    files, fleet_file = kw["parameters"].elts
     assert ast.unparse(files) == "os.path.join(share, spec.params_file)"
-    assert ast.unparse(values) == "dict(spec.parameters)"
+    assert ast.unparse(fleet_file) == "fleet_file"
+    (written,) = [n for n in ast.walk(tree) if isinstance(n, ast.Assign) and ast.unparse(n.targets[0]) == "fleet_file"]
+    (write,) = _calls(written, "write_params_file")
+    assert ast.unparse(write.args[0]) == "fleet_params(problem, clock_observers=observers)"
     (share,) = _calls(tree, "FindPackageShare")
     assert share.args[0].value == "bcbs_ros"
     (loop,) = [n for n in ast.walk(tree) if isinstance(n, ast.comprehension)]
@@ -101,39 +108,97 @@ def test_setup_installs_every_config_file_and_the_launch_file_under_share(distri
 
 class _StartRecord:
     """Stands in for :class:`bcbs_ros.demo.Children` in the demo's own start-up code:
-    keeps the (module, node name, parameters) of every ``start`` instead of a process."""
+    keeps the (label, command) of every ``run`` instead of a process."""
 
     def __init__(self):
-        self.starts = []
+        self.runs = []
 
-    def start(self, module, name, params):
-        self.starts.append((module, name, params))
+    def run(self, label, cmd):
+        self.runs.append((label, cmd))
 
 
-def test_layout_of_case1_with_the_demo_monitor_is_the_node_set_the_demo_starts():
+def _ros_arguments_of(cmd) -> list:
+    return cmd[cmd.index("--ros-args") + 1:]
+
+
+def test_the_demo_starts_the_layout_of_case1_with_its_monitor_only_with_namespaces_and_params_files(tmp_path):
     problem = load_scenario("case1")
     record = _StartRecord()
-    demo._start_nodes(record, problem, bag=False)
+    installation = demo._start_nodes(record, problem, tmp_path, bag=False)
     layout = fleet_layout(problem, clock_observers=1)  # the demo's monitor reads /clock too
-    assert [(s.executable, s.name, s.parameters) for s in layout] == record.starts
+    fleet_file = tmp_path / demo.FLEET_FILE
+    assert [label for label, _ in record.runs] == [s.label for s in layout]
+    for spec, (label, cmd) in zip(layout, record.runs):
+        assert cmd[:cmd.index("--ros-args")] == installation.command(spec.executable), label
+        namespace = ["-r", f"__ns:=/{label.split('_')[0]}"] if spec.executable in PER_UAV_PARAMETERS else []
+        assert _ros_arguments_of(cmd) == namespace + [
+            "--params-file", str(installation.share_dir / "config" / f"{spec.executable}.yaml"),
+            "--params-file", str(fleet_file)], label
+    # Its fleet file: the scenario's values, the demo's rates, the monitor waited for.
+    written = yaml.safe_load(fleet_file.read_text())
+    assert written == fleet_params(problem, clock_observers=1, extra=DEMO_PARAMETERS)
+    assert written["/sim_clock"]["ros__parameters"]["wait_for_subscribers"] == 8
+    assert written["/uav2/follower"]["ros__parameters"] == {"use_sim_time": True, "rate_hz": 5.0}
     # With --bag the recorder is one more /clock reader sim time must wait for.
-    record = _StartRecord()
-    demo._start_nodes(record, problem, bag=True)
-    clock = dict(record.starts[0][2])
-    assert record.starts[0][:2] == ("sim_clock", "sim_clock") and clock["wait_for_subscribers"] == 9
+    demo._start_nodes(_StartRecord(), problem, tmp_path, bag=True)
+    assert yaml.safe_load(fleet_file.read_text())["/sim_clock"]["ros__parameters"]["wait_for_subscribers"] == 9
 
 
-def test_layout_of_case1_holds_table_1_starts_and_waits_for_every_node_of_the_fleet():
-    specs = {s.name: s for s in fleet_layout(load_scenario("case1"))}
-    assert sorted(specs) == ["follower_uav1", "follower_uav2", "follower_uav3", "planner", "sim_clock",
-                             "sim_uav1", "sim_uav2", "sim_uav3"]
-    sim = specs["sim_uav2"].parameters  # Table 1: (2.6 km, -1.5 km, 3 km), 25 m/s, heading 150 deg
+def test_extra_parameters_of_the_demo_reach_every_node_of_their_executable_and_only_those(tmp_path):
+    problem = load_scenario("case1")
+    demo._start_nodes(_StartRecord(), problem, tmp_path, bag=False,
+                      extra={"sim_uav": {"kp_per_s2": 0.2}, "follower": {"rate_hz": 10.0}})
+    written = yaml.safe_load((tmp_path / demo.FLEET_FILE).read_text())
+    for uid in ("uav1", "uav2", "uav3"):
+        for key in (f"/{uid}/sim_uav", f"sim_{uid}"):
+            assert written[key]["ros__parameters"]["kp_per_s2"] == 0.2, key
+            assert written[key]["ros__parameters"]["rate_hz"] == 10.0, key  # the demo's own stays
+        assert written[f"/{uid}/follower"]["ros__parameters"]["rate_hz"] == 10.0  # the flag's wins
+    assert "kp_per_s2" not in written["/planner"]["ros__parameters"]
+
+
+def test_layout_of_case1_holds_table_1_starts_in_namespaces_and_waits_for_every_node_of_the_fleet():
+    specs = {s.fqn: s for s in fleet_layout(load_scenario("case1"))}
+    assert sorted(specs) == ["/planner", "/sim_clock", "/uav1/follower", "/uav1/sim_uav", "/uav2/follower",
+                             "/uav2/sim_uav", "/uav3/follower", "/uav3/sim_uav"]
+    for spec in specs.values():  # every node keeps its executable's own name
+        assert spec.name == spec.executable and spec.label == spec.fqn[1:].replace("/", "_")
+    sim = specs["/uav2/sim_uav"].parameters  # Table 1: (2.6 km, -1.5 km, 3 km), 25 m/s, heading 150 deg
     assert sim["initial_position_m"] == [2600.0, -1500.0, 3000.0] and sim["initial_speed_mps"] == 25.0
     assert math.isclose(sim["initial_heading_deg"], 150.0) and sim["initial_flight_path_angle_deg"] == 0.0
-    assert specs["sim_clock"].parameters["wait_for_subscribers"] == 7  # 3 sims, 3 followers, the planner
-    assert specs["planner"].parameters["uav_ids"] == ["uav1", "uav2", "uav3"]
-    for spec in specs.values():
-        assert set(PER_UAV_PARAMETERS.get(spec.executable, ())) <= set(spec.parameters), spec.name
+    assert specs["/sim_clock"].parameters["wait_for_subscribers"] == 7  # 3 sims, 3 followers, the planner
+    assert specs["/planner"].parameters["uav_ids"] == ["uav1", "uav2", "uav3"]
+    for spec in specs.values():  # the namespace gives uav_id
+        assert set(PER_UAV_PARAMETERS.get(spec.executable, ())) - {"uav_id"} <= set(spec.parameters), spec.fqn
+        assert "uav_id" not in spec.parameters
+
+
+def test_fleet_params_key_each_node_by_its_full_name_and_each_uav_node_by_its_plain_name_too():
+    doc = fleet_params(load_scenario("case5"), clock_observers=2)  # case 5: thrust limit 6 N
+    sections = {key: section["ros__parameters"] for key, section in doc.items()}
+    assert set(doc) == {"/sim_clock", "/planner", *(f"/uav{k}/{n}" for k in (1, 2, 3) for n in ("sim_uav", "follower")),
+                        *(f"{n}_uav{k}" for k in (1, 2, 3) for n in ("sim", "follower"))}
+    assert sections["/sim_clock"] == {"wait_for_subscribers": 9}
+    assert sections["/uav3/follower"] == {"thrust_max_n": 6.0}
+    assert sections["follower_uav3"] == {"uav_id": "uav3", "thrust_max_n": 6.0}
+    assert sections["sim_uav2"] == {"uav_id": "uav2", **sections["/uav2/sim_uav"]}
+    # Case 1's followers need nothing beyond follower.yaml: no empty section.
+    assert "/uav1/follower" not in fleet_params(load_scenario("case1"))
+
+
+def test_a_written_fleet_file_reads_back_equal_and_without_yaml_aliases(tmp_path):
+    doc = fleet_params(load_scenario("case1"))
+    path = write_params_file(doc, tmp_path / "sub" / "fleet.yaml")
+    text = path.read_text()
+    assert yaml.safe_load(text) == doc
+    assert "&" not in text and "*" not in text  # rcl's parser takes no anchors or aliases
+
+
+def test_ros_arguments_are_the_namespace_then_the_files_in_order():
+    sim, planner = fleet_layout(load_scenario("case1"))[1], fleet_layout(load_scenario("case1"))[-1]
+    assert ros_arguments(sim, ["a.yaml", Path("b.yaml")]) == ["--ros-args", "-r", "__ns:=/uav1", "--params-file",
+                                                              "a.yaml", "--params-file", "b.yaml"]
+    assert ros_arguments(planner, ["a.yaml"]) == ["--ros-args", "--params-file", "a.yaml"]
 
 
 def test_layout_gives_a_scenario_vehicle_to_every_simulator_follower_and_the_planner():

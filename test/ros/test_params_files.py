@@ -1,10 +1,12 @@
 """config/*.yaml: every node's parameters, and each node started with its files (issue 17).
 
 The ``/**`` file of an executable serves every node of it; ``config/case1_fleet.yaml``
-adds the per-UAV values under the node names bcbs-demo gives. Together they must give
-each node of case 1's fleet what :func:`bcbs_ros.fleet_layout.fleet_layout` (the demo's
-node set) gives it, and a node started with them must report those values through its
-``get_parameters`` service.
+(:func:`bcbs_ros.fleet_layout.fleet_params` of case 1) adds the scenario's values under
+each node's fully qualified name (``/uav2/sim_uav``) and, for a UAV's node started by
+name outside a namespace, under that name (``sim_uav2``). Together they must give each
+node of case 1's fleet what :func:`bcbs_ros.fleet_layout.fleet_layout` and the demo's
+rates (the demo's node set) give it, and a node started with them must report those
+values through its ``get_parameters`` service.
 """
 import math
 import sys
@@ -16,7 +18,7 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.parameter import parameter_value_to_python
 
 from bcbs_ros.core.scenario import load_scenario
-from bcbs_ros.fleet_layout import PER_UAV_PARAMETERS, fleet_layout
+from bcbs_ros.fleet_layout import DEMO_PARAMETERS, NAMED_BY_UAV, PER_UAV_PARAMETERS, fleet_layout, fleet_params
 from bcbs_ros.ros import sim_clock
 from bcbs_ros.ros.follower import follower_params
 from bcbs_ros.ros.planner_params import planner_params
@@ -29,13 +31,16 @@ DECLARED = {"planner": planner_params, "follower": follower_params, "sim_uav": s
             "sim_clock": lambda: sim_clock.PARAMS}
 #: rclpy declares use_sim_time on every node, false by default.
 RCLPY_DEFAULTS = {"use_sim_time": False}
-#: One node of each executable of case 1's fleet; uav2's follower and uav3's simulator,
-#: so that their uav_id is not the default uav1.
-NODES = (("planner", "planner"), ("follower", "follower_uav2"), ("sim_uav", "sim_uav3"),
-         ("sim_clock", "sim_clock"))
-#: Where each runs: a follower or simulator started without a namespace runs in /<uav_id>.
-NODE_PATHS = {"planner": "planner", "follower_uav2": "uav2/follower_uav2", "sim_uav3": "uav3/sim_uav3",
-              "sim_clock": "sim_clock"}
+#: One node of each executable of case 1's fleet, as (executable, its key in the fleet
+#: file, its ROS arguments beside the files, where it runs); uav2's follower and uav3's
+#: simulator, so that their uav_id is not the default uav1: in their namespaces, as
+#: bcbs-demo starts them, and by name outside one (such a node runs in /<uav_id>).
+NODES = (("planner", "/planner", [], "planner"),
+         ("follower", "/uav2/follower", ["-r", "__ns:=/uav2"], "uav2/follower"),
+         ("sim_uav", "/uav3/sim_uav", ["-r", "__ns:=/uav3"], "uav3/sim_uav"),
+         ("sim_clock", "/sim_clock", [], "sim_clock"),
+         ("follower", "follower_uav2", ["-r", "__node:=follower_uav2"], "uav2/follower_uav2"),
+         ("sim_uav", "sim_uav3", ["-r", "__node:=sim_uav3"], "uav3/sim_uav3"))
 
 
 def _file_values(executable) -> dict:
@@ -52,6 +57,8 @@ def _defaults(executable) -> dict:
 
 def _same(a, b) -> bool:
     """Equal values, floats to 1e-12 relative (degrees read back from radians)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return list(a) == list(b) and all(_same(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
     if isinstance(a, float) or isinstance(b, float):
@@ -64,20 +71,28 @@ def _differences(got: dict, want: dict) -> dict:
 
 
 def _case1_layout() -> dict:
-    return {spec.name: spec for spec in fleet_layout(load_scenario("case1"))}
+    return {spec.fqn: spec for spec in fleet_layout(load_scenario("case1"))}
 
 
-def _from_files(executable, name) -> dict:
-    """Every parameter of node ``name`` as its files set it: defaults, the ``/**`` file,
-    then the node's section of the fleet file."""
-    return {**_defaults(executable), **_file_values(executable), **_fleet_sections().get(name, {})}
+def _from_files(executable, key) -> dict:
+    """Every parameter of the node of fleet-file key ``key`` as its files and namespace set
+    it: defaults, the uav_id of the namespace (a key /<uav_id>/<name>), the ``/**`` file,
+    then the node's section of the fleet file, if any."""
+    implied = {"uav_id": key.split("/")[1]} if key.count("/") == 2 else {}
+    return {**_defaults(executable), **implied, **_file_values(executable), **_fleet_sections().get(key, {})}
+
+
+def _demo_values(spec) -> dict:
+    """Every parameter the demo gives node ``spec``: defaults, the uav_id of its namespace,
+    its rates, the scenario's values."""
+    implied = {"uav_id": spec.namespace[1:]} if spec.namespace else {}
+    return {**_defaults(spec.executable), **implied, **DEMO_PARAMETERS[spec.executable], **spec.parameters}
 
 
 @pytest.mark.parametrize("executable", sorted(DECLARED))
 def test_params_file_lists_every_parameter_of_its_node_but_the_per_uav_ones(executable):
     declared = {p.name for p in DECLARED[executable]()}
-    spec = next(s for s in _case1_layout().values() if s.executable == executable)
-    rclpy_owned = set(spec.parameters) - declared  # use_sim_time where the demo sets it
+    rclpy_owned = set(DEMO_PARAMETERS[executable]) - declared  # use_sim_time where the demo sets it
     expected = declared - set(PER_UAV_PARAMETERS.get(executable, ())) | rclpy_owned
     assert set(_file_values(executable)) == expected
 
@@ -91,22 +106,30 @@ def test_every_parameter_in_a_params_file_has_a_comment_line_above_it(executable
             assert lines[k - 1].strip().startswith("#"), line
 
 
-def test_fleet_file_holds_the_per_uav_parameters_of_each_case1_simulator_and_follower():
-    layout = _case1_layout()
+def test_the_shipped_case1_fleet_file_is_what_fleet_params_gives_for_case1():
+    shipped = yaml.safe_load(FLEET_FILE.read_text())
+    generated = fleet_params(load_scenario("case1"))
+    assert _same(shipped, generated), (shipped, generated)
+
+
+def test_fleet_file_holds_the_per_uav_parameters_of_each_case1_simulator_and_follower_started_by_name():
     sections = _fleet_sections()
-    per_uav = {name: spec for name, spec in layout.items() if spec.executable in PER_UAV_PARAMETERS}
-    assert set(sections) == set(per_uav)
-    for name, spec in per_uav.items():
-        assert set(sections[name]) == set(PER_UAV_PARAMETERS[spec.executable]), name
+    for spec in _case1_layout().values():
+        if spec.executable in PER_UAV_PARAMETERS:
+            name = NAMED_BY_UAV[spec.executable].format(uav_id=spec.namespace[1:])
+            assert set(sections[name]) == set(PER_UAV_PARAMETERS[spec.executable]), name
+            assert sections[name]["uav_id"] == spec.namespace[1:]
 
 
-@pytest.mark.parametrize("executable, name", NODES)
-def test_files_give_each_node_of_case1_the_values_of_the_demo_layout(executable, name):
-    layout = _case1_layout()
-    for node_name, spec in layout.items():
+@pytest.mark.parametrize("executable", sorted(DECLARED))
+def test_files_give_each_node_of_case1_the_values_of_the_demo_in_its_namespace_and_by_name(executable):
+    for fqn, spec in _case1_layout().items():
         if spec.executable == executable:
-            want = {**_defaults(executable), **spec.parameters}
-            assert _differences(_from_files(executable, node_name), want) == {}, node_name
+            want = _demo_values(spec)
+            assert _differences(_from_files(executable, fqn), want) == {}, fqn
+            if spec.namespace:
+                name = NAMED_BY_UAV[executable].format(uav_id=spec.namespace[1:])
+                assert _differences(_from_files(executable, name), want) == {}, name
 
 
 def get_parameters(probe, node_name, names, timeout=60.0) -> dict:
@@ -118,20 +141,21 @@ def get_parameters(probe, node_name, names, timeout=60.0) -> dict:
     return {n: parameter_value_to_python(v) for n, v in zip(names, future.result().values)}
 
 
-def _command(executable, *files):
-    cmd = [sys.executable, "-m", f"bcbs_ros.ros.{executable}", "--ros-args"]
+def _command(executable, args, *files):
+    cmd = [sys.executable, "-m", f"bcbs_ros.ros.{executable}", "--ros-args", *args]
     for f in files:
         cmd += ["--params-file", str(f)]
     return cmd
 
 
-@pytest.mark.parametrize("executable, name", NODES)
-def test_node_started_with_its_params_files_reports_their_values(launch, wall_probe, executable, name):
-    want = _from_files(executable, name)
+@pytest.mark.parametrize("executable, key, args, path", NODES, ids=[n[1].strip("/") for n in NODES])
+def test_node_started_with_its_params_files_reports_their_values(launch, wall_probe, executable, key, args, path):
+    want = _from_files(executable, key)
     # Not all defaults: a node that ignored its files would fail below.
     assert _differences(_defaults(executable), want)
-    with launch(cmd=_command(executable, CONFIG / f"{executable}.yaml", FLEET_FILE), name=name):
-        got = get_parameters(wall_probe, NODE_PATHS[name], sorted(want))
+    files = (CONFIG / f"{executable}.yaml", FLEET_FILE)
+    with launch(cmd=_command(executable, args, *files), label=key.replace("/", "_")):
+        got = get_parameters(wall_probe, path, sorted(want))
     assert _differences(got, want) == {}
 
 
@@ -146,7 +170,7 @@ def test_params_file_with_a_bad_value_makes_the_node_refuse_to_start_naming_it(
     values = dict(_file_values(executable), **{key: value})
     bad = tmp_path / f"{executable}_bad.yaml"
     bad.write_text(yaml.safe_dump({"/**": {"ros__parameters": values}}))
-    with launch(cmd=_command(executable, bad), label=f"{executable}_bad", expect_exit=2) as proc:
+    with launch(cmd=_command(executable, [], bad), label=f"{executable}_bad", expect_exit=2) as proc:
         proc.popen.wait(timeout=60)
     assert proc.popen.returncode == 2, proc.output()
     for w in words:
