@@ -2,7 +2,9 @@
 
 The checks are closed forms on hand-made summaries (no flight). The end-to-end tests run
 ``python -m bcbs_ros.demo`` as a subprocess on a domain id held by the test harness's
-lock (``test/ros/conftest.py``), stopped with SIGINT then SIGTERM if it overruns.
+lock (``test/ros/conftest.py``), stopped with SIGINT then SIGTERM if it overruns. The
+short mission also reads its nodes' command lines from ``/proc``: each was started with
+only a namespace and params files (issue 17's three-UAV fleet target).
 """
 from __future__ import annotations
 
@@ -189,9 +191,44 @@ def _env():
     return env
 
 
+def _node_commands(parent_pid: int) -> dict:
+    """{executable: [argv, ...]} of the node processes, children of ``parent_pid``, each
+    known by its ``-m bcbs_ros.ros.<executable>`` or its ``.../lib/bcbs_ros/<executable>``."""
+    commands = {}
+    for pid in pathlib.Path(f"/proc/{parent_pid}/task/{parent_pid}/children").read_text().split():
+        argv = pathlib.Path(f"/proc/{pid}/cmdline").read_text().split("\0")[:-1]
+        head = argv[:argv.index("--ros-args")]
+        module = head[head.index("-m") + 1] if "-m" in head else head[-1].replace("/lib/bcbs_ros/", "/bcbs_ros.ros.")
+        commands.setdefault(module.rsplit(".", 1)[-1], []).append(argv)
+    return commands
+
+
+def _assert_started_only_with_namespaces_and_params_files(commands: dict, fleet_file: pathlib.Path):
+    """Issue 17's target: each node's ROS arguments are its namespace (a UAV's nodes: one
+    /uavN each) and params files, its executable's own, then the demo's fleet file."""
+    assert {exe: len(argvs) for exe, argvs in commands.items()} == {"sim_clock": 1, "sim_uav": 3, "follower": 3,
+                                                                     "planner": 1}, commands
+    for exe, argvs in commands.items():
+        namespaces = set()
+        for argv in argvs:
+            args = argv[argv.index("--ros-args") + 1:]
+            if exe in ("sim_uav", "follower"):
+                assert args[0] == "-r" and args[1].startswith("__ns:=/"), argv
+                namespaces.add(args[1].split("=", 1)[1])
+                args = args[2:]
+            assert args[0::2] == ["--params-file", "--params-file"], argv
+            own, fleet = map(pathlib.Path, args[1::2])
+            assert own.name == f"{exe}.yaml" and own.parent.name == "config" and own.is_file(), argv
+            assert fleet == fleet_file, argv
+        if exe in ("sim_uav", "follower"):
+            assert namespaces == {"/uav1", "/uav2", "/uav3"}, argvs
+
+
 def test_a_short_case1_mission_passes_its_checks_and_exits_without_a_traceback(domain_id, tmp_path):
     out = tmp_path / "out"
     demo = Demo(domain_id, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}")
+    assert demo.seen("trigger 1 (", DEMO_TIMEOUT_S), demo.text[-3000:]
+    commands = _node_commands(demo.popen.pid)  # the fleet is flying: every node is up
     code = demo.finish(DEMO_TIMEOUT_S)
     text = demo.text
     assert "Traceback" not in text, text[-3000:]
@@ -209,6 +246,7 @@ def test_a_short_case1_mission_passes_its_checks_and_exits_without_a_traceback(d
     assert len(summary["solve_time_ms"]) == len(summary["T_s"]) == 2
     assert set(summary["arrival_miss_m"]) == set(summary["arrival_time_s"]) == {"uav1", "uav2", "uav3"}
     assert (out / "logs" / "planner.log").exists()
+    _assert_started_only_with_namespaces_and_params_files(commands, out / "fleet_params.yaml")
 
 
 @pytest.mark.parametrize("group, sig", [(True, signal.SIGINT), (False, signal.SIGTERM)],
@@ -236,19 +274,21 @@ def test_stopped_mid_flight_it_stops_every_node_and_fails_with_one_verdict_line(
         assert "Traceback" not in log.read_text(), f"{log.name}:\n{log.read_text()[-3000:]}"
 
 
-def _child_running(parent_pid: int, module: str) -> int:
-    """Pid of the child of ``parent_pid`` running ``python -m <module>``."""
+def _child_running(parent_pid: int, executable: str) -> int:
+    """Pid of the child of ``parent_pid`` running node ``executable``
+    (``python -m bcbs_ros.ros.<executable>`` or ``.../lib/bcbs_ros/<executable>``)."""
     for pid in pathlib.Path(f"/proc/{parent_pid}/task/{parent_pid}/children").read_text().split():
-        if module in pathlib.Path(f"/proc/{pid}/cmdline").read_text().split("\0"):
+        argv = pathlib.Path(f"/proc/{pid}/cmdline").read_text().split("\0")
+        if f"bcbs_ros.ros.{executable}" in argv or any(a.endswith(f"/lib/bcbs_ros/{executable}") for a in argv):
             return int(pid)
-    raise LookupError(module)
+    raise LookupError(executable)
 
 
 def test_a_node_that_dies_mid_flight_fails_the_flight_naming_it(domain_id, tmp_path):
     out = tmp_path / "out"
     demo = Demo(domain_id, out, "--speedup", "1")
     assert demo.seen("trigger 1 (", DEMO_TIMEOUT_S), demo.text[-3000:]
-    os.kill(_child_running(demo.popen.pid, "bcbs_ros.ros.planner"), signal.SIGTERM)
+    os.kill(_child_running(demo.popen.pid, "planner"), signal.SIGTERM)
     code = demo.finish(DEMO_TIMEOUT_S)
     assert "Traceback" not in demo.text, demo.text[-3000:]
     lines = [ln for ln in demo.text.replace("\r", "\n").splitlines() if ln.strip()]
