@@ -4,8 +4,9 @@ Every node runs in its own process over real DDS: ``sim_clock``, three ``sim_uav
 ``follower`` and the ``planner``, started as a user would (``ros2 run``'s executables,
 :mod:`bcbs_ros.installation`) with only ``--ros-args``, a namespace ``/<id>`` for a UAV's
 nodes and params files: the installed ``config/<executable>.yaml`` and the fleet file
-``OUT/fleet_params.yaml`` (:func:`bcbs_ros.fleet_layout.fleet_params`). The demo itself is one more ROS node
-(:class:`bcbs_ros.demo_monitor.Monitor`) that sends the triggers and watches:
+``OUT/fleet_params.yaml`` (:func:`bcbs_ros.fleet_layout.fleet_params`). The demo itself is
+one more ROS node (:class:`bcbs_ros.demo_monitor.Monitor`) that sends the triggers and
+watches:
 
 1. the UAVs start from the Table 1 states; the demo sends the Table 1 mission points,
 2. at ``--swap-at`` seconds into that plan it swaps the goals of uav2 and uav3,
@@ -85,7 +86,8 @@ class Children:
 
     def start(self, module, name, params):
         """``python -m bcbs_ros.ros.<module>`` named ``name`` with ``params`` set by ``-p``."""
-        self.run(name, [sys.executable, "-m", f"bcbs_ros.ros.{module}"] + _ros_args(params) + ["-r", f"__node:={name}"])
+        cmd = [sys.executable, "-m", f"bcbs_ros.ros.{module}"] + _ros_args(params) + ["-r", f"__node:={name}"]
+        self.run(name, cmd)
 
     def run(self, label, cmd):
         """Run the command ``cmd`` (argv), its output in ``<log_dir>/<label>.log``."""

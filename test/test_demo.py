@@ -22,6 +22,7 @@ import pytest
 from bcbs_ros import demo_checks
 from bcbs_ros.demo_checks import ARRIVAL_WINDOW_S, GOAL_RADIUS_M, TRACKING_ALLOWANCE_M
 
+REPO = pathlib.Path(__file__).resolve().parents[1]
 E_D = 300.0
 DUE_S = 200.0
 #: Keys of ``demo_summary.json`` before the verdict existed; they stay.
@@ -144,10 +145,10 @@ class Demo:
     """``python -m bcbs_ros.demo`` in a subprocess; its output collected by a thread
     (``seen(text)`` waits for a text to appear)."""
 
-    def __init__(self, domain, out, *extra):
-        cmd = [sys.executable, "-m", "bcbs_ros.demo", "--out", str(out), "--domain-id", str(domain), *extra]
+    def __init__(self, domain, out, *extra, command=(sys.executable, "-m", "bcbs_ros.demo"), env=None):
+        cmd = [*command, "--out", str(out), "--domain-id", str(domain), *extra]
         self.popen = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                      text=True, env={**_env(), "PYTHONUNBUFFERED": "1"},
+                                      text=True, env={**(env or _env()), "PYTHONUNBUFFERED": "1"},
                                       start_new_session=True)  # its own process group, as in a terminal
         self.text, self.cond = "", threading.Condition()
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -198,14 +199,16 @@ def _node_commands(parent_pid: int) -> dict:
     for pid in pathlib.Path(f"/proc/{parent_pid}/task/{parent_pid}/children").read_text().split():
         argv = pathlib.Path(f"/proc/{pid}/cmdline").read_text().split("\0")[:-1]
         head = argv[:argv.index("--ros-args")]
-        module = head[head.index("-m") + 1] if "-m" in head else head[-1].replace("/lib/bcbs_ros/", "/bcbs_ros.ros.")
-        commands.setdefault(module.rsplit(".", 1)[-1], []).append(argv)
+        exe = head[head.index("-m") + 1].rsplit(".", 1)[-1] if "-m" in head else pathlib.Path(head[-1]).name
+        commands.setdefault(exe, []).append(argv)
     return commands
 
 
-def _assert_started_only_with_namespaces_and_params_files(commands: dict, fleet_file: pathlib.Path):
+def _assert_started_only_with_namespaces_and_params_files(commands: dict, config: pathlib.Path,
+                                                         fleet_file: pathlib.Path):
     """Issue 17's target: each node's ROS arguments are its namespace (a UAV's nodes: one
-    /uavN each) and params files, its executable's own, then the demo's fleet file."""
+    /uavN each) and params files, its executable's own from ``config``, then the demo's
+    fleet file."""
     assert {exe: len(argvs) for exe, argvs in commands.items()} == {"sim_clock": 1, "sim_uav": 3, "follower": 3,
                                                                      "planner": 1}, commands
     for exe, argvs in commands.items():
@@ -218,15 +221,15 @@ def _assert_started_only_with_namespaces_and_params_files(commands: dict, fleet_
                 args = args[2:]
             assert args[0::2] == ["--params-file", "--params-file"], argv
             own, fleet = map(pathlib.Path, args[1::2])
-            assert own.name == f"{exe}.yaml" and own.parent.name == "config" and own.is_file(), argv
+            assert own == config / f"{exe}.yaml" and own.is_file(), argv
             assert fleet == fleet_file, argv
         if exe in ("sim_uav", "follower"):
             assert namespaces == {"/uav1", "/uav2", "/uav3"}, argvs
 
 
-def test_a_short_case1_mission_passes_its_checks_and_exits_without_a_traceback(domain_id, tmp_path):
-    out = tmp_path / "out"
-    demo = Demo(domain_id, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}")
+def _fly_short_mission(demo: Demo, out: pathlib.Path) -> dict:
+    """Wait for the short mission's end and check it passed; returns its nodes' command
+    lines, read while it flew."""
     assert demo.seen("trigger 1 (", DEMO_TIMEOUT_S), demo.text[-3000:]
     commands = _node_commands(demo.popen.pid)  # the fleet is flying: every node is up
     code = demo.finish(DEMO_TIMEOUT_S)
@@ -246,7 +249,46 @@ def test_a_short_case1_mission_passes_its_checks_and_exits_without_a_traceback(d
     assert len(summary["solve_time_ms"]) == len(summary["T_s"]) == 2
     assert set(summary["arrival_miss_m"]) == set(summary["arrival_time_s"]) == {"uav1", "uav2", "uav3"}
     assert (out / "logs" / "planner.log").exists()
-    _assert_started_only_with_namespaces_and_params_files(commands, out / "fleet_params.yaml")
+    return commands
+
+
+def test_a_short_case1_mission_passes_its_checks_and_exits_without_a_traceback(domain_id, tmp_path):
+    out = tmp_path / "out"
+    env = _env()  # from the source tree: no install of bcbs_ros in the ament index
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join(
+        p for p in env.get("AMENT_PREFIX_PATH", sys.prefix).split(os.pathsep)
+        if not (pathlib.Path(p) / "share" / "ament_index" / "resource_index" / "packages" / "bcbs_ros").exists())
+    demo = Demo(domain_id, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}", env=env)
+    commands = _fly_short_mission(demo, out)
+    # python -m, the tree's config/.
+    assert all("-m" in argv for argvs in commands.values() for argv in argvs), commands
+    _assert_started_only_with_namespaces_and_params_files(commands, REPO / "config", out / "fleet_params.yaml")
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """The package's prefix in a colcon install of a copy of the sources."""
+    pytest.importorskip("colcon_core")
+    from colcon_build import colcon_install
+    return colcon_install(tmp_path_factory.mktemp("colcon")) / "bcbs_ros"
+
+
+def test_the_installed_demo_flies_the_mission_starting_the_installed_nodes_with_the_installed_files(
+        domain_id, tmp_path, installed):
+    """As a user after ``colcon build`` and ``source install/setup.bash``: ``ros2 run
+    bcbs_ros bcbs-demo`` runs <prefix>/lib/bcbs_ros/bcbs-demo, whose nodes are the
+    executables ros2 run finds beside it."""
+    site = next((installed / "lib").glob("python3*/site-packages"))
+    env = dict(_env(), AMENT_PREFIX_PATH=os.pathsep.join([str(installed), sys.prefix]), PYTHONPATH=str(site))
+    out = tmp_path / "out"
+    demo = Demo(domain_id, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}",
+                command=[str(installed / "lib" / "bcbs_ros" / "bcbs-demo")], env=env)
+    commands = _fly_short_mission(demo, out)
+    for exe, argvs in commands.items():
+        for argv in argvs:
+            assert str(installed / "lib" / "bcbs_ros" / exe) in argv[:argv.index("--ros-args")], argv
+    _assert_started_only_with_namespaces_and_params_files(commands, installed / "share" / "bcbs_ros" / "config",
+                                                         out / "fleet_params.yaml")
 
 
 @pytest.mark.parametrize("group, sig", [(True, signal.SIGINT), (False, signal.SIGTERM)],

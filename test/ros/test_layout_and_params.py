@@ -1,33 +1,18 @@
 """``ros2 run`` layout after colcon build (issue 3, behaviour 5) and parameter refusals."""
 import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from colcon_build import colcon_install as build_install
 from ros_fleet import set_parameter
 
-REPO = Path(__file__).resolve().parents[2]
 EXECUTABLES = ("planner", "follower", "sim_uav", "sim_clock")
 
 
 @pytest.fixture(scope="module")
 def colcon_install(tmp_path_factory):
     """colcon build of a copy of the package sources (the repo's .venv stays out)."""
-    root = tmp_path_factory.mktemp("colcon")
-    src = root / "src" / "bcbs_ros"
-    src.mkdir(parents=True)
-    for name in ("package.xml", "setup.py", "setup.cfg", "resource", "bcbs_ros", "msg_schemas", "config", "launch", "rviz"):
-        path = REPO / name
-        (shutil.copytree if path.is_dir() else shutil.copy2)(path, src / name)
-    env = dict(os.environ)
-    env["AMENT_PREFIX_PATH"] = os.pathsep.join(p for p in (sys.prefix, env.get("AMENT_PREFIX_PATH", "")) if p)
-    proc = subprocess.run([sys.executable, "-m", "colcon", "build", "--build-base", str(root / "build"),
-                           "--install-base", str(root / "install"), "--base-paths", str(root / "src")],
-                          cwd=root, env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return root / "install"
+    return build_install(tmp_path_factory.mktemp("colcon"))
 
 
 def test_colcon_build_installs_every_executable_where_ros2_run_looks(colcon_install, ros_env, monkeypatch):
