@@ -221,9 +221,12 @@ def _start_nodes(children: Children, problem, out: pathlib.Path, *, bag: bool, e
     values = {exe: {**DEMO_PARAMETERS.get(exe, {}), **extra.get(exe, {})} for exe in {*DEMO_PARAMETERS, *extra}}
     fleet_file = write_params_file(fleet_params(problem, clock_observers=observers, extra=values), out / FLEET_FILE)
     installation = find_installation()
-    for spec in fleet_layout(problem, clock_observers=observers):
-        files = (installation.params_file(spec.params_file), fleet_file)
-        children.run(spec.label, installation.command(spec.executable) + ros_arguments(spec, files))
+    # Every command first: a missing executable starts no node at all.
+    commands = [(spec.label, installation.command(spec.executable)
+                 + ros_arguments(spec, (installation.params_file(spec.params_file), fleet_file)))
+                for spec in fleet_layout(problem, clock_observers=observers)]
+    for label, cmd in commands:
+        children.run(label, cmd)
     return installation
 
 

@@ -4,6 +4,7 @@ An install prefix here is a directory laid out as colcon installs an ament_pytho
 (the index's marker file, ``lib/<package>/<executable>``, ``share/<package>/config``);
 the ament index itself is read by ament_index_python, as ``ros2 run`` reads it.
 """
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -65,3 +66,21 @@ def test_without_an_indexed_install_nodes_run_as_modules_with_the_source_trees_f
     assert installation.prefix is None
     assert installation.command("sim_uav") == [sys.executable, "-m", "bcbs_ros.ros.sim_uav"]
     assert installation.params_file("config/sim_uav.yaml") == REPO / "config" / "sim_uav.yaml"
+
+
+def test_the_demo_with_an_install_lacking_an_executable_starts_no_node_and_fails_naming_it(tmp_path, monkeypatch,
+                                                                                          capsys):
+    from bcbs_ros import demo
+    prefix = _install_prefix(tmp_path / "install", executables=("sim_clock", "sim_uav", "follower"))
+    # demo.main applies its ROS environment to this process: restored after the test.
+    for key in ("ROS_DOMAIN_ID", "ROS_LOG_DIR", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        if key in os.environ:
+            monkeypatch.setenv(key, os.environ[key])
+        else:
+            monkeypatch.delenv(key, raising=False)
+    monkeypatch.setenv("AMENT_PREFIX_PATH", f"{prefix}:{sys.prefix}")
+    assert demo.main(["--out", str(tmp_path / "out"), "--domain-id", "0"]) == 1
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("verdict: FAIL: cannot start the fleet:") and "planner" in last, last
+    assert str(prefix / "lib" / "bcbs_ros" / "planner") in last
+    assert not list((tmp_path / "out" / "logs").glob("*.log"))  # no node was started
