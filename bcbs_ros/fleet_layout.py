@@ -41,7 +41,6 @@ SIM_COMMAND_TIMEOUT_S = 3.0
 #: Plan epoch = trigger time + this, s of sim time.
 PLANNER_START_DELAY_S = 1.0
 
-
 #: bcbs-demo's rates and delays, by executable: the values of the ``/**`` files
 #: ``config/<executable>.yaml`` too (so a fleet started with those files runs as the demo).
 DEMO_PARAMETERS = {
@@ -60,9 +59,9 @@ PER_UAV_PARAMETERS = {
     "follower": ("uav_id",),
 }
 
-#: Node name, by executable, of a per-UAV node started by name without a namespace
-#: (``-r __node:=sim_uav2 -p uav_id:=uav2``): the fleet file keeps a section under that
-#: name too, with the ``uav_id`` the namespace would give.
+#: Node name, by executable, of a per-UAV node started by name outside a namespace
+#: (``-r __node:=sim_uav2``; it then runs in ``/<uav_id>``): the fleet file keeps a section
+#: under that name too, with the ``uav_id`` the namespace would give.
 NAMED_BY_UAV = {"sim_uav": "sim_{uav_id}", "follower": "follower_{uav_id}"}
 
 
