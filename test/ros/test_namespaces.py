@@ -1,5 +1,6 @@
 """Per-UAV nodes under namespaces (issue 17, item 2), and world frames other than ``map``
 (item 3): every node its own process, real DDS."""
+import contextlib
 import sys
 
 import numpy as np
@@ -10,6 +11,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from bcbs_ros import demo
 from bcbs_ros.core.plan import make_plan
 from bcbs_ros.core.trajectory import BezierTrajectory
 from bcbs_ros.ros import codec, qos
@@ -55,6 +57,34 @@ def test_fleet_started_only_with_namespaces_flies_the_plan_with_unique_node_name
             assert np.max(np.linalg.norm(p - [s.position_m for s in sps], axis=1)) < 1e-6
             # ... flown by the simulator in /uavN, whose odometry follows it.
             assert rec.tracking_error(uid, *window) < 5.0, uid
+
+
+class _HarnessChildren:
+    """bcbs-demo's Children for its own start-up code, each command run by the harness."""
+
+    def __init__(self, launch, stack):
+        self.launch, self.stack = launch, stack
+
+    def run(self, label, cmd):
+        self.stack.enter_context(self.launch(cmd=cmd, label=label))
+
+
+def test_the_fleet_as_bcbs_demo_starts_it_gives_each_uav_its_own_names_and_topics(launch, probe, tmp_path):
+    problem = case1()
+    ids = [u.id for u in problem.uavs]
+    expected = {"/sim_clock", "/planner", *(f"/{u}/{node}" for u in ids for node in ("sim_uav", "follower"))}
+    with contextlib.ExitStack() as stack:
+        demo._start_nodes(_HarnessChildren(launch, stack), problem, tmp_path, bag=False)
+        probe.wait_for(lambda: expected <= set(_fqns(probe)), 60.0, f"nodes {sorted(expected)}")
+        fqns = _fqns(probe)
+        assert len(fqns) == len(set(fqns)), fqns
+        for uid in ids:
+            for topic in ("command/trajectory", "command/feedforward", "command/mode"):  # its follower's
+                probe.wait_for(lambda: probe.node.count_publishers(f"/{uid}/{topic}") == 1, 30.0, f"/{uid}/{topic}")
+            probe.wait_for(lambda: probe.node.count_publishers(f"/{uid}/odom") == 1, 30.0, f"/{uid}/odom")
+            # Read by its follower and the planner, which keeps its absolute /<id>/odom.
+            probe.wait_for(lambda: probe.node.count_subscribers(f"/{uid}/odom") == 2, 30.0, f"/{uid}/odom readers")
+        assert probe.node.count_subscribers("/fleet/replan") == 1 and probe.node.count_publishers("/fleet/plan") == 1
 
 
 def test_without_a_namespace_the_uav_id_places_the_node_and_remaps_apply(launch, probe):
