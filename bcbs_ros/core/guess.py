@@ -56,6 +56,11 @@ def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.nd
     return axes
 
 
+def _start_T(problem: Problem, T0: float) -> float:
+    """The start's T, s: the problem's fixed ``arrival_time_s`` (time on target), else ``T0``."""
+    return T0 if problem.arrival_time_s is None else problem.arrival_time_s
+
+
 def initial_guess(problem: Problem, *, method: str = "offset"):
     """(T0 in s, per UAV a list of 3 control-point arrays) for ``method``."""
     tau = bernstein.lgl_nodes(problem.nodes)
@@ -63,7 +68,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
     dists = [u.straight_distance_m for u in problem.uavs]
     if method == "offset":
         v = min(u.vehicle.v_max_mps for u in problem.uavs) * START_SPEED_FRACTION
-        T0 = max(max(dists) / v, 1.0)
+        T0 = _start_T(problem, max(max(dists) / v, 1.0))
         A = problem.separation_m / (2.0 * math.sin(math.pi / N)) if N >= 2 else 0.0
         out = []
         for u in problem.uavs:
@@ -75,7 +80,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
         return T0, out
     if method == "paper":
         u0 = problem.uavs[0]
-        T0 = max(max(dists) / (0.5 * (u0.vehicle.v_min_mps + u0.vehicle.v_max_mps)), 1.0)
+        T0 = _start_T(problem, max(max(dists) / (0.5 * (u0.vehicle.v_min_mps + u0.vehicle.v_max_mps)), 1.0))
         out = []
         for u in problem.uavs:
             cubic = fit_free_points(u.start, u.goal, (3, 3, 3), T0, tau, np.zeros((tau.size, 3)))

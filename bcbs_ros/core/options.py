@@ -13,10 +13,13 @@ from dataclasses import dataclass
 from .errors import InvalidInputError
 from .verify import DEFAULT_SAMPLES
 
-__all__ = ["OPTIMIZERS", "BACKTRACK_STEPS", "SolverOptions"]
+__all__ = ["OPTIMIZERS", "BACKTRACK_STEPS", "TIME_OBJECTIVES", "SolverOptions"]
 
 #: Values of ``SolverOptions.optimizer``.
 OPTIMIZERS = ("slsqp", "interior")
+
+#: Values of ``SolverOptions.time_objective``.
+TIME_OBJECTIVES = ("min", "max")
 
 #: Fractions of a crossing round's step tried, largest first, before reverting to its start.
 BACKTRACK_STEPS = (0.5, 0.25, 0.125)
@@ -90,6 +93,10 @@ class SolverOptions:
     anytime : when ``budget_s`` runs out after a lower degree of the warm-start chain gave
         a verified plan, return that plan (elevated to the requested degree: the same
         curve, so the same verification) as a success instead of nothing.
+    time_objective : ``"min"`` (default): the minimum T; ``"max"``: the longest T the
+        degree in use flies within the limits (the top of a time on target's feasible
+        range, :mod:`bcbs_ros.core.time_on_target`). Ignored when the problem fixes T
+        (``arrival_time_s``): then the control effort is minimised.
     """
 
     initial_guess: str = "offset"
@@ -122,10 +129,14 @@ class SolverOptions:
     interior_max_iterations: int = 100
     interior_max_rounds: int = 4
     anytime: bool = True
+    time_objective: str = "min"
 
     def __post_init__(self):
         if self.optimizer not in OPTIMIZERS:
             raise InvalidInputError("optimizer", self.optimizer, f"must be one of {', '.join(map(repr, OPTIMIZERS))}")
+        if self.time_objective not in TIME_OBJECTIVES:
+            raise InvalidInputError("time_objective", self.time_objective,
+                                    f"must be one of {', '.join(map(repr, TIME_OBJECTIVES))}")
         if self.initial_guess not in ("offset", "paper"):
             raise InvalidInputError("initial_guess", self.initial_guess, "must be 'offset' or 'paper'")
         for g in self.fallback_guesses:

@@ -107,11 +107,15 @@ class Problem:
     separation_m : E_d, minimum distance between every pair at every t in [0, T], m (> 0).
     nodes : m, number of LGL nodes in tau at which the NLP imposes the path constraints
         (>= 10). Separation is imposed on a finer grid and certified afterwards.
+    arrival_time_s : None (default): T is minimised. A number: time on target, T fixed
+        to it (s, finite, > 0) and the least control effort flown instead
+        (:mod:`bcbs_ros.core.time_on_target`).
     """
 
     uavs: tuple
     separation_m: float = DEFAULT_SEPARATION_M
     nodes: int = DEFAULT_NODES
+    arrival_time_s: float | None = None
 
     def __post_init__(self):
         uavs = tuple(self.uavs)
@@ -134,6 +138,12 @@ class Problem:
                 or not 10 <= self.nodes <= 2000:
             raise InvalidInputError("nodes", self.nodes, "must be an integer in [10, 2000]")
         object.__setattr__(self, "nodes", int(self.nodes))
+        arrival = self.arrival_time_s
+        if arrival is not None:
+            if isinstance(arrival, bool) or not isinstance(arrival, (int, float, np.floating, np.integer)) \
+                    or not np.isfinite(arrival) or arrival <= 0:
+                raise InvalidInputError("arrival_time_s", arrival, "must be a finite number of seconds > 0, or None")
+            object.__setattr__(self, "arrival_time_s", float(arrival))
         for u in uavs:
             for end in ("start", "goal"):
                 p = getattr(u, end).position

@@ -26,6 +26,9 @@ class SolveStatus(enum.Enum):
     BUDGET_EXCEEDED = "budget_exceeded"
     #: The request itself was refused (bad problem); nothing was solved.
     INVALID_INPUT = "invalid_input"
+    #: Time on target: no plan at the problem's ``arrival_time_s``, which lies outside the
+    #: feasible range found (``PlanResult.feasible_range_s``).
+    ARRIVAL_TIME_INFEASIBLE = "arrival_time_infeasible"
 
 
 @dataclass(frozen=True)
@@ -135,6 +138,9 @@ class PlanResult:
     rounds : number of working-set / refinement rounds.
     stats : :class:`~bcbs_ros.core.stats.SolveStats`, what the solve counted on its way
         (optimizer, rows, warm-start chain, fallbacks, anytime degree).
+    feasible_range_s : time on target without a plan at ``arrival_time_s``: (T_min, T_max),
+        s, the minimum T and the longest T the degree in use flies, each nan when its
+        solve found no verified plan; None otherwise.
     """
 
     status: SolveStatus
@@ -147,6 +153,7 @@ class PlanResult:
     report: VerificationReport | None = None
     rounds: int = 0
     stats: SolveStats = field(default_factory=SolveStats, compare=False)
+    feasible_range_s: tuple | None = None
 
     def __post_init__(self):
         frozen = []

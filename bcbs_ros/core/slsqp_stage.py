@@ -20,6 +20,7 @@ from scipy.optimize import OptimizeResult, minimize
 
 from . import bernstein
 from .nlp import CooperativeNlp, Selection
+from .objective import objective_for
 from .options import SolverOptions
 from .problem import Problem
 from .stage import Clock, StageResult, refine_grids
@@ -92,14 +93,18 @@ def _slsqp_honours_stop_iteration() -> bool:
 def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: Clock) -> SlsqpRun:
     """One SLSQP run on the working set ``sel`` from ``x_start``. A run the stall rule
     stopped has ``status`` 0, ``success`` True and ``stalled`` True."""
-    n = nlp.n_vars
+    objective = objective_for(nlp, opts)
+    # With T fixed (time on target) z spans the control points only: x[0] stays x_start[0].
+    free = np.arange(1 if objective.fixes_T else 0, nlp.n_vars)
+    n = free.size
+    M = np.zeros((nlp.n_vars, n))
     if opts.precondition and sel.size:
-        J0 = nlp.jacobian(x_start, sel)
+        J0 = nlp.jacobian(x_start, sel)[:, free]
         H = opts.precondition_scale * (J0.T @ J0) + opts.precondition_eps * np.eye(n)
         L = scipy.linalg.cholesky(H, lower=True)
-        M = scipy.linalg.solve_triangular(L, np.eye(n), lower=True).T  # M = L^-T
+        M[free] = scipy.linalg.solve_triangular(L, np.eye(n), lower=True).T  # M = L^-T
     else:
-        M = np.eye(n)
+        M[free] = np.eye(n)
     T_floor_fraction = 0.05  # x[0] = T / T_ref stays above 5 % of the start: T never reaches 0.
     margins = np.full(sel.size, opts.row_margin)
     margins[sel.n_path :] = opts.separation_margin
@@ -107,24 +112,26 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
     def x_of(z):
         return x_start + M @ z
 
-    # SLSQP stops when the objective changes by less than ftol: weight T so that this
-    # means a change of time_tol_s in T.
-    weight = opts.ftol * nlp.T_ref / opts.time_tol_s
-
     def fun(z):
-        return weight * float(x_start[0] + M[0] @ z)
+        return objective.value(x_of(z))
 
-    grad = weight * M[0]
+    def grad(z):
+        return M.T @ objective.gradient(x_of(z))
+
+    R, r = objective.linear_rows  # rows of the objective's own (the max-T no-loop rule)
+    if R is None:
+        R, r = np.zeros((0, nlp.n_vars)), np.zeros(0)
+    RM = R @ M
 
     def cons(z):
         clock.check()
         x = x_of(z)
-        return np.concatenate((nlp.rows(x, sel) - margins, [x[0] - T_floor_fraction]))
+        return np.concatenate((nlp.rows(x, sel) - margins, [x[0] - T_floor_fraction], R @ x + r))
 
     def cons_jac(z):
         clock.check()
         J = nlp.jacobian(x_of(z), sel) @ M
-        return np.vstack((J, M[0:1]))
+        return np.vstack((J, M[0:1], RM))
 
     history = []  # T of the iterates that (nearly) satisfy the working set, s
     callbacks = 0  # SLSQP's major iterations so far, as its callbacks count them
@@ -139,16 +146,16 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
         x = x_of(zk)
         if sel.size and np.min(nlp.rows(x, sel) - margins) < -opts.stall_feasibility:
             return
-        history.append(nlp.T_of(x))
+        history.append(objective.stall_value(nlp, x))
         w = opts.stall_window
         if len(history) > w and history[-w - 1] - history[-1] < opts.stall_time_s:
             stalled.append(zk.copy())
             raise StopIteration if honoured else _Stalled(zk.copy(), callbacks)
 
     try:
-        res = minimize(fun, np.zeros(n), jac=lambda z: grad, method="SLSQP",
+        res = minimize(fun, np.zeros(n), jac=grad, method="SLSQP",
                        constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
-                       callback=callback if opts.stall_window else None,
+                       callback=callback if opts.stall_window and not objective.fixes_T else None,
                        options={"ftol": opts.ftol, "maxiter": opts.max_iterations})
     except _Stalled as stop:
         res = OptimizeResult(x=stop.z, nit=stop.nit)

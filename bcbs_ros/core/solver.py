@@ -22,6 +22,9 @@
    rather than none.
 8. A start that gives no verified plan is followed by the fallback starts
    (``fallback_guesses``, ``fallback_degree_step``).
+9. Time on target (``Problem.arrival_time_s``): T is held fixed and the control effort
+   minimised; without a plan at that T, :mod:`bcbs_ros.core.time_on_target` searches the
+   feasible range.
 
 Options: :mod:`bcbs_ros.core.options` (re-exported here); statistics of a solve:
 :class:`bcbs_ros.core.stats.SolveStats` (``PlanResult.stats``).
@@ -34,7 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import bernstein, interior_stage, slsqp_stage
+from . import bernstein, interior_stage, slsqp_stage, time_on_target
 from .errors import InvalidInputError
 from .guess import initial_guess
 from .options import BACKTRACK_STEPS, OPTIMIZERS, SolverOptions
@@ -159,7 +162,9 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: Clock, s
         _, cps0 = initial_guess(problem, method=method)
         cps0 = [list(cps0[k]) if P is None else [P[:, 0], P[:, 1], P[:, 2]] for k, P in enumerate(warm[1])]
         stats.warm_start = tuple(P is not None for P in warm[1])
-        return _final_stage(opts, True)(problem, cps0, warm[0], opts, clock, stats)
+        # A time on target starts at its own T: the stage holds T where it starts.
+        T0 = warm[0] if problem.arrival_time_s is None else problem.arrival_time_s
+        return _final_stage(opts, True)(problem, cps0, T0, opts, clock, stats)
     chain = _warm_start_chain(problem, method, opts, clock, [] if verified is None else verified)
     if chain.stage_iterations:
         stats.warm_start_iterations = chain.stage_iterations
@@ -265,7 +270,9 @@ def _interrupted_result(exc: Exception, opts: SolverOptions, ids, budget_s, prob
 
 def solve(problem: Problem, *, budget_s: float | None = None,
           options: SolverOptions | None = None, warm_start=None) -> PlanResult:
-    """Minimum-time cooperative trajectories for ``problem``, verified.
+    """Minimum-time cooperative trajectories for ``problem``, verified (or, with
+    ``problem.arrival_time_s``, trajectories of exactly that T with the least control
+    effort; without one, status ARRIVAL_TIME_INFEASIBLE and ``feasible_range_s``).
 
     Parameters
     ----------
@@ -297,6 +304,8 @@ def solve(problem: Problem, *, budget_s: float | None = None,
         warm = None if warm_start is None else _check_warm_start(problem, warm_start)
     except InvalidInputError as exc:
         return PlanResult(SolveStatus.INVALID_INPUT, str(exc), ids, math.nan, (), 0, 0.0)
+    if problem.arrival_time_s is not None:
+        opts = time_on_target.fixed_time_options(opts)
     clock = Clock(budget_s)
     stats = StatsBuilder()
     verified: list = []
@@ -305,7 +314,11 @@ def solve(problem: Problem, *, budget_s: float | None = None,
         outcome = _run_attempts(problem, opts, clock, stats, warm, verified, progress)
     except (np.linalg.LinAlgError, ValueError, ArithmeticError, BudgetExceeded) as exc:
         return _interrupted_result(exc, opts, ids, budget_s, problem, clock, stats, verified, progress)
-    return _final_result(outcome, ids, progress.iterations, clock.elapsed(), stats)
+    result = _final_result(outcome, ids, progress.iterations, clock.elapsed(), stats)
+    if problem.arrival_time_s is not None and result.status is SolveStatus.INFEASIBLE:
+        left = None if budget_s is None else max(budget_s - clock.elapsed(), 1e-3)
+        return time_on_target.off_target_result(problem, result, solve, budget_s=left, options=opts)
+    return result
 
 
 def _check_budget(budget_s):
