@@ -3,7 +3,7 @@
 ::
 
     bcbs-plan SCENARIO [--degree N] [--nodes M] [--separation METRES] [--budget S]
-              [--json OUT] [--plot OUT.png]
+              [--arrival-time SECONDS] [--json OUT] [--plot OUT.png]
     bcbs-plan --list
 
 SCENARIO is a YAML file (layout: :mod:`bcbs_ros.core.scenario`) or a packaged name
@@ -19,6 +19,12 @@ control_points}``, control points as a list of [x, y, z] in ENU metres, tau = t 
 Values that do not exist (T of a refused problem, the separation of a single UAV) are
 ``null``. Extra keys (``message``, ``constraints``, ``optimizer``: what gave the plan,
 ``slsqp`` or ``interior``, ...) are informative.
+
+Time on target (``--arrival-time`` or the scenario key ``arrival_time_s``): T is fixed to
+that value. ``arrival_time_s`` is the fixed T, s (``null``: minimum time);
+``feasible_range_s`` is ``[T_min, T_max]`` s when no plan exists at it (status
+``arrival_time_infeasible``: the minimum T and the longest T the degree in use flies
+without loops, ``null`` for an end not found), else ``null``.
 """
 from __future__ import annotations
 
@@ -26,6 +32,7 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from . import __version__
@@ -69,6 +76,9 @@ def result_to_json(problem, result: PlanResult, *, scenario: str | None = None) 
                           "worst_value": float(c.worst_value), "margin": float(c.margin),
                           "uav_id": c.uav_id, "t_s": float(c.t_s)} for c in report.constraints]
                         if report is not None else []),
+        "arrival_time_s": problem.arrival_time_s,
+        "feasible_range_s": (None if result.feasible_range_s is None
+                             else [_finite_or_none(v) for v in result.feasible_range_s]),
         "uavs": [{"id": uid, "degree": int(P.shape[0] - 1),
                   "control_points": [[float(c) for c in row] for row in P]}
                  for uid, P in zip(result.uav_ids, result.control_points)],
@@ -90,6 +100,12 @@ def format_summary(problem, result: PlanResult, *, scenario: str = "") -> str:
              f"status      {result.status.value}: {result.message}"]
     if math.isfinite(result.T_s):
         lines.append(f"T           {result.T_s:.4f} s")
+    if problem.arrival_time_s is not None:
+        lines.append(f"on target   T fixed to {problem.arrival_time_s:g} s (least control effort)")
+    if result.feasible_range_s is not None:
+        from .core.time_on_target import range_text
+        lines.append(f"feasible    T in {range_text(result.feasible_range_s)} "
+                     "(minimum T, longest T without loops at this degree)")
     lines.append(f"solve time  {result.solve_time_s * 1e3:.1f} ms  ({result.iterations} iterations, "
                  f"{result.rounds} rounds)")
     report = result.report
@@ -118,7 +134,7 @@ def format_summary(problem, result: PlanResult, *, scenario: str = "") -> str:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="bcbs-plan",
-        description="Minimum-time cooperative Bezier trajectories for a scenario, verified: "
+        description="Minimum-time (or fixed-time) cooperative Bezier trajectories for a scenario, verified: "
                     "dense constraint check and separation certified for all t.",
         epilog="Exit status: 0 safe plan found, 1 no safe plan, 2 bad input.")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO",
@@ -128,6 +144,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--nodes", type=int, metavar="M", help="LGL nodes per UAV in the NLP")
     p.add_argument("--separation", type=float, metavar="METRES", help="minimum separation E_d, m")
     p.add_argument("--budget", type=float, metavar="S", help="solve time budget, s (default: none)")
+    p.add_argument("--arrival-time", type=float, metavar="SECONDS",
+                   help="time on target: fly exactly this T, s, instead of the minimum (overrides the "
+                        "scenario's arrival_time_s); without a plan at it, the feasible range is reported")
     p.add_argument("--optimizer", default="slsqp", metavar="NAME",
                    help="what solves the requested degree: slsqp (default) or interior (quality mode: "
                         "an interior-point method from the degree-6 plan, for degree 12 and up)")
@@ -155,6 +174,11 @@ def _apply_overrides(problem, args):
             problem = problem.with_changes(**{key: value})
         except InvalidInputError as exc:
             raise InvalidInputError(option, value, exc.reason) from None
+    if args.arrival_time is not None:
+        try:
+            problem = replace(problem, arrival_time_s=args.arrival_time)
+        except InvalidInputError as exc:
+            raise InvalidInputError("--arrival-time", args.arrival_time, exc.reason) from None
     return problem
 
 

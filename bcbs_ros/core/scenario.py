@@ -8,6 +8,7 @@ positions in the ENU ``map`` frame, z up)::
     separation_m: 300.0              # optional, E_d in m (default 300, ERRATA item 8)
     degree: 6                        # optional, int or [n_x, n_y, n_z] (default 6)
     nodes: 100                       # optional, m, LGL nodes per UAV (default 100)
+    arrival_time_s: 220.0            # optional, time on target: T fixed (s); default: minimum T
     vehicle:                         # optional, Table 2 for every key left out
       mass_kg: 2.6
       wing_area_m2: 0.2589
@@ -72,7 +73,8 @@ __all__ = ["load_scenario", "read_scenario", "scenario_from_dict", "scenario_to_
 #: a binary) from being parsed into memory.
 MAX_FILE_BYTES = 1 << 20
 
-_TOP_KEYS = ("name", "description", "separation_m", "degree", "nodes", "vehicle", "uavs")
+_TOP_KEYS = ("name", "description", "separation_m", "degree", "nodes", "vehicle", "uavs",
+             "arrival_time_s")
 _UAV_KEYS = ("id", "start", "goal", "vehicle", "degree")
 _END_KEYS = ("position_m", "speed_mps", "flight_path_angle_deg", "heading_deg")
 # Angles are written in the fewest significant digits (at least this many) that map
@@ -329,8 +331,11 @@ def scenario_from_dict(data, *, where: str = "scenario") -> Problem:
                         f"uavs[{i}].{end}.position_m", list(getattr(a, end).position_m),
                         f"is {d:.1f} m from uavs[{j}].{end}.position_m, closer than "
                         f"separation_m = {separation:g}: no separated plan exists")
+    arrival = top.get("arrival_time_s")
+    if arrival is not None:
+        arrival = _number(arrival, "arrival_time_s", positive=True)
     try:
-        return Problem(uavs=tuple(uavs), separation_m=separation, nodes=nodes)
+        return Problem(uavs=tuple(uavs), separation_m=separation, nodes=nodes, arrival_time_s=arrival)
     except InvalidInputError as exc:  # pragma: no cover - every case is checked above
         raise ScenarioError(exc.field, exc.value, exc.reason) from None
 
@@ -489,6 +494,8 @@ def scenario_to_dict(problem: Problem, *, name: str | None = None,
     out["separation_m"] = problem.separation_m
     out["degree"] = _degree_value(common_degree)
     out["nodes"] = problem.nodes
+    if problem.arrival_time_s is not None:
+        out["arrival_time_s"] = problem.arrival_time_s
     base = _vehicle_dict(common_vehicle)
     out["vehicle"] = base
     out["uavs"] = []
