@@ -36,6 +36,10 @@ import numpy as np
 from . import bernstein
 from .nlp import L_REF_M, CooperativeNlp
 
+#: Largest T of a max-T stage over its T_ref (its start): -T has no curvature to stop a
+#: long SLSQP step, which can run T far past the limits and leave SLSQP stranded there.
+#: :func:`bcbs_ros.core.time_on_target.feasible_range` continues from a capped plan.
+MAX_T_GROWTH = 1.5
 #: The g of the effort's unit, m/s^2: a scale only (SLSQP's ftol on E is in g^2), not physics.
 EFFORT_G_MPS2 = 9.81
 
@@ -83,10 +87,20 @@ def progress_rows(nlp: CooperativeNlp):
     return np.vstack(R), np.concatenate(r)
 
 
+def _growth_capped(nlp: CooperativeNlp, rows):
+    """``rows`` (R, r) with one more, ``MAX_T_GROWTH - x[0] >= 0``: T <= MAX_T_GROWTH T_ref."""
+    cap = np.zeros((1, nlp.n_vars))
+    cap[0, 0] = -1.0
+    R, r = rows
+    if R is None:
+        return cap, np.array([MAX_T_GROWTH])
+    return np.vstack((R, cap)), np.concatenate((r, [MAX_T_GROWTH]))
+
+
 class TimeObjective:
     """``sign * weight * x[0]``: T (sign +1) or -T (sign -1) in the scaled variables; the
     weight makes SLSQP's ``ftol`` on it a change of ``time_tol_s`` in T. With sign -1 the
-    :func:`progress_rows` are ``linear_rows``."""
+    :func:`progress_rows` and the cap ``T <= MAX_T_GROWTH T_ref`` are ``linear_rows``."""
 
     fixes_T = False
 
@@ -95,7 +109,7 @@ class TimeObjective:
         self._sign = sign
         self._grad = np.zeros(nlp.n_vars)
         self._grad[0] = self._w
-        self.linear_rows = progress_rows(nlp) if sign < 0 else (None, None)
+        self.linear_rows = _growth_capped(nlp, progress_rows(nlp)) if sign < 0 else (None, None)
 
     def value(self, x) -> float:
         return self._w * float(x[0])

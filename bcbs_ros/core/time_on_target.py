@@ -21,6 +21,10 @@ from .result import PlanResult, SolveStatus
 #: A target this close to an end of the range found (s) is not called outside it: the
 #: min-time and max-time solves stop within SLSQP's tolerance of their optimum.
 RANGE_TOLERANCE_S = 0.01
+#: The max-T solve is continued from its plan while T grows by more than this, s ...
+CONTINUE_GAIN_S = 0.1
+#: ... at most this many times (each stage may grow T by half: 1.5^4 = 5 times the start).
+MAX_CONTINUATIONS = 4
 
 
 def fixed_time_options(opts: SolverOptions) -> SolverOptions:
@@ -35,6 +39,22 @@ def _remaining(budget_s, started: float):
     return max(budget_s - (time.perf_counter() - started), 1e-3)
 
 
+def _longest(free: Problem, solve, budget_s, opts: SolverOptions, started: float) -> PlanResult:
+    """The max-T solve, continued from its own plan while T grows by more than
+    :data:`CONTINUE_GAIN_S` (each stage caps T at ``MAX_T_GROWTH`` times its start), at
+    most :data:`MAX_CONTINUATIONS` times; the longest verified plan, else the first result."""
+    first = best = solve(free, budget_s=_remaining(budget_s, started), options=opts)
+    for _ in range(MAX_CONTINUATIONS):
+        if not best.success:
+            break
+        more = solve(free, budget_s=_remaining(budget_s, started), options=opts,
+                     warm_start=(best.T_s, best.control_points))
+        if not more.success or more.T_s < best.T_s + CONTINUE_GAIN_S:
+            break
+        best = more
+    return best if best.success else first
+
+
 def feasible_range(problem: Problem, solve, *, budget_s=None, options: SolverOptions | None = None):
     """(T_min, T_max) in s the fleet of ``problem`` can fly at its degrees, each nan when
     its solve gave no verified plan, and the two PlanResults, from ``solve`` (the solver's
@@ -43,7 +63,7 @@ def feasible_range(problem: Problem, solve, *, budget_s=None, options: SolverOpt
     free = replace(problem, arrival_time_s=None)
     started = time.perf_counter()
     shortest = solve(free, budget_s=budget_s, options=replace(opts, time_objective="min"))
-    longest = solve(free, budget_s=_remaining(budget_s, started), options=replace(opts, time_objective="max"))
+    longest = _longest(free, solve, budget_s, replace(opts, time_objective="max"), started)
     ends = tuple(r.T_s if r.success else math.nan for r in (shortest, longest))
     return ends, shortest, longest
 
