@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 
 from .acceptance import stamp_text
+from ..core.plan import NS_PER_S
+from .arrival import ARRIVAL_FIELD, ahead_s
 
 #: Levels of diagnostic_msgs/DiagnosticStatus (its OK, WARN and ERROR bytes, as ints).
 OK, WARN, ERROR = 0, 1, 2
@@ -80,6 +82,25 @@ def solve_failed(req, result, stats: dict) -> Answer:
     return Answer(ERROR, "solve_failed", f"{req.label}: no certified-safe plan ({result.status.value}): "
                                          f"{result.message}; plan in force kept",
                   dict(trigger_stamp=req.tag, **req.answers, cause=result.status.value, **stats))
+
+
+def arrival_refused(req, result, stats: dict) -> Answer:
+    """ERROR ``trigger_refused``: no plan at the trigger's arrival time, which lies outside
+    the feasible range the solve found (``result.feasible_range_s``, s after the epoch).
+    Keys: ``cause`` (``arrival_time_infeasible``), ``field``, ``feasible_range_s``
+    ("T_min,T_max", s), ``earliest_arrival`` and ``latest_arrival`` (ROS times, s; empty
+    when not found), and the solve's, ``arrival_time_s`` among them."""
+    lo, hi = result.feasible_range_s
+    t0 = req.t0_ns
+    arrival = [stamp_text(t0 + int(round(T * NS_PER_S))) if math.isfinite(T) else "" for T in (lo, hi)]
+    window = ", ".join(f"{name} {a} s" for name, a in zip(("earliest", "latest"), arrival) if a)
+    return Answer(ERROR, "trigger_refused",
+                  f"{req.label} refused: {ARRIVAL_FIELD} = {ahead_s(req.trigger):g} s: {result.message} "
+                  f"(arrival {window}); plan in force kept",
+                  dict(trigger_stamp=req.tag, **req.answers, **stats, cause=result.status.value,
+                       field=ARRIVAL_FIELD,
+                       feasible_range_s=",".join("" if not math.isfinite(T) else f"{T:.3f}" for T in (lo, hi)),
+                       earliest_arrival=arrival[0], latest_arrival=arrival[1]))
 
 
 def late(req, late_s: float, stats: dict) -> Answer:

@@ -11,7 +11,9 @@ from typing import Callable
 
 from ..core.errors import BcbsError
 from ..core.plan import FleetPlan, make_plan
+from ..core.result import SolveStatus
 from . import answers
+from .arrival import on_target
 from .goals import FleetGoals, build_problem, fleet_goals
 from .prediction import warm_start
 
@@ -57,11 +59,19 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
         built = build_problem(fleet, req.trigger, req.odometry, req.t0_ns, values, vehicle_of(values), plan_at)
     except BcbsError as exc:
         return Planned(None, answers.refused(req, f"invalid start or goal: {exc}"))
-    warm = warm_start(built.problem.uavs, built.plans_used, req.t0_ns)
-    result = solve(built.problem, budget_s=values["solve_budget_s"] or None, warm_start=warm,
+    try:
+        problem = on_target(built.problem, req.trigger, req.t0_ns)
+    except BcbsError as exc:
+        return Planned(None, answers.refused(req, str(exc)))
+    warm = warm_start(problem.uavs, built.plans_used, req.t0_ns)
+    result = solve(problem, budget_s=values["solve_budget_s"] or None, warm_start=warm,
                    options=options_of(optimizer=values["optimizer"]))
     stats = answers.solve_values(result, answers.request_scope(fleet, req.trigger, built.sources,
-                                                               built.problem, warm))
+                                                               problem, warm))
+    if problem.arrival_time_s is not None:
+        stats["arrival_time_s"] = f"{problem.arrival_time_s:.3f}"  # the T asked, s
+    if result.status is SolveStatus.ARRIVAL_TIME_INFEASIBLE:
+        return Planned(None, answers.arrival_refused(req, result, stats), result, fleet, stats)
     if not result.success:
         return Planned(None, answers.solve_failed(req, result, stats), result, fleet, stats)
     now = clock_ns()

@@ -11,7 +11,8 @@ sender finds its own mistakes.
   rotation), ``points[j].time_from_start`` = j T / n.
 - ``/fleet/replan`` (same type): ``joint_names`` = ids to replan, one point,
   ``transforms[k].translation`` = new mission point, ``velocities[k].linear`` = velocity
-  there (ENU, m/s).
+  there (ENU, m/s), ``time_from_start`` = time on target: the arrival time of every UAV
+  after ``header.stamp`` (0: as early as possible).
 - ``/<id>/command/trajectory``, ``/<id>/command/feedforward``, ``/<id>/command/mode``,
   ``/<id>/odom`` and ``/diagnostics``: see the functions; ``/fleet/plan_markers``:
   :mod:`bcbs_ros.ros.markers`.
@@ -182,10 +183,13 @@ def decode_plan(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> Flee
 # --------------------------------------------------------------------------- trigger
 
 def encode_trigger(uav_ids, goal_positions, goal_velocities, stamp=0, *,
-                   frame: str = MAP_FRAME) -> MultiDOFJointTrajectory:
+                   frame: str = MAP_FRAME, arrival=None) -> MultiDOFJointTrajectory:
     """``/fleet/replan`` from ids, goal positions (N, 3) m and goal velocities (N, 3) m/s,
-    both in ``frame``."""
-    req = ReplanRequest(time_to_ns(stamp), tuple(uav_ids), goal_positions, goal_velocities)
+    both in ``frame``; ``arrival`` (ROS time as ``stamp``, after it): time on target,
+    written as ``points[0].time_from_start = arrival - stamp`` (None: 0, no time)."""
+    stamp_ns = time_to_ns(stamp)
+    req = ReplanRequest(stamp_ns, tuple(uav_ids), goal_positions, goal_velocities,
+                        None if arrival is None else time_to_ns(arrival))
     msg = MultiDOFJointTrajectory()
     msg.header.stamp = ns_to_time(req.stamp_ns)
     msg.header.frame_id = frame
@@ -195,6 +199,9 @@ def encode_trigger(uav_ids, goal_positions, goal_velocities, stamp=0, *,
                                   rotation=Quaternion(w=1.0)) for p in req.goal_positions]
     point.velocities = [Twist(linear=Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2])))
                         for v in req.goal_velocities]
+    if req.arrival_ns is not None:
+        sec, nanosec = divmod(req.arrival_ns - req.stamp_ns, _NS_PER_S)  # exact: no float
+        point.time_from_start = Duration(sec=sec, nanosec=nanosec)
     msg.points = [point]
     return msg
 
@@ -215,8 +222,11 @@ def decode_trigger(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> R
                               f"need one per joint name ({len(ids)})")
     pos = np.array([(t.translation.x, t.translation.y, t.translation.z) for t in point.transforms])
     vel = np.array([(v.linear.x, v.linear.y, v.linear.z) for v in point.velocities])
+    stamp_ns = time_to_ns(msg.header.stamp)
+    # Time on target: arrival = header.stamp + time_from_start; zero (the default) is none.
+    ahead_ns = int(point.time_from_start.sec) * _NS_PER_S + int(point.time_from_start.nanosec)
     try:
-        return ReplanRequest(time_to_ns(msg.header.stamp), ids, pos, vel)
+        return ReplanRequest(stamp_ns, ids, pos, vel, None if ahead_ns == 0 else stamp_ns + ahead_ns)
     except PlanFormatError as exc:
         field = exc.field.replace("goal_positions", "points[0].transforms[k].translation") \
             .replace("goal_velocities", "points[0].velocities[k].linear")
