@@ -50,6 +50,14 @@ def test_trigger_arrival_round_trips_through_time_from_start_to_the_nanosecond()
     assert plain.points[0].time_from_start == Duration() and decode_trigger(plain).arrival_ns is None
 
 
+def test_trigger_with_an_arrival_meets_the_schema():
+    from test_codec import load_schema, msg_to_dict, schema_errors
+    msg = encode_trigger(("uav1",), [[0.0, 0.0, 3000.0]], [[25.0, 0.0, 0.0]], NOW, arrival=NOW + 90 * S)
+    d = msg_to_dict(msg)
+    assert schema_errors(d, load_schema("fleet_replan.schema.json")) == []
+    assert d["points"][0]["time_from_start"] == {"sec": 90, "nanosec": 0}
+
+
 def test_a_time_from_start_below_zero_is_refused_naming_the_field():
     msg = encode_trigger(("uav1",), [[0.0, 0.0, 3000.0]], [[25.0, 0.0, 0.0]], NOW)
     msg.points[0].time_from_start = Duration(sec=-1, nanosec=0)
