@@ -1,20 +1,17 @@
 """Time on target in a trigger: the field in the message, the request, the answer."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Duration
 
 from bcbs_ros.core.errors import PlanFormatError
 from bcbs_ros.core.scenario import load_scenario
-from bcbs_ros.core.solver import SolverOptions, solve
 from bcbs_ros.core.trigger import ReplanRequest
 from bcbs_ros.fleet.acceptance import stamp_ns_of
-from bcbs_ros.fleet.planning import plan_request
-from bcbs_ros.fleet.requests import Request
 from bcbs_ros.ros.codec import decode_trigger, encode_trigger
-from fleet_cases import odom
+from test_fleet_planning import NOW, S, case1_request, plan
 
-S = 10**9
-NOW = 50 * S
 T0 = NOW + 2 * S
 
 
@@ -24,19 +21,13 @@ def case1():
 
 
 def _request(problem, arrival_ns):
-    """Case 1 named whole, each UAV at its start at T0, with ``arrival_ns``."""
-    ids = tuple(u.id for u in problem.uavs)
-    trig = ReplanRequest(NOW, ids, np.array([u.goal.position for u in problem.uavs]),
-                         np.array([u.goal.velocity for u in problem.uavs]), arrival_ns)
-    odometry = {u.id: odom(NOW, u.start.position - u.start.velocity * 2.0, u.start.velocity) for u in problem.uavs}
-    values = {"max_odom_age_s": 0.5, "max_plan_deviation_m": 50.0, "degree": 6, "separation_m": problem.separation_m,
-              "nodes": problem.nodes, "solve_budget_s": 0.0, "optimizer": "slsqp", "start_delay_s": 2.0}
-    return Request(1, "50.000000000", trig, NOW, T0, odometry, values)
+    """Case 1 named whole, each UAV at its start at T0 (test_fleet_planning's request), with ``arrival_ns``."""
+    req = case1_request(problem, T0)
+    return replace(req, trigger=replace(req.trigger, arrival_ns=arrival_ns))
 
 
 def _plan(problem, req):
-    return plan_request(req, req.trigger.uav_ids, None, lambda uid, t: None, lambda values: problem.uavs[0].vehicle,
-                        solve, SolverOptions, lambda: NOW + S)
+    return plan(problem, req, lambda: NOW + S)
 
 
 def test_trigger_arrival_round_trips_through_time_from_start_to_the_nanosecond():

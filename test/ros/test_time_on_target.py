@@ -21,14 +21,13 @@ def _send(rec, ids, goals, vels, arrival_after_s):
 
 
 def test_arrival_time_gives_a_plan_ending_then_and_an_impossible_one_keeps_the_plan(launch, wall_probe):
-    probe = wall_probe
-    problem = case1()
-    ids = [u.id for u in problem.uavs]
+    probe, problem = wall_probe, case1()
+    goals, vels = goals_of(problem)
+    ids = list(problem.ids)
     rec = Recorder(probe, ids, commands=False)
     PlanOdometry(probe, problem.uavs, rec.plans)
-    params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": START_DELAY_S}
-    goals, vels = goals_of(problem)
-    with launch("planner", params) as planner:
+    with launch("planner", {"uav_ids": ids, "separation_m": problem.separation_m,
+                            "start_delay_s": START_DELAY_S}) as planner:
         rec.wait_odometry()
         # Arrive 230 s after the stamp: T is that less the start delay and the wait for the epoch.
         arrival = _send(rec, ids, goals, vels, START_DELAY_S + 222.0)
