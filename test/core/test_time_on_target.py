@@ -7,8 +7,8 @@ import pytest
 
 from bcbs_ros.core import SolveStatus, bernstein
 from bcbs_ros.core.errors import InvalidInputError
-from bcbs_ros.core.nlp import CooperativeNlp
-from bcbs_ros.core.objective import ControlEffort, effort_matrix
+from bcbs_ros.core.nlp import L_REF_M, CooperativeNlp
+from bcbs_ros.core.objective import ControlEffort, effort_matrix, progress_rows
 from bcbs_ros.core.options import SolverOptions
 from bcbs_ros.core.solver import solve
 from bcbs_ros.core.time_on_target import feasible_range
@@ -48,16 +48,17 @@ def test_effort_matrix_vanishes_on_straight_uniform_lines():
     assert abs(P @ effort_matrix(6) @ P) < 1e-9
 
 
-def _case1_nlp(T):
-    problem = replace(make_case1(), arrival_time_s=T)
+def _case1_nlp(T, degree=6):
+    problem = replace(make_case1(degree=degree), arrival_time_s=T)
     nlp = CooperativeNlp(problem, bernstein.lgl_nodes(problem.nodes), np.linspace(0, 1, 50), T_ref=T)
     rng = np.random.default_rng(RNG_SEED)
     x = np.concatenate(([1.0], rng.normal(scale=2.0, size=nlp.n_vars - 1)))
     return problem, nlp, x
 
 
-def test_control_effort_is_the_time_integral_of_squared_acceleration_in_g2_s():
-    problem, nlp, x = _case1_nlp(220.0)
+@pytest.mark.parametrize("degree", [6, (5, 6, 8)])
+def test_control_effort_is_the_time_integral_of_squared_acceleration_in_g2_s(degree):
+    problem, nlp, x = _case1_nlp(220.0, degree)
     T = 220.0
     t, w = _gauss(12)
     # In time: 1 / (N g^2) sum_i int_0^T |p ddot_i(t)|^2 dt, with p ddot = p'' / T^2.
@@ -80,6 +81,19 @@ def test_control_effort_gradient_and_hessian_match_finite_differences():
     assert g[0] == 0.0 and not H[0].any()  # T is no variable
     np.testing.assert_allclose(H, H.T)
     assert np.linalg.eigvalsh(H[1:, 1:]).min() > 0  # strictly convex in the control points
+
+
+@pytest.mark.parametrize("degree", [6, (5, 6, 8)])
+def test_progress_rows_are_the_hodograph_control_points_along_the_goal_direction(degree):
+    _, nlp, x = _case1_nlp(250.0, degree)
+    x = x.copy()
+    x[0] = 1.3  # T is a variable of the max-T solve: the rows follow it
+    R, r = progress_rows(nlp)
+    expected = []
+    for uav, P in zip(nlp.problem.uavs, nlp.control_points(x)):  # elevated to one degree
+        d = (uav.goal.position - uav.start.position) / uav.straight_distance_m
+        expected.append(np.diff(P, axis=0) @ d / L_REF_M)
+    np.testing.assert_allclose(R @ x + r, np.concatenate(expected), rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("target", [200.0, 220.0, 250.0])
