@@ -29,7 +29,7 @@ class ReplanRequest:
 
     Attributes
     ----------
-    stamp_ns : header stamp, ROS time ns (informational).
+    stamp_ns : header stamp, ROS time ns; the reference of ``arrival_ns`` in the message.
     uav_ids : tuple of N unique ids to replan.
     goal_positions : read-only ndarray (N, 3), new mission points, ENU m.
     goal_velocities : read-only ndarray (N, 3), velocity at the mission point, ENU m/s,

@@ -84,23 +84,37 @@ def solve_failed(req, result, stats: dict) -> Answer:
                   dict(trigger_stamp=req.tag, **req.answers, cause=result.status.value, **stats))
 
 
+def _arrival_window(req, ends) -> tuple:
+    """(words, key-values) of the feasible range ``ends`` ((T_min, T_max) s after the
+    request's epoch, nan: not found): ``field``, ``feasible_range_s`` ("T_min,T_max", s),
+    ``earliest_arrival`` and ``latest_arrival`` (ROS times, s; empty when not found)."""
+    arrival = [stamp_text(req.t0_ns + int(round(T * NS_PER_S))) if math.isfinite(T) else "" for T in ends]
+    words = ", ".join(f"{name} {a} s" for name, a in zip(("earliest", "latest"), arrival) if a) or "none found"
+    return words, dict(field=ARRIVAL_FIELD,
+                       feasible_range_s=",".join("" if not math.isfinite(T) else f"{T:.3f}" for T in ends),
+                       earliest_arrival=arrival[0], latest_arrival=arrival[1])
+
+
 def arrival_refused(req, result, stats: dict) -> Answer:
     """ERROR ``trigger_refused``: no plan at the trigger's arrival time, which lies outside
     the feasible range the solve found (``result.feasible_range_s``, s after the epoch).
-    Keys: ``cause`` (``arrival_time_infeasible``), ``field``, ``feasible_range_s``
-    ("T_min,T_max", s), ``earliest_arrival`` and ``latest_arrival`` (ROS times, s; empty
-    when not found), and the solve's, ``arrival_time_s`` among them."""
-    lo, hi = result.feasible_range_s
-    t0 = req.t0_ns
-    arrival = [stamp_text(t0 + int(round(T * NS_PER_S))) if math.isfinite(T) else "" for T in (lo, hi)]
-    window = ", ".join(f"{name} {a} s" for name, a in zip(("earliest", "latest"), arrival) if a)
+    Keys: ``cause`` (``arrival_time_infeasible``), those of :func:`_arrival_window`, and
+    the solve's, ``arrival_time_s`` among them."""
+    words, window = _arrival_window(req, result.feasible_range_s)
     return Answer(ERROR, "trigger_refused",
                   f"{req.label} refused: {ARRIVAL_FIELD} = {ahead_s(req.trigger):g} s: {result.message} "
-                  f"(arrival {window}); plan in force kept",
-                  dict(trigger_stamp=req.tag, **req.answers, **stats, cause=result.status.value,
-                       field=ARRIVAL_FIELD,
-                       feasible_range_s=",".join("" if not math.isfinite(T) else f"{T:.3f}" for T in (lo, hi)),
-                       earliest_arrival=arrival[0], latest_arrival=arrival[1]))
+                  f"(arrival {words}); plan in force kept",
+                  dict(trigger_stamp=req.tag, **req.answers, **stats, cause=result.status.value, **window))
+
+
+def arrival_passed(req, reason: str, ends) -> Answer:
+    """ERROR ``trigger_refused``: the trigger's arrival time is at or before the epoch
+    (``reason`` says by how much); with the feasible range ``ends`` (s after the epoch)
+    found from the request's starts. Keys: ``cause`` (``arrival_time_passed``) and those
+    of :func:`_arrival_window`."""
+    words, window = _arrival_window(req, ends)
+    return Answer(ERROR, "trigger_refused", f"{req.label} refused: {reason} (arrival {words}); plan in force kept",
+                  dict(trigger_stamp=req.tag, **req.answers, cause="arrival_time_passed", **window))
 
 
 def late(req, late_s: float, stats: dict) -> Answer:

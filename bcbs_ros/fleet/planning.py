@@ -59,13 +59,17 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
         built = build_problem(fleet, req.trigger, req.odometry, req.t0_ns, values, vehicle_of(values), plan_at)
     except BcbsError as exc:
         return Planned(None, answers.refused(req, f"invalid start or goal: {exc}"))
+    budget, options = values["solve_budget_s"] or None, options_of(optimizer=values["optimizer"])
     try:
         problem = on_target(built.problem, req.trigger, req.t0_ns)
     except BcbsError as exc:
-        return Planned(None, answers.refused(req, str(exc)))
+        # An arrival that has passed: say when the fleet could arrive instead. Imported
+        # here, as the solver is: the node imports this module at start-up.
+        from ..core.time_on_target import feasible_range
+        ends, _, _ = feasible_range(built.problem, solve, budget_s=budget, options=options)
+        return Planned(None, answers.arrival_passed(req, str(exc), ends), None, fleet)
     warm = warm_start(problem.uavs, built.plans_used, req.t0_ns)
-    result = solve(problem, budget_s=values["solve_budget_s"] or None, warm_start=warm,
-                   options=options_of(optimizer=values["optimizer"]))
+    result = solve(problem, budget_s=budget, warm_start=warm, options=options)
     stats = answers.solve_values(result, answers.request_scope(fleet, req.trigger, built.sources,
                                                                problem, warm))
     if problem.arrival_time_s is not None:

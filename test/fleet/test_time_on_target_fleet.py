@@ -82,10 +82,15 @@ def test_arrival_before_the_minimum_is_refused_with_the_feasible_range(case1):
     assert "below the minimum T = 197.8" in out.answer.message and out.answer.message.endswith("plan in force kept")
 
 
-def test_arrival_at_or_before_the_epoch_is_refused_before_any_solve(case1):
+def test_arrival_at_or_before_the_epoch_is_refused_with_when_the_fleet_could_arrive(case1):
     out = _plan(case1, _request(case1, NOW + S))
     assert out.plan is None and out.result is None and out.answer.event == "trigger_refused"
     assert "points[0].time_from_start = 1.0: " in out.answer.message and "has passed" in out.answer.message
+    kv = out.answer.values
+    assert kv["cause"] == "arrival_time_passed" and kv["field"] == "points[0].time_from_start"
+    lo, hi = (float(v) for v in kv["feasible_range_s"].split(","))
+    assert lo == pytest.approx(197.8, abs=0.1) and hi > 250.0
+    assert kv["earliest_arrival"] in out.answer.message and out.answer.message.endswith("plan in force kept")
 
 
 @pytest.mark.parametrize("arrival", [NOW, NOW - 1, NOW + 2**31 * S])

@@ -47,10 +47,11 @@ def test_arrival_time_gives_a_plan_ending_then_and_an_impossible_one_keeps_the_p
         assert 150.0 < lo < hi and "below the minimum T" in message and message.endswith("plan in force kept")
         assert stamp_ns_of(kv["earliest_arrival"]) > stamp_ns_of(kv["plan_stamp"]) + int(150.0 * S)
 
-        # An arrival before the epoch: refused without a solve.
+        # An arrival before the epoch: refused, with when the fleet could arrive.
         _send(rec, ids, goals, vels, 1.0)
-        level, message, kv = rec.wait_answer(3, 60.0)
+        level, message, kv = rec.wait_answer(3, 120.0)
         assert level == ERROR and kv["event"] == "trigger_refused" and "has passed" in message, message
+        assert kv["cause"] == "arrival_time_passed" and kv["earliest_arrival"], kv
 
         # The plan in force is still the on-time plan, and the planner still runs.
         probe.wait_for(lambda: rec.heartbeats and rec.heartbeats[-1][2].get("busy") == "false", 30.0, "idle")
