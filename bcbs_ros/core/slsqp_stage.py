@@ -133,7 +133,7 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
         J = nlp.jacobian(x_of(z), sel) @ M
         return np.vstack((J, M[0:1], RM))
 
-    history = []  # T of the iterates that (nearly) satisfy the working set, s
+    history = []  # T (-T for the max-T solve) of the iterates that (nearly) satisfy the working set, s
     callbacks = 0  # SLSQP's major iterations so far, as its callbacks count them
     stalled = []
     honoured = _slsqp_honours_stop_iteration()
