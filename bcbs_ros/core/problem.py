@@ -111,12 +111,16 @@ class Problem:
     wind_mps : constant wind (wx, wy, wz), ENU m/s, a tuple of 3 floats (default still
         air); |w| must stay below every UAV's v_min. Boundary speeds and angles are
         air-relative, positions and curves ground-relative (:mod:`bcbs_ros.core.wind`).
+    arrival_time_s : None (default): T is minimised. A number: time on target, T fixed
+        to it (s, finite, > 0) and the least control effort flown instead
+        (:mod:`bcbs_ros.core.time_on_target`).
     """
 
     uavs: tuple
     separation_m: float = DEFAULT_SEPARATION_M
     nodes: int = DEFAULT_NODES
     wind_mps: tuple = (0.0, 0.0, 0.0)
+    arrival_time_s: float | None = None
 
     def __post_init__(self):
         uavs = tuple(self.uavs)
@@ -142,6 +146,12 @@ class Problem:
         slowest = min(uavs, key=lambda u: u.vehicle.v_min_mps)
         wind = check_wind(self.wind_mps, slowest.vehicle)
         object.__setattr__(self, "wind_mps", tuple(float(c) for c in wind))
+        arrival = self.arrival_time_s
+        if arrival is not None:
+            if isinstance(arrival, bool) or not isinstance(arrival, (int, float, np.floating, np.integer)) \
+                    or not np.isfinite(arrival) or arrival <= 0:
+                raise InvalidInputError("arrival_time_s", arrival, "must be a finite number of seconds > 0, or None")
+            object.__setattr__(self, "arrival_time_s", float(arrival))
         for u in uavs:
             for end in ("start", "goal"):
                 p = getattr(u, end).position
