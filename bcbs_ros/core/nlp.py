@@ -32,6 +32,7 @@ import numpy as np
 
 from . import bernstein
 from .boundary import fixed_points_affine
+from .committed import CommittedRows, committed_jacobian
 from .dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows, path_rows_hessian
 from .problem import Problem
 
@@ -145,7 +146,11 @@ class CooperativeNlp:
         self.pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
         self.n_path_rows = N * k * N_ROWS
         self.n_sep_rows = len(self.pairs) * ks
-        self.n_rows = self.n_path_rows + self.n_sep_rows
+        # Rows against other UAVs' plans in force (a named replan), after the pairs' rows.
+        self.committed = CommittedRows(problem.committed, self.sep_tau, problem.separation_m) \
+            if problem.committed else None
+        self.n_obs_rows = 0 if self.committed is None else N * self.committed.K * ks
+        self.n_rows = self.n_path_rows + self.n_sep_rows + self.n_obs_rows
         # Speed and flight-path-angle rows at tau = 0 and 1 are fixed by the boundary
         # states (Problem validates them); as constants they only make the margin
         # infeasible for a start or goal on a limit, so the solver leaves them out.
@@ -153,7 +158,7 @@ class CooperativeNlp:
         ends = np.flatnonzero((self.path_tau == 0.0) | (self.path_tau == 1.0))
         for r in (0, 1, 3, 4):
             constant[:, ends, r] = True
-        self.constant_rows = np.concatenate((constant.reshape(-1), np.zeros(self.n_sep_rows, dtype=bool)))
+        self.constant_rows = np.concatenate((constant.reshape(-1), np.zeros(self.n_sep_rows + self.n_obs_rows, dtype=bool)))
         self._cache_x = None
 
     # ------------------------------------------------------------------ variables
@@ -211,6 +216,8 @@ class CooperativeNlp:
         sep = (np.einsum("qpa,qpa->pq", delta, delta) - self.E2) / self.E2  # (P, ks)
         self._cache = dict(T=T, u=u, w=w, uf=u.transpose(1, 0, 2).reshape(-1, 3),
                            wf=w.transpose(1, 0, 2).reshape(-1, 3), delta=delta, sep=sep)
+        if self.committed is not None:
+            self._cache["obs"], self._cache["obs_gp"], self._cache["obs_gT"] = self.committed.evaluate(T, p0)
         self._cache_x = x.copy()
         self._path_cache = {}
 
@@ -254,7 +261,8 @@ class CooperativeNlp:
     def all_rows(self, x) -> np.ndarray:
         """Every row at x, shape (n_rows,): path rows (uav, node, row), then separation."""
         G = self.path_rows_at(x)
-        return np.concatenate((G.reshape(-1), self._cache["sep"].reshape(-1)))
+        obs = self._cache["obs"].reshape(-1) if self.committed is not None else np.empty(0)
+        return np.concatenate((G.reshape(-1), self._cache["sep"].reshape(-1), obs))
 
     def path_rows_at(self, x) -> np.ndarray:
         """Path rows at x, shape (N, k, 11)."""
@@ -271,7 +279,10 @@ class CooperativeNlp:
             out[: selection.n_path] = G[selection.node_pos, selection.path_row]
         else:
             self._evaluate(x)
-        out[selection.n_path :] = self._cache["sep"][selection.pair, selection.sep_node]
+        n_pairs = selection.n_path + selection.n_sep
+        out[selection.n_path : n_pairs] = self._cache["sep"][selection.pair, selection.sep_node]
+        if selection.n_obs:
+            out[n_pairs:] = self._cache["obs"].reshape(-1)[selection.obs_index]
         return out
 
     def jacobian(self, x, selection: "Selection") -> np.ndarray:
@@ -318,7 +329,7 @@ class CooperativeNlp:
             i, j = self.pairs[p, 0], self.pairs[p, 1]
             delta = c["delta"][q, p]  # (ss, 3)
             scale = 2.0 / self.E2
-            J[off:, 0] = self.T_ref * scale * np.einsum("sa,sa->s", delta, self.c1[q, i] - self.c1[q, j])
+            J[off : off + s.n_sep, 0] = self.T_ref * scale * np.einsum("sa,sa->s", delta, self.c1[q, i] - self.c1[q, j])
             if self.uniform_degree is not None:
                 _, B0x = self._sep_B[self.uniform_degree]
                 block = (L_REF_M * scale * delta[:, :, None] * B0x[q][:, None, :]).reshape(s.n_sep, -1)
@@ -329,6 +340,8 @@ class CooperativeNlp:
                 for rows, cols, n, a, sign in s.sep_blocks:
                     _, B0x = self._sep_B[n]
                     J[off + rows[:, None], cols] += sign * L_REF_M * scale * delta[rows, a, None] * B0x[q[rows]]
+        if s.n_obs:
+            J[s.n_path + s.n_sep :] = committed_jacobian(self, s.obs_index, c, L_REF_M)
         return J
 
     def lagrangian_hessian(self, x, multipliers) -> np.ndarray:
@@ -437,9 +450,11 @@ class Selection:
     nlp : the NLP the row indices refer to.
     path_index : ndarray of flat path-row indices (uav, node, row order).
     sep_index : ndarray of flat separation-row indices (pair, node order).
+    obs_index : ndarray of flat indices of the rows against committed flights
+        (:class:`bcbs_ros.core.committed.CommittedRows` order).
     """
 
-    def __init__(self, nlp: CooperativeNlp, path_index, sep_index):
+    def __init__(self, nlp: CooperativeNlp, path_index, sep_index, obs_index=()):
         path_index = np.unique(np.asarray(path_index, dtype=int))
         sep_index = np.unique(np.asarray(sep_index, dtype=int))
         self.path_index, self.sep_index = path_index, sep_index
@@ -458,7 +473,9 @@ class Selection:
         bounds = np.searchsorted(self.pair, np.arange(len(nlp.pairs) + 1))
         self.sep_pair_ranges = tuple(zip(bounds[:-1], bounds[1:]))
         self.n_path, self.n_sep = path_index.size, sep_index.size
-        self.size = self.n_path + self.n_sep
+        self.obs_index = np.unique(np.asarray(obs_index, dtype=int))
+        self.n_obs = self.obs_index.size
+        self.size = self.n_path + self.n_sep + self.n_obs
         self.path_rows_ix = np.arange(self.n_path)[:, None]
         self.sep_rows_ix = np.arange(self.n_sep)[:, None]
         # Column blocks grouped by (uav curve): rows of that uav, that curve's columns.
@@ -486,8 +503,10 @@ class Selection:
         """From indices into :meth:`CooperativeNlp.all_rows`."""
         flat_index = np.asarray(flat_index, dtype=int)
         path = flat_index[flat_index < nlp.n_path_rows]
-        sep = flat_index[flat_index >= nlp.n_path_rows] - nlp.n_path_rows
-        return cls(nlp, path, sep)
+        n_pairs = nlp.n_path_rows + nlp.n_sep_rows
+        sep = flat_index[(flat_index >= nlp.n_path_rows) & (flat_index < n_pairs)] - nlp.n_path_rows
+        return cls(nlp, path, sep, flat_index[flat_index >= n_pairs] - n_pairs)
 
     def flat(self, nlp: CooperativeNlp) -> np.ndarray:
-        return np.concatenate((self.path_index, self.sep_index + nlp.n_path_rows))
+        return np.concatenate((self.path_index, self.sep_index + nlp.n_path_rows,
+                               self.obs_index + nlp.n_path_rows + nlp.n_sep_rows))

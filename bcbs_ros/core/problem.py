@@ -12,6 +12,7 @@ import numpy as np
 
 from .bernstein import MAX_DEGREE
 from .boundary import BoundaryState
+from .committed import check_committed, check_starts
 from .errors import InvalidInputError
 from .limits import boundary_limit_violation
 from .vehicle import Vehicle
@@ -107,11 +108,15 @@ class Problem:
     separation_m : E_d, minimum distance between every pair at every t in [0, T], m (> 0).
     nodes : m, number of LGL nodes in tau at which the NLP imposes the path constraints
         (>= 10). Separation is imposed on a finer grid and certified afterwards.
+    committed : tuple of :class:`bcbs_ros.core.committed.CommittedFlight`, other UAVs'
+        plans in force (a named replan): fixed moving obstacles every UAV of ``uavs`` keeps
+        E_d from over [0, T], certified like the pairs. Empty: a fleet problem.
     """
 
     uavs: tuple
     separation_m: float = DEFAULT_SEPARATION_M
     nodes: int = DEFAULT_NODES
+    committed: tuple = ()
 
     def __post_init__(self):
         uavs = tuple(self.uavs)
@@ -146,6 +151,9 @@ class Problem:
                             f"uav[{u.id}].{end}.position_m", getattr(u, end).position_m,
                             f"is {d:.1f} m from uav[{other.id}] {end}, less than "
                             f"separation_m = {self.separation_m:g}: no separated plan exists")
+        if self.committed:
+            object.__setattr__(self, "committed", check_committed(self.ids, self.committed))
+            check_starts(self)
 
     @property
     def ids(self) -> tuple:

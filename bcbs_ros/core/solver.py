@@ -297,6 +297,8 @@ def solve(problem: Problem, *, budget_s: float | None = None,
         warm = None if warm_start is None else _check_warm_start(problem, warm_start)
     except InvalidInputError as exc:
         return PlanResult(SolveStatus.INVALID_INPUT, str(exc), ids, math.nan, (), 0, 0.0)
+    if problem.committed and opts.optimizer == "interior":
+        opts = replace(opts, optimizer="slsqp")  # the interior Hessian has no committed rows
     clock = Clock(budget_s)
     stats = StatsBuilder()
     verified: list = []

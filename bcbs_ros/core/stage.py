@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from . import bernstein
+from .committed import closest_taus
 from .interior import InteriorResult
 from .nlp import CooperativeNlp
 from .result import VerificationReport
@@ -117,12 +118,13 @@ def refine_grids(problem, nlp: CooperativeNlp, x: np.ndarray, opts) -> Refinemen
         new_sep.append(report.separation.t_s / T)
         # Also the local minima of the dense separation below E_d (+margin).
         pos = np.stack([bernstein.evaluate(P, tau) for P in cps])
-        d2 = np.stack([np.einsum("ka,ka->k", pos[i] - pos[j], pos[i] - pos[j])
-                       for i, j in nlp.pairs])
         E2 = problem.separation_m**2 * (1 + 2 * opts.row_margin)
-        for row in d2:
+        for i, j in nlp.pairs:  # none for one named UAV against committed flights
+            row = np.einsum("ka,ka->k", pos[i] - pos[j], pos[i] - pos[j])
             idx = np.flatnonzero((row[1:-1] < row[:-2]) & (row[1:-1] <= row[2:]) & (row[1:-1] < E2)) + 1
             new_sep.extend(tau[idx])
+        if problem.committed:
+            new_sep.extend(closest_taus(cps, T, problem.committed, problem.separation_m, tau, 2 * opts.row_margin))
     path_tau = np.union1d(path_tau, new_path)
     sep_tau = np.union1d(sep_tau, np.asarray(new_sep, dtype=float))
     return Refinement(report, path_tau, sep_tau)

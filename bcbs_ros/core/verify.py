@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from . import bernstein
+from .committed import certify_committed, merge_certificates
 from .dynamics import invert
 from .errors import InvalidInputError
 from .problem import Problem
@@ -234,6 +235,9 @@ def verify_with_margins(problem: Problem, T: float, control_points, *, samples: 
         if not worst_margin >= -VERIFY_RTOL * scales[i, c]:
             ok = False
     cert = certify_separation(control_points, T, problem.separation_m, ids)
+    if problem.committed:  # a named replan: also against the others' plans in force
+        cert = merge_certificates(cert, certify_committed(ids, control_points, T, problem.committed,
+                                                          problem.separation_m))
     ok = ok and cert.certified
     report = VerificationReport(ok=ok, samples_per_uav=int(samples), constraints=tuple(checks), separation=cert)
     return report, dense
