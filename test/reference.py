@@ -231,3 +231,20 @@ def envelope_curve(start, velocity, T: float, shape, vehicle, fraction: float = 
     scale = min(fraction * room / dev_v if dev_v > 0 else np.inf,
                 fraction * vehicle.a_max_mps2 / dev_a if dev_a > 0 else np.inf)
     return straight + scale * shape if np.isfinite(scale) else straight
+
+
+def committed_positions(P, start_s: float, duration_s: float, circle, t) -> np.ndarray:
+    """Where a UAV flying a committed plan is at the times ``t`` (k,) s, (k, 3) m: the first
+    control point before ``start_s``, the binomial-sum curve (:func:`bezier`) on
+    [start_s, start_s + duration_s], then the level circle ``circle`` (its ``center_m``,
+    ``radius_m``, ``speed_mps``, ``direction``, ``phase0_rad``) flown at constant speed from
+    the angle phase0: theta = phase0 + direction V s / R."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    tau = np.clip((t - start_s) / duration_s, 0.0, 1.0)
+    out = bezier(P, tau)
+    after = t > start_s + duration_s
+    s = t[after] - (start_s + duration_s)
+    theta = circle.phase0_rad + circle.direction * circle.speed_mps * s / circle.radius_m
+    out[after] = np.asarray(circle.center_m) + circle.radius_m * np.stack(
+        [np.cos(theta), np.sin(theta), np.zeros_like(theta)], axis=1)
+    return out

@@ -198,7 +198,7 @@ class CommittedRows:
 
 
 def committed_jacobian(nlp, obs_index: np.ndarray, cache: dict, l_ref_m: float) -> np.ndarray:
-    """Jacobian of the committed rows ``obs_index`` (flat, see :class:`CommittedRows`) in
+    r"""Jacobian of the committed rows ``obs_index`` (flat, see :class:`CommittedRows`) in
     the NLP's scaled variables, shape (s, nlp.n_vars).
 
     With :math:`p_i(\tau_q) = B_{fixed}F(T) + B_{free}X`, d p / d T at fixed tau is the
