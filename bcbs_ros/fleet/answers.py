@@ -46,7 +46,7 @@ def trigger_refused(seq: int, tag: str, reason: str) -> Answer:
 def refused(req, reason: str) -> Answer:
     """ERROR ``trigger_refused``: the request cannot be planned, for ``reason``."""
     return Answer(ERROR, "trigger_refused", f"{req.label} refused: {reason}; plan in force kept",
-                  dict(trigger_stamp=req.tag, **req.answers))
+                  dict(trigger_stamp=req.tag, **req.answers, scope=req.values.get("replan_scope", "fleet")))
 
 
 def superseded(replaced, seq: int) -> Answer:
@@ -59,6 +59,7 @@ def request_scope(fleet, trigger, sources, problem, warm) -> dict:
     """Key-values naming the UAVs of a request and where their starts came from."""
     return dict(uav_ids=",".join(fleet.goals), named=",".join(trigger.uav_ids), kept_goals=",".join(fleet.kept),
                 left_out=",".join(fleet.left_out), start_states="; ".join(sources),
+                committed=",".join(c.uav_id for c in problem.committed),
                 warm_start="" if warm is None else ",".join(
                     u.id for u, row in zip(problem.uavs, warm.rows) if row is not None))
 
@@ -92,6 +93,8 @@ def published(req, result, plan, fleet, stats: dict, file_note: str) -> Answer:
     """``plan_published``: OK, WARN for an anytime plan, ERROR when the state file was not
     written (``file_note`` says so)."""
     kept = f"; goals kept for {', '.join(fleet.kept)}" if fleet.kept else ""
+    if stats.get("committed"):
+        kept += f"; certified against the plans in force of {stats['committed'].replace(',', ', ')}"
     left = f"; left out (no plan, no fresh odometry): {', '.join(fleet.left_out)}" if fleet.left_out else ""
     level = ERROR if file_note else OK
     anytime = ""

@@ -47,10 +47,12 @@ class FleetGoals:
 
 
 def fleet_goals(uav_ids, trigger, odometry: dict, now_ns: int, max_age_s: float,
-                newest: FleetPlan | None) -> FleetGoals:
+                newest: FleetPlan | None, plan_of: Callable | None = None) -> FleetGoals:
     """The goals of every UAV of ``uav_ids`` for ``trigger`` (a ReplanRequest).
 
-    ``odometry``: {id: sample or None}; ``newest``: the newest plan published, or None.
+    ``odometry``: {id: sample or None}; ``newest``: the newest plan published, or None;
+    ``plan_of(uid)``: the plan in force of a UAV that ``newest`` does not name (a named
+    replan published a plan without it), or None.
     Raises InvalidInputError for an unnamed UAV it cannot cover (it flies with no plan and
     no goal) or an unnamed one of ``newest`` without fresh odometry.
     """
@@ -62,10 +64,11 @@ def fleet_goals(uav_ids, trigger, odometry: dict, now_ns: int, max_age_s: float,
             goals[uid] = named[uid]
             continue
         odom = odometry.get(uid)
-        if newest is not None and uid in newest.uav_ids:
+        in_force = newest if newest is not None and uid in newest.uav_ids else plan_of(uid) if plan_of else None
+        if in_force is not None:
             check_fresh(uid, odom, now_ns, max_age_s,
                         f" ({uid} is not named but flies the plan in force, so the new plan must cover it)")
-            p, v = newest.final_state(uid)
+            p, v = in_force.final_state(uid)
             goals[uid] = Goal(p, v, f"goal of {uid} kept from the plan in force")
             kept.append(uid)
         elif is_recent(odom, now_ns, max_age_s):
@@ -114,13 +117,14 @@ class FleetProblem:
 
 
 def build_problem(fleet: FleetGoals, trigger, odometry: dict, t0_ns: int, values: dict, vehicle: Vehicle,
-                  plan_at: Callable) -> FleetProblem:
+                  plan_at: Callable, committed: tuple = ()) -> FleetProblem:
     """Starts predicted at ``t0_ns`` and the goals of ``fleet``, as one Problem.
 
     ``values``: the planner's parameters (``max_plan_deviation_m``, ``degree``,
     ``separation_m``, ``nodes``); ``plan_at(uid, t_ns)``: the plan ``uid`` flies then, or
-    None. Raises a BcbsError for a start or goal the problem refuses, or a goal of a
-    named UAV outside the vehicle's limits.
+    None; ``committed``: the other UAVs' flights of a named replan
+    (:mod:`bcbs_ros.fleet.partial`). Raises a BcbsError for a start or goal the problem
+    refuses, or a goal of a named UAV outside the vehicle's limits.
     """
     uavs, sources, plans_used = [], [], []
     for uid, goal_in in fleet.goals.items():
@@ -136,7 +140,8 @@ def build_problem(fleet: FleetGoals, trigger, odometry: dict, t0_ns: int, values
         if uid in trigger.uav_ids:
             check_reachable(uid, trigger.uav_ids.index(uid), goal, vehicle)
         uavs.append(UavSpec(id=uid, start=start, goal=goal, vehicle=vehicle, degree=values["degree"]))
-    problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"])
+    problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"],
+                      committed=committed)
     return FleetProblem(problem, tuple(sources), tuple(plans_used))
 
 

@@ -4,14 +4,31 @@ A plan published is not a plan flown: a follower may refuse it, or its heartbeat
 it past the plan's epoch without it (:class:`bcbs_ros.fleet.acceptance.FleetAcceptance`).
 The planner keeps the newest :data:`PLAN_HISTORY` plans, since a trigger's epoch or an
 odometry stamp may fall before the newest epoch and the prediction needs the plan flown
-then; the same plans are what the state file holds.
+then; the same plans are what the state file holds. A named replan publishes a plan of
+some UAVs only, so the others' plans of other epochs stay in force at once: beyond the
+newest :data:`PLAN_HISTORY`, the newest plan naming each UAV is kept too (:func:`trimmed`).
 """
 from __future__ import annotations
 
 from ..core.plan import FleetPlan
 
-#: Plans remembered, newest last (also what the state file holds).
+#: Plans remembered, newest last (also what the state file holds), besides each UAV's newest.
 PLAN_HISTORY = 4
+
+
+def trimmed(items) -> list:
+    """``items`` (stored plans, oldest first) without the plans no longer needed: the newest
+    PLAN_HISTORY stay, and so does the newest plan naming each UAV (its plan in force
+    after named replans of the others), in their order."""
+    items = list(items)
+    keep = set(range(max(len(items) - PLAN_HISTORY, 0), len(items)))
+    seen = set()
+    for k in range(len(items) - 1, -1, -1):
+        ids = set(items[k].plan.uav_ids)
+        if ids - seen:
+            keep.add(k)
+        seen |= ids
+    return [s for k, s in enumerate(items) if k in keep]
 
 
 class PlanHistory:
@@ -23,7 +40,7 @@ class PlanHistory:
     """
 
     def __init__(self, items=(), source: str = ""):
-        self.items = list(items)[-PLAN_HISTORY:]
+        self.items = trimmed(items)
         self.source = source
 
     @property
@@ -44,12 +61,12 @@ class PlanHistory:
         return {s.plan.stamp_ns: s.plan for s in self.items}
 
     def with_new(self, stored) -> list:
-        """The items once ``stored`` is added (the oldest dropped past PLAN_HISTORY), not
-        yet made current: the state file is written with them first."""
-        return (self.items + [stored])[-PLAN_HISTORY:]
+        """The items once ``stored`` is added (the oldest dropped past PLAN_HISTORY unless
+        still some UAV's newest), not yet made current: the state file is written with them first."""
+        return trimmed(self.items + [stored])
 
     def replace(self, items, source: str) -> None:
-        self.items = list(items)[-PLAN_HISTORY:]
+        self.items = trimmed(items)
         self.source = source
 
     def plan_at(self, uid: str, t_ns: int, acceptance) -> FleetPlan | None:

@@ -13,6 +13,7 @@ from ..core.errors import BcbsError
 from ..core.plan import FleetPlan, make_plan
 from . import answers
 from .goals import FleetGoals, build_problem, fleet_goals
+from .partial import named_request
 from .prediction import warm_start
 
 
@@ -38,7 +39,9 @@ class Planned:
 
 def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehicle_of: Callable,
                  solve: Callable, options_of: Callable, clock_ns: Callable) -> Planned:
-    """Plan ``req`` (a :class:`bcbs_ros.fleet.requests.Request`) for the whole fleet.
+    """Plan ``req`` (a :class:`bcbs_ros.fleet.requests.Request`): for the whole fleet, or
+    with ``replan_scope`` ``named`` for the named UAVs only, against the others' plans in
+    force (:mod:`.partial`; the plan then names only them).
 
     Parameters
     ----------
@@ -49,12 +52,21 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
     clock_ns : ROS time now, ns (read after the solve: a late plan is not published).
     """
     values = req.values
+    scope = values.get("replan_scope", "fleet")
+    committed = ()
     try:
-        fleet = fleet_goals(uav_ids, req.trigger, req.odometry, req.now_ns, values["max_odom_age_s"], newest)
+        if scope == "named":
+            named = named_request(uav_ids, req.trigger, req.odometry, req.now_ns, req.t0_ns, values,
+                                  vehicle_of(values), plan_at)
+            fleet, committed = named.goals, named.committed
+        else:
+            fleet = fleet_goals(uav_ids, req.trigger, req.odometry, req.now_ns, values["max_odom_age_s"], newest,
+                                lambda uid: plan_at(uid, req.t0_ns))
     except BcbsError as exc:
         return Planned(None, answers.refused(req, str(exc)))
     try:
-        built = build_problem(fleet, req.trigger, req.odometry, req.t0_ns, values, vehicle_of(values), plan_at)
+        built = build_problem(fleet, req.trigger, req.odometry, req.t0_ns, values, vehicle_of(values), plan_at,
+                              committed)
     except BcbsError as exc:
         return Planned(None, answers.refused(req, f"invalid start or goal: {exc}"))
     warm = warm_start(built.problem.uavs, built.plans_used, req.t0_ns)
@@ -62,6 +74,7 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
                    options=options_of(optimizer=values["optimizer"]))
     stats = answers.solve_values(result, answers.request_scope(fleet, req.trigger, built.sources,
                                                                built.problem, warm))
+    stats["scope"] = scope
     if not result.success:
         return Planned(None, answers.solve_failed(req, result, stats), result, fleet, stats)
     now = clock_ns()

@@ -9,6 +9,7 @@ from ..core.errors import InvalidInputError
 # The solver's options module imports no SciPy: the planner loads SciPy in its worker only.
 from ..core.options import OPTIMIZERS
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M
+from ..fleet.partial import REPLAN_SCOPES
 from .params import (DEGREE_PARAM_RANGE, Param, check_uav_id, check_world_frame, validate_vehicle, vehicle_params,
                      world_frame_param)
 
@@ -27,6 +28,11 @@ def planner_params():
               "primal-dual interior-point method from the verified degree-6 plan, or on a replan from the "
               "rest of the plan in force; closer to the optimum at high degrees; SLSQP takes over where it "
               "gives no verified plan).",
+              read_only=False),
+        Param("replan_scope", "fleet",
+              "Which UAVs a trigger replans (-): 'fleet' (default) every UAV flying a plan, the unnamed "
+              "keeping their goals; 'named' only the UAVs it names, certified against the others' plans in "
+              "force (curve, then the whole loiter circle), which keep flying them and get no new message.",
               read_only=False),
         Param("max_odom_age_s", 0.5, "Odometry older than this (ROS time) at a trigger is stale, s.", 0.001, 3600.0),
         Param("solve_budget_s", 0.0, "Wall-time budget of one solve, s (0: none). When it runs out after a "
@@ -66,6 +72,9 @@ def validate_planner(values):
         raise InvalidInputError("uav_ids", ids, "ids must be unique")
     if values["optimizer"] not in OPTIMIZERS:
         raise InvalidInputError("optimizer", values["optimizer"], f"must be one of {', '.join(map(repr, OPTIMIZERS))}")
+    if values["replan_scope"] not in REPLAN_SCOPES:
+        raise InvalidInputError("replan_scope", values["replan_scope"],
+                                f"must be one of {', '.join(map(repr, REPLAN_SCOPES))}")
     check_world_frame(values["world_frame"])
     if "\0" in values["state_file"]:
         raise InvalidInputError("state_file", values["state_file"], "must not contain NUL")
