@@ -34,6 +34,11 @@ only (as ``test/faults/netns.py`` does, and for the reasons it gives).
     python bench/bench_replan_latency.py [--triggers 20] [--domain-id 57] [--loss 20] [--docs [PAGE]]
 
 ``--docs`` also writes the run as docs/bench/replan_latency.md (or PAGE).
+
+``--scopes N`` adds a second table: one UAV of an N-UAV fleet replanned with
+``replan_scope`` ``named`` against ``fleet``, the same replans through the planner's
+request path in this process (``bench/scope_latency.py``; ``--scope-replans`` of them).
+``--scopes-only`` prints that table alone (no nodes started).
 """
 from __future__ import annotations
 
@@ -134,8 +139,14 @@ def main(argv=None) -> int:
                          "is read as an int, a float, true/false, else text)")
     ap.add_argument("--accept-timeout", type=float, default=20.0,
                     help="wall seconds to wait for every follower's acceptance of a plan")
+    ap.add_argument("--scopes", type=int, default=0, metavar="N",
+                    help="also compare named and fleet replans of one UAV of an N-UAV fleet (0: off)")
+    ap.add_argument("--scope-replans", type=int, default=10, help="replans of the --scopes table (default 10)")
+    ap.add_argument("--scopes-only", action="store_true", help="the --scopes table alone, no nodes")
     docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
+    if args.scopes_only and args.scopes < 2:
+        ap.error("--scopes-only needs --scopes N with N >= 2")
     if args.triggers < 1:
         ap.error("--triggers must be >= 1")
     if not 0 <= args.loss <= 100:
@@ -150,7 +161,11 @@ def main(argv=None) -> int:
         return _run_in_netns(args, argv)
     with docs_page.record(args.docs, "Replan latency over real DDS", script=__file__, argv=argv,
                           extras=("rclpy",)):
-        return run(args, overrides)
+        rc = 0 if args.scopes_only else run(args, overrides)
+        if args.scopes >= 2:
+            import scope_latency
+            scope_latency.print_table(scope_latency.compare(args.scopes, args.scope_replans), args.scopes)
+        return rc
 
 
 def run(args, overrides) -> int:
