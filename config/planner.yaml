@@ -21,6 +21,10 @@
     # What solves the requested degree: slsqp, or interior (quality mode: interior-point
     # from the verified degree-6 plan; SLSQP takes over where it gives no verified plan).
     optimizer: slsqp
+    # Which UAVs a trigger replans: fleet (every UAV flying a plan, the unnamed keeping
+    # their goals) or named (only the named ones, certified against the others' plans in
+    # force, which keep flying them and get no new message).
+    replan_scope: fleet
     # Odometry older than this (ROS time) at a trigger is stale, s. Range [0.001, 3600].
     max_odom_age_s: 0.5
     # Wall-time budget of one solve, s (0: none); when it runs out, the highest verified

@@ -92,6 +92,18 @@ def test_planner_optimizer_values_are_the_solvers():
     assert PLANNER_OPTIMIZERS == OPTIMIZERS
 
 
+@pytest.mark.parametrize("scope", ["", "Named", "all", "fleet "])
+def test_planner_refuses_a_replan_scope_other_than_fleet_or_named(scope):
+    from bcbs_ros.ros.planner_params import planner_params, validate_planner
+    values = {p.name: p.default for p in planner_params()}
+    validate_planner(values)
+    values["replan_scope"] = "named"
+    validate_planner(values)
+    values["replan_scope"] = scope
+    with pytest.raises(InvalidInputError, match=r"replan_scope.*must be one of 'fleet', 'named'"):
+        validate_planner(values)
+
+
 @pytest.mark.parametrize("frame", ["map", "odom", "uav1/odom", "earth_2"])
 def test_world_frame_accepts_tf2_frame_ids(frame):
     check_world_frame(frame)

@@ -45,9 +45,6 @@ from .result import SeparationCertificate
 CERTIFICATE_TOL_M = 1e-3
 #: Subdivision cap of the certificate; past it an undecided bound is "indeterminate".
 MAX_SUBDIVISIONS = 20000
-#: Below this horizontal distance to a circle's centre the row's gradient in x, y is
-#: taken as zero (rho = 0 is the one point where rho is not differentiable), m.
-_RHO_FLOOR_M = 1e-9
 
 
 @dataclass(frozen=True)
@@ -152,6 +149,10 @@ class CommittedRows:
     Rows are ordered (named uav i, committed k, node q), flat index ``(i K + k) ks + q``.
     """
 
+    #: Below this horizontal distance to a circle's centre the row's gradient in x, y is
+    #: taken as zero (rho = 0 is the one point where rho is not differentiable), m.
+    RHO_FLOOR_M = 1e-9
+
     def __init__(self, committed, sep_tau, separation_m: float):
         self.committed = tuple(committed)
         self.K = len(self.committed)
@@ -190,7 +191,8 @@ class CommittedRows:
                 rho = np.linalg.norm(h, axis=2)
                 dz = p[:, lo, 2] - L.center_m[2]
                 rows[:, k, lo] = (rho - L.radius_m) ** 2 + dz**2
-                scale = np.where(rho > _RHO_FLOOR_M, (rho - L.radius_m) / np.maximum(rho, _RHO_FLOOR_M), 0.0)
+                floor = self.RHO_FLOOR_M
+                scale = np.where(rho > floor, (rho - L.radius_m) / np.maximum(rho, floor), 0.0)
                 gp[:, k, lo, :2] = 2.0 * scale[..., None] * h
                 gp[:, k, lo, 2] = 2.0 * dz
                 gT[:, k, lo] = 0.0  # the circle does not move

@@ -67,6 +67,7 @@ def test_each_installed_executable_starts_and_stops_cleanly(colcon_install, ros_
     ("sim_uav", {"v_max_mps": 10.0}, ["v_max_mps", "must exceed v_min_mps"]),
     ("planner", {"uav_ids": ["uav1", "uav1"]}, ["uav_ids", "unique"]),
     ("planner", {"optimizer": "ipopt"}, ["optimizer", "ipopt", "'slsqp', 'interior'"]),
+    ("planner", {"replan_scope": "all"}, ["replan_scope", "all", "'fleet', 'named'"]),
     ("follower", {"uav_id": "9lives"}, ["uav_id", "ROS name"]),
 ])
 def test_bad_start_parameters_are_refused_with_a_reason(launch, node, params, words):
