@@ -111,12 +111,16 @@ class Problem:
     committed : tuple of :class:`bcbs_ros.core.committed.CommittedFlight`, other UAVs'
         plans in force (a named replan): fixed moving obstacles every UAV of ``uavs`` keeps
         E_d from over [0, T], certified like the pairs. Empty: a fleet problem.
+    arrival_time_s : None (default): T is minimised. A number: time on target, T fixed
+        to it (s, finite, > 0) and the least control effort flown instead
+        (:mod:`bcbs_ros.core.time_on_target`).
     """
 
     uavs: tuple
     separation_m: float = DEFAULT_SEPARATION_M
     nodes: int = DEFAULT_NODES
     committed: tuple = ()
+    arrival_time_s: float | None = None
 
     def __post_init__(self):
         uavs = tuple(self.uavs)
@@ -139,6 +143,12 @@ class Problem:
                 or not 10 <= self.nodes <= 2000:
             raise InvalidInputError("nodes", self.nodes, "must be an integer in [10, 2000]")
         object.__setattr__(self, "nodes", int(self.nodes))
+        arrival = self.arrival_time_s
+        if arrival is not None:
+            if isinstance(arrival, bool) or not isinstance(arrival, (int, float, np.floating, np.integer)) \
+                    or not np.isfinite(arrival) or arrival <= 0:
+                raise InvalidInputError("arrival_time_s", arrival, "must be a finite number of seconds > 0, or None")
+            object.__setattr__(self, "arrival_time_s", float(arrival))
         for u in uavs:
             for end in ("start", "goal"):
                 p = getattr(u, end).position

@@ -157,3 +157,20 @@ def test_merged_certificate_takes_the_worse_status_and_the_smaller_bounds():
     assert (merged.status, merged.pair, merged.t_s, merged.subdivisions) == ("violated", ("a", "c"), 9.0, 7)
     assert (merged.min_lower_bound_m, merged.min_sampled_m) == (250.0, 260.0)
     assert merge_certificates(ok, ok).certified
+
+
+def test_named_replan_with_a_time_on_target_arrives_with_the_rest_of_the_fleet(named_replan):
+    # Time on target (Problem.arrival_time_s) at the committed flights' own arrival: the
+    # named UAV arrives with them, exactly, and stays clear of them on the dense check.
+    problem, _, _ = named_replan
+    arrival = problem.committed[0].end_s
+    assert all(c.end_s == arrival for c in problem.committed)
+    goal_p = np.array([3000.0 * math.cos(math.radians(135.0)), 3000.0 * math.sin(math.radians(135.0)), 4000.0])
+    goal_v = 25.0 * np.array([math.cos(math.radians(150.0)), math.sin(math.radians(150.0)), 0.0])
+    uav2 = replace(problem.uavs[0], goal=BoundaryState.from_position_velocity(goal_p, goal_v))
+    result = solve(replace(problem, uavs=(uav2,), arrival_time_s=arrival))
+    assert result.success, result.message
+    assert result.T_s == arrival
+    assert result.report.separation.certified
+    dense = _dense_distance_to_committed(result.control_points[0], result.T_s, problem.committed)
+    assert dense >= problem.separation_m * (1 - 1e-6), dense
