@@ -46,7 +46,9 @@ taking it over now would move the commanded position by more than
 ``late_plan_max_jump_m``. A follower that flies no plan yet (it started late, or
 restarted) takes over the plan in force at once, whatever its epoch: the fleet's
 separation assumes every UAV flies it. A plan that does not name this UAV is not for it
-(ignored). A plan with the stamp of the one held and the same content is a
+(ignored): a partial plan of a named replan (the planner's ``replan_scope`` ``named``)
+names only the replanned UAVs, and this follower then keeps flying the plan it holds,
+its curve and then its loiter, which the partial plan was certified against. A plan with the stamp of the one held and the same content is a
 re-publication (a restarted planner sends the plan in force again for late joiners): it
 is logged at info level and ignored. The same stamp with other content is refused.
 """
