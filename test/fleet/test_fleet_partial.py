@@ -165,3 +165,28 @@ def test_history_and_state_file_keep_each_uavs_plan_in_force_across_named_replan
     recovered = PlanHistory(back, "recovered")
     assert recovered.plan_at("uav3", later, acc).same_as(plan)
     assert recovered.plan_at("uav2", later, acc).same_as(items[-1].plan)
+
+
+def test_rejoin_of_a_refused_named_plan_replans_that_uav_alone_from_the_plan_it_flies(case1_plan):
+    from bcbs_ros.fleet.rejoin import rejoin_trigger
+    problem, plan = case1_plan
+    vehicle = problem.uavs[0].vehicle
+    # A named plan B of uav2, refused by its follower: uav2 still flies the fleet plan.
+    now = EPOCH_A + 8 * S
+    b = plan_request(_named_req(problem, plan, now), problem.ids, plan, lambda uid, t: plan, lambda values: vehicle,
+                     solve, SolverOptions, lambda: now).plan
+    assert b is not None and b.uav_ids == ("uav2",)
+    history = PlanHistory([Stored(plan), Stored(b)], "published")
+    acceptance = FleetAcceptance()
+    acceptance.observe("uav2", "plan_refused", b.stamp_ns, message="late")
+    later = b.stamp_ns + 3 * S
+    req = request(2, later + 2 * S, rejoin_trigger(b, later), later, _on_plan(plan, vehicle, later),
+                  _values(problem), rejoin_target=b)
+    out = plan_request(req, problem.ids, history.newest_plan, lambda uid, t: history.plan_at(uid, t, acceptance),
+                       lambda values: vehicle, solve, SolverOptions, lambda: req.t0_ns - 1)
+    assert out.answer is None, out.answer
+    assert out.plan.uav_ids == ("uav2",) and out.stats["committed"] == "uav1,uav3"
+    assert out.stats["start_states"] == "uav2 from plan"
+    np.testing.assert_allclose(out.plan.control_points_of("uav2")[0],
+                               plan.state_at("uav2", req.t0_ns, vehicle).position_m, atol=1e-6)
+    np.testing.assert_allclose(out.plan.final_state("uav2").position_m, b.final_state("uav2").position_m, atol=1e-6)
