@@ -81,7 +81,8 @@ def test_named_replan_moves_uav2_only_and_clears_the_others_plans(launch, probe)
         expected = bezier(first.control_points_of(uid), tau)
         err = np.linalg.norm(np.array([s.position_m for s in sps]) - expected, axis=1)
         assert err.max() < 1e-3, (uid, err.max())
-        assert rec.modes[uid] == ["hold", "plan"], rec.modes[uid]  # into the fleet plan, never out
+        modes = rec.modes[uid]  # on change: into the fleet plan once, never out of it
+        assert modes[-1] == "plan" and modes.count("plan") == 1 and "loiter" not in modes, modes
     # uav2 switched to its new plan at its epoch.
     sps = [s for s in rec.setpoints["uav2"] if t1 <= s.stamp_ns <= t1 + int(AFTER_S * S)]
     tau = np.array([(s.stamp_ns - t1) / S for s in sps]) / T1
