@@ -21,11 +21,6 @@ import numpy as np
 S = 1_000_000_000
 
 
-class _Odom:
-    def __init__(self, stamp_ns, p, v):
-        self.stamp_ns, self.position_m, self.velocity_mps = stamp_ns, p, v
-
-
 def _turned(goal, deg):
     c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
     R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -35,11 +30,12 @@ def _turned(goal, deg):
 def _request(plan, problem, uid, goal_p, goal_v, now_ns, scope):
     from bcbs_ros.core.trigger import ReplanRequest
     from bcbs_ros.fleet.requests import Request
+    from bcbs_ros.ros.codec import OdometrySample
     vehicle = problem.uavs[0].vehicle
     odometry = {}
     for u in problem.ids:
         st = plan.state_at(u, now_ns, vehicle)
-        odometry[u] = _Odom(now_ns, st.position_m, st.velocity_mps)
+        odometry[u] = OdometrySample(now_ns, st.position_m, st.velocity_mps)
     values = {"max_odom_age_s": 0.5, "max_plan_deviation_m": 50.0, "degree": 6, "separation_m": problem.separation_m,
               "nodes": problem.nodes, "solve_budget_s": 0.0, "optimizer": "slsqp", "start_delay_s": 2.0,
               "replan_scope": scope}
