@@ -159,7 +159,8 @@ def main(argv=None) -> int:
         overrides[name] = _param_value(value)
     if args.loss and not os.environ.get(NETNS_ENV):
         return _run_in_netns(args, argv)
-    with docs_page.record(args.docs, "Replan latency over real DDS", script=__file__, argv=argv,
+    title = "Named against fleet replans" if args.scopes_only else "Replan latency over real DDS"
+    with docs_page.record(args.docs, title, script=__file__, argv=argv,
                           extras=("rclpy",)):
         rc = 0 if args.scopes_only else run(args, overrides)
         if args.scopes >= 2:
