@@ -37,10 +37,11 @@ def answer_values(event: str, seq, trigger_stamp: str, newest_stamp_ns, values: 
     return kv
 
 
-def trigger_refused(seq: int, tag: str, reason: str) -> Answer:
-    """ERROR ``trigger_refused`` in the executor: the trigger itself is not acceptable."""
+def trigger_refused(seq: int, tag: str, reason: str, scope: str = "") -> Answer:
+    """ERROR ``trigger_refused`` in the executor: the trigger itself is not acceptable
+    (``scope``: the planner's ``replan_scope``)."""
     return Answer(ERROR, "trigger_refused", f"trigger {seq} refused: {reason}; plan in force kept",
-                  dict(seq=seq, trigger_stamp=tag))
+                  dict(seq=seq, trigger_stamp=tag, scope=scope))
 
 
 def refused(req, reason: str) -> Answer:

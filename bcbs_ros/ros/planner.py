@@ -156,7 +156,7 @@ class Planner(Node):
             check_trigger(trigger, self.uav_ids, odometry, now, values["max_odom_age_s"])
         except Exception as exc:  # a hostile message must not take the planner down
             self._answer(answers.trigger_refused(seq, tag, str(exc) if isinstance(exc, BcbsError)
-                                                 else f"unreadable ({exc!r})"))
+                                                 else f"unreadable ({exc!r})", self.params["replan_scope"]))
             return
         replaced = self._state.enqueue(seq, tag, trigger, now, odometry, values)
         if replaced is not None:

@@ -60,6 +60,11 @@ def test_named_replan_moves_uav2_only_and_clears_the_others_plans(launch, probe)
         set_parameter(probe, "sim_clock", "speedup", SPEEDUP)
         t1, T1 = second.stamp_ns, second.duration_s
         rec.wait_sim_time(t1 + int(AFTER_S * S), 120.0)
+        # A trigger the executor refuses carries the scope too.
+        rec.trigger(["uav9"], NEW_GOAL[None], NEW_GOAL_VELOCITY[None])
+        bad_level, bad_message, bad_kv = rec.wait_answer(3)
+        assert bad_level == 2 and bad_kv["event"] == "trigger_refused" and bad_kv["scope"] == "named", bad_kv
+        assert "unknown UAV id" in bad_message, bad_message
         # The followers' statuses of the new epoch are in before the look at them.
         probe.wait_for(lambda: f"{t1 * 1e-9:.9f}" in _accepted(probe, "uav2"), 30.0, "uav2 accepted the named plan")
         for name, p in procs.items():
