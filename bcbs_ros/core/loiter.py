@@ -39,7 +39,8 @@ V_a + |w|, then grown until the exact inversion with the wind keeps bank, angle 
 thrust and acceleration within the limits at ``WIND_CHECK_SAMPLES`` phases round the
 circle. Still air takes the formulas above unchanged.
 
-numpy and scipy.special only.
+numpy, and scipy.special for a circle in wind only: imported there, so that a node
+flying in still air (and the planner's parameter module) starts without SciPy.
 """
 from __future__ import annotations
 
@@ -47,7 +48,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import ellipe, ellipeinc
 
 from .dynamics import invert
 from .errors import InvalidInputError
@@ -108,6 +108,7 @@ class LoiterCircle:
         if is_still(self.wind_mps):
             return 2.0 * math.pi * self.radius_m / self.speed_mps
         V, W, _ = self._wind_terms()
+        from scipy.special import ellipe
         return 4.0 * self.radius_m * V * float(ellipe(W * W / (V * V))) / (V * V - W * W)
 
     def _wind_terms(self):
@@ -131,6 +132,7 @@ class LoiterCircle:
     def _time_to(self, beta):
         """F(beta) with s = d (F(beta) - F(beta_0)), s (module docstring)."""
         V, W, _ = self._wind_terms()
+        from scipy.special import ellipeinc
         return self.radius_m * (V * ellipeinc(beta, W * W / (V * V)) - W * np.sin(beta)) / (V * V - W * W)
 
     def phase_at(self, s):

@@ -12,6 +12,7 @@ import numpy as np
 
 from .bernstein import MAX_DEGREE
 from .boundary import BoundaryState
+from .committed import check_committed, check_starts
 from .errors import InvalidInputError
 from .limits import boundary_limit_violation
 from .vehicle import Vehicle
@@ -111,6 +112,9 @@ class Problem:
     wind_mps : constant wind (wx, wy, wz), ENU m/s, a tuple of 3 floats (default still
         air); |w| must stay below every UAV's v_min. Boundary speeds and angles are
         air-relative, positions and curves ground-relative (:mod:`bcbs_ros.core.wind`).
+    committed : tuple of :class:`bcbs_ros.core.committed.CommittedFlight`, other UAVs'
+        plans in force (a named replan): fixed moving obstacles every UAV of ``uavs`` keeps
+        E_d from over [0, T], certified like the pairs. Empty: a fleet problem.
     arrival_time_s : None (default): T is minimised. A number: time on target, T fixed
         to it (s, finite, > 0) and the least control effort flown instead
         (:mod:`bcbs_ros.core.time_on_target`).
@@ -120,6 +124,7 @@ class Problem:
     separation_m: float = DEFAULT_SEPARATION_M
     nodes: int = DEFAULT_NODES
     wind_mps: tuple = (0.0, 0.0, 0.0)
+    committed: tuple = ()
     arrival_time_s: float | None = None
 
     def __post_init__(self):
@@ -164,6 +169,9 @@ class Problem:
                             f"uav[{u.id}].{end}.position_m", getattr(u, end).position_m,
                             f"is {d:.1f} m from uav[{other.id}] {end}, less than "
                             f"separation_m = {self.separation_m:g}: no separated plan exists")
+        if self.committed:
+            object.__setattr__(self, "committed", check_committed(self.ids, self.committed))
+            check_starts(self)
 
     @property
     def ids(self) -> tuple:

@@ -304,6 +304,8 @@ def solve(problem: Problem, *, budget_s: float | None = None,
         warm = None if warm_start is None else _check_warm_start(problem, warm_start)
     except InvalidInputError as exc:
         return PlanResult(SolveStatus.INVALID_INPUT, str(exc), ids, math.nan, (), 0, 0.0)
+    if problem.committed and opts.optimizer == "interior":
+        opts = replace(opts, optimizer="slsqp")  # the interior Hessian has no committed rows
     if problem.arrival_time_s is not None:
         opts = time_on_target.fixed_time_options(opts)
     clock = Clock(budget_s)

@@ -15,6 +15,7 @@ from ..core.result import SolveStatus
 from . import answers
 from .arrival import on_target
 from .goals import FleetGoals, build_problem, fleet_goals
+from .partial import named_request
 from .prediction import warm_start
 
 
@@ -40,7 +41,9 @@ class Planned:
 
 def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehicle_of: Callable,
                  solve: Callable, options_of: Callable, clock_ns: Callable) -> Planned:
-    """Plan ``req`` (a :class:`bcbs_ros.fleet.requests.Request`) for the whole fleet.
+    """Plan ``req`` (a :class:`bcbs_ros.fleet.requests.Request`): for the whole fleet, or
+    with ``replan_scope`` ``named`` for the named UAVs only, against the others' plans in
+    force (:mod:`.partial`; the plan then names only them).
 
     Parameters
     ----------
@@ -51,12 +54,21 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
     clock_ns : ROS time now, ns (read after the solve: a late plan is not published).
     """
     values = req.values
+    scope = values.get("replan_scope", "fleet")
+    committed = ()
     try:
-        fleet = fleet_goals(uav_ids, req.trigger, req.odometry, req.now_ns, values["max_odom_age_s"], newest)
+        if scope == "named":
+            named = named_request(uav_ids, req.trigger, req.odometry, req.now_ns, req.t0_ns, values,
+                                  vehicle_of(values), plan_at)
+            fleet, committed = named.goals, named.committed
+        else:
+            fleet = fleet_goals(uav_ids, req.trigger, req.odometry, req.now_ns, values["max_odom_age_s"], newest,
+                                lambda uid: plan_at(uid, req.t0_ns))
     except BcbsError as exc:
         return Planned(None, answers.refused(req, str(exc)))
     try:
-        built = build_problem(fleet, req.trigger, req.odometry, req.t0_ns, values, vehicle_of(values), plan_at)
+        built = build_problem(fleet, req.trigger, req.odometry, req.t0_ns, values, vehicle_of(values), plan_at,
+                              committed)
     except BcbsError as exc:
         return Planned(None, answers.refused(req, f"invalid start or goal: {exc}"))
     budget, options = values["solve_budget_s"] or None, options_of(optimizer=values["optimizer"])
@@ -72,6 +84,7 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
     result = solve(problem, budget_s=budget, warm_start=warm, options=options)
     stats = answers.solve_values(result, answers.request_scope(fleet, req.trigger, built.sources,
                                                                problem, warm))
+    stats["scope"] = scope
     if problem.arrival_time_s is not None:
         stats["arrival_time_s"] = f"{problem.arrival_time_s:.3f}"  # the T asked, s
     if result.status is SolveStatus.ARRIVAL_TIME_INFEASIBLE:
