@@ -16,6 +16,8 @@ rudder in [-1, 1]); JSBSim's own flight-control system adds its actuator limits.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 from dataclasses import dataclass
 
@@ -84,6 +86,8 @@ class Aircraft:
 
     def __init__(self, model: str = DEFAULT_MODEL):
         jsbsim = load_jsbsim()
+        self._trim_failure = jsbsim.TrimFailureError
+        jsbsim.FGJSBBase().debug_lvl = 0  # no start-up banner on stdout
         self.fdm = jsbsim.FGFDMExec(None)
         self.fdm.set_debug_level(0)
         if not self.fdm.load_model(model):
@@ -125,9 +129,11 @@ class Aircraft:
     def trim(self, *, turn: bool = False) -> None:
         """JSBSim's trim from the initial conditions: full (straight) or steady turn at
         the initial roll. Raises TrimError when it finds no steady state."""
+        # JSBSim's trim prints its progress through Python's stdout whatever the debug level.
         try:
-            self.fdm.do_trim(5 if turn else 1)
-        except Exception as exc:  # JSBSim raises its own TrimFailureException (a RuntimeError)
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.fdm.do_trim(5 if turn else 1)
+        except self._trim_failure as exc:
             raise TrimError(str(exc)) from None
 
     def start(self, position_m, airspeed_mps: float, gamma_rad: float, psi_rad: float) -> None:
