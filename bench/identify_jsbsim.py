@@ -4,7 +4,8 @@
 Runs :func:`bcbs_ros.sim.identify.identify` at the scenario's mission altitude (the
 middle of its climb), prints the trims, the fits, the propeller map and the vehicle with
 how each figure was obtained, and writes ``bcbs_ros/scenarios/j3cub_case1.yaml``
-(:mod:`bcbs_ros.sim.j3cub_case`). Needs the ``jsbsim`` extra.
+(:mod:`bcbs_ros.sim.j3cub_case`) and the identification the autopilot reads
+(``bcbs_ros/sim/j3cub_identification.json``). Needs the ``jsbsim`` extra.
 
 Usage: ``python bench/identify_jsbsim.py [--scenario PATH] [--altitude M] [--docs [PAGE]]``;
 ``--docs`` alone writes docs/bench/jsbsim_identification.md.
@@ -22,6 +23,7 @@ from bcbs_ros.sim.j3cub_case import mission_altitude_m, write_scenario
 
 DOCS_PAGE = "docs/bench/jsbsim_identification.md"
 SCENARIO = "bcbs_ros/scenarios/j3cub_case1.yaml"
+IDENTIFICATION = "bcbs_ros/sim/" + ident_mod.PACKAGED
 
 
 def print_trims(ident) -> None:
@@ -63,12 +65,17 @@ def run(args) -> int:
     if args.scenario:
         write_scenario(ident, docs_page.page_path(args.scenario))
         print(f"\nScenario written: {args.scenario}")
+    if args.save:
+        ident.save(docs_page.page_path(args.save))
+        print(f"Identification written (the autopilot's propeller map, elevator trims, alpha_0): {args.save}")
     return 0
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default=SCENARIO, help=f"scenario file to write ('' for none; default {SCENARIO})")
+    parser.add_argument("--save", default=IDENTIFICATION,
+                        help=f"identification JSON to write ('' for none; default {IDENTIFICATION})")
     parser.add_argument("--altitude", type=float, default=mission_altitude_m(),
                         help="altitude of the trims, m above sea level (default: the scenario's mid-climb)")
     docs_page.add_docs_option(parser, DOCS_PAGE)

@@ -39,8 +39,10 @@ alpha_b, not alpha, from the velocity), and the aircraft flies with a little sid
 """
 from __future__ import annotations
 
+import json
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 import numpy as np
 
@@ -48,6 +50,9 @@ from ..core.vehicle import Vehicle
 from .aircraft import Aircraft, TrimError
 from .units import FT2_M2, SLUG_KG
 
+#: The J3Cub identification shipped with the package (beside this module), written by
+#: bench/identify_jsbsim.py with the scenario j3cub_case1.
+PACKAGED = "j3cub_identification.json"
 #: v_min / v_stall (the customary 1.3 of approach speeds would leave too little range).
 STALL_SPEED_MARGIN = 1.25
 #: thrust_max / the least full-throttle thrust over the speed range.
@@ -141,6 +146,37 @@ class Identification:
     descent_rad: float
     full_thrust_min_n: float
     idle_thrust_max_n: float
+
+    def to_dict(self) -> dict:
+        """JSON-ready mapping (vehicle in its public spelling); :meth:`from_dict` inverts it."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["vehicle"] = self.vehicle.to_public_dict()
+        out["level"] = [asdict(p) for p in self.level]
+        out["turns"] = [asdict(p) for p in self.turns]
+        out["propeller"] = asdict(self.propeller)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Identification":
+        """The Identification that :meth:`to_dict` wrote."""
+        values = dict(data)
+        values["vehicle"] = Vehicle.from_public_dict(data["vehicle"])
+        values["level"] = tuple(TrimPoint(**p) for p in data["level"])
+        values["turns"] = tuple(TrimPoint(**p) for p in data["turns"])
+        prop = data["propeller"]
+        values["propeller"] = PropellerMap(throttles=tuple(prop["throttles"]), speeds_mps=tuple(prop["speeds_mps"]),
+                                           thrust_n=tuple(tuple(row) for row in prop["thrust_n"]))
+        return cls(**values)
+
+    def save(self, path) -> None:
+        """Write :meth:`to_dict` as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
+
+    @classmethod
+    def load(cls, path=None) -> "Identification":
+        """Read a saved identification; default the packaged J3Cub one (:data:`PACKAGED`)."""
+        path = Path(path) if path is not None else Path(__file__).with_name(PACKAGED)
+        return cls.from_dict(json.loads(path.read_text(encoding="utf-8")))
 
     def elevator_trim(self, speed_mps: float) -> float:
         """Level-trim elevator command at an airspeed (interpolated over the level trims)."""
