@@ -33,6 +33,9 @@ setup(
         # bcbs-demo --bag: rosbags writes the bag; mcap reads it back in the tests, apart from
         # the writer. Neither has a rosdep key on Jazzy to rely on, hence an optional extra.
         "bag": ["rosbags>=0.11.9", "mcap>=1.6"],
+        # sim_jsbsim: JSBSim's 6-DOF aircraft (the J3Cub ships with the wheel). A simulator,
+        # not a runtime dependency of the planner: an optional extra, as the design card asks.
+        "jsbsim": ["jsbsim>=1.3.3"],
     },
     zip_safe=True,
     maintainer="bcbs_ros developers",
@@ -44,6 +47,7 @@ setup(
             "planner = bcbs_ros.ros.planner:main",
             "follower = bcbs_ros.ros.follower:main",
             "sim_uav = bcbs_ros.ros.sim_uav:main",
+            "sim_jsbsim = bcbs_ros.ros.sim_jsbsim:main",
             "sim_clock = bcbs_ros.ros.sim_clock:main",
             "bcbs-plan = bcbs_ros.cli:main",
             "bcbs-demo = bcbs_ros.demo:main",

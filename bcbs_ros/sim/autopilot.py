@@ -17,9 +17,11 @@ axis is flown by its own loop on JSBSim's commands:
 * **throttle**: the thrust F_T + k_E * integral of the specific-energy error
   (g (z_c - z) + (|v_c| ^2 - |v| ^2) / 2, ground speeds) through the identified propeller
   map at the airspeed: the integral removes what the drag and thrust models miss;
-* **elevator**: pitch command theta_c = gamma_c + (alpha_c + alpha_0) cos(phi), gamma_c
-  the flight-path angle of the air-relative velocity commanded, (v_c - w), alpha_c the
-  commanded alpha plus k_z * integral of the height error (the lift the model misses);
+* **elevator**: pitch command theta_c = gamma + (alpha_c + alpha_0) cos(phi) (pitch is
+  flight-path angle plus body angle of attack in a coordinated turn), gamma the measured
+  air-relative flight-path angle, alpha_c the commanded alpha plus k_z * integral of the
+  height error (the lift the model misses); the climb feedback is a_des's height and
+  climb-rate terms, which set alpha_c;
   elevator = trim(airspeed) - k_theta (theta_c - theta) + k_q (q - q_turn)
   - k_alpha_i * integral of (alpha_c - alpha), with q_turn the body pitch rate of the
   commanded turn (not damped away) and alpha JSBSim's, from the zero-lift line: the
@@ -130,11 +132,12 @@ def _clip(x, lo, hi):
 class Autopilot:
     """The control law of the module docstring; :meth:`step` once per JSBSim frame."""
 
-    def __init__(self, ident: Identification, *, gains: Gains | None = None, wind_mps=(0.0, 0.0, 0.0)):
+    def __init__(self, ident: Identification, *, vehicle: Vehicle | None = None, gains: Gains | None = None):
+        """``vehicle``: the point-mass model of the guidance and the limits (default the
+        identified one). The wind needs no setting: the air velocity is measured."""
         self.ident = ident
-        self.vehicle: Vehicle = ident.vehicle
+        self.vehicle: Vehicle = vehicle or ident.vehicle
         self.gains = gains or Gains()
-        self.wind = np.asarray(wind_mps, dtype=float).reshape(3)
         self.reset()
 
     def reset(self) -> None:
