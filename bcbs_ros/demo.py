@@ -19,6 +19,11 @@ Every node runs in its own process over real DDS: ``sim_clock``, three ``sim_uav
 Sim time runs at x0.05 while a plan is solved (so a slow solve on a loaded machine costs
 little sim time and the planner's 1 s start delay holds), at real speed until the first
 trigger, and at ``--speedup`` otherwise.
+
+``--sim jsbsim`` flies ``j3cub_case1`` with ``sim_jsbsim`` (JSBSim's J3Cub under the
+autopilot of :mod:`bcbs_ros.sim.autopilot`) instead of ``sim_uav``: the same summary keys
+and plot (``OUT/demo_j3cub_case1.png``), plus ``OUT/demo_controls.png``, the thrust,
+angle of attack and roll JSBSim flew against the plan's feedforward.
 """
 from __future__ import annotations
 
@@ -52,6 +57,8 @@ FRESH_ODOMETRY_S = 0.2
 STOP_WAIT_S = 10.0
 #: Wall seconds the demo node's close may take at Ctrl-C before the process ends anyway.
 TEARDOWN_TIMEOUT_S = 15.0
+#: ``--sim``: the simulator executable of each UAV and the scenario it flies.
+SIMULATORS = {"uav": ("sim_uav", "case1"), "jsbsim": ("sim_jsbsim", "j3cub_case1")}
 #: Why ``--bag`` is refused when the optional extra is missing, and how to get it.
 BAG_HINT = "--bag needs the rosbags library: pip install 'bcbs_ros[bag]' (or pip install rosbags)"
 
@@ -123,9 +130,10 @@ class Mission:
     swapped_velocities: np.ndarray
 
     @classmethod
-    def case1(cls) -> "Mission":
+    def case1(cls, scenario: str = "case1") -> "Mission":
+        """Case 1 (or a scenario of its three-UAV layout, e.g. ``j3cub_case1``)."""
         from .core.scenario import load_scenario
-        problem = load_scenario("case1")
+        problem = load_scenario(scenario)
         goals = np.array([u.goal.position for u in problem.uavs])
         vels = np.array([u.goal.velocity for u in problem.uavs])
         sg, sv = goals.copy(), vels.copy()
@@ -159,10 +167,18 @@ def _parse_args(argv):
                         help="sim seconds into the first plan at which uav2 and uav3 swap goals, > 0 (default 60)")
     parser.add_argument("--domain-id", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "42")),
                         help="ROS_DOMAIN_ID for every node (default: $ROS_DOMAIN_ID or 42)")
+    parser.add_argument("--sim", choices=sorted(SIMULATORS), default="uav",
+                        help="the simulator of each UAV: uav (sim_uav, the planner's point mass, flying case1) or "
+                             "jsbsim (sim_jsbsim, JSBSim's J3Cub under our autopilot, flying j3cub_case1; needs "
+                             "the extra 'jsbsim') (default uav)")
     parser.add_argument("--bag", nargs="?", const="", default=None, metavar="PATH",
                         help="record every topic of the flight to a rosbag2 bag in MCAP storage, a new "
                              "directory (default: OUT/bag/); needs the extra 'bag'")
     args = parser.parse_args(argv)
+    if args.sim == "jsbsim":
+        import importlib.util
+        if importlib.util.find_spec("jsbsim") is None:
+            parser.error("--sim jsbsim needs JSBSim: pip install 'bcbs_ros[jsbsim]' (or pip install jsbsim)")
     if not 0 < args.speedup <= 50 or not 0 < args.swap_at:
         parser.error("--speedup must be in (0, 50] and --swap-at > 0")
     if args.bag is not None:
@@ -190,13 +206,18 @@ def _environment(domain_id: int, out: pathlib.Path) -> dict:
     return env
 
 
-def _start_nodes(children: Children, problem, bag: bool) -> None:
+def _start_nodes(children: Children, problem, bag: bool, sim: str = "uav") -> None:
     """The fleet of :func:`bcbs_ros.fleet_layout.fleet_layout` (what launch/sim_fleet.launch.py
     starts too): sim_clock held until every /clock reader is up (each node's time source,
-    this monitor, and the bag's recorder if ``bag``), a sim_uav and a follower per UAV, the
-    planner."""
+    this monitor, and the bag's recorder if ``bag``), a simulator (``SIMULATORS[sim]``) and
+    a follower per UAV, the planner. sim_jsbsim writes its flown controls to
+    ``logs/controls_<id>.csv``."""
     for spec in fleet_layout(problem, clock_observers=1 + bool(bag)):
-        children.start(spec.executable, spec.name, spec.parameters)
+        executable, params = spec.executable, spec.parameters
+        if executable == "sim_uav" and sim == "jsbsim":
+            executable = SIMULATORS[sim][0]
+            params = {**params, "controls_log": str((children.log_dir / f"controls_{params['uav_id']}.csv").resolve())}
+        children.start(executable, spec.name, params)
 
 
 def _send_trigger(mon, flight: Flight, seq: int, goals, velocities, what: str, speedup: float):
@@ -340,13 +361,22 @@ def _plot(mon, plans_flown, path):
     plt.close(fig)
 
 
-def _write_plot(mon, flight: Flight, out: pathlib.Path) -> None:
-    """The plot, each plan drawn up to where the next one took over."""
+def _write_plot(mon, flight: Flight, out: pathlib.Path, sim: str = "uav") -> None:
+    """The plot, each plan drawn up to where the next one took over; with JSBSim also the
+    controls flown against the feedforward (``demo_controls.png``)."""
     p1, p2 = flight.plan1, flight.plan2
     flown = [(p1, p1.stamp_ns, p2.stamp_ns if p2 else p1.end_ns)] + ([(p2, p2.stamp_ns, p2.end_ns)] if p2 else [])
+    name = f"demo_{SIMULATORS[sim][1]}.png"
     try:
-        _plot(mon, flown, out / "demo_case1.png")
-        print(f"  plot: {out / 'demo_case1.png'}; summary: {out / 'demo_summary.json'}")
+        _plot(mon, flown, out / name)
+        print(f"  plot: {out / name}; summary: {out / 'demo_summary.json'}")
+        if sim == "jsbsim":
+            from .plot import plot_flown_controls
+            from .sim.controls_log import read_controls_log
+            traces = {u: read_controls_log(out / "logs" / f"controls_{u}.csv") for u in mon.ids}
+            plot_flown_controls(traces, out / "demo_controls.png",
+                                title="JSBSim J3Cub: thrust, angle of attack and roll flown against the feedforward")
+            print(f"  controls plot: {out / 'demo_controls.png'}")
     except ImportError:
         print("  (matplotlib not installed: no plot; pip install 'bcbs_ros[plot]')")
 
@@ -401,8 +431,8 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     children = Children(_environment(args.domain_id, out), out / "logs")
     mon, verdict, group_ctrl_c = None, None, False
     try:
-        mission = Mission.case1()
-        _start_nodes(children, mission.problem, args.bag is not None)
+        mission = Mission.case1(SIMULATORS[args.sim][1])
+        _start_nodes(children, mission.problem, args.bag is not None, args.sim)
         from .demo_monitor import Monitor  # rclpy only for a flight
         mon = Monitor(mission.ids, bag=args.bag)
         print(f"bcbs_ros demo: {len(children.procs)} node processes, ROS_DOMAIN_ID {args.domain_id}, "
@@ -416,7 +446,7 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
         _print_summary(summary)
         verdict = demo_checks.judge(summary)
         (out / "demo_summary.json").write_text(json.dumps({**summary, **verdict.as_json()}, indent=2))
-        _write_plot(mon, flight, out)
+        _write_plot(mon, flight, out, args.sim)
         return verdict
     except KeyboardInterrupt as exc:
         print()

@@ -21,7 +21,7 @@ from .core.problem import Problem
 from .core.result import PlanResult
 from .core.trajectory import BezierTrajectory
 
-__all__ = ["figure_result", "plot_result", "require_matplotlib", "PLOT_SAMPLES"]
+__all__ = ["figure_result", "plot_result", "plot_flown_controls", "require_matplotlib", "PLOT_SAMPLES"]
 
 #: Samples per UAV along [0, T]: smooth at the figure's resolution, cheap to invert.
 PLOT_SAMPLES = 1001
@@ -207,10 +207,45 @@ def plot_result(problem: Problem, result: PlanResult, path, *, title: str | None
     -------
     Path of the written file.
     """
-    fig = figure_result(problem, result, title=title)
+    return _save(figure_result(problem, result, title=title), path, dpi)
+
+
+def _save(fig, path, dpi: int) -> Path:
     out = Path(path)
     try:
         fig.savefig(out, dpi=dpi)
     except (OSError, ValueError) as exc:
         raise InvalidInputError("plot path", str(path), f"cannot be written: {exc}") from None
     return out
+
+
+def plot_flown_controls(traces: dict, path, *, title: str | None = None, dpi: int = 100) -> Path:
+    """Thrust, angle of attack and roll flown (solid) against the plan's feedforward
+    (dashed), one row each, every UAV in its colour.
+
+    Parameters
+    ----------
+    traces : {uav id: trace}, each with ``t_s`` (k,) s and ``flown``, ``feedforward``
+        (k, 3): thrust N, alpha rad (from the zero-lift line), roll rad (Eq. (1) sign);
+        NaN where no feedforward was in force (e.g. :class:`bcbs_ros.sim.controls_log.ControlsTrace`).
+    path : image file to write (format from the suffix).
+    """
+    require_matplotlib()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 9), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 1, sharex=True)
+    rows = (("thrust F_T (N)", 1.0), ("angle of attack alpha (deg)", 180.0 / math.pi), ("roll phi (deg)", 180.0 / math.pi))
+    for k, (uid, tr) in enumerate(traces.items()):
+        colour = f"C{k % 10}"
+        for j, (ax, (label, scale)) in enumerate(zip(axes, rows)):
+            ax.plot(tr.t_s, tr.flown[:, j] * scale, color=colour, lw=1.4, label=f"{uid} flown")
+            ax.plot(tr.t_s, tr.feedforward[:, j] * scale, color=colour, lw=1.0, ls="--", label=f"{uid} feedforward")
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=max(1, len(traces)))
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(title or "controls flown against the plan's feedforward")
+    return _save(fig, path, dpi)

@@ -11,14 +11,15 @@ angle and heading, its roll JSBSim's).
 Time: one JSBSim instance runs at its own rate (120 Hz). JSBSim time 0 is the first ROS
 time the node sees (sim time under ``use_sim_time``, following ``/clock``); on every tick
 (``rate_hz`` of ROS time) it runs JSBSim frames until JSBSim's clock has caught up with
-ROS time, then publishes the odometry. A ROS time that goes back restarts that mapping
-(the aircraft flies on).
+ROS time (at most :data:`MAX_FRAMES_PER_TICK` per tick: a starved process falls behind,
+says so, and stamps its odometry with the time of the state), then publishes the
+odometry. A ROS time that goes back restarts that mapping (the aircraft flies on).
 
 Each frame the autopilot (:mod:`bcbs_ros.sim.autopilot`) turns the newest setpoint
 (extrapolated to the frame time) and feedforward, each ignored once older than
 ``command_timeout_s``, into JSBSim's throttle, elevator, aileron and rudder; with no fresh
-setpoint it holds the current velocity. Its guidance gains are ``kp_per_s2`` and
-``kd_per_s``; its model is the vehicle parameters (the identified J3Cub of the scenario
+setpoint it holds the straight line on from the state where the commands stopped. Its
+guidance gains are ``kp_per_s2`` and ``kd_per_s``; its model is the vehicle parameters (the identified J3Cub of the scenario
 ``j3cub_case1``) with the propeller map, trims and zero-lift angle of ``identification``
 (default: the packaged J3Cub identification). The initial state parameters are the
 air-relative state at the first tick: JSBSim trims straight flight there. Wind:
@@ -36,6 +37,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..core.errors import BcbsError, InvalidInputError
 from ..sim.aircraft import Aircraft
 from ..sim.autopilot import Autopilot, Command, Gains
+from ..sim.controls_log import ControlsLogWriter
 from ..sim.flight import start_trimmed
 from ..sim.identify import Identification
 from . import codec, qos, run_node
@@ -44,6 +46,12 @@ from .params import Param, ParameterBlock
 from .sim_uav import _validate as _validate_sim
 from .sim_uav import sim_params
 
+#: JSBSim frames one tick may run (a second of JSBSim time): a tick that finds JSBSim
+#: further behind ROS time returns to the executor, so that new commands are taken in
+#: before it catches up, and the odometry is stamped with the time of its state.
+MAX_FRAMES_PER_TICK = 120
+#: JSBSim behind ROS time by more than this is logged (at most every 10 s), s.
+LAG_WARN_S = 0.5
 #: Largest |wind component| accepted, m/s: well above what a J3Cub (v_max ~ 32 m/s) can fly in.
 MAX_WIND_MPS = 25.0
 
@@ -54,7 +62,10 @@ def jsbsim_params(uav_id: str = DEFAULT_UAV_ID):
     names = {p.name for p in params}
     extra = [Param("identification", "",
                    "Identification JSON of the aircraft (bench/identify_jsbsim.py --save); empty: the packaged "
-                   "J3Cub one.", read_only=True)]
+                   "J3Cub one.", read_only=True),
+             Param("controls_log", "",
+                   "CSV file to write the flown thrust (N), alpha and roll (rad) beside the feedforward at each "
+                   "odometry tick (bcbs_ros.sim.controls_log); empty: none.", read_only=True)]
     if "wind_mps" not in names:
         extra.append(Param("wind_mps", [0.0, 0.0, 0.0],
                            f"Constant wind (x, y, z) in world_frame, ENU, m/s: the air mass's velocity over the ground; "
@@ -90,6 +101,11 @@ class SimJsbsim(VehicleNode):
         air = v * np.array([math.cos(g) * math.cos(psi), math.cos(g) * math.sin(psi), math.sin(g)])
         start_trimmed(self.aircraft, self.autopilot, p["initial_position_m"], air + self.wind, self.wind)
         self._setpoint = self._feedforward = None
+        self._hold = None  # (t ns, position, velocity) of the straight line flown without commands
+        try:
+            self._controls_log = ControlsLogWriter(p["controls_log"]) if p["controls_log"] else None
+        except OSError as exc:
+            raise InvalidInputError("controls_log", p["controls_log"], f"cannot be written: {exc}") from None
         self._epoch_ns = None  # ROS time of JSBSim time 0
         self._last_ns = None
         self._pub = self.create_publisher(Odometry, "odom", qos.ODOMETRY)
@@ -118,8 +134,12 @@ class SimJsbsim(VehicleNode):
 
     def _command(self, state, t_ns):
         sp = self._fresh(self._setpoint, t_ns)
-        if sp is None:  # hold: straight on, at the current velocity
-            return Command(state.position_m, state.velocity_mps, np.zeros(3), None)
+        if sp is None:  # hold: the straight line on from where the commands stopped
+            if self._hold is None:
+                self._hold = (t_ns, state.position_m, state.velocity_mps)
+            t0, p0, v0 = self._hold
+            return Command(p0 + v0 * (t_ns - t0) * 1e-9, v0, np.zeros(3), None)
+        self._hold = None
         p_c, v_c = sp.extrapolate(t_ns)
         ff = self._fresh(self._feedforward, t_ns)
         return Command(p_c, v_c, sp.acceleration_mps2,
@@ -133,15 +153,35 @@ class SimJsbsim(VehicleNode):
             self._epoch_ns = now - int(round(ac.state().time_s * 1e9))
         self._last_ns = now
         dt_ns = ac.dt_s * 1e9
-        while True:
-            state = ac.state()
-            t_ns = self._epoch_ns + int(round(state.time_s * 1e9))
+        state = ac.state()
+        t_ns = self._epoch_ns + int(round(state.time_s * 1e9))
+        for _ in range(MAX_FRAMES_PER_TICK):
             if t_ns + dt_ns > now:
                 break
             out = self.autopilot.step(state, self._command(state, t_ns), ac.dt_s)
             ac.set_controls(out.throttle, out.elevator, out.aileron, out.rudder)
             ac.step()
-        self._publish(now, state)
+            state = ac.state()
+            t_ns = self._epoch_ns + int(round(state.time_s * 1e9))
+        else:
+            self._report_lag(now - t_ns)
+        # Stamped with the time of the state it carries: behind ROS time when starved.
+        self._publish(t_ns, state)
+        if self._controls_log is not None:
+            ff = self._fresh(self._feedforward, t_ns)
+            self._controls_log.write(t_ns * 1e-9, (state.thrust_n, state.alpha_rad - self.autopilot.ident.alpha0_rad,
+                                                   state.phi_rad),
+                                     None if ff is None else (ff.thrust_n, ff.alpha_rad, ff.phi_rad))
+
+    def _report_lag(self, lag_ns: int) -> None:
+        if lag_ns > LAG_WARN_S * 1e9:
+            self.log.warn(f"JSBSim is {lag_ns * 1e-9:.2f} s of ROS time behind: this machine runs it slower than the "
+                          "clock (lower the sim speed-up)", throttle_duration_sec=10.0)
+
+    def close(self):
+        """At exit (:func:`bcbs_ros.ros.run_node`): the controls log is closed."""
+        if self._controls_log is not None:
+            self._controls_log.close()
 
     def _publish(self, now, s):
         v = s.velocity_mps
