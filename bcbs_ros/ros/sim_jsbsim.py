@@ -34,7 +34,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from ..core.errors import BcbsError, InvalidInputError
+from ..core.errors import InvalidInputError
 from ..sim.aircraft import Aircraft
 from ..sim.autopilot import Autopilot, Command, Gains
 from ..sim.controls_log import ControlsLogWriter
@@ -43,8 +43,8 @@ from ..sim.identify import Identification
 from . import codec, qos, run_node
 from .names import DEFAULT_UAV_ID, VehicleNode
 from .params import Param, ParameterBlock
+from .sim_uav import SimUav, sim_params
 from .sim_uav import _validate as _validate_sim
-from .sim_uav import sim_params
 
 #: JSBSim frames one tick may run (a second of JSBSim time): a tick that finds JSBSim
 #: further behind ROS time returns to the executor, so that new commands are taken in
@@ -81,6 +81,11 @@ def _validate(values):
 
 
 class SimJsbsim(VehicleNode):
+    # sim_uav's command intake: the same decoding, refusals and freshness rule.
+    _on_setpoint = SimUav._on_setpoint
+    _on_feedforward = SimUav._on_feedforward
+    _fresh = SimUav._fresh
+
     def __init__(self):
         super().__init__("sim_jsbsim", jsbsim_params)
         self.params = ParameterBlock(self, jsbsim_params(self.uav_id), validate=_validate)
@@ -114,23 +119,6 @@ class SimJsbsim(VehicleNode):
         self.create_timer(1.0 / p["rate_hz"], self._tick)
         self.log.info(f"sim_jsbsim {self.uav_id}: {self.aircraft.model} trimmed at {list(p['initial_position_m'])} m, "
                       f"{v:g} m/s airspeed, wind {self.wind.tolist()} m/s; JSBSim at {1.0 / self.aircraft.dt_s:g} Hz")
-
-    def _on_setpoint(self, msg):
-        try:
-            self._setpoint = codec.decode_setpoint(msg, frame=self.frame)
-        except BcbsError as exc:
-            self.log.warn(f"ignored setpoint: {exc}")
-
-    def _on_feedforward(self, msg):
-        try:
-            self._feedforward = codec.decode_feedforward(msg)
-        except BcbsError as exc:
-            self.log.warn(f"ignored feedforward: {exc}")
-
-    def _fresh(self, cmd, t_ns):
-        if cmd is None:
-            return None
-        return cmd if abs(t_ns - cmd.stamp_ns) <= self.params["command_timeout_s"] * 1e9 else None
 
     def _command(self, state, t_ns):
         sp = self._fresh(self._setpoint, t_ns)
