@@ -89,9 +89,9 @@ def measure(problem, result, records, ident) -> dict:
     errors = np.concatenate([r.tracking_error_m[on_plan[uid]] for uid, r in records.items()])
     sep = flight_metrics.min_separation({uid: samples_of(r) for uid, r in records.items()}, 0,
                                         int(round(T * 1e9)), step_ns=100_000_000)
-    flown = np.concatenate([r.flown[on_plan[uid]] for uid, r in records.items()])
-    ff = np.concatenate([r.feedforward[on_plan[uid]] for uid, r in records.items()])
-    diff = flown - ff
+    diff = np.concatenate([(r.flown - r.feedforward)[on_plan[uid]] for uid, r in records.items()])
+    where = [(uid, t) for uid, r in records.items() for t in r.t_s[on_plan[uid]]]
+    worst_at = [where[int(k)] for k in np.argmax(np.abs(diff), axis=0)]
     times = [a[0] for a in arrivals.values()]
     return {
         "T_s": T,
@@ -104,6 +104,7 @@ def measure(problem, result, records, ident) -> dict:
         "alpha_max_flown_deg": math.degrees(float(np.max(np.concatenate([r.flown[:, 1] for r in records.values()])))),
         "diff_max": np.abs(diff).max(axis=0),
         "diff_rms": np.sqrt(np.mean(diff**2, axis=0)),
+        "diff_worst_at": worst_at,
     }
 
 
@@ -127,10 +128,11 @@ def print_condition(name, problem, m, ident, cpu_s) -> bool:
     for label, value, limit, ok in checks:
         print(f"| {label} | {value} | {limit} | {'yes' if ok else 'NO'} |")
     print("\nFlown controls against the feedforward over [0, T], all UAVs:\n")
-    print("| control | largest difference | RMS difference |\n|---|---|---|")
+    print("| control | largest difference | where (UAV, t) | RMS difference |\n|---|---|---|---|")
     units = (("thrust F_T", 1.0, "N"), ("angle of attack", 180.0 / math.pi, "deg"), ("roll", 180.0 / math.pi, "deg"))
     for k, (label, scale, unit) in enumerate(units):
-        print(f"| {label} | {m['diff_max'][k] * scale:.2f} {unit} | {m['diff_rms'][k] * scale:.2f} {unit} |")
+        uid, t = m["diff_worst_at"][k]
+        print(f"| {label} | {m['diff_max'][k] * scale:.2f} {unit} | {uid}, {t:.1f} s | {m['diff_rms'][k] * scale:.2f} {unit} |")
     return all(ok for *_, ok in checks)
 
 

@@ -9,7 +9,7 @@ JSBSim flies on a WGS84 Earth in feet, knots and NED; this wrapper is the one bo
   horizontally;
 * heading psi counter-clockwise from +x (east) as in Eq. (1): JSBSim's true heading is
   pi/2 - psi; roll phi positive toward increasing psi (a left bank), JSBSim's is -phi;
-* wind: ENU m/s in, NED ft/s to ``atmosphere/wind-*-fps``.
+* wind: ENU m/s in, NED ft/s to ``atmosphere/wind-*-fps`` (a start in wind: :meth:`Aircraft.start`).
 
 Controls are the normalised JSBSim commands (throttle in [0, 1], elevator, aileron and
 rudder in [-1, 1]); JSBSim's own flight-control system adds its actuator limits.
@@ -85,24 +85,36 @@ class Aircraft:
     :meth:`step` flies one JSBSim frame (``dt_s``) on held controls."""
 
     def __init__(self, model: str = DEFAULT_MODEL):
-        jsbsim = load_jsbsim()
-        self._trim_failure = jsbsim.TrimFailureError
-        jsbsim.FGJSBBase().debug_lvl = 0  # no start-up banner on stdout
-        self.fdm = jsbsim.FGFDMExec(None)
-        self.fdm.set_debug_level(0)
-        if not self.fdm.load_model(model):
-            raise InvalidInputError("model", model, "JSBSim could not load this aircraft")
+        self._jsbsim = load_jsbsim()
+        self._trim_failure = self._jsbsim.TrimFailureError
         self.model = model
+        self._load()
         self.dt_s = float(self.fdm.get_delta_t())
+        self.wind_mps = np.zeros(3)
+
+    def _load(self) -> None:
+        self._jsbsim.FGJSBBase().debug_lvl = 0  # no start-up banner on stdout
+        self.fdm = self._jsbsim.FGFDMExec(None)
+        self.fdm.set_debug_level(0)
+        if not self.fdm.load_model(self.model):
+            raise InvalidInputError("model", self.model, "JSBSim could not load this aircraft")
+        self._ground_velocity_set = False
 
     def __getitem__(self, name):
         return self.fdm[name]
 
     def set_wind(self, wind_mps) -> None:
-        """Constant wind, ENU m/s (the air mass's velocity over the ground)."""
+        """Constant wind, ENU m/s (the air mass's velocity over the ground), from now on and
+        for the next :meth:`start` (JSBSim's ``run_ic`` and trim reset the atmosphere's wind,
+        so it is set again after them)."""
         w = np.asarray(wind_mps, dtype=float)
         if w.shape != (3,) or not np.all(np.isfinite(w)):
             raise InvalidInputError("wind_mps", wind_mps, "must be 3 finite numbers (ENU, m/s)")
+        self.wind_mps = w
+        self._apply_wind()
+
+    def _apply_wind(self) -> None:
+        w = self.wind_mps
         self.fdm["atmosphere/wind-north-fps"] = w[1] / FT_M
         self.fdm["atmosphere/wind-east-fps"] = w[0] / FT_M
         self.fdm["atmosphere/wind-down-fps"] = -w[2] / FT_M
@@ -111,16 +123,25 @@ class Aircraft:
                     phi_rad: float = 0.0) -> None:
         """Write JSBSim's initial conditions (ENU position, true airspeed, air-relative
         flight-path angle and heading, roll) and run them, engine started."""
+        if self._ground_velocity_set:
+            # An initial condition given by ground velocity (a start in wind) leaves JSBSim's
+            # trim unable to start from an airspeed again: a fresh executive.
+            self._load()
         x, y, z = (float(c) for c in position_m)
         f = self.fdm
         f["ic/lat-geod-rad"] = y / MERIDIAN_RADIUS_M
         f["ic/long-gc-rad"] = x / PRIME_VERTICAL_RADIUS_M
         f["ic/h-sl-ft"] = z / FT_M
-        f["ic/vt-fps"] = airspeed_mps / FT_M
-        f["ic/gamma-rad"] = gamma_rad
+        # Angles before the airspeed: JSBSim's setters keep the ground speed, not the airspeed.
+        # Alpha and beta zeroed: what a previous start left in the initial condition goes.
+        f["ic/alpha-rad"] = 0.0
+        f["ic/beta-rad"] = 0.0
         f["ic/psi-true-rad"] = math.pi / 2.0 - psi_rad
+        f["ic/gamma-rad"] = gamma_rad
         f["ic/phi-rad"] = -phi_rad
+        f["ic/vt-fps"] = airspeed_mps / FT_M
         f.run_ic()
+        self._apply_wind()
         f["propulsion/set-running"] = -1
         f["fcs/mixture-cmd-norm"] = 1.0
         f["propulsion/magneto_cmd"] = 3
@@ -135,11 +156,35 @@ class Aircraft:
                 self.fdm.do_trim(5 if turn else 1)
         except self._trim_failure as exc:
             raise TrimError(str(exc)) from None
+        finally:
+            self._apply_wind()  # the trim's run of the initial condition reset it
 
     def start(self, position_m, airspeed_mps: float, gamma_rad: float, psi_rad: float) -> None:
-        """Place the aircraft and trim it straight at that speed and flight-path angle."""
-        self.set_initial(position_m, airspeed_mps, gamma_rad, psi_rad)
-        self.trim()
+        """Place the aircraft and trim it straight at that airspeed, air-relative
+        flight-path angle and heading, in the wind of :meth:`set_wind`.
+
+        JSBSim's trim does not hold a wind (its initial condition takes the wind with the
+        opposite sign of the atmosphere's), so in a wind the aircraft is trimmed in still
+        air at the air-relative state, then started again on that attitude and those
+        controls with the ground velocity v_a + w, and the wind set.
+        """
+        wind = self.wind_mps.copy()
+        self.wind_mps = np.zeros(3)
+        try:
+            self.set_initial(position_m, airspeed_mps, gamma_rad, psi_rad)
+            self.trim()
+        finally:
+            self.wind_mps = wind
+        if not np.any(wind):
+            return
+        f = self.fdm
+        ground = self.state().air_velocity_mps + wind
+        f["ic/theta-rad"], f["ic/phi-rad"] = f["attitude/theta-rad"], f["attitude/phi-rad"]
+        f["ic/psi-true-rad"] = f["attitude/psi-rad"]
+        f["ic/vn-fps"], f["ic/ve-fps"], f["ic/vd-fps"] = ground[1] / FT_M, ground[0] / FT_M, -ground[2] / FT_M
+        f.run_ic()
+        self._ground_velocity_set = True
+        self._apply_wind()
 
     def set_controls(self, throttle: float, elevator: float, aileron: float, rudder: float) -> None:
         """Normalised commands; each clipped to its range."""

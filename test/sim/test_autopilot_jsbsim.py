@@ -99,3 +99,18 @@ def test_one_j3cub_tracks_the_first_40_s_of_its_j3cub_case1_plan(ident):
     assert err.max() < 5.0 and np.median(err) < 2.0, (err.max(), np.median(err))
     alpha_flown = record.flown[:, 1]
     assert alpha_flown.max() < ident.vehicle.alpha_max_rad
+
+
+@pytest.mark.parametrize("wind", ([5.0, 0.0, 0.0], [0.0, -5.0, 0.0], [3.0, 4.0, 0.0]))
+def test_a_start_in_wind_trims_the_air_relative_state_and_holds_it(wind):
+    aircraft = Aircraft()
+    aircraft.set_wind(wind)
+    psi = math.radians(60.0)
+    aircraft.start(START, SPEED, 0.0, psi)
+    air = SPEED * np.array([math.cos(psi), math.sin(psi), 0.0])
+    for _ in range(int(round(5.0 / aircraft.dt_s))):
+        aircraft.step()
+    s = aircraft.state()
+    np.testing.assert_allclose(s.air_velocity_mps, air, atol=0.1)
+    np.testing.assert_allclose(s.velocity_mps, air + np.array(wind), atol=0.1)
+    np.testing.assert_allclose(s.position_m, START + 5.0 * (air + np.array(wind)), atol=1.0)
