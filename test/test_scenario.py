@@ -43,8 +43,11 @@ def flatten(d, prefix=""):
 # --------------------------------------------------------------- packaged cases
 
 def test_list_scenarios_is_the_reproducible_paper_cases_in_order():
-    # ERRATA item 10: cases 2-4 are not defined well enough to reproduce.
-    assert list_scenarios() == PAPER_CASES
+    # ERRATA item 10: cases 2-4 are not defined well enough to reproduce. Beside them, the
+    # scenarios of other airframes (j3cub_case1: case 1's geometry for JSBSim's J3Cub).
+    names = list_scenarios()
+    assert [n for n in names if n.startswith("case")] == PAPER_CASES
+    assert "j3cub_case1" in names
 
 
 def test_case1_is_tables_1_and_2():
