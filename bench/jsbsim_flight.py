@@ -140,15 +140,14 @@ WHERE_FROM = """
 Where the differences come from. The largest thrust and roll differences are at t = 0: a
 plan's curve starts with the acceleration of its first manoeuvre (its feedforward has
 that bank and thrust at once), while each aircraft starts trimmed in straight flight and
-the engine and the roll follow within a second or two (the engine's lag, the roll loop's
-time constant). Over the rest of the flight the thrust differs by what the autopilot adds
-for what the point-mass drag and thrust models miss (its guidance and energy
-corrections, through the steady propeller map); the angle of attack by the lift fit's
-residual (a few tenths of a degree: propwash, pitch-rate lift and Reynolds number are not
-in the linear model), and the roll by the bank the guidance adds for cross-track errors.
-What the identification leaves out (thrust varying with speed and its lag, actuator lags,
-sideslip, propwash and pitch-rate lift) and the margins it takes for them are on
-docs/bench/jsbsim_identification.md.
+the engine and the roll follow after the engine's lag and the roll loop's time constant.
+Over the rest of the flight the thrust differs by what the autopilot adds for what the
+point-mass drag and thrust models miss (its guidance and energy corrections, through the
+steady propeller map); the angle of attack by the lift fit's residual (propwash,
+pitch-rate lift and Reynolds number are not in the linear model), and the roll by the
+bank the guidance adds for cross-track errors. What the identification leaves out (thrust
+varying with speed and its lag, actuator lags, sideslip, propwash and pitch-rate lift)
+and the margins it takes for them are on docs/bench/jsbsim_identification.md.
 """.strip()
 
 

@@ -52,7 +52,7 @@ from .sim_uav import _validate as _validate_sim
 MAX_FRAMES_PER_TICK = 120
 #: JSBSim behind ROS time by more than this is logged (at most every 10 s), s.
 LAG_WARN_S = 0.5
-#: Largest |wind component| accepted, m/s: well above what a J3Cub (v_max ~ 32 m/s) can fly in.
+#: Largest |wind component| accepted, m/s: above any wind a light aircraft such as the J3Cub flies in.
 MAX_WIND_MPS = 25.0
 
 

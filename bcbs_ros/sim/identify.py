@@ -63,7 +63,7 @@ IDLE_MARGIN = 0.05
 V_MAX_THRUST_SHARE = 0.6
 #: gamma limits / the steepest steady climb or descent the identified model allows.
 GAMMA_MARGIN = 0.7
-#: Speeds of the level trims, m/s (the J3Cub trims level from about 18 m/s).
+#: Speeds of the level trims, m/s (those below the trimmable speed are skipped).
 LEVEL_SPEEDS_MPS = tuple(float(v) for v in range(18, 47, 2))
 #: Banks of the steady-turn trims, deg; their speeds are TURN_SPEEDS_MPS. Up to 30 deg,
 #: the customary limit of a trainer: near the stall speed JSBSim's J3Cub runs out of
@@ -73,7 +73,7 @@ TURN_SPEEDS_MPS = (22.0, 26.0, 30.0, 34.0)
 #: Throttle settings of the propeller map.
 MAP_THROTTLES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 #: Seconds of JSBSim time the engine gets to settle at each map point (its speed
-#: settles with a time constant under a second; idle is the slowest).
+#: settles with a time constant well inside it; idle is the slowest).
 MAP_SETTLE_S = 10.0
 
 

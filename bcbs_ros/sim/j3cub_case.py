@@ -1,7 +1,7 @@
 """The scenario ``j3cub_case1``: paper case 1's geometry flown by the identified J3Cub.
 
 Case 1's horizontal geometry is kept (three UAVs cross a 3 km circle to the opposite
-point, a 6 km leg: 190-280 s between the J3Cub's v_max and v_min); the climb is scaled
+point, a 6 km leg: a flight of a few minutes at the J3Cub's speeds); the climb is scaled
 to what the J3Cub holds with the planner's worst-case thrust: from :data:`START_ALT_M` to
 :data:`GOAL_ALT_M` (the identification's altitude is their middle), and the boundary
 speed is :data:`SPEED_MPS`, inside [v_min, v_max]. E_d stays 300 m.

@@ -16,7 +16,7 @@ from bcbs_ros.sim.identify import Identification, settled_thrust, trim_point  # 
 from bcbs_ros.sim.j3cub_case import mission_altitude_m  # noqa: E402
 
 #: Angle of attack the identified model needs vs JSBSim's trimmed one, deg: the lift fit's
-#: residual (RMS C_L 0.03 on C_L 0.5-1: a few tenths of a degree).
+#: residual over the trimmed range, with room.
 ALPHA_TOL_DEG = 0.6
 #: Relative drag and thrust error of the identified model vs JSBSim.
 DRAG_REL_TOL = 0.10
