@@ -31,8 +31,8 @@ axis is flown by its own loop on JSBSim's commands:
 * **rudder**: coordination, no sideslip: rudder = -k_beta beta + k_r (r - r_turn) (JSBSim's
   positive rudder yaws left and raises beta).
 
-The guidance and the throttle run every :data:`GUIDANCE_EVERY` frames (their loop is slow;
-the inversion is the costly part), the attitude loops every frame. The gains
+The guidance, the throttle and the elevator trim run every :data:`GUIDANCE_EVERY` frames
+(their loop is slow; the inversion is the costly part), the attitude loops every frame. The gains
 (:class:`Gains`) are documented with their reasons there. ENU, SI, radians;
 roll phi with the sign of Eq. (1) (positive: a left bank) except JSBSim's body rates.
 """
@@ -48,9 +48,9 @@ from ..core.vehicle import Vehicle
 from .aircraft import AircraftState
 from .identify import Identification
 
-#: JSBSim frames per guidance update (30 Hz at JSBSim's 120 Hz: the guidance loop's
-#: 0.4 rad/s is two orders of magnitude slower).
-GUIDANCE_EVERY = 4
+#: JSBSim frames per guidance update (15 Hz at JSBSim's 120 Hz: the guidance loop's
+#: 0.4 rad/s is two orders of magnitude slower, and followers send setpoints at a few Hz).
+GUIDANCE_EVERY = 8
 
 
 @dataclass(frozen=True)
@@ -171,6 +171,7 @@ class Autopilot:
         g, veh, ident = self.gains, self.vehicle, self.ident
         if self._frame % GUIDANCE_EVERY == 0 or self._held is None:
             self._held = self._guidance(s, cmd)
+            self._elevator_trim = ident.elevator_trim(s.airspeed_mps)
         self._frame += 1
         u, turn_rate = self._held
         # Integrals of what the point-mass model misses, each clamped (anti wind-up).
@@ -194,7 +195,7 @@ class Autopilot:
         q_turn = turn_rate * math.sin(s.phi_rad) * math.cos(s.theta_rad)
         self._alpha_i = _clip(self._alpha_i - g.k_alpha_i_per_s * (alpha + ident.alpha0_rad - s.alpha_rad) * dt_s,
                               -g.alpha_i_limit, g.alpha_i_limit)
-        elevator = ident.elevator_trim(s.airspeed_mps) - g.k_theta * (theta_c - s.theta_rad) \
+        elevator = self._elevator_trim - g.k_theta * (theta_c - s.theta_rad) \
             + g.k_q_per_radps * (s.q_radps - q_turn) + self._alpha_i
         ail_trim, rud_trim = self._trim or (0.0, 0.0)
         aileron = ail_trim - g.k_phi * (phi - s.phi_rad) - g.k_p_per_radps * s.p_radps
