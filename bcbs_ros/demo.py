@@ -23,7 +23,9 @@ trigger, and at ``--speedup`` otherwise.
 ``--sim jsbsim`` flies ``j3cub_case1`` with ``sim_jsbsim`` (JSBSim's J3Cub under the
 autopilot of :mod:`bcbs_ros.sim.autopilot`) instead of ``sim_uav``: the same summary keys
 and plot (``OUT/demo_j3cub_case1.png``), plus ``OUT/demo_controls.png``, the thrust,
-angle of attack and roll JSBSim flew against the plan's feedforward.
+angle of attack and roll JSBSim flew against the plan's feedforward. Each JSBSim process
+needs CPU in proportion to ``--speedup``: one that falls behind the clock logs it, and its
+odometry lags the commands (lower ``--speedup`` on a loaded machine).
 """
 from __future__ import annotations
 
