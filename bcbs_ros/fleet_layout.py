@@ -46,6 +46,7 @@ PLANNER_START_DELAY_S = 1.0
 DEMO_PARAMETERS = {
     "sim_clock": {"speedup": CLOCK_SPEEDUP, "rate_hz": CLOCK_RATE_HZ},
     "sim_uav": {"use_sim_time": True, "rate_hz": SIM_RATE_HZ, "command_timeout_s": SIM_COMMAND_TIMEOUT_S},
+    "sim_jsbsim": {"use_sim_time": True, "rate_hz": SIM_RATE_HZ, "command_timeout_s": SIM_COMMAND_TIMEOUT_S},
     "follower": {"use_sim_time": True, "rate_hz": FOLLOWER_RATE_HZ},
     "planner": {"use_sim_time": True, "start_delay_s": PLANNER_START_DELAY_S},
 }
@@ -56,13 +57,19 @@ DEMO_PARAMETERS = {
 PER_UAV_PARAMETERS = {
     "sim_uav": ("uav_id", "initial_position_m", "initial_speed_mps", "initial_flight_path_angle_deg",
                 "initial_heading_deg"),
+    "sim_jsbsim": ("uav_id", "initial_position_m", "initial_speed_mps", "initial_flight_path_angle_deg",
+                   "initial_heading_deg", "controls_log"),
     "follower": ("uav_id",),
 }
+
+#: The simulators a fleet can fly in, executables with sim_uav's topics and start
+#: parameters: the point-mass model of the planner, or JSBSim's 6-DOF aircraft.
+SIMULATORS = ("sim_uav", "sim_jsbsim")
 
 #: Node name, by executable, of a per-UAV node started by name outside a namespace
 #: (``-r __node:=sim_uav2``; it then runs in ``/<uav_id>``): the fleet file keeps a section
 #: under that name too, with the ``uav_id`` the namespace would give.
-NAMED_BY_UAV = {"sim_uav": "sim_{uav_id}", "follower": "follower_{uav_id}"}
+NAMED_BY_UAV = {"sim_uav": "sim_{uav_id}", "sim_jsbsim": "sim_{uav_id}", "follower": "follower_{uav_id}"}
 
 
 @dataclass(frozen=True)
@@ -130,7 +137,7 @@ def _fleet_vehicle(problem) -> Vehicle:
     return vehicles.pop()
 
 
-def fleet_layout(problem, *, clock_observers: int = 0) -> tuple:
+def fleet_layout(problem, *, clock_observers: int = 0, simulator: str = "sim_uav") -> tuple:
     """The nodes of ``problem``'s fleet, a tuple of :class:`NodeSpec` in start order:
     sim_clock, then per UAV its sim_uav and its follower in ``/<id>``, then the planner.
 
@@ -140,25 +147,30 @@ def fleet_layout(problem, *, clock_observers: int = 0) -> tuple:
     clock_observers : /clock readers beside the fleet's own nodes that sim time waits for
         (bcbs-demo's monitor: 1). sim_clock holds the clock until 2 N + 1 + clock_observers
         subscriptions matched: a sim_uav and a follower per UAV, the planner, the observers.
+    simulator : the executable of each UAV's simulator, one of :data:`SIMULATORS`.
 
     Raises
     ------
-    InvalidInputError : clock_observers not an integer >= 0, or UAVs of different vehicles.
+    InvalidInputError : clock_observers not an integer >= 0, an unknown simulator, or UAVs
+        of different vehicles.
     """
     if isinstance(clock_observers, bool) or not isinstance(clock_observers, int) or clock_observers < 0:
         raise InvalidInputError("clock_observers", clock_observers, "must be an integer >= 0")
+    if simulator not in SIMULATORS:
+        raise InvalidInputError("simulator", simulator, f"must be one of {', '.join(SIMULATORS)}")
     ids = [u.id for u in problem.uavs]
     fleet_vehicle = vehicle_overrides(_fleet_vehicle(problem))
     nodes = [NodeSpec("sim_clock", "sim_clock", {"wait_for_subscribers": 2 * len(ids) + 1 + clock_observers})]
     for u in problem.uavs:
-        nodes.append(NodeSpec("sim_uav", "sim_uav", {**start_parameters(u.start), **fleet_vehicle}, f"/{u.id}"))
+        nodes.append(NodeSpec(simulator, simulator, {**start_parameters(u.start), **fleet_vehicle}, f"/{u.id}"))
         nodes.append(NodeSpec("follower", "follower", dict(fleet_vehicle), f"/{u.id}"))
     nodes.append(NodeSpec("planner", "planner", {"uav_ids": ids, "separation_m": float(problem.separation_m),
                                                  **fleet_vehicle}))
     return tuple(nodes)
 
 
-def fleet_params(problem, *, clock_observers: int = 0, extra: dict | None = None) -> dict:
+def fleet_params(problem, *, clock_observers: int = 0, extra: dict | None = None,
+                 simulator: str = "sim_uav") -> dict:
     """The fleet file of ``problem``: a ROS 2 params-file document (``yaml.safe_dump`` it),
     read by each node of :func:`fleet_layout` after its ``/**`` file.
 
@@ -170,7 +182,7 @@ def fleet_params(problem, *, clock_observers: int = 0, extra: dict | None = None
     over the scenario's values. A node with nothing to set has no section (case 1's
     followers in their namespaces). Raises as :func:`fleet_layout`.
     """
-    specs = fleet_layout(problem, clock_observers=clock_observers)
+    specs = fleet_layout(problem, clock_observers=clock_observers, simulator=simulator)
     sections = {spec.fqn: {**spec.parameters, **(extra or {}).get(spec.executable, {})} for spec in specs}
     for spec in specs:
         if spec.namespace and spec.executable in NAMED_BY_UAV:

@@ -14,12 +14,12 @@ import yaml
 from bcbs_ros import demo
 from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.scenario import load_scenario
-from bcbs_ros.fleet_layout import (DEMO_PARAMETERS, PER_UAV_PARAMETERS, fleet_layout, fleet_params, ros_arguments,
-                                   write_params_file)
+from bcbs_ros.fleet_layout import (DEMO_PARAMETERS, PER_UAV_PARAMETERS, SIMULATORS, fleet_layout, fleet_params,
+                                   ros_arguments, write_params_file)
 
 REPO = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = REPO / "launch" / "sim_fleet.launch.py"
-CONFIG_FILES = ("planner.yaml", "follower.yaml", "sim_uav.yaml", "sim_clock.yaml", "case1_fleet.yaml")
+CONFIG_FILES = ("planner.yaml", "follower.yaml", "sim_uav.yaml", "sim_jsbsim.yaml", "sim_clock.yaml", "case1_fleet.yaml")
 
 
 @pytest.fixture(scope="module")
@@ -99,8 +99,9 @@ def test_setup_installs_every_config_file_and_the_launch_file_under_share(distri
     installed = {d: set(files) for d, files in distribution.data_files}
     assert installed["share/bcbs_ros/config"] == {f"config/{name}" for name in CONFIG_FILES}
     assert installed["share/bcbs_ros/launch"] == {"launch/sim_fleet.launch.py"}
-    for spec in fleet_layout(load_scenario("case1")):
-        assert spec.params_file in installed["share/bcbs_ros/config"], spec
+    for simulator in SIMULATORS:
+        for spec in fleet_layout(load_scenario("case1"), simulator=simulator):
+            assert spec.params_file in installed["share/bcbs_ros/config"], spec
     for files in installed.values():
         for f in files:
             assert (REPO / f).is_file(), f
