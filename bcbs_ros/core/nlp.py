@@ -10,7 +10,9 @@ their scaling):
 * path rows: 11 per UAV per path node (speed, acceleration, flight-path angle, angle of
   attack, roll, thrust limits), ordered (uav, node, row);
 * separation rows: ``(|p_i - p_j|^2 - E_d^2) / E_d^2`` per pair per separation node,
-  ordered (pair, node).
+  ordered (pair, node);
+* no-fly-zone rows (:mod:`bcbs_ros.core.zone_rows`): per UAV, zone and separation node,
+  ordered (uav, zone, node).
 
 With ``p^{(r)}(\tau) = B^{(r)}_{fixed} F(T) + B^{(r)}_{free} X`` (``F`` affine in T),
 ``\dot p = p'/T`` and ``\ddot p = p''/T^2``, the chain rule gives
@@ -34,6 +36,7 @@ from . import bernstein
 from .boundary import fixed_points_affine
 from .dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows, path_rows_hessian
 from .problem import Problem
+from .zone_rows import ZoneRows
 
 #: Length scale of the free control points in x, m. Mission geometry is kilometres.
 L_REF_M = 1000.0
@@ -145,7 +148,9 @@ class CooperativeNlp:
         self.pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
         self.n_path_rows = N * k * N_ROWS
         self.n_sep_rows = len(self.pairs) * ks
-        self.n_rows = self.n_path_rows + self.n_sep_rows
+        self.zone_rows = ZoneRows(problem.no_fly_zones, N, self.sep_tau)
+        self.n_zone_rows = self.zone_rows.n_rows
+        self.n_rows = self.n_path_rows + self.n_sep_rows + self.n_zone_rows
         # Speed and flight-path-angle rows at tau = 0 and 1 are fixed by the boundary
         # states (Problem validates them); as constants they only make the margin
         # infeasible for a start or goal on a limit, so the solver leaves them out.
@@ -153,7 +158,8 @@ class CooperativeNlp:
         ends = np.flatnonzero((self.path_tau == 0.0) | (self.path_tau == 1.0))
         for r in (0, 1, 3, 4):
             constant[:, ends, r] = True
-        self.constant_rows = np.concatenate((constant.reshape(-1), np.zeros(self.n_sep_rows, dtype=bool)))
+        self.constant_rows = np.concatenate((constant.reshape(-1), np.zeros(self.n_sep_rows, dtype=bool),
+                                             self.zone_rows.constant_rows))
         self._cache_x = None
 
     # ------------------------------------------------------------------ variables
@@ -210,7 +216,8 @@ class CooperativeNlp:
         delta = p0[:, self.pairs[:, 0], :] - p0[:, self.pairs[:, 1], :]  # (ks, P, 3)
         sep = (np.einsum("qpa,qpa->pq", delta, delta) - self.E2) / self.E2  # (P, ks)
         self._cache = dict(T=T, u=u, w=w, uf=u.transpose(1, 0, 2).reshape(-1, 3),
-                           wf=w.transpose(1, 0, 2).reshape(-1, 3), delta=delta, sep=sep)
+                           wf=w.transpose(1, 0, 2).reshape(-1, 3), delta=delta, sep=sep,
+                           p0=p0, zone=self.zone_rows.values(p0))
         self._cache_x = x.copy()
         self._path_cache = {}
 
@@ -252,9 +259,9 @@ class CooperativeNlp:
         return hit
 
     def all_rows(self, x) -> np.ndarray:
-        """Every row at x, shape (n_rows,): path rows (uav, node, row), then separation."""
+        """Every row at x, shape (n_rows,): path rows (uav, node, row), separation, zones."""
         G = self.path_rows_at(x)
-        return np.concatenate((G.reshape(-1), self._cache["sep"].reshape(-1)))
+        return np.concatenate((G.reshape(-1), self._cache["sep"].reshape(-1), self._cache["zone"]))
 
     def path_rows_at(self, x) -> np.ndarray:
         """Path rows at x, shape (N, k, 11)."""
@@ -271,7 +278,9 @@ class CooperativeNlp:
             out[: selection.n_path] = G[selection.node_pos, selection.path_row]
         else:
             self._evaluate(x)
-        out[selection.n_path :] = self._cache["sep"][selection.pair, selection.sep_node]
+        n_ps = selection.n_path + selection.n_sep
+        out[selection.n_path : n_ps] = self._cache["sep"][selection.pair, selection.sep_node]
+        out[n_ps:] = self._cache["zone"][selection.zone_index]
         return out
 
     def jacobian(self, x, selection: "Selection") -> np.ndarray:
@@ -318,7 +327,7 @@ class CooperativeNlp:
             i, j = self.pairs[p, 0], self.pairs[p, 1]
             delta = c["delta"][q, p]  # (ss, 3)
             scale = 2.0 / self.E2
-            J[off:, 0] = self.T_ref * scale * np.einsum("sa,sa->s", delta, self.c1[q, i] - self.c1[q, j])
+            J[off : off + s.n_sep, 0] = self.T_ref * scale * np.einsum("sa,sa->s", delta, self.c1[q, i] - self.c1[q, j])
             if self.uniform_degree is not None:
                 _, B0x = self._sep_B[self.uniform_degree]
                 block = (L_REF_M * scale * delta[:, :, None] * B0x[q][:, None, :]).reshape(s.n_sep, -1)
@@ -329,6 +338,8 @@ class CooperativeNlp:
                 for rows, cols, n, a, sign in s.sep_blocks:
                     _, B0x = self._sep_B[n]
                     J[off + rows[:, None], cols] += sign * L_REF_M * scale * delta[rows, a, None] * B0x[q[rows]]
+        if s.n_zone:
+            self.zone_rows.jacobian(self, s.zone_index, c["p0"], J[s.n_path + s.n_sep :], L_REF_M)
         return J
 
     def lagrangian_hessian(self, x, multipliers) -> np.ndarray:
@@ -399,7 +410,7 @@ class CooperativeNlp:
             # T column and +-L B0_free[q] in the columns of curve (i, a) / (j, a), so
             # D^T diag(z) D is built from t = T_ref (c1_i - c1_j) and
             # G_n = B0_free^T diag(z) B0_free per degree, without the (ks, 3, cols) product.
-            zs = z[self.n_path_rows :].reshape(len(self.pairs), self.ks)
+            zs = z[self.n_path_rows : self.n_path_rows + self.n_sep_rows].reshape(len(self.pairs), self.ks)
             scale = 2.0 / self.E2
             for p, (i, j) in enumerate(self.pairs):
                 zq = zs[p]
@@ -437,9 +448,10 @@ class Selection:
     nlp : the NLP the row indices refer to.
     path_index : ndarray of flat path-row indices (uav, node, row order).
     sep_index : ndarray of flat separation-row indices (pair, node order).
+    zone_index : ndarray of flat no-fly-zone row indices (uav, zone, node order).
     """
 
-    def __init__(self, nlp: CooperativeNlp, path_index, sep_index):
+    def __init__(self, nlp: CooperativeNlp, path_index, sep_index, zone_index=()):
         path_index = np.unique(np.asarray(path_index, dtype=int))
         sep_index = np.unique(np.asarray(sep_index, dtype=int))
         self.path_index, self.sep_index = path_index, sep_index
@@ -457,8 +469,9 @@ class Selection:
         # [start, end) of each pair's rows among the separation rows (sorted by pair).
         bounds = np.searchsorted(self.pair, np.arange(len(nlp.pairs) + 1))
         self.sep_pair_ranges = tuple(zip(bounds[:-1], bounds[1:]))
-        self.n_path, self.n_sep = path_index.size, sep_index.size
-        self.size = self.n_path + self.n_sep
+        self.zone_index = np.unique(np.asarray(zone_index, dtype=int))
+        self.n_path, self.n_sep, self.n_zone = path_index.size, sep_index.size, self.zone_index.size
+        self.size = self.n_path + self.n_sep + self.n_zone
         self.path_rows_ix = np.arange(self.n_path)[:, None]
         self.sep_rows_ix = np.arange(self.n_sep)[:, None]
         # Column blocks grouped by (uav curve): rows of that uav, that curve's columns.
@@ -485,9 +498,11 @@ class Selection:
     def from_flat(cls, nlp: CooperativeNlp, flat_index) -> "Selection":
         """From indices into :meth:`CooperativeNlp.all_rows`."""
         flat_index = np.asarray(flat_index, dtype=int)
+        zone0 = nlp.n_path_rows + nlp.n_sep_rows
         path = flat_index[flat_index < nlp.n_path_rows]
-        sep = flat_index[flat_index >= nlp.n_path_rows] - nlp.n_path_rows
-        return cls(nlp, path, sep)
+        sep = flat_index[(flat_index >= nlp.n_path_rows) & (flat_index < zone0)] - nlp.n_path_rows
+        return cls(nlp, path, sep, flat_index[flat_index >= zone0] - zone0)
 
     def flat(self, nlp: CooperativeNlp) -> np.ndarray:
-        return np.concatenate((self.path_index, self.sep_index + nlp.n_path_rows))
+        return np.concatenate((self.path_index, self.sep_index + nlp.n_path_rows,
+                               self.zone_index + nlp.n_path_rows + nlp.n_sep_rows))

@@ -15,6 +15,7 @@ from .boundary import BoundaryState
 from .errors import InvalidInputError
 from .limits import boundary_limit_violation
 from .vehicle import Vehicle
+from .zones import check_outside, check_zones
 
 #: A UAV id becomes its ROS namespace (``/<id>/odom``): one ROS name token, a letter, then
 #: up to 62 letters, digits or '_'. The one rule for scenario files, plans and parameters.
@@ -107,11 +108,14 @@ class Problem:
     separation_m : E_d, minimum distance between every pair at every t in [0, T], m (> 0).
     nodes : m, number of LGL nodes in tau at which the NLP imposes the path constraints
         (>= 10). Separation is imposed on a finer grid and certified afterwards.
+    no_fly_zones : tuple of :class:`bcbs_ros.core.zones.NoFlyZone` no curve may enter
+        (certified like the separation); every start and goal must be outside them.
     """
 
     uavs: tuple
     separation_m: float = DEFAULT_SEPARATION_M
     nodes: int = DEFAULT_NODES
+    no_fly_zones: tuple = ()
 
     def __post_init__(self):
         uavs = tuple(self.uavs)
@@ -146,6 +150,11 @@ class Problem:
                             f"uav[{u.id}].{end}.position_m", getattr(u, end).position_m,
                             f"is {d:.1f} m from uav[{other.id}] {end}, less than "
                             f"separation_m = {self.separation_m:g}: no separated plan exists")
+        zones = check_zones(self.no_fly_zones)
+        object.__setattr__(self, "no_fly_zones", zones)
+        for u in uavs:
+            for end in ("start", "goal"):
+                check_outside(zones, u.id, end, getattr(u, end).position)
 
     @property
     def ids(self) -> tuple:

@@ -93,16 +93,19 @@ class VerificationReport:
 
     Attributes
     ----------
-    ok : every constraint has margin >= -tolerance and the separation is certified.
+    ok : every constraint has margin >= -tolerance, the separation is certified and so
+        is every no-fly zone.
     samples_per_uav : dense grid size in tau.
     constraints : one ConstraintCheck per constraint name (worst over UAVs).
     separation : the certificate.
+    zones : one :class:`bcbs_ros.core.zones.ZoneCertificate` per no-fly zone, in order.
     """
 
     ok: bool
     samples_per_uav: int
     constraints: tuple
     separation: SeparationCertificate
+    zones: tuple = ()
 
     @property
     def max_violation(self) -> dict:
@@ -110,6 +113,8 @@ class VerificationReport:
         out = {c.name: c.violation for c in self.constraints}
         out["separation_m"] = max(0.0, self.separation.separation_m - self.separation.min_lower_bound_m) \
             if not self.separation.certified else 0.0
+        if self.zones:
+            out["no_fly_zone_m"] = max(max(0.0, -z.clearance_lower_bound_m) for z in self.zones)
         return out
 
     def worst(self) -> ConstraintCheck:

@@ -97,11 +97,12 @@ class _Progress:
         self.stage: StageResult | None = None
 
 
-def _final_stage(opts: SolverOptions, from_verified: bool):
+def _final_stage(opts: SolverOptions, from_verified: bool, problem: Problem):
     """The fixed-degree loop that solves the requested degree. The interior optimizer is
     used from a verified lower-degree plan or a warm start only: from the raw initial
-    guess it is slower than SLSQP and less reliable."""
-    if opts.optimizer == "interior" and from_verified:
+    guess it is slower than SLSQP and less reliable. Its barrier carries no no-fly-zone
+    rows: a problem with zones is solved by SLSQP."""
+    if opts.optimizer == "interior" and from_verified and not problem.no_fly_zones:
         return interior_stage.solve_quality
     return slsqp_stage.solve_fixed_degree
 
@@ -159,12 +160,12 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: Clock, s
         _, cps0 = initial_guess(problem, method=method)
         cps0 = [list(cps0[k]) if P is None else [P[:, 0], P[:, 1], P[:, 2]] for k, P in enumerate(warm[1])]
         stats.warm_start = tuple(P is not None for P in warm[1])
-        return _final_stage(opts, True)(problem, cps0, warm[0], opts, clock, stats)
+        return _final_stage(opts, True, problem)(problem, cps0, warm[0], opts, clock, stats)
     chain = _warm_start_chain(problem, method, opts, clock, [] if verified is None else verified)
     if chain.stage_iterations:
         stats.warm_start_iterations = chain.stage_iterations
         stats.warm_start_degrees = chain.degrees
-    stage = _final_stage(opts, chain.from_verified)(problem, chain.cps0, chain.T0, opts, clock, stats)
+    stage = _final_stage(opts, chain.from_verified, problem)(problem, chain.cps0, chain.T0, opts, clock, stats)
     return replace(stage, iterations=chain.iterations + stage.iterations)
 
 

@@ -18,6 +18,7 @@ from .interior import InteriorResult
 from .nlp import CooperativeNlp
 from .result import VerificationReport
 from .verify import VERIFY_RTOL, verify_with_margins
+from .zones import zone_refinement_tau
 
 
 class BudgetExceeded(Exception):
@@ -123,6 +124,12 @@ def refine_grids(problem, nlp: CooperativeNlp, x: np.ndarray, opts) -> Refinemen
         for row in d2:
             idx = np.flatnonzero((row[1:-1] < row[:-2]) & (row[1:-1] <= row[2:]) & (row[1:-1] < E2)) + 1
             new_sep.extend(tau[idx])
+    failed_zones = [z for z in report.zones if not z.certified]
+    if failed_zones:
+        # Zone rows live on the separation grid: the certificate's tau and the dense closest approaches.
+        new_sep.extend(z.t_s / T for z in failed_zones)
+        new_sep.extend(zone_refinement_tau(cps, [problem.no_fly_zones[z.zone] for z in failed_zones], tau,
+                                           margin=2 * opts.separation_margin))
     path_tau = np.union1d(path_tau, new_path)
     sep_tau = np.union1d(sep_tau, np.asarray(new_sep, dtype=float))
     return Refinement(report, path_tau, sep_tau)
@@ -142,4 +149,8 @@ def failure_message(report: VerificationReport | None, last) -> str:
         if not sep.certified:
             parts.append(f"separation {sep.status}: {sep.min_lower_bound_m:.1f} m < E_d = "
                          f"{sep.separation_m:g} m ({sep.pair[0]}-{sep.pair[1]}, t = {sep.t_s:.1f} s)")
+        for z in report.zones:
+            if not z.certified:
+                parts.append(f"no_fly_zones[{z.zone}] {z.status}: clearance {z.clearance_lower_bound_m:.1f} m "
+                             f"({z.uav_id}, t = {z.t_s:.1f} s)")
     return "; ".join(parts) or "no feasible plan found"

@@ -14,6 +14,9 @@ largest of its Bernstein coefficients on [0, 1] and takes its end coefficients a
 ends, so best-first de Casteljau subdivision brackets the minimum over all pairs:
 ``min_lower_bound_m <= min_t min_pairs |p_i - p_j| <= min_sampled_m``. The bracket is
 refined until it is narrower than ``tol_m``; "certified" means the lower bound clears E_d.
+
+No-fly zones: :func:`bcbs_ros.core.zones.certify_zones`, the same bracket on the
+horizontal distance to each zone's axis while in its altitude band.
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ from .dynamics import invert
 from .errors import InvalidInputError
 from .problem import Problem
 from .result import ConstraintCheck, SeparationCertificate, VerificationReport
+from .zones import certify_zones
 
 #: Dense grid size per UAV (issue 2 asks for >= 2000).
 DEFAULT_SAMPLES = 2001
@@ -194,8 +198,8 @@ def verify(problem: Problem, T: float, control_points, *, samples: int = DEFAULT
 
     Returns
     -------
-    VerificationReport; ``ok`` only if every margin >= -VERIFY_RTOL * scale and the
-    separation is certified.
+    VerificationReport; ``ok`` only if every margin >= -VERIFY_RTOL * scale, the
+    separation is certified and every no-fly zone is.
     """
     return verify_with_margins(problem, T, control_points, samples=samples)[0]
 
@@ -234,6 +238,8 @@ def verify_with_margins(problem: Problem, T: float, control_points, *, samples: 
         if not worst_margin >= -VERIFY_RTOL * scales[i, c]:
             ok = False
     cert = certify_separation(control_points, T, problem.separation_m, ids)
-    ok = ok and cert.certified
-    report = VerificationReport(ok=ok, samples_per_uav=int(samples), constraints=tuple(checks), separation=cert)
+    zones = certify_zones(control_points, T, problem.no_fly_zones, ids)
+    ok = ok and cert.certified and all(z.certified for z in zones)
+    report = VerificationReport(ok=ok, samples_per_uav=int(samples), constraints=tuple(checks), separation=cert,
+                                zones=zones)
     return report, dense
