@@ -5,7 +5,8 @@ by :math:`A\sin(\pi\tau)` with :math:`A = E_d / (2\sin(\pi/N))`: the radius of a
 N-gon of side E_d, so UAVs that would meet in the middle start already apart (a
 symmetric head-on start is a saddle the optimiser is slow to leave). T0 is the longest
 straight distance over 15/16 of the slowest v_max (about v_max: minimum-time plans fly
-near it). ``bench/bench_solver.py`` measures the effect of the start.
+near it). ``bench/bench_solver.py`` measures the effect of the start. Points of the bent
+line inside a no-fly zone are moved radially out of it (:func:`bcbs_ros.core.zones.push_outside`).
 
 ``"paper"``: Eq. (21)-(24): :math:`T_{APP} = S / ((v_{min}+v_{max})/2)` and the cubic
 Bezier of the boundary conditions, fitted by least squares (ERRATA item 5: Eq. (24)
@@ -20,6 +21,7 @@ import numpy as np
 from . import bernstein
 from .errors import InvalidInputError
 from .problem import Problem
+from .zones import push_outside
 
 #: Fraction of v_max the offset start assumes.
 START_SPEED_FRACTION = 15.0 / 16.0
@@ -71,6 +73,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
             d = pf - p0
             right = _right_of(d / max(np.linalg.norm(d), 1e-9))
             path = p0 + np.outer(tau, d) + np.outer(A * np.sin(np.pi * tau), right)
+            path = push_outside(path, problem.no_fly_zones, right)
             out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path))
         return T0, out
     if method == "paper":

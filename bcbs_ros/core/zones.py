@@ -322,3 +322,26 @@ def zone_refinement_tau(control_points, zones, tau, *, margin: float = 0.0) -> n
             local = (h <= padded[:-2]) & (h <= padded[2:]) & near
             out.extend(tau[local])
     return np.unique(np.asarray(out, dtype=float))
+
+
+#: How far outside a zone :func:`push_outside` puts a starting path, as a fraction of r:
+#: the start should clear the zone by more than the curve fit's wobble.
+GUESS_CLEARANCE = 0.05
+
+
+def push_outside(path, zones, side, *, clearance: float = GUESS_CLEARANCE) -> np.ndarray:
+    """A starting path with every point inside a zone's band and within r (1 + clearance)
+    of its axis moved radially out to that radius; a point on the axis moves along
+    ``side``. path: ndarray (k, 3), m; side: ndarray (3,), a horizontal unit vector.
+    Returns a new (k, 3) array (the solver fits its curves through it)."""
+    out = np.array(path, dtype=float)
+    for z in zones:
+        d = out[:, :2] - z.center_m
+        dist = np.hypot(d[:, 0], d[:, 1])
+        rr = z.radius_m * (1.0 + clearance)
+        inside = (dist < rr) & (out[:, 2] > z.z_min_m) & (out[:, 2] < z.z_max_m)
+        if not inside.any():
+            continue
+        unit = np.where(dist[:, None] > 1e-6 * z.radius_m, d / np.maximum(dist, 1e-300)[:, None], side[None, :2])
+        out[inside, :2] = z.center_m + rr * unit[inside]
+    return out
