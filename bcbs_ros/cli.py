@@ -7,8 +7,8 @@
     bcbs-plan --list
 
 SCENARIO is a YAML file (layout: :mod:`bcbs_ros.core.scenario`) or a packaged name
-(``case1``, ``case5`` ... ``case13``). Exit status: 0 when a safe plan was found (converged,
-dense check passed, separation certified for all t), 1 when none was, 2 on bad input
+(``case1``, ``case1_nofly``, ``case5`` ... ``case13``). Exit status: 0 when a safe plan was
+found (converged, dense check passed, separation and no-fly zones certified for all t), 1 when none was, 2 on bad input
 (the message names the key or option and its value).
 
 The ``--json`` file has these keys, which other tools rely on: ``status``, ``safe``,
@@ -16,8 +16,12 @@ The ``--json`` file has these keys, which other tools rely on: ``status``, ``saf
 ``max_violation`` (object: constraint name -> violation >= 0 in the unit of
 ``constraints[].unit``; ``separation_m`` in m) and ``uavs`` (list of ``{id, degree,
 control_points}``, control points as a list of [x, y, z] in ENU metres, tau = t / T).
-Values that do not exist (T of a refused problem, the separation of a single UAV) are
-``null``. Extra keys (``message``, ``constraints``, ``optimizer``: what gave the plan,
+``no_fly_zones`` (list, one per zone of the scenario: ``center_m``, ``radius_m``,
+``z_min_m``, ``z_max_m`` (``null``: open), the certificate's ``status``,
+``clearance_lower_bound_m`` and ``clearance_sampled_m`` (smallest horizontal distance to
+the zone's surface while in its altitude band, m; ``null``: never in the band), ``uav_id``
+and ``t_s``). Values that do not exist (T of a refused problem, the separation of a
+single UAV) are ``null``. Extra keys (``message``, ``constraints``, ``optimizer``: what gave the plan,
 ``slsqp`` or ``interior``, ...) are informative.
 """
 from __future__ import annotations
@@ -72,8 +76,25 @@ def result_to_json(problem, result: PlanResult, *, scenario: str | None = None) 
         "uavs": [{"id": uid, "degree": int(P.shape[0] - 1),
                   "control_points": [[float(c) for c in row] for row in P]}
                  for uid, P in zip(result.uav_ids, result.control_points)],
+        "no_fly_zones": _zones_json(problem, report),
     }
     return doc
+
+
+def _zones_json(problem, report) -> list:
+    """The ``no_fly_zones`` entries of the JSON document: each zone and its certificate."""
+    certs = {c.zone: c for c in report.zones} if report is not None else {}
+    out = []
+    for k, z in enumerate(problem.no_fly_zones):
+        entry = {"center_m": [float(v) for v in z.center_m], "radius_m": z.radius_m,
+                 "z_min_m": _finite_or_none(z.z_min_m), "z_max_m": _finite_or_none(z.z_max_m)}
+        c = certs.get(k)
+        entry.update(status=c.status if c else None,
+                     clearance_lower_bound_m=_finite_or_none(c.clearance_lower_bound_m) if c else None,
+                     clearance_sampled_m=_finite_or_none(c.clearance_sampled_m) if c else None,
+                     uav_id=c.uav_id if c else None, t_s=float(c.t_s) if c else None)
+        out.append(entry)
+    return out
 
 
 def _fmt(value: float, unit: str) -> str:
@@ -109,6 +130,14 @@ def format_summary(problem, result: PlanResult, *, scenario: str = "") -> str:
             lines.append(f"separation  {cert.status}: min distance >= {cert.min_lower_bound_m:.2f} m for all t "
                          f"(sampled {cert.min_sampled_m:.2f} m, {cert.pair[0]}-{cert.pair[1]} at "
                          f"t = {cert.t_s:.2f} s; E_d {cert.separation_m:g} m)")
+        for z in report.zones:
+            zone = problem.no_fly_zones[z.zone]
+            where = (f"horizontal clearance >= {z.clearance_lower_bound_m:.2f} m (sampled "
+                     f"{z.clearance_sampled_m:.2f} m, {z.uav_id} at t = {z.t_s:.2f} s)"
+                     if math.isfinite(z.clearance_sampled_m) else "no UAV in its altitude band")
+            lines.append(f"no-fly {z.zone:<4} {z.status}: r {zone.radius_m:g} m at "
+                         f"({zone.center_m[0]:g}, {zone.center_m[1]:g}), z ({zone.z_min_m:g}, {zone.z_max_m:g}) m; "
+                         f"{where}")
     else:
         lines.append("constraints not verified (nothing to verify)")
     lines.append(f"safe        {'yes' if result.success and result.safe else 'no'}")

@@ -180,7 +180,7 @@ def test_list_names_every_packaged_scenario(capsys):
     assert main(["--list"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in lines] == list_scenarios()
-    assert "thrust_max_n 6 N" in lines[1]
+    assert "thrust_max_n 6 N" in lines[list_scenarios().index("case5")]
 
 
 def test_console_script_is_installed_and_agrees():

@@ -42,9 +42,9 @@ def flatten(d, prefix=""):
 
 # --------------------------------------------------------------- packaged cases
 
-def test_list_scenarios_is_the_reproducible_paper_cases_in_order():
+def test_list_scenarios_is_the_reproducible_paper_cases_in_order_and_case1_nofly():
     # ERRATA item 10: cases 2-4 are not defined well enough to reproduce.
-    assert list_scenarios() == PAPER_CASES
+    assert list_scenarios() == PAPER_CASES[:1] + ["case1_nofly"] + PAPER_CASES[1:]
 
 
 def test_case1_is_tables_1_and_2():
@@ -398,7 +398,7 @@ def test_unknown_source_lists_the_packaged_scenarios(source):
     with pytest.raises(ScenarioError) as info:
         load_scenario(source)
     assert info.value.field == "scenario" and info.value.value == source
-    assert "case1, case5" in info.value.reason
+    assert "case1, case1_nofly, case5" in info.value.reason
 
 
 def test_packaged_name_with_suffix_and_local_file_precedence(tmp_path, monkeypatch):

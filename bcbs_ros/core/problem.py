@@ -15,7 +15,7 @@ from .boundary import BoundaryState
 from .errors import InvalidInputError
 from .limits import boundary_limit_violation
 from .vehicle import Vehicle
-from .zones import check_outside, check_zones
+from .zones import check_ends_outside, check_zones
 
 #: A UAV id becomes its ROS namespace (``/<id>/odom``): one ROS name token, a letter, then
 #: up to 62 letters, digits or '_'. The one rule for scenario files, plans and parameters.
@@ -152,9 +152,7 @@ class Problem:
                             f"separation_m = {self.separation_m:g}: no separated plan exists")
         zones = check_zones(self.no_fly_zones)
         object.__setattr__(self, "no_fly_zones", zones)
-        for u in uavs:
-            for end in ("start", "goal"):
-                check_outside(zones, u.id, end, getattr(u, end).position)
+        check_ends_outside(zones, uavs)
 
     @property
     def ids(self) -> tuple:

@@ -8,6 +8,8 @@ positions in the ENU ``map`` frame, z up)::
     separation_m: 300.0              # optional, E_d in m (default 300, ERRATA item 8)
     degree: 6                        # optional, int or [n_x, n_y, n_z] (default 6)
     nodes: 100                       # optional, m, LGL nodes per UAV (default 100)
+    no_fly_zones:                    # optional, vertical cylinders (z bounds optional)
+      - {center_m: [0.0, 0.0], radius_m: 1000.0, z_min_m: 0.0, z_max_m: 5000.0}
     vehicle:                         # optional, Table 2 for every key left out
       mass_kg: 2.6
       wing_area_m2: 0.2589
@@ -64,6 +66,7 @@ from .errors import InvalidInputError, ScenarioError
 from .limits import boundary_limit_violation
 from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, UAV_ID_PATTERN, UAV_ID_RULE, Problem, UavSpec
 from .vehicle import Vehicle
+from .zones import check_ends_outside, zone_to_dict, zones_from_list
 
 __all__ = ["load_scenario", "read_scenario", "scenario_from_dict", "scenario_to_dict", "dump_scenario",
            "list_scenarios", "circle_problem", "MAX_FILE_BYTES"]
@@ -72,7 +75,7 @@ __all__ = ["load_scenario", "read_scenario", "scenario_from_dict", "scenario_to_
 #: a binary) from being parsed into memory.
 MAX_FILE_BYTES = 1 << 20
 
-_TOP_KEYS = ("name", "description", "separation_m", "degree", "nodes", "vehicle", "uavs")
+_TOP_KEYS = ("name", "description", "separation_m", "degree", "nodes", "vehicle", "no_fly_zones", "uavs")
 _UAV_KEYS = ("id", "start", "goal", "vehicle", "degree")
 _END_KEYS = ("position_m", "speed_mps", "flight_path_angle_deg", "heading_deg")
 # Angles are written in the fewest significant digits (at least this many) that map
@@ -295,6 +298,7 @@ def scenario_from_dict(data, *, where: str = "scenario") -> Problem:
     nodes = _integer(top.get("nodes", DEFAULT_NODES), "nodes", 10, 2000)
     degree = _degree(top.get("degree", DEFAULT_DEGREE), "degree")
     vehicle = _vehicle(top.get("vehicle", {}), "vehicle", Vehicle())
+    zones = zones_from_list(top.get("no_fly_zones", []), ScenarioError)
 
     uavs_in = top["uavs"]
     if not isinstance(uavs_in, (list, tuple)) or not uavs_in:
@@ -329,8 +333,9 @@ def scenario_from_dict(data, *, where: str = "scenario") -> Problem:
                         f"uavs[{i}].{end}.position_m", list(getattr(a, end).position_m),
                         f"is {d:.1f} m from uavs[{j}].{end}.position_m, closer than "
                         f"separation_m = {separation:g}: no separated plan exists")
+    check_ends_outside(zones, uavs, by_index=True, error=ScenarioError)
     try:
-        return Problem(uavs=tuple(uavs), separation_m=separation, nodes=nodes)
+        return Problem(uavs=tuple(uavs), separation_m=separation, nodes=nodes, no_fly_zones=zones)
     except InvalidInputError as exc:  # pragma: no cover - every case is checked above
         raise ScenarioError(exc.field, exc.value, exc.reason) from None
 
@@ -346,7 +351,7 @@ def _natural_key(name: str):
 
 
 def list_scenarios() -> list:
-    """Names of the packaged scenarios (``case1``, ``case5`` ... ``case13``), in order."""
+    """Names of the packaged scenarios (``case1``, ``case1_nofly``, ``case5`` ... ``case13``), in order."""
     names = [entry.name[:-5] for entry in _packaged_dir().iterdir()
              if entry.name.endswith(".yaml") and entry.is_file()]
     return sorted(names, key=_natural_key)
@@ -489,6 +494,8 @@ def scenario_to_dict(problem: Problem, *, name: str | None = None,
     out["separation_m"] = problem.separation_m
     out["degree"] = _degree_value(common_degree)
     out["nodes"] = problem.nodes
+    if problem.no_fly_zones:
+        out["no_fly_zones"] = [zone_to_dict(z) for z in problem.no_fly_zones]
     base = _vehicle_dict(common_vehicle)
     out["vehicle"] = base
     out["uavs"] = []

@@ -115,8 +115,8 @@ class NoFlyZone:
         return self.horizontal_distance_m(position) < self.radius_m and self.z_min_m < position[2] < self.z_max_m
 
 
-def _renamed(exc: InvalidInputError, prefix: str) -> InvalidInputError:
-    return type(exc)(exc.field.replace("no_fly_zone", prefix, 1), exc.value, exc.reason)
+def _renamed(exc: InvalidInputError, prefix: str, error=InvalidInputError) -> InvalidInputError:
+    return error(exc.field.replace("no_fly_zone", prefix, 1), exc.value, exc.reason)
 
 
 def zone_from_dict(data, path: str, error=InvalidInputError) -> NoFlyZone:
@@ -134,7 +134,7 @@ def zone_from_dict(data, path: str, error=InvalidInputError) -> NoFlyZone:
         return NoFlyZone(center_m=data["center_m"], radius_m=data["radius_m"],
                          z_min_m=data.get("z_min_m", -math.inf), z_max_m=data.get("z_max_m", math.inf))
     except InvalidInputError as exc:
-        raise error(exc.field.replace("no_fly_zone", path, 1), exc.value, exc.reason) from None
+        raise _renamed(exc, path, error) from None
 
 
 def zone_to_dict(zone: NoFlyZone) -> dict:
@@ -185,15 +185,26 @@ def check_zones(zones) -> tuple:
     return zones
 
 
-def check_outside(zones, uid: str, end: str, position) -> None:
-    """InvalidInputError if ``position`` (the ``end`` of UAV ``uid``) is inside a zone,
-    naming the zone and the horizontal distance to its axis."""
-    for k, z in enumerate(zones):
-        if z.contains(position):
-            raise InvalidInputError(
-                f"uav[{uid}].{end}.position_m", [float(v) for v in position],
-                f"is inside no_fly_zones[{k}]: {z.horizontal_distance_m(position):.1f} m from its axis, "
-                f"radius_m = {z.radius_m:g}, altitude in ({z.z_min_m:g}, {z.z_max_m:g}) m")
+def zones_from_list(value, error=InvalidInputError) -> tuple:
+    """The scenario key ``no_fly_zones``: a list of zone mappings (:func:`zone_from_dict`)."""
+    if not isinstance(value, (list, tuple)):
+        raise error("no_fly_zones", value, "must be a list of {center_m: [x, y], radius_m: r, z_min_m: a, z_max_m: b}")
+    return tuple(zone_from_dict(v, f"no_fly_zones[{k}]", error) for k, v in enumerate(value))
+
+
+def check_ends_outside(zones, uavs, *, by_index: bool = False, error=InvalidInputError) -> None:
+    """Refuse a start or goal of ``uavs`` (UavSpec) inside a zone: ``error`` names the
+    UAV (``uav[<id>]``, or ``uavs[<k>]`` with ``by_index``), the end, the zone and the
+    horizontal distance to its axis."""
+    for i, u in enumerate(uavs):
+        for end in ("start", "goal"):
+            position = getattr(u, end).position
+            for k, z in enumerate(zones):
+                if z.contains(position):
+                    who = f"uavs[{i}]" if by_index else f"uav[{u.id}]"
+                    raise error(f"{who}.{end}.position_m", [float(v) for v in position],
+                                f"is inside no_fly_zones[{k}]: {z.horizontal_distance_m(position):.1f} m from its "
+                                f"axis, radius_m = {z.radius_m:g}, altitude in ({z.z_min_m:g}, {z.z_max_m:g}) m")
 
 
 # ----------------------------------------------------------------------- certificate
