@@ -118,7 +118,7 @@ def build_problem(fleet: FleetGoals, trigger, odometry: dict, t0_ns: int, values
     """Starts predicted at ``t0_ns`` and the goals of ``fleet``, as one Problem.
 
     ``values``: the planner's parameters (``max_plan_deviation_m``, ``degree``,
-    ``separation_m``, ``nodes``); ``plan_at(uid, t_ns)``: the plan ``uid`` flies then, or
+    ``separation_m``, ``nodes``, ``no_fly_zones`` if any); ``plan_at(uid, t_ns)``: the plan ``uid`` flies then, or
     None. Raises a BcbsError for a start or goal the problem refuses, or a goal of a
     named UAV outside the vehicle's limits.
     """
@@ -136,7 +136,8 @@ def build_problem(fleet: FleetGoals, trigger, odometry: dict, t0_ns: int, values
         if uid in trigger.uav_ids:
             check_reachable(uid, trigger.uav_ids.index(uid), goal, vehicle)
         uavs.append(UavSpec(id=uid, start=start, goal=goal, vehicle=vehicle, degree=values["degree"]))
-    problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"])
+    problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"],
+                      no_fly_zones=values.get("no_fly_zones", ()))
     return FleetProblem(problem, tuple(sources), tuple(plans_used))
 
 

@@ -10,10 +10,13 @@ Every array is the whole picture, in layers:
    it flies after T (:func:`bcbs_ros.core.loiter.loiter_circle`), for the planner's
    vehicle.
 
-A further layer (no-fly zones, once the planner knows them) is a builder that returns its
-markers in a namespace of its own, passed to :func:`fleet_markers` after the loiter
-layer: the DELETEALL at the head then clears it with the rest, and :func:`fleet_markers`
-refuses a layer whose (namespace, id) pairs collide with another's.
+4. namespace ``bcbs_no_fly``: one translucent CYLINDER per no-fly zone the plan was
+   solved against (id = index of the zone), from z_min to z_max; an open bound is drawn
+   ``ZONE_DRAW_MARGIN_M`` beyond the plan's altitudes.
+
+A further layer is a builder that returns its markers in a namespace of its own, passed
+to :func:`fleet_markers`: the DELETEALL at the head then clears it with the rest, and
+:func:`fleet_markers` refuses a layer whose (namespace, id) pairs collide with another's.
 
 Points are absolute (identity pose), m, ENU, in ``frame_id``. Markers never expire
 (lifetime 0): the next array's DELETEALL replaces them. RViz, not the planner, is the
@@ -35,6 +38,11 @@ from ..core.vehicle import Vehicle
 #: Namespaces of the layers (RViz lists each, with a check box, under the display).
 PLAN_NAMESPACE = "bcbs_plan"
 LOITER_NAMESPACE = "bcbs_loiter"
+ZONE_NAMESPACE = "bcbs_no_fly"
+#: How far beyond the plan's lowest and highest points an open zone bound is drawn, m.
+ZONE_DRAW_MARGIN_M = 500.0
+#: Colour of the zones (RGBA): translucent red, so the curves inside stay visible.
+ZONE_COLOR = (0.85, 0.0, 0.0, 0.3)
 #: Points per curve and per circle (the circle's last point closes it on its first).
 CURVE_SAMPLES = 60
 CIRCLE_SAMPLES = 73
@@ -141,6 +149,28 @@ def circle_markers(plan: FleetPlan, circles: dict, *, frame_id: str = "map", sam
     return out
 
 
+def zone_markers(zones, plan: FleetPlan, *, frame_id: str = "map") -> list:
+    """One CYLINDER per zone (namespace ZONE_NAMESPACE, id = its index): centred on the
+    zone's axis, diameter 2 r, from z_min to z_max, an open bound ``ZONE_DRAW_MARGIN_M``
+    beyond the plan's altitude range (module docstring)."""
+    if not zones:
+        return []
+    tau = np.linspace(0.0, 1.0, CURVE_SAMPLES)
+    z = np.concatenate([evaluate(P, tau)[:, 2] for P in plan.control_points])
+    out = []
+    for k, zone in enumerate(zones):
+        lo = zone.z_min_m if np.isfinite(zone.z_min_m) else min(z.min(), zone.z_max_m) - ZONE_DRAW_MARGIN_M
+        hi = zone.z_max_m if np.isfinite(zone.z_max_m) else max(z.max(), zone.z_min_m) + ZONE_DRAW_MARGIN_M
+        m = _marker(frame_id, ZONE_NAMESPACE, k, Marker.CYLINDER)
+        m.pose.position = Point(x=float(zone.center_m[0]), y=float(zone.center_m[1]), z=float(0.5 * (lo + hi)))
+        m.scale.x = m.scale.y = 2.0 * zone.radius_m
+        m.scale.z = float(hi - lo)
+        m.color = ColorRGBA(r=ZONE_COLOR[0], g=ZONE_COLOR[1], b=ZONE_COLOR[2], a=ZONE_COLOR[3])
+        m.text = f"no_fly_zones[{k}]"
+        out.append(m)
+    return out
+
+
 def fleet_markers(layers, *, frame_id: str = "map") -> MarkerArray:
     """DELETEALL, then every marker of every layer (an iterable of marker lists), in order.
 
@@ -161,11 +191,13 @@ def fleet_markers(layers, *, frame_id: str = "map") -> MarkerArray:
 
 
 def plan_markers(plan: FleetPlan, vehicle: Vehicle | None = None, *, frame_id: str = "map",
-                 samples: int = CURVE_SAMPLES, line_width_m: float = CURVE_WIDTH_M) -> MarkerArray:
-    """The ``/fleet/plan_markers`` array of ``plan``: DELETEALL, the curves and, given the
-    ``vehicle`` whose limits set their radius, the hold circles (module docstring)."""
+                 samples: int = CURVE_SAMPLES, line_width_m: float = CURVE_WIDTH_M, zones=()) -> MarkerArray:
+    """The ``/fleet/plan_markers`` array of ``plan``: DELETEALL, the curves, given the
+    ``vehicle`` whose limits set their radius the hold circles, and the no-fly ``zones``
+    (NoFlyZone) it was solved against (module docstring)."""
     layers = [curve_markers(plan, frame_id=frame_id, samples=samples, line_width_m=line_width_m)]
     if vehicle is not None:
         layers.append(circle_markers(plan, loiter_circles(plan, vehicle), frame_id=frame_id))
+    layers.append(zone_markers(zones, plan, frame_id=frame_id))
     return fleet_markers(layers, frame_id=frame_id)
 

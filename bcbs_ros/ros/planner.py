@@ -275,7 +275,8 @@ class Planner(Node):
         self._pub_plan.publish(msg)
         self._state.start_repeat(msg, plan.stamp_ns, values["plan_repeat_period_s"], values["plan_repeat_for_s"],
                                  time.monotonic())
-        self._markers = markers.plan_markers(plan, vehicle_from_values(values), frame_id=self.frame)
+        self._markers = markers.plan_markers(plan, vehicle_from_values(values), frame_id=self.frame,
+                                             zones=values.get("no_fly_zones", ()))
         self._pub_markers.publish(self._markers)
 
     def _republish_markers(self):

@@ -5,12 +5,38 @@ planner's behaviour: ``docs/planner.md``.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
 from ..core.errors import InvalidInputError
 # The solver's options module imports no SciPy: the planner loads SciPy in its worker only.
 from ..core.options import OPTIMIZERS
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M
+from ..core.zones import zones_from_flat
 from .params import (DEGREE_PARAM_RANGE, Param, check_uav_id, check_world_frame, validate_vehicle, vehicle_params,
                      world_frame_param)
+
+
+@dataclass(frozen=True)
+class ZonesParam(Param):
+    """``no_fly_zones``: a flat double array, 5 numbers per zone [c_x, c_y, r, z_min, z_max]
+    (m; -inf / +inf, ``-.inf`` / ``.inf`` in YAML, for an open bound), empty for none.
+    ROS parameters cannot nest lists, hence flat. Dynamically typed so that an empty list
+    (which ``ros2 param set`` and a params file type as bool, byte or nothing) means "no
+    zone"; the value is checked here (:func:`bcbs_ros.core.zones.zones_from_flat`) and is
+    a tuple of NoFlyZone in the planner's values."""
+
+    @property
+    def kind(self) -> str:
+        return "zones"
+
+    def descriptor(self) -> ParameterDescriptor:
+        return ParameterDescriptor(name=self.name, type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                   description=self.description, read_only=self.read_only, dynamic_typing=True)
+
+    def check(self, value):
+        return zones_from_flat(value, self.name)
 
 
 def planner_params():
@@ -20,6 +46,11 @@ def planner_params():
               read_only=True),
         world_frame_param(),
         Param("separation_m", DEFAULT_SEPARATION_M, "Minimum separation E_d between every pair, m.", 1.0, 1.0e5),
+        ZonesParam("no_fly_zones", [],
+                   "No-fly zones, vertical cylinders no plan may enter: 5 numbers per zone "
+                   "[c_x, c_y, r, z_min, z_max], m (ENU, world_frame; r > 0, z_min < z_max; -.inf / .inf "
+                   "for an open bound), empty for none. Applied at the next trigger; a start or goal inside "
+                   "a zone is refused."),
         Param("degree", DEFAULT_DEGREE, "Bezier degree n of every axis (-).", *DEGREE_PARAM_RANGE),
         Param("nodes", DEFAULT_NODES, "LGL nodes m at which the NLP imposes the path constraints (-).", 10, 2000),
         Param("optimizer", "slsqp",
