@@ -14,6 +14,10 @@
     # Minimum separation E_d between every pair of UAVs, m. Range [1, 100000].
     # Demo: the scenario's (case 1: 300, the default).
     separation_m: 300.0
+    # No-fly zones, vertical cylinders no plan may enter: 5 numbers per zone
+    # [c_x, c_y, r, z_min, z_max], m (-.inf / .inf: open bound), [] for none; applied at
+    # the next trigger. E.g. [0.0, 0.0, 1000.0, -.inf, .inf]: a 1 km column at the origin.
+    no_fly_zones: []
     # Bezier degree n of every axis (-). Range [3, 40].
     degree: 6
     # LGL nodes m at which the NLP imposes the path constraints (-). Range [10, 2000].

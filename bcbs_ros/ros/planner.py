@@ -37,6 +37,7 @@ from ..fleet.state import PlannerState
 from . import codec, fast_log, markers, plan_store, qos, run_node
 from .params import ParameterBlock, vehicle_from_values
 from .planner_params import OPTIMIZERS, planner_params, validate_planner  # noqa: F401 (OPTIMIZERS re-exported)
+from .planner_params import type_empty_zones
 
 _SEVERITY = {ERROR: LoggingSeverity.ERROR, WARN: LoggingSeverity.WARN, OK: LoggingSeverity.INFO}
 
@@ -47,6 +48,7 @@ class Planner(Node):
     def __init__(self):
         super().__init__("planner")
         self.params = ParameterBlock(self, planner_params(), validate=validate_planner)
+        type_empty_zones(self)
         self.log = self.get_logger()
         self.uav_ids = tuple(self.params["uav_ids"])
         self.frame = self.params["world_frame"]

@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.parameter import Parameter
 
 from ..core.errors import InvalidInputError
 # The solver's options module imports no SciPy: the planner loads SciPy in its worker only.
@@ -37,6 +38,15 @@ class ZonesParam(Param):
 
     def check(self, value):
         return zones_from_flat(value, self.name)
+
+
+def type_empty_zones(node) -> None:
+    """Give an empty ``no_fly_zones`` its declared type: ``[]`` in a params file reads as
+    unset, and the default ``[]`` as a byte array; readers of the parameter (``ros2 param
+    get``, a get_parameters client) should see an empty double array."""
+    p = node.get_parameter("no_fly_zones")
+    if p.type_ != Parameter.Type.DOUBLE_ARRAY and not p.value:
+        node.set_parameters([Parameter("no_fly_zones", Parameter.Type.DOUBLE_ARRAY, [])])
 
 
 def planner_params():
