@@ -2,9 +2,10 @@
 
 For a scenario's problem: ``sim_clock``; per UAV a ``sim_uav`` named ``sim_<id>`` that
 starts from the UAV's start state and a ``follower`` named ``follower_<id>``; then the
-``planner``, commanding every UAV at the scenario's separation. Every node runs on sim
-time. The rates and delays are bcbs-demo's (a light simulation; a planner start delay
-that suffices because the demo slows sim time while a plan is solved); every other
+``planner``, commanding every UAV at the scenario's separation and around its no-fly
+zones (``no_fly_zones``, set only when there are some). Every node runs on sim time.
+The rates and delays are bcbs-demo's (a light simulation; a planner start delay that
+suffices because the demo slows sim time while a plan is solved); every other
 parameter keeps the node's default, as listed in ``config/<executable>.yaml``. A
 scenario's vehicle, where it differs from the nodes' default (paper Table 2), goes to
 every node, so that the simulators fly, the followers check and the planner plans for
@@ -19,6 +20,7 @@ from dataclasses import dataclass, fields
 
 from .core.errors import InvalidInputError
 from .core.vehicle import Vehicle
+from .core.zones import zones_to_flat
 
 #: Integration and odometry rate of each sim_uav, Hz of sim time.
 SIM_RATE_HZ = 10.0
@@ -123,7 +125,8 @@ def fleet_layout(problem, *, clock_observers: int = 0) -> tuple:
             "command_timeout_s": SIM_COMMAND_TIMEOUT_S, **fleet_vehicle}))
         nodes.append(NodeSpec("follower", f"follower_{u.id}", {
             "use_sim_time": True, "uav_id": u.id, "rate_hz": FOLLOWER_RATE_HZ, **fleet_vehicle}))
+    zones = {"no_fly_zones": zones_to_flat(problem.no_fly_zones)} if problem.no_fly_zones else {}
     nodes.append(NodeSpec("planner", "planner", {
         "use_sim_time": True, "uav_ids": ids, "separation_m": problem.separation_m,
-        "start_delay_s": PLANNER_START_DELAY_S, **fleet_vehicle}))
+        "start_delay_s": PLANNER_START_DELAY_S, **zones, **fleet_vehicle}))
     return tuple(nodes)
