@@ -18,7 +18,8 @@ A further layer is a builder that returns its markers in a namespace of its own,
 to :func:`fleet_markers`: the DELETEALL at the head then clears it with the rest, and
 :func:`fleet_markers` refuses a layer whose (namespace, id) pairs collide with another's.
 
-Points are absolute (identity pose), m, ENU, in ``frame_id``. Markers never expire
+Points are absolute (identity pose; a zone's cylinder is posed at its centre), m, ENU,
+in ``frame_id``. Markers never expire
 (lifetime 0): the next array's DELETEALL replaces them. RViz, not the planner, is the
 reader this layout is made for; any MarkerArray reader gets the same geometry.
 """
