@@ -19,8 +19,8 @@ control_points}``, control points as a list of [x, y, z] in ENU metres, tau = t 
 ``no_fly_zones`` (list, one per zone of the scenario: ``center_m``, ``radius_m``,
 ``z_min_m``, ``z_max_m`` (``null``: open), the certificate's ``status``,
 ``clearance_lower_bound_m`` and ``clearance_sampled_m`` (smallest horizontal distance to
-the zone's surface while in its altitude band, m; ``null``: never in the band), ``uav_id``
-and ``t_s``). Values that do not exist (T of a refused problem, the separation of a
+the zone's surface while in its altitude band, m, bound and attained value; ``null``: no
+time in the band, or none evaluated there), ``uav_id`` and ``t_s``). Values that do not exist (T of a refused problem, the separation of a
 single UAV) are ``null``. Extra keys (``message``, ``constraints``, ``optimizer``: what gave the plan,
 ``slsqp`` or ``interior``, ...) are informative.
 """
@@ -132,9 +132,13 @@ def format_summary(problem, result: PlanResult, *, scenario: str = "") -> str:
                          f"t = {cert.t_s:.2f} s; E_d {cert.separation_m:g} m)")
         for z in report.zones:
             zone = problem.no_fly_zones[z.zone]
-            where = (f"horizontal clearance >= {z.clearance_lower_bound_m:.2f} m (sampled "
-                     f"{z.clearance_sampled_m:.2f} m, {z.uav_id} at t = {z.t_s:.2f} s)"
-                     if math.isfinite(z.clearance_sampled_m) else "no UAV in its altitude band")
+            if math.isfinite(z.clearance_sampled_m):
+                where = (f"horizontal clearance >= {z.clearance_lower_bound_m:.2f} m (sampled "
+                         f"{z.clearance_sampled_m:.2f} m, {z.uav_id} at t = {z.t_s:.2f} s)")
+            elif math.isfinite(z.clearance_lower_bound_m):
+                where = f"horizontal clearance >= {z.clearance_lower_bound_m:.2f} m"
+            else:
+                where = "no UAV in its altitude band"
             lines.append(f"no-fly {z.zone:<4} {z.status}: r {zone.radius_m:g} m at "
                          f"({zone.center_m[0]:g}, {zone.center_m[1]:g}), z ({zone.z_min_m:g}, {zone.z_max_m:g}) m; "
                          f"{where}")

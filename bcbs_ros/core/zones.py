@@ -221,7 +221,9 @@ class ZoneCertificate:
     clearance_lower_bound_m : certified lower bound of the smallest horizontal distance to
         the zone's surface while in its altitude band, m (negative: not proven; +inf: no
         UAV is ever in the band).
-    clearance_sampled_m : the smallest such distance at an evaluated t, m (+inf if none).
+    clearance_sampled_m : the smallest such distance at an evaluated t, m (+inf when no
+        evaluated t was in the band: the certificate stops refining once every piece left
+        is proven outside horizontally).
     uav_id : the UAV of the sampled minimum, or of the undecided piece (None if none).
     t_s : time of that minimum, or the middle of the piece left undecided, s.
     subdivisions : Bernstein subdivisions performed.
@@ -288,10 +290,13 @@ def certify_zone(control_points, T: float, zone: NoFlyZone, index: int = 0, ids=
         sample(c[0, 0], c[1, 0], 0.0, i)
         sample(c[0, -1], c[1, -1], 1.0, i)
         push(c, 0.0, 1.0, i)
-    while heap:
+    while heap and subdivisions < max_subdivisions:
         lower = heap[0][0]
-        if upper - lower <= 2.0 * tol_m * math.sqrt(max(upper, 0.0)) + 1e-12 or subdivisions >= max_subdivisions:
-            break
+        if math.isfinite(upper):
+            if upper - lower <= 2.0 * tol_m * math.sqrt(max(upper, 0.0)) + 1e-12:
+                break  # bracket of the in-band minimum narrow enough
+        elif lower >= r2:
+            break  # no in-band sample yet, and every piece left is outside horizontally
         _, lo, hi, i, c = heapq.heappop(heap)
         left, right = bernstein.subdivide_many(c, 0.5)
         subdivisions += 1

@@ -139,7 +139,7 @@ def test_certificate_never_calls_safe_what_a_dense_reference_finds_inside(trial)
         assert c.clearance_lower_bound_m <= clearance + 1e-6
     if c.status == "violated":
         assert inside or clearance < 1e-6
-    if c.certified and math.isfinite(clearance):
+    if c.certified and math.isfinite(clearance) and math.isfinite(c.clearance_sampled_m):
         # The bracket holds the true minimum, which the dense grid can only overestimate.
         assert c.clearance_sampled_m <= clearance + 1e-2
 
@@ -243,3 +243,17 @@ def test_an_unreachable_zone_answer_is_not_called_safe():
             assert not dense_inside(P, zone)[0]
     else:
         assert "no_fly_zones[0]" in r.message or r.report is None or not r.report.ok
+
+
+def test_a_curve_in_the_band_only_between_its_samples_is_still_refined():
+    # Ends above the band, the middle dips into it right over the axis: no sample of the
+    # first pieces is in the band, so only subdivision can find the violation.
+    zone = NoFlyZone((0.0, 0.0), 800.0, 0.0, 2000.0)
+    P = np.array([[-3000.0, 0.0, 2600.0], [0.0, 0.0, 800.0], [3000.0, 0.0, 2600.0]])
+    inside, _ = dense_inside(P, zone)
+    assert inside
+    assert certify_zone([P], 100.0, zone).status == "violated"
+    # Far from the axis the same dip is certified, with no in-band point closer than the bound.
+    far = P + [0.0, 2000.0, 0.0]
+    c = certify_zone([far], 100.0, zone)
+    assert c.certified and c.clearance_lower_bound_m <= dense_inside(far, zone)[1] + 1e-6
