@@ -257,3 +257,15 @@ def test_a_curve_in_the_band_only_between_its_samples_is_still_refined():
     far = P + [0.0, 2000.0, 0.0]
     c = certify_zone([far], 100.0, zone)
     assert c.certified and c.clearance_lower_bound_m <= dense_inside(far, zone)[1] + 1e-6
+
+
+def test_quality_mode_with_zones_solves_by_slsqp_and_certifies():
+    # The interior-point stage has no zone rows: with zones the requested degree is SLSQP's.
+    from bcbs_ros.core.solver import SolverOptions, solve
+
+    p = dataclasses.replace(make_case1(degree=8), no_fly_zones=(COLUMN,))
+    r = solve(p, options=SolverOptions(optimizer="interior"))
+    assert r.success, r.message
+    assert r.stats.optimizer == "slsqp" and r.report.zones[0].certified
+    for P in r.control_points:
+        assert not dense_inside(P, COLUMN)[0]
