@@ -20,9 +20,10 @@ control_points}``, control points as a list of [x, y, z] in ENU metres, tau = t 
 ``z_min_m``, ``z_max_m`` (``null``: open), the certificate's ``status``,
 ``clearance_lower_bound_m`` and ``clearance_sampled_m`` (smallest horizontal distance to
 the zone's surface while in its altitude band, m, bound and attained value; ``null``: no
-time in the band, or none evaluated there), ``uav_id`` and ``t_s``). Values that do not exist (T of a refused problem, the separation of a
-single UAV) are ``null``. Extra keys (``message``, ``constraints``, ``optimizer``: what gave the plan,
-``slsqp`` or ``interior``, ...) are informative.
+time in the band, or none evaluated there), ``uav_id`` and ``t_s``). Values that do not
+exist (T of a refused problem, the separation of a single UAV) are ``null``. Extra keys
+(``message``, ``constraints``, ``optimizer``: what gave the plan, ``slsqp`` or
+``interior``, ...) are informative.
 """
 from __future__ import annotations
 

@@ -134,7 +134,8 @@ def part1(args):
     print(f"| ratio of the medians, wall / CPU (target <= 3) | 1 | {med['zone'][0] / med['free'][0]:.2f} / "
           f"{med['zone'][1] / med['free'][1]:.2f} |")
     found = dense_findings(zoned, z.control_points)
-    print(f"| dense check of the zoned plan ({DENSE} samples per UAV) | - | {'; '.join(found) or 'outside, separated'} |")
+    verdict = "; ".join(found) or "outside, separated"
+    print(f"| dense check of the zoned plan ({DENSE} samples per UAV) | - | {verdict} |")
     return 0 if z.success and cert.certified else 1
 
 
