@@ -324,10 +324,18 @@ def certify_zones(control_points, T: float, zones, ids=None, **kwargs) -> tuple:
     return tuple(certify_zone(control_points, T, z, k, ids, **kwargs) for k, z in enumerate(zones))
 
 
+#: Most tau :func:`zone_refinement_tau` takes from one stretch inside a zone, evenly spread:
+#: a curve that cuts the corner of a band (between a node outside the radius and one above
+#: the top) is inside over an interval, which one new node per round would take many
+#: rounds to cover.
+REFINE_POINTS_PER_STRETCH = 8
+
+
 def zone_refinement_tau(control_points, zones, tau, *, margin: float = 0.0) -> np.ndarray:
-    """tau of the dense grid ``tau`` (k,) where some curve is at a local minimum of its
-    horizontal distance to a zone's axis, inside the band and closer than
-    r sqrt(1 + margin): the points a solver adds rows at after a failed certificate."""
+    """tau of the dense grid ``tau`` (k,) to add rows at after a failed certificate: where
+    a curve is inside the band and closer to a zone's axis than r sqrt(1 + margin), its
+    local minima of the horizontal distance and up to ``REFINE_POINTS_PER_STRETCH`` evenly
+    spread points of every such stretch."""
     out = []
     for P in control_points:
         pos = bernstein.evaluate(P, tau)
@@ -335,8 +343,11 @@ def zone_refinement_tau(control_points, zones, tau, *, margin: float = 0.0) -> n
             h = (pos[:, 0] - z.center_m[0]) ** 2 + (pos[:, 1] - z.center_m[1]) ** 2
             near = (h < z.radius_m**2 * (1.0 + margin)) & (pos[:, 2] > z.z_min_m) & (pos[:, 2] < z.z_max_m)
             padded = np.pad(h, 1, mode="edge")
-            local = (h <= padded[:-2]) & (h <= padded[2:]) & near
-            out.extend(tau[local])
+            out.extend(tau[(h <= padded[:-2]) & (h <= padded[2:]) & near])
+            edges = np.flatnonzero(np.diff(np.concatenate(([0], near.astype(int), [0]))))
+            for a, b in zip(edges[::2], edges[1::2]):  # stretches [a, b) of near
+                picks = np.linspace(a, b - 1, min(REFINE_POINTS_PER_STRETCH, b - a)).round().astype(int)
+                out.extend(tau[picks])
     return np.unique(np.asarray(out, dtype=float))
 
 
