@@ -269,3 +269,17 @@ def test_quality_mode_with_zones_solves_by_slsqp_and_certifies():
     assert r.stats.optimizer == "slsqp" and r.report.zones[0].certified
     for P in r.control_points:
         assert not dense_inside(P, COLUMN)[0]
+
+
+def test_refinement_points_cover_the_stretch_inside_and_its_deepest_point():
+    from bcbs_ros.core.zones import REFINE_POINTS_PER_STRETCH, zone_refinement_tau
+
+    # x from -3000 to 3000 at y = 600: inside the 1 km column for |x| < 800, i.e. tau in
+    # (1/3 + 1/30 ... ) = (0.3667, 0.6333); deepest at tau = 0.5.
+    P = line([-3000.0, 600.0, 1000.0], [3000.0, 600.0, 1000.0])
+    tau = np.linspace(0.0, 1.0, 2001)
+    got = zone_refinement_tau([P], [COLUMN], tau)
+    assert got.min() >= 2200 / 6000 - 1e-3 and got.max() <= 3800 / 6000 + 1e-3
+    assert np.any(np.isclose(got, 0.5)) and got.size <= REFINE_POINTS_PER_STRETCH + 1
+    assert got.max() - got.min() > 0.25  # spread over the stretch, not bunched at the minimum
+    assert zone_refinement_tau([P + [0.0, 500.0, 0.0]], [COLUMN], tau).size == 0  # 1.1 km: outside
