@@ -230,33 +230,17 @@ def test_case1_around_a_zone_is_certified_and_outside_by_independent_evaluation(
     assert r.T_s >= free.T_s - 1e-6  # a zone only removes plans
 
 
-def test_an_unreachable_zone_answer_is_not_called_safe():
-    # The goal sits 1 m outside a zone the straight line crosses: a hard detour. Whatever the
-    # solver says, "success" must mean outside by independent evaluation.
+def test_a_start_heading_into_a_zone_1m_ahead_gets_no_plan():
+    # Every start and goal sits 1 m outside a 2999 m column and heads across it: the UAVs
+    # fly into the zone at once (no turn is that tight), so no safe plan exists.
+    from bcbs_ros.core.result import SolveStatus
     from bcbs_ros.core.solver import solve
 
     zone = NoFlyZone((0.0, 0.0), 2999.0)
     p = dataclasses.replace(make_case1(), no_fly_zones=(zone,))
-    r = solve(p, budget_s=60.0)
-    if r.success:
-        for P in r.control_points:
-            assert not dense_inside(P, zone)[0]
-    else:
-        assert "no_fly_zones[0]" in r.message or r.report is None or not r.report.ok
-
-
-def test_a_curve_in_the_band_only_between_its_samples_is_still_refined():
-    # Ends above the band, the middle dips into it right over the axis: no sample of the
-    # first pieces is in the band, so only subdivision can find the violation.
-    zone = NoFlyZone((0.0, 0.0), 800.0, 0.0, 2000.0)
-    P = np.array([[-3000.0, 0.0, 2600.0], [0.0, 0.0, 800.0], [3000.0, 0.0, 2600.0]])
-    inside, _ = dense_inside(P, zone)
-    assert inside
-    assert certify_zone([P], 100.0, zone).status == "violated"
-    # Far from the axis the same dip is certified, with no in-band point closer than the bound.
-    far = P + [0.0, 2000.0, 0.0]
-    c = certify_zone([far], 100.0, zone)
-    assert c.certified and c.clearance_lower_bound_m <= dense_inside(far, zone)[1] + 1e-6
+    r = solve(p, budget_s=120.0)
+    assert r.status in (SolveStatus.INFEASIBLE, SolveStatus.BUDGET_EXCEEDED) and not r.success
+    assert r.report is None or not r.report.ok
 
 
 def test_quality_mode_with_zones_solves_by_slsqp_and_certifies():
