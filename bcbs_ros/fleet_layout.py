@@ -2,7 +2,8 @@
 
 For a scenario's problem: ``sim_clock``; per UAV, in the namespace ``/<id>``, a ``sim_uav``
 that starts from the UAV's start state and a ``follower``; then the ``planner``,
-commanding every UAV at the scenario's separation. Each node is started only with its
+commanding every UAV at the scenario's separation and around its no-fly zones
+(``no_fly_zones``, set only when there are some). Each node is started only with its
 namespace and params files (:func:`ros_arguments`): first the ``/**`` file of its
 executable, ``config/<executable>.yaml``, which holds bcbs-demo's rates and delays
 (:data:`DEMO_PARAMETERS`: a light simulation; a planner start delay that suffices because
@@ -25,6 +26,7 @@ import yaml
 
 from .core.errors import InvalidInputError
 from .core.vehicle import Vehicle
+from .core.zones import zones_to_flat
 
 #: Integration and odometry rate of each sim_uav, Hz of sim time.
 SIM_RATE_HZ = 10.0
@@ -164,8 +166,9 @@ def fleet_layout(problem, *, clock_observers: int = 0, simulator: str = "sim_uav
     for u in problem.uavs:
         nodes.append(NodeSpec(simulator, simulator, {**start_parameters(u.start), **fleet_vehicle}, f"/{u.id}"))
         nodes.append(NodeSpec("follower", "follower", dict(fleet_vehicle), f"/{u.id}"))
+    zones = {"no_fly_zones": zones_to_flat(problem.no_fly_zones)} if problem.no_fly_zones else {}
     nodes.append(NodeSpec("planner", "planner", {"uav_ids": ids, "separation_m": float(problem.separation_m),
-                                                 **fleet_vehicle}))
+                                                 **zones, **fleet_vehicle}))
     return tuple(nodes)
 
 

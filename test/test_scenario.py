@@ -42,12 +42,13 @@ def flatten(d, prefix=""):
 
 # --------------------------------------------------------------- packaged cases
 
-def test_list_scenarios_is_the_reproducible_paper_cases_in_order():
-    # ERRATA item 10: cases 2-4 are not defined well enough to reproduce. Beside them, the
-    # scenarios of other airframes (j3cub_case1: case 1's geometry for JSBSim's J3Cub).
+def test_list_scenarios_is_the_reproducible_paper_cases_in_order_beside_the_other_scenarios():
+    # ERRATA item 10: cases 2-4 are not defined well enough to reproduce. Beside them,
+    # case1_nofly (case 1 around a no-fly zone) and the scenarios of other airframes
+    # (j3cub_case1: case 1's geometry for JSBSim's J3Cub).
     names = list_scenarios()
-    assert [n for n in names if n.startswith("case")] == PAPER_CASES
-    assert "j3cub_case1" in names
+    assert [n for n in names if n.startswith("case") and n != "case1_nofly"] == PAPER_CASES
+    assert {"case1_nofly", "j3cub_case1"} <= set(names)
 
 
 def test_case1_is_tables_1_and_2():
@@ -407,7 +408,7 @@ def test_unknown_source_lists_the_packaged_scenarios(source):
     with pytest.raises(ScenarioError) as info:
         load_scenario(source)
     assert info.value.field == "scenario" and info.value.value == source
-    assert "case1, case5" in info.value.reason
+    assert "case1, case1_nofly, case5" in info.value.reason
 
 
 def test_packaged_name_with_suffix_and_local_file_precedence(tmp_path, monkeypatch):

@@ -5,7 +5,8 @@ by :math:`A\sin(\pi\tau)` with :math:`A = E_d / (2\sin(\pi/N))`: the radius of a
 N-gon of side E_d, so UAVs that would meet in the middle start already apart (a
 symmetric head-on start is a saddle the optimiser is slow to leave). T0 is the longest
 straight distance over 15/16 of the slowest v_max (about v_max: minimum-time plans fly
-near it). ``bench/bench_solver.py`` measures the effect of the start.
+near it). ``bench/bench_solver.py`` measures the effect of the start. Points of the bent
+line inside a no-fly zone are moved radially out of it (:func:`bcbs_ros.core.zones.push_outside`).
 
 In a wind, the fixed end points take the ground velocities (airspeed plus wind) and T0
 is the longest flight along each UAV's straight line at the ground speed that airspeed
@@ -25,6 +26,7 @@ from . import bernstein
 from .errors import InvalidInputError
 from .problem import Problem
 from .wind import ground_speed_along, is_still
+from .zones import push_outside
 
 #: Fraction of v_max the offset start assumes.
 START_SPEED_FRACTION = 15.0 / 16.0
@@ -135,6 +137,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
                 path = p0 + np.outer(tau, d) + np.outer(A * np.sin(np.pi * tau), right)
             else:
                 path = _wind_path(p0, d, right, T0, A, u.vehicle, problem.wind, tau)
+            path = push_outside(path, problem.no_fly_zones, right)
             out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path, wind_mps=wind))
         return T0, out
     if method == "paper":

@@ -10,7 +10,9 @@ their scaling):
 * path rows: 11 per UAV per path node (speed, acceleration, flight-path angle, angle of
   attack, roll, thrust limits), ordered (uav, node, row);
 * separation rows: ``(|p_i - p_j|^2 - E_d^2) / E_d^2`` per pair per separation node,
-  ordered (pair, node).
+  ordered (pair, node);
+* no-fly-zone rows (:mod:`bcbs_ros.core.zone_rows`): per UAV, zone and separation node,
+  ordered (uav, zone, node).
 
 With ``p^{(r)}(\tau) = B^{(r)}_{fixed} F(T) + B^{(r)}_{free} X`` (``F`` affine in T),
 ``\dot p = p'/T`` and ``\ddot p = p''/T^2``, the chain rule gives
@@ -38,6 +40,7 @@ from .boundary import fixed_points_affine
 from .committed import CommittedRows, committed_jacobian
 from .dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows, path_rows_hessian
 from .problem import Problem
+from .zone_rows import ZoneRows
 
 #: Length scale of the free control points in x, m. Mission geometry is kilometres.
 L_REF_M = 1000.0
@@ -150,11 +153,14 @@ class CooperativeNlp:
         self.pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
         self.n_path_rows = N * k * N_ROWS
         self.n_sep_rows = len(self.pairs) * ks
-        # Rows against other UAVs' plans in force (a named replan), after the pairs' rows.
+        # Rows against other UAVs' plans in force (a named replan), after the pairs' rows;
+        # then the no-fly-zone rows.
         self.committed = CommittedRows(problem.committed, self.sep_tau, problem.separation_m) \
             if problem.committed else None
         self.n_obs_rows = 0 if self.committed is None else N * self.committed.K * ks
-        self.n_rows = self.n_path_rows + self.n_sep_rows + self.n_obs_rows
+        self.zone_rows = ZoneRows(problem.no_fly_zones, N, self.sep_tau)
+        self.n_zone_rows = self.zone_rows.n_rows
+        self.n_rows = self.n_path_rows + self.n_sep_rows + self.n_obs_rows + self.n_zone_rows
         # Speed and flight-path-angle rows at tau = 0 and 1 are fixed by the boundary
         # states (Problem validates them); as constants they only make the margin
         # infeasible for a start or goal on a limit, so the solver leaves them out.
@@ -162,7 +168,8 @@ class CooperativeNlp:
         ends = np.flatnonzero((self.path_tau == 0.0) | (self.path_tau == 1.0))
         for r in (0, 1, 3, 4):
             constant[:, ends, r] = True
-        self.constant_rows = np.concatenate((constant.reshape(-1), np.zeros(self.n_sep_rows + self.n_obs_rows, dtype=bool)))
+        self.constant_rows = np.concatenate((constant.reshape(-1), np.zeros(self.n_sep_rows + self.n_obs_rows, dtype=bool),
+                                             self.zone_rows.constant_rows))
         self._cache_x = None
 
     # ------------------------------------------------------------------ variables
@@ -220,7 +227,8 @@ class CooperativeNlp:
         sep = (np.einsum("qpa,qpa->pq", delta, delta) - self.E2) / self.E2  # (P, ks)
         # uf, the rows' velocity, is air-relative; u stays ground (its T-derivative).
         self._cache = dict(T=T, u=u, w=w, uf=(u - self.wind).transpose(1, 0, 2).reshape(-1, 3),
-                           wf=w.transpose(1, 0, 2).reshape(-1, 3), delta=delta, sep=sep)
+                           wf=w.transpose(1, 0, 2).reshape(-1, 3), delta=delta, sep=sep,
+                           p0=p0, zone=self.zone_rows.values(p0))
         if self.committed is not None:
             self._cache["obs"], self._cache["obs_gp"], self._cache["obs_gT"] = self.committed.evaluate(T, p0)
         self._cache_x = x.copy()
@@ -264,10 +272,10 @@ class CooperativeNlp:
         return hit
 
     def all_rows(self, x) -> np.ndarray:
-        """Every row at x, shape (n_rows,): path rows (uav, node, row), then separation."""
+        """Every row at x, shape (n_rows,): path rows (uav, node, row), separation, zones."""
         G = self.path_rows_at(x)
         obs = self._cache["obs"].reshape(-1) if self.committed is not None else np.empty(0)
-        return np.concatenate((G.reshape(-1), self._cache["sep"].reshape(-1), obs))
+        return np.concatenate((G.reshape(-1), self._cache["sep"].reshape(-1), obs, self._cache["zone"]))
 
     def path_rows_at(self, x) -> np.ndarray:
         """Path rows at x, shape (N, k, 11)."""
@@ -287,7 +295,8 @@ class CooperativeNlp:
         n_pairs = selection.n_path + selection.n_sep
         out[selection.n_path : n_pairs] = self._cache["sep"][selection.pair, selection.sep_node]
         if selection.n_obs:
-            out[n_pairs:] = self._cache["obs"].reshape(-1)[selection.obs_index]
+            out[n_pairs : n_pairs + selection.n_obs] = self._cache["obs"].reshape(-1)[selection.obs_index]
+        out[n_pairs + selection.n_obs :] = self._cache["zone"][selection.zone_index]
         return out
 
     def jacobian(self, x, selection: "Selection") -> np.ndarray:
@@ -346,7 +355,9 @@ class CooperativeNlp:
                     _, B0x = self._sep_B[n]
                     J[off + rows[:, None], cols] += sign * L_REF_M * scale * delta[rows, a, None] * B0x[q[rows]]
         if s.n_obs:
-            J[s.n_path + s.n_sep :] = committed_jacobian(self, s.obs_index, c, L_REF_M)
+            J[s.n_path + s.n_sep : s.n_path + s.n_sep + s.n_obs] = committed_jacobian(self, s.obs_index, c, L_REF_M)
+        if s.n_zone:
+            self.zone_rows.jacobian(self, s.zone_index, c["p0"], J[s.n_path + s.n_sep + s.n_obs :], L_REF_M)
         return J
 
     def lagrangian_hessian(self, x, multipliers) -> np.ndarray:
@@ -417,7 +428,7 @@ class CooperativeNlp:
             # T column and +-L B0_free[q] in the columns of curve (i, a) / (j, a), so
             # D^T diag(z) D is built from t = T_ref (c1_i - c1_j) and
             # G_n = B0_free^T diag(z) B0_free per degree, without the (ks, 3, cols) product.
-            zs = z[self.n_path_rows :].reshape(len(self.pairs), self.ks)
+            zs = z[self.n_path_rows : self.n_path_rows + self.n_sep_rows].reshape(len(self.pairs), self.ks)
             scale = 2.0 / self.E2
             for p, (i, j) in enumerate(self.pairs):
                 zq = zs[p]
@@ -457,9 +468,10 @@ class Selection:
     sep_index : ndarray of flat separation-row indices (pair, node order).
     obs_index : ndarray of flat indices of the rows against committed flights
         (:class:`bcbs_ros.core.committed.CommittedRows` order).
+    zone_index : ndarray of flat no-fly-zone row indices (uav, zone, node order).
     """
 
-    def __init__(self, nlp: CooperativeNlp, path_index, sep_index, obs_index=()):
+    def __init__(self, nlp: CooperativeNlp, path_index, sep_index, obs_index=(), zone_index=()):
         path_index = np.unique(np.asarray(path_index, dtype=int))
         sep_index = np.unique(np.asarray(sep_index, dtype=int))
         self.path_index, self.sep_index = path_index, sep_index
@@ -477,10 +489,11 @@ class Selection:
         # [start, end) of each pair's rows among the separation rows (sorted by pair).
         bounds = np.searchsorted(self.pair, np.arange(len(nlp.pairs) + 1))
         self.sep_pair_ranges = tuple(zip(bounds[:-1], bounds[1:]))
-        self.n_path, self.n_sep = path_index.size, sep_index.size
         self.obs_index = np.unique(np.asarray(obs_index, dtype=int))
-        self.n_obs = self.obs_index.size
-        self.size = self.n_path + self.n_sep + self.n_obs
+        self.zone_index = np.unique(np.asarray(zone_index, dtype=int))
+        self.n_path, self.n_sep = path_index.size, sep_index.size
+        self.n_obs, self.n_zone = self.obs_index.size, self.zone_index.size
+        self.size = self.n_path + self.n_sep + self.n_obs + self.n_zone
         self.path_rows_ix = np.arange(self.n_path)[:, None]
         self.sep_rows_ix = np.arange(self.n_sep)[:, None]
         # Column blocks grouped by (uav curve): rows of that uav, that curve's columns.
@@ -508,10 +521,13 @@ class Selection:
         """From indices into :meth:`CooperativeNlp.all_rows`."""
         flat_index = np.asarray(flat_index, dtype=int)
         path = flat_index[flat_index < nlp.n_path_rows]
-        n_pairs = nlp.n_path_rows + nlp.n_sep_rows
-        sep = flat_index[(flat_index >= nlp.n_path_rows) & (flat_index < n_pairs)] - nlp.n_path_rows
-        return cls(nlp, path, sep, flat_index[flat_index >= n_pairs] - n_pairs)
+        obs0 = nlp.n_path_rows + nlp.n_sep_rows
+        zone0 = obs0 + nlp.n_obs_rows
+        sep = flat_index[(flat_index >= nlp.n_path_rows) & (flat_index < obs0)] - nlp.n_path_rows
+        obs = flat_index[(flat_index >= obs0) & (flat_index < zone0)] - obs0
+        return cls(nlp, path, sep, obs, flat_index[flat_index >= zone0] - zone0)
 
     def flat(self, nlp: CooperativeNlp) -> np.ndarray:
-        return np.concatenate((self.path_index, self.sep_index + nlp.n_path_rows,
-                               self.obs_index + nlp.n_path_rows + nlp.n_sep_rows))
+        obs0 = nlp.n_path_rows + nlp.n_sep_rows
+        return np.concatenate((self.path_index, self.sep_index + nlp.n_path_rows, self.obs_index + obs0,
+                               self.zone_index + obs0 + nlp.n_obs_rows))

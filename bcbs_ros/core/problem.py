@@ -17,6 +17,7 @@ from .errors import InvalidInputError
 from .limits import boundary_limit_violation
 from .vehicle import Vehicle
 from .wind import check_wind, wind_vector
+from .zones import check_ends_outside, check_zones
 
 #: A UAV id becomes its ROS namespace (``/<id>/odom``): one ROS name token, a letter, then
 #: up to 62 letters, digits or '_'. The one rule for scenario files, plans and parameters.
@@ -118,6 +119,8 @@ class Problem:
     arrival_time_s : None (default): T is minimised. A number: time on target, T fixed
         to it (s, finite, > 0) and the least control effort flown instead
         (:mod:`bcbs_ros.core.time_on_target`).
+    no_fly_zones : tuple of :class:`bcbs_ros.core.zones.NoFlyZone` no curve may enter
+        (certified like the separation); every start and goal must be outside them.
     """
 
     uavs: tuple
@@ -126,6 +129,7 @@ class Problem:
     wind_mps: tuple = (0.0, 0.0, 0.0)
     committed: tuple = ()
     arrival_time_s: float | None = None
+    no_fly_zones: tuple = ()
 
     def __post_init__(self):
         uavs = tuple(self.uavs)
@@ -172,6 +176,9 @@ class Problem:
         if self.committed:
             object.__setattr__(self, "committed", check_committed(self.ids, self.committed))
             check_starts(self)
+        zones = check_zones(self.no_fly_zones)
+        object.__setattr__(self, "no_fly_zones", zones)
+        check_ends_outside(zones, uavs)
 
     @property
     def ids(self) -> tuple:
