@@ -168,7 +168,8 @@ def test_plan_layout_matches_schema_and_names_every_field():
     d = msg_to_dict(msg)
     assert schema_errors(d, schema) == []
     missing = schema_field_paths(schema) - instance_paths(d)
-    assert missing == set()
+    # A still-air plan leaves the wind slot empty (a plan in wind names it: test below).
+    assert {p for p in missing if not p.startswith("points[].velocities[]")} == set()
 
 
 def test_plan_fields_are_the_issue_layout():
@@ -532,3 +533,99 @@ def test_the_frame_keyword_stamps_and_checks_the_world_frame():
         with pytest.raises(PlanFormatError) as info:
             decode(in_map, frame="uav1/odom")
         assert str(info.value) == "header.frame_id = 'map': must be 'uav1/odom'", str(info.value)
+
+
+# ---------------------------------------------------------------- wind
+
+WIND = (8.0, -3.0, 0.5)
+
+
+def test_a_still_air_plan_keeps_the_layout_without_velocities():
+    rng = np.random.default_rng(12345)
+    msg = codec.encode_plan(5_000_000_000, CASE1_IDS, random_rows(rng, (6, 6, 6)), 120.0)
+    assert all(len(p.velocities) == 0 and len(p.accelerations) == 0 for p in msg.points)
+    np.testing.assert_array_equal(codec.decode_plan(msg).wind_mps, [0.0, 0.0, 0.0])
+
+
+def test_a_plan_in_wind_carries_it_in_the_first_point_and_matches_the_schema():
+    rng = np.random.default_rng(12345)
+    schema = load_schema("fleet_plan.schema.json")
+    rows = random_rows(rng, (6, 6, 6))
+    msg = serialize_roundtrip(codec.encode_plan(5_000_000_000, CASE1_IDS, rows, 120.0, wind_mps=WIND))
+    d = msg_to_dict(msg)
+    assert schema_errors(d, schema) == []
+    assert schema_field_paths(schema) - instance_paths(d) == set()
+    assert [len(p.velocities) for p in msg.points] == [3] + [0] * 6
+    assert all((tw.linear.x, tw.linear.y, tw.linear.z) == WIND for tw in msg.points[0].velocities)
+    plan = codec.decode_plan(msg)
+    np.testing.assert_array_equal(plan.wind_mps, WIND)
+    for k, uid in enumerate(CASE1_IDS):
+        np.testing.assert_array_equal(plan.control_points_of(uid), rows[k])
+    # The wind is part of the plan's identity: the same curves in other air are another plan.
+    still = codec.decode_plan(codec.encode_plan(5_000_000_000, CASE1_IDS, rows, 120.0))
+    assert not plan.same_as(still) and plan.same_as(codec.decode_plan(msg))
+
+
+def test_the_schema_example_in_wind_decodes_with_its_wind():
+    schema = load_schema("fleet_plan.schema.json")
+    winds = [codec.decode_plan(dict_to_msg(e, MultiDOFJointTrajectory())).wind_mps.tolist()
+             for e in schema["examples"]]
+    assert winds == [[0.0, 0.0, 0.0], [8.0, 0.0, 0.0]]
+
+
+def _windy_plan_msg():
+    rng = np.random.default_rng(12345)
+    return codec.encode_plan(5_000_000_000, CASE1_IDS, random_rows(rng, (6, 6, 6)), 120.0, wind_mps=WIND)
+
+
+BAD_WIND_SLOTS = {
+    "one entry for three ids": (lambda m: setattr(m.points[0], "velocities", m.points[0].velocities[:1]),
+                                "points[0].velocities"),
+    "winds differ": (lambda m: setattr(m.points[0].velocities[2].linear, "x", 7.0), "points[0].velocities[2].linear"),
+    "angular": (lambda m: setattr(m.points[0].velocities[1].angular, "z", 0.1), "points[0].velocities[1].angular"),
+    "nan": (lambda m: setattr(m.points[0].velocities[0].linear, "y", float("nan")), "points[0].velocities[0].linear"),
+    "above 100 m/s": (lambda m: [setattr(tw.linear, "x", 150.0) for tw in m.points[0].velocities],
+                      "points[0].velocities[0].linear"),
+    "velocities on a later point": (lambda m: setattr(m.points[3], "velocities", list(m.points[0].velocities)),
+                                    "points[3].velocities/accelerations"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_WIND_SLOTS))
+def test_malformed_wind_slots_are_refused_naming_the_field(case):
+    mutate, field = BAD_WIND_SLOTS[case]
+    msg = _windy_plan_msg()
+    codec.decode_plan(msg)
+    mutate(msg)
+    with pytest.raises(PlanFormatError) as info:
+        codec.decode_plan(msg)
+    assert info.value.field == field, str(info.value)
+
+
+def test_wind_message_roundtrip_and_refusals():
+    msg = serialize_roundtrip(codec.encode_wind(2_500_000_000, WIND))
+    assert msg.header.frame_id == "map" and (msg.vector.x, msg.vector.y, msg.vector.z) == WIND
+    sample = codec.decode_wind(msg)
+    assert sample.stamp_ns == 2_500_000_000
+    np.testing.assert_array_equal(sample.wind_mps, WIND)
+    with pytest.raises(PlanFormatError) as info:
+        codec.decode_wind(codec.encode_wind(0, WIND, frame="odom"))
+    assert str(info.value) == "header.frame_id = 'odom': must be 'map'"
+    bad = codec.encode_wind(0, WIND)
+    bad.vector.z = float("inf")
+    with pytest.raises(PlanFormatError, match=r"^vector = \[8.0, -3.0, inf\]: the wind must be finite"):
+        codec.decode_wind(bad)
+
+
+def test_odometry_in_wind_decodes_to_air_velocity_plus_wind():
+    """The body x axis is the air velocity (heading psi, flight-path angle gamma); the
+    decoded map velocity is the ground velocity, v (cos g cos psi, cos g sin psi, sin g) + w."""
+    v, gamma, psi = 24.0, 0.1, 2.2
+    state = [10.0, 20.0, 3000.0, v, gamma, psi]
+    msg = serialize_roundtrip(codec.encode_odometry(1, "uav1", state, roll_rad=-0.4, wind_mps=WIND))
+    air = v * np.array([math.cos(gamma) * math.cos(psi), math.cos(gamma) * math.sin(psi), math.sin(gamma)])
+    np.testing.assert_allclose(codec.decode_odometry(msg).velocity_mps, air + np.array(WIND), atol=1e-12)
+    still = codec.encode_odometry(1, "uav1", state, roll_rad=-0.4)
+    assert msg.pose.pose.orientation == still.pose.pose.orientation  # the nose into the air flow
+    # The twist's x is the airspeed plus the wind along the nose.
+    assert msg.twist.twist.linear.x == pytest.approx(v + float(air @ np.array(WIND)) / v, abs=1e-12)

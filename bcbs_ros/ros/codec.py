@@ -8,10 +8,12 @@ sender finds its own mistakes.
 - ``/fleet/plan`` (trajectory_msgs/MultiDOFJointTrajectory): ``header.stamp`` = plan
   epoch t0, ``frame_id`` ``map``, ``joint_names`` = UAV ids,
   ``points[j].transforms[k].translation`` = Bezier control point j of UAV k (identity
-  rotation), ``points[j].time_from_start`` = j T / n.
+  rotation), ``points[j].time_from_start`` = j T / n; in wind, ``points[0].velocities[k].linear``
+  = the plan's wind (ENU, m/s, the same for every k; empty: still air).
 - ``/fleet/replan`` (same type): ``joint_names`` = ids to replan, one point,
   ``transforms[k].translation`` = new mission point, ``velocities[k].linear`` = velocity
-  there (ENU, m/s).
+  there (ENU, m/s, air-relative: the velocity over the air mass).
+- ``/fleet/wind`` (geometry_msgs/Vector3Stamped): the wind estimate, ENU m/s, in the world frame.
 - ``/<id>/command/trajectory``, ``/<id>/command/feedforward``, ``/<id>/command/mode``,
   ``/<id>/odom`` and ``/diagnostics``: see the functions; ``/fleet/plan_markers``:
   :mod:`bcbs_ros.ros.markers`.
@@ -35,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, Quaternion, Transform, Twist, Vector3
+from geometry_msgs.msg import Point, Quaternion, Transform, Twist, Vector3, Vector3Stamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -46,6 +48,7 @@ from ..core.errors import PlanFormatError
 from ..core.plan import (MAX_ABS_POSITION_M, MAX_PLAN_DURATION_S, MIN_PLAN_DURATION_S, NS_PER_S as _NS_PER_S,
                          FleetPlan, check_finite_bounded, check_ids, make_plan)
 from ..core.trigger import ReplanRequest
+from ..core.wind import MAX_WIND_MPS
 
 #: The default world frame every plan, trigger, setpoint and odometry pose is expressed
 #: in (the ``frame`` keyword of the functions below, the nodes' ``world_frame``).
@@ -116,18 +119,22 @@ def plan_to_msg(plan: FleetPlan, *, frame: str = MAP_FRAME) -> MultiDOFJointTraj
         ]
         point.time_from_start = seconds_to_duration(j * plan.duration_s / n)
         msg.points.append(point)
+    wind = np.asarray(plan.wind_mps, dtype=float)
+    if np.any(wind != 0.0):  # a still-air plan keeps the layout it always had
+        msg.points[0].velocities = [Twist(linear=_vec(wind)) for _ in plan.uav_ids]
     return msg
 
 
 def encode_plan(stamp, uav_ids, control_points, duration_s: float, *,
-                frame: str = MAP_FRAME) -> MultiDOFJointTrajectory:
-    """``/fleet/plan`` from the epoch, ids, per-UAV control points (n_k+1, 3) m in ``frame``
-    and T (s).
+                frame: str = MAP_FRAME, wind_mps=None) -> MultiDOFJointTrajectory:
+    """``/fleet/plan`` from the epoch, ids, per-UAV control points (n_k+1, 3) m in ``frame``,
+    T (s) and the wind the plan was made for (3,) m/s (None: still air).
 
     Degrees are elevated to a common one (see :func:`make_plan`); raises
     :class:`PlanFormatError` for anything :func:`decode_plan` would refuse.
     """
-    return plan_to_msg(make_plan(time_to_ns(stamp), uav_ids, control_points, duration_s), frame=frame)
+    return plan_to_msg(make_plan(time_to_ns(stamp), uav_ids, control_points, duration_s, wind_mps=wind_mps),
+                       frame=frame)
 
 
 def decode_plan(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> FleetPlan:
@@ -137,9 +144,10 @@ def decode_plan(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> Flee
     ------
     PlanFormatError naming the field: frame not ``frame``; ids empty, duplicate or not ROS
     names; fewer than 2 or more than 41 points; a point whose transform count differs
-    from the id count; velocities or accelerations present; a rotation that is not the
-    identity; non-finite or out-of-range coordinates; times not equal to j T / n within
-    TIME_TOLERANCE_S; T out of [MIN_PLAN_DURATION_S, MAX_PLAN_DURATION_S].
+    from the id count; accelerations present, or velocities other than the wind slot
+    (:func:`_plan_wind`); a rotation that is not the identity; non-finite or out-of-range
+    coordinates; times not equal to j T / n within TIME_TOLERANCE_S; T out of
+    [MIN_PLAN_DURATION_S, MAX_PLAN_DURATION_S].
     """
     _check_frame(msg.header.frame_id, frame)
     ids = check_ids(msg.joint_names)
@@ -153,7 +161,7 @@ def decode_plan(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> Flee
         if len(point.transforms) != len(ids):
             raise PlanFormatError(f"points[{j}].transforms", len(point.transforms),
                                   f"need one per joint name ({len(ids)})")
-        if len(point.velocities) or len(point.accelerations):
+        if (j > 0 and len(point.velocities)) or len(point.accelerations):
             raise PlanFormatError(f"points[{j}].velocities/accelerations",
                                   (len(point.velocities), len(point.accelerations)),
                                   "must be empty: a plan carries control points only")
@@ -176,7 +184,31 @@ def decode_plan(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> Flee
         j = int(np.argmax(off))
         raise PlanFormatError(f"points[{j}].time_from_start", float(times[j]),
                               f"must be j*T/n = {expected[j]:.9f} s (T = {T:.9f} s, n = {n})")
-    return FleetPlan(time_to_ns(msg.header.stamp), ids, P, float(T))
+    return FleetPlan(time_to_ns(msg.header.stamp), ids, P, float(T), wind_mps=_plan_wind(points[0].velocities, ids))
+
+
+def _plan_wind(velocities, ids) -> np.ndarray:
+    """The wind slot of ``/fleet/plan``: ``points[0].velocities`` empty (still air) or one
+    Twist per joint name, every ``linear`` the same finite wind (3,) m/s, ``angular`` zero."""
+    if not len(velocities):
+        return np.zeros(3)
+    if len(velocities) != len(ids):
+        raise PlanFormatError("points[0].velocities", len(velocities),
+                              f"the wind slot is empty (still air) or has one entry per joint name ({len(ids)})")
+    winds = np.array([(tw.linear.x, tw.linear.y, tw.linear.z) for tw in velocities])
+    spins = np.array([(tw.angular.x, tw.angular.y, tw.angular.z) for tw in velocities])
+    for k in range(len(ids)):
+        # (A follower also refuses a wind at or above its own v_min: not a format matter.)
+        if not np.all(np.isfinite(winds[k])) or np.abs(winds[k]).max() > MAX_WIND_MPS:
+            raise PlanFormatError(f"points[0].velocities[{k}].linear", winds[k].tolist(),
+                                  f"the wind must be finite, each |component| <= {MAX_WIND_MPS:g} m/s")
+        if np.any(winds[k] != winds[0]):
+            raise PlanFormatError(f"points[0].velocities[{k}].linear", winds[k].tolist(),
+                                  f"one wind for the whole plan: must equal points[0].velocities[0].linear "
+                                  f"{winds[0].tolist()}")
+        if np.any(spins[k] != 0.0):
+            raise PlanFormatError(f"points[0].velocities[{k}].angular", spins[k].tolist(), "must be zero")
+    return winds[0].copy()
 
 
 # --------------------------------------------------------------------------- trigger
@@ -221,6 +253,39 @@ def decode_trigger(msg: MultiDOFJointTrajectory, *, frame: str = MAP_FRAME) -> R
         field = exc.field.replace("goal_positions", "points[0].transforms[k].translation") \
             .replace("goal_velocities", "points[0].velocities[k].linear")
         raise PlanFormatError(field, exc.value, exc.reason) from None
+
+
+# --------------------------------------------------------------------------- wind
+
+@dataclass(frozen=True)
+class WindSample:
+    """A wind estimate from ``/fleet/wind``: ``stamp_ns`` (ns) and ``wind_mps`` (3,), the
+    velocity of the air mass over the ground, ENU m/s, in the world frame."""
+
+    stamp_ns: int
+    wind_mps: np.ndarray
+
+
+def encode_wind(stamp, wind_mps, *, frame: str = MAP_FRAME) -> Vector3Stamped:
+    """``/fleet/wind`` (geometry_msgs/Vector3Stamped) of a wind (3,) m/s in ``frame``."""
+    w = np.asarray(wind_mps, dtype=float).reshape(3)
+    msg = Vector3Stamped()
+    msg.header.stamp = ns_to_time(time_to_ns(stamp))
+    msg.header.frame_id = frame
+    msg.vector = _vec(w)
+    return msg
+
+
+def decode_wind(msg: Vector3Stamped, *, frame: str = MAP_FRAME) -> WindSample:
+    """Validate a ``/fleet/wind`` message: in ``frame``, finite. (Whether the vehicle can
+    fly in it, |w| < v_min, is the receiver's check: :func:`bcbs_ros.core.wind.check_wind`.)
+    Raises :class:`PlanFormatError` naming the field."""
+    _check_frame(msg.header.frame_id, frame)
+    v = msg.vector
+    w = np.array([v.x, v.y, v.z], dtype=float)
+    if not np.all(np.isfinite(w)):
+        raise PlanFormatError("vector", w.tolist(), "the wind must be finite, m/s")
+    return WindSample(time_to_ns(msg.header.stamp), w)
 
 
 # --------------------------------------------------------------------------- attitude
@@ -377,20 +442,25 @@ class OdometrySample:
 
 
 def encode_odometry(stamp, uav_id: str, state, roll_rad: float = 0.0, rates=(0.0, 0.0, 0.0), *,
-                    frame: str = MAP_FRAME) -> Odometry:
+                    frame: str = MAP_FRAME, wind_mps=None) -> Odometry:
     """nav_msgs/Odometry of a point-mass state, REP-105.
 
     Parameters
     ----------
-    state : array_like (6,): x, y, z (m, ``frame``), v (m/s), gamma (rad), psi (rad).
+    state : array_like (6,): x, y, z (m, ``frame``), v (m/s), gamma (rad), psi (rad); the
+        velocity (v, gamma, psi) is air-relative.
+    wind_mps : the wind (3,) m/s the UAV flies in (None: still air); the twist is the
+        ground velocity, ``twist.linear = (v, 0, 0) + R^T w``.
     roll_rad : bank angle of the body frame about its x axis, rad, REP-103 sign
         (positive lowers the right wing): minus the phi of Eq. (1).
     rates : (roll rate, flight-path angle rate, heading rate), rad/s.
 
     ``pose`` is in ``frame`` (default ``map``); ``child_frame_id`` is ``<uav_id>/base_link``, whose x axis
     is the velocity (the point mass has no sideslip and no attitude state beyond the
-    velocity frame and its bank), so ``twist.linear = (v, 0, 0)`` and ``twist.angular`` is
-    the body rate of ``R = Rz(psi) Ry(-gamma) Rx(roll)``.
+    air-relative velocity frame and its bank), so in still air ``twist.linear = (v, 0, 0)``
+    (in wind the ground velocity adds ``R^T w``: the nose points into the air flow, the
+    track is the ground velocity), and ``twist.angular`` is the body rate of
+    ``R = Rz(psi) Ry(-gamma) Rx(roll)``.
     """
     x, y, z, v, gamma, psi = (float(s) for s in state)
     phidot, gammadot, psidot = (float(r) for r in rates)
@@ -399,8 +469,12 @@ def encode_odometry(stamp, uav_id: str, state, roll_rad: float = 0.0, rates=(0.0
     msg.header.frame_id = frame
     msg.child_frame_id = f"{uav_id}/base_link"
     msg.pose.pose.position = Point(x=x, y=y, z=z)
-    msg.pose.pose.orientation = _quat_msg(quaternion_from_euler(psi, gamma, roll_rad))
-    msg.twist.twist.linear = Vector3(x=v, y=0.0, z=0.0)
+    q = quaternion_from_euler(psi, gamma, roll_rad)
+    msg.pose.pose.orientation = _quat_msg(q)
+    twist = np.array([v, 0.0, 0.0])
+    if wind_mps is not None:
+        twist = twist + rotation_matrix(q).T @ np.asarray(wind_mps, dtype=float).reshape(3)
+    msg.twist.twist.linear = _vec(twist)
     # Body rates of a Z-Y-X rotation with pitch theta = -gamma.
     theta, thetadot, phi = -gamma, -gammadot, roll_rad
     msg.twist.twist.angular = Vector3(

@@ -12,7 +12,8 @@ which every follower flying it recognises and ignores.
 What is stored (JSON, ``"format": "bcbs_ros planner state"``, ``"version": 1``): the newest
 plans published (oldest first, epochs strictly increasing; the newest is the plan in
 force or about to be), each with its epoch ``stamp_ns`` (ROS time, integer ns), ``uav_ids``,
-``duration_s`` (T, s), ``control_points`` (N, n+1, 3) in m (ENU ``map``), and the
+``duration_s`` (T, s), ``control_points`` (N, n+1, 3) in m (ENU ``map``), ``wind_mps`` (3,)
+m/s, the wind it was planned for (absent in older files: still air), and the
 ``certified_min_separation_m`` (m) its certificate gave (``null`` when unknown, and for a
 one-UAV plan, whose bound is +inf: no pair; read back as nan or +inf). Floats are written with
 ``repr`` precision, so they read back bit for bit and the re-published message is
@@ -63,7 +64,7 @@ class StoredPlan:
 def _plan_to_dict(item: StoredPlan) -> dict:
     p = item.plan
     return {"stamp_ns": p.stamp_ns, "uav_ids": list(p.uav_ids), "duration_s": p.duration_s,
-            "control_points": p.control_points.tolist(),
+            "control_points": p.control_points.tolist(), "wind_mps": [float(w) for w in p.wind_mps],
             # JSON has no inf: a one-UAV plan's bound (+inf) is null like an unknown one, and
             # load_plans tells them apart by the number of UAVs.
             "certified_min_separation_m": float(item.certified_min_separation_m)
@@ -139,7 +140,8 @@ def load_plans(path) -> list:
             raise InvalidInputError(where, type(item).__name__, "must be a mapping")
         try:
             plan = FleetPlan(item.get("stamp_ns"), tuple(item.get("uav_ids") or ()),
-                             item.get("control_points"), item.get("duration_s"))
+                             item.get("control_points"), item.get("duration_s"),
+                             wind_mps=item.get("wind_mps", (0.0, 0.0, 0.0)))  # a file from before wind: still air
         except InvalidInputError as exc:
             raise InvalidInputError(f"{where}.{exc.field}", exc.value, exc.reason) from None
         except (TypeError, ValueError) as exc:

@@ -27,6 +27,16 @@ TRIGGER = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+#: ``/fleet/wind`` (the planner's reader). Reliable: an estimate sent once (an operator's,
+#: or an estimator's on change) must arrive. Volatile: it matches writers of either
+#: durability, and at start the planner's ``wind_mps`` parameter gives the estimate, so a
+#: latched old sample is not needed. Depth 1: only the newest estimate is in force.
+WIND = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 #: ``/<id>/odom``: the sensor-data profile (best effort, volatile, depth 5). A late state
 #: is worth less than the next one; never stall the simulator on a slow reader.
 ODOMETRY = qos_profile_sensor_data
