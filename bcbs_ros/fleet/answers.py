@@ -60,7 +60,20 @@ def request_scope(fleet, trigger, sources, problem, warm) -> dict:
     return dict(uav_ids=",".join(fleet.goals), named=",".join(trigger.uav_ids), kept_goals=",".join(fleet.kept),
                 left_out=",".join(fleet.left_out), start_states="; ".join(sources),
                 warm_start="" if warm is None else ",".join(
-                    u.id for u, row in zip(problem.uavs, warm.rows) if row is not None))
+                    u.id for u, row in zip(problem.uavs, warm.rows) if row is not None),
+                wind_mps=wind_text(problem.wind_mps))
+
+
+def wind_text(wind_mps) -> str:
+    """A wind (3,) m/s as the text of the ``wind_mps`` keys: ``wx,wy,wz``, 3 decimals."""
+    return ",".join(f"{float(w):.3f}" for w in wind_mps)
+
+
+def wind_refused(reason: str, in_force) -> Answer:
+    """ERROR ``wind_refused``: a ``/fleet/wind`` estimate refused; ``in_force`` (3,) m/s stays."""
+    return Answer(ERROR, "wind_refused", f"wind estimate refused: {reason}; the wind in force "
+                                         f"({wind_text(in_force)}) m/s and the plan in force kept",
+                  {"wind_mps": wind_text(in_force)})
 
 
 def solve_values(result, scope: dict) -> dict:
@@ -121,13 +134,16 @@ def refused_by_follower(uid: str, plan, reason: str, newest, stays: str, then: s
 
 
 def heartbeat(*, seq: int, loading: bool, busy: bool, odometry, max_age_s: float, newest, source: str,
-              refused_by, repeats: int, state_file: bool, state_problem: str) -> Answer:
+              refused_by, repeats: int, state_file: bool, state_problem: str, wind_mps=None,
+              wind_warn_mps: float = math.inf) -> Answer:
     """The heartbeat (event ``heartbeat``): WARN while odometry is stale or missing, the
-    state file has a problem, or the newest plan was refused; OK otherwise.
+    state file has a problem, the newest plan was refused, or the wind estimate differs
+    from the newest plan's wind by more than ``wind_warn_mps``; OK otherwise.
 
     ``odometry``: a :class:`bcbs_ros.fleet.freshness.OdometryReport`; ``newest``: the
     newest stored plan or None; ``source``: where it came from; ``refused_by``: ids that
-    refused it; ``repeats``: its re-publications; ``state_file``: whether one is used.
+    refused it; ``repeats``: its re-publications; ``state_file``: whether one is used;
+    ``wind_mps``: the estimate in force (3,) m/s (None: still air).
     """
     level, text = OK, "loading the solver" if loading else "solving" if busy else "idle"
     if odometry.stale:
@@ -140,6 +156,13 @@ def heartbeat(*, seq: int, loading: bool, busy: bool, odometry, max_age_s: float
         level = WARN
         text += f"; the newest plan was refused by {', '.join(refused_by)}: the fleet flies more than one plan"
     plan = None if newest is None else newest.plan
+    wind = [0.0, 0.0, 0.0] if wind_mps is None else [float(w) for w in wind_mps]
+    change = None if plan is None else math.dist(wind, [float(w) for w in plan.wind_mps])
+    if change is not None and change > wind_warn_mps:
+        level = WARN
+        text += (f"; the wind estimate ({wind_text(wind)}) m/s differs from the plan in force's wind "
+                 f"({wind_text(plan.wind_mps)}) m/s by {change:.2f} m/s (> wind_warn_mps = {wind_warn_mps:g}): "
+                 "its certificate is for other air; a trigger replans with the estimate")
     return Answer(level, "heartbeat", text, {
         "event": "heartbeat", "trigger": seq, "fresh_odometry": ",".join(odometry.fresh),
         "stale_odometry": ", ".join(odometry.stale), "busy": str(busy).lower(),
@@ -147,7 +170,9 @@ def heartbeat(*, seq: int, loading: bool, busy: bool, odometry, max_age_s: float
         "T_s": "" if plan is None else f"{plan.duration_s:.3f}",
         "certified_min_separation_m": "" if newest is None else f"{newest.certified_min_separation_m:.1f}",
         "plan_source": source, "refused_by": ",".join(refused_by), "plan_repeats": repeats,
-        "state_file": "" if not state_file else (state_problem or "ok")})
+        "state_file": "" if not state_file else (state_problem or "ok"),
+        "wind_mps": wind_text(wind), "plan_wind_mps": "" if plan is None else wind_text(plan.wind_mps),
+        "wind_change_mps": "" if change is None else f"{change:.3f}"})
 
 
 def internal_error(req, exc: BaseException) -> Answer:

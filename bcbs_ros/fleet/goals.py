@@ -7,6 +7,12 @@ separation certificate is pairwise over all of them. A UAV neither named nor in 
 is refused if its odometry is fresh (it flies, and no plan could be certified against it
 without a goal) and left out if not (not flying as far as the planner knows). Every UAV
 in the request needs fresh odometry.
+
+Wind: goal and start velocities of the Problem are air-relative (the velocity over the
+air mass, what the limits apply to). A trigger's velocities are air-relative already; a
+kept goal is the plan's final ground velocity less that plan's wind; a start, predicted
+as a ground velocity (odometry, or the curve), is converted with the wind estimate of
+the request (``values["wind_mps"]``), so the new curve leaves the old one without a kink.
 """
 from __future__ import annotations
 
@@ -22,6 +28,7 @@ from ..core.limits import boundary_limit_violation
 from ..core.plan import FleetPlan
 from ..core.problem import Problem, UavSpec
 from ..core.vehicle import Vehicle
+from ..core.wind import air_velocity, wind_vector
 from .freshness import check_fresh, is_recent
 from .prediction import predict
 
@@ -66,7 +73,7 @@ def fleet_goals(uav_ids, trigger, odometry: dict, now_ns: int, max_age_s: float,
             check_fresh(uid, odom, now_ns, max_age_s,
                         f" ({uid} is not named but flies the plan in force, so the new plan must cover it)")
             p, v = newest.final_state(uid)
-            goals[uid] = Goal(p, v, f"goal of {uid} kept from the plan in force")
+            goals[uid] = Goal(p, air_velocity(v, newest.wind_mps), f"goal of {uid} kept from the plan in force")
             kept.append(uid)
         elif is_recent(odom, now_ns, max_age_s):
             uncovered.append(uid)
@@ -118,10 +125,11 @@ def build_problem(fleet: FleetGoals, trigger, odometry: dict, t0_ns: int, values
     """Starts predicted at ``t0_ns`` and the goals of ``fleet``, as one Problem.
 
     ``values``: the planner's parameters (``max_plan_deviation_m``, ``degree``,
-    ``separation_m``, ``nodes``); ``plan_at(uid, t_ns)``: the plan ``uid`` flies then, or
+    ``separation_m``, ``nodes``, ``wind_mps``); ``plan_at(uid, t_ns)``: the plan ``uid`` flies then, or
     None. Raises a BcbsError for a start or goal the problem refuses, or a goal of a
     named UAV outside the vehicle's limits.
     """
+    wind = wind_vector(values.get("wind_mps"))  # absent: still air
     uavs, sources, plans_used = [], [], []
     for uid, goal_in in fleet.goals.items():
         odom = odometry[uid]
@@ -129,14 +137,14 @@ def build_problem(fleet: FleetGoals, trigger, odometry: dict, t0_ns: int, values
                        values["max_plan_deviation_m"])
         plans_used.append(pred.plan)
         sources.append(f"{uid} from {pred.source}")
-        start = BoundaryState.from_position_velocity(pred.position_m, pred.velocity_mps,
+        start = BoundaryState.from_position_velocity(pred.position_m, air_velocity(pred.velocity_mps, wind),
                                                      field=f"{uid} start velocity",
                                                      position_field=f"{uid} start position")
         goal = BoundaryState.from_position_velocity(goal_in.position_m, goal_in.velocity_mps, field=goal_in.field)
         if uid in trigger.uav_ids:
             check_reachable(uid, trigger.uav_ids.index(uid), goal, vehicle)
         uavs.append(UavSpec(id=uid, start=start, goal=goal, vehicle=vehicle, degree=values["degree"]))
-    problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"])
+    problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"], wind_mps=wind)
     return FleetProblem(problem, tuple(sources), tuple(plans_used))
 
 

@@ -57,7 +57,7 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
         built = build_problem(fleet, req.trigger, req.odometry, req.t0_ns, values, vehicle_of(values), plan_at)
     except BcbsError as exc:
         return Planned(None, answers.refused(req, f"invalid start or goal: {exc}"))
-    warm = warm_start(built.problem.uavs, built.plans_used, req.t0_ns)
+    warm = warm_start(built.problem.uavs, built.plans_used, req.t0_ns, wind_mps=built.problem.wind_mps)
     result = solve(built.problem, budget_s=values["solve_budget_s"] or None, warm_start=warm,
                    options=options_of(optimizer=values["optimizer"]))
     stats = answers.solve_values(result, answers.request_scope(fleet, req.trigger, built.sources,
@@ -67,7 +67,8 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
     now = clock_ns()
     if now >= req.t0_ns:
         return Planned(None, answers.late(req, (now - req.t0_ns) * 1e-9, stats), result, fleet, stats)
-    plan = make_plan(req.t0_ns, tuple(fleet.goals), result.control_points, result.T_s)
+    plan = make_plan(req.t0_ns, tuple(fleet.goals), result.control_points, result.T_s,
+                     wind_mps=built.problem.wind_mps)
     return Planned(plan, None, result, fleet, stats)
 
 

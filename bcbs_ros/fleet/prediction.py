@@ -3,7 +3,8 @@
 A UAV is predicted from the plan it flies (its curve, or its loiter circle after the
 plan's end: :meth:`bcbs_ros.core.plan.FleetPlan.state_at`) when its odometry agrees with
 that plan within ``max_plan_deviation_m``; otherwise, and when it flies no plan, from its
-odometry by straight flight, p(t0) = p_odom + v_odom (t0 - t_odom).
+odometry by straight flight, p(t0) = p_odom + v_odom (t0 - t_odom). Velocities here are
+ground velocities (odometry's, the curve's p'); :mod:`.goals` converts them with the wind.
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ class Prediction:
 
     Attributes
     ----------
-    position_m, velocity_mps : ndarray (3,), ENU m and m/s.
+    position_m, velocity_mps : ndarray (3,), ENU m and m/s (ground velocity).
     source : ``"plan"``, ``"odometry"`` or ``"odometry (<d> m off its plan)"``.
     plan : the plan it came from, or None (from odometry).
     """
@@ -75,22 +76,27 @@ class WarmStart(NamedTuple):
     rows: list
 
 
-def warm_start(specs, plans, t0_ns: int) -> WarmStart | None:
+def warm_start(specs, plans, t0_ns: int, wind_mps=None) -> WarmStart | None:
     """The rest after t0 (:meth:`bcbs_ros.core.plan.FleetPlan.restart_at`) of the plan most
     of the fleet flies, for every UAV predicted from that plan that keeps its goal.
 
     Parameters
     ----------
-    specs : the problem's UavSpecs (``id``, ``degree`` per axis, ``goal``).
+    specs : the problem's UavSpecs (``id``, ``degree`` per axis, ``goal``, air-relative).
     plans : per spec, the plan its start came from, or None.
+    wind_mps : the problem's wind (3,) m/s (None: still air).
 
-    None when t0 is not inside that plan or no UAV qualifies.
+    None when t0 is not inside that plan, the plan was made for another wind (its curves
+    end at other ground velocities), or no UAV qualifies.
     """
     stamps = [p.stamp_ns for p in plans if p is not None]
     if not stamps:
         return None
     stamp = max(set(stamps), key=stamps.count)
     plan = next(p for p in plans if p is not None and p.stamp_ns == stamp)
+    wind = np.zeros(3) if wind_mps is None else np.asarray(wind_mps, dtype=float)
+    if not np.allclose(plan.wind_mps, wind, rtol=0.0, atol=1e-9):
+        return None
     tau0 = plan.time_into_plan_s(t0_ns) / plan.duration_s
     if not 0.0 < tau0 < 1.0:
         return None
@@ -104,7 +110,7 @@ def warm_start(specs, plans, t0_ns: int) -> WarmStart | None:
         if used is not None and used.stamp_ns == stamp and spec.degree == (plan.degree,) * 3:
             goal_p, goal_v = plan.final_state(spec.id)
             if np.allclose(goal_p, spec.goal.position, atol=1e-6) \
-                    and np.allclose(goal_v, spec.goal.velocity, atol=1e-6):
+                    and np.allclose(goal_v - wind, spec.goal.velocity, atol=1e-6):
                 row = rest.control_points_of(spec.id)
         rows.append(row)
     if all(r is None for r in rows):

@@ -118,7 +118,9 @@ class PlannerState:
         with self.lock:
             return self.rejoin.take_due(self.acceptance, now_s)
 
-    def heartbeat(self, now_ns: int, max_age_s: float, state_file: bool, state_problem: str) -> answers.Answer:
+    def heartbeat(self, now_ns: int, max_age_s: float, state_file: bool, state_problem: str, *,
+                  wind_mps=None, wind_warn_mps: float = float("inf")) -> answers.Answer:
+        """The heartbeat (:func:`.answers.heartbeat`); ``wind_mps`` the estimate in force."""
         with self.lock:
             newest = self.history.newest
             return answers.heartbeat(
@@ -126,7 +128,8 @@ class PlannerState:
                 odometry=odometry_report(self.uav_ids, self.odometry, now_ns, max_age_s), max_age_s=max_age_s,
                 newest=newest, source=self.history.source,
                 refused_by=sorted(self.acceptance.refusals(newest.plan.stamp_ns)) if newest is not None else [],
-                repeats=self.repeats.count_of_newest, state_file=state_file, state_problem=state_problem)
+                repeats=self.repeats.count_of_newest, state_file=state_file, state_problem=state_problem,
+                wind_mps=wind_mps, wind_warn_mps=wind_warn_mps)
 
     # ------------------------------------------------------------------ worker side
 

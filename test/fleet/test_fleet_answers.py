@@ -4,11 +4,13 @@ from dataclasses import dataclass
 
 from fleet_cases import line_plan, odom, request
 
+from bcbs_ros.core.plan import make_plan
 from bcbs_ros.core.stats import SolveStats
 from bcbs_ros.fleet import answers
 from bcbs_ros.fleet.answers import ERROR, OK, WARN
 from bcbs_ros.fleet.freshness import odometry_report
 from bcbs_ros.fleet.goals import FleetGoals
+from bcbs_ros.ros.plan_store import StoredPlan
 
 
 @dataclass(frozen=True)
@@ -67,3 +69,33 @@ def test_heartbeat_is_warn_and_names_stale_odometry_and_refusals():
     assert beat.values["busy"] == "false" and beat.values["state_file"] == "" and beat.values["trigger"] == 2
     clock_less = odometry_report(("uav1",), odo, 0, 0.5)
     assert clock_less.stale == ["uav1 (no ROS time yet: no /clock received)"]
+
+
+def _beat(newest, wind_mps, warn_mps=2.0):
+    odo = {"uav1": odom(10**9, [0.0, 0.0, 0.0], [25.0, 0.0, 0.0])}
+    return answers.heartbeat(seq=1, loading=False, busy=False, odometry=odometry_report(("uav1",), odo, 10**9, 0.5),
+                             max_age_s=0.5, newest=newest, source="published", refused_by=[], repeats=0,
+                             state_file=False, state_problem="", wind_mps=wind_mps, wind_warn_mps=warn_mps)
+
+
+def test_heartbeat_warns_when_the_wind_estimate_left_the_plans_wind():
+    base = line_plan(("uav1",))
+    plan = make_plan(base.stamp_ns, base.uav_ids, base.control_points, base.duration_s, wind_mps=[3.0, 0.0, 0.0])
+    stored = StoredPlan(plan, 300.0)
+    calm = _beat(stored, [3.0, 1.5, 0.0])  # 1.5 m/s off: within wind_warn_mps
+    assert calm.level == OK and calm.values["wind_change_mps"] == "1.500"
+    assert calm.values["wind_mps"] == "3.000,1.500,0.000" and calm.values["plan_wind_mps"] == "3.000,0.000,0.000"
+    beat = _beat(stored, [0.0, 4.0, 0.0])  # |(-3, 4, 0)| = 5 m/s
+    assert beat.level == WARN and beat.values["wind_change_mps"] == "5.000"
+    assert beat.message == ("idle; the wind estimate (0.000,4.000,0.000) m/s differs from the plan in force's wind "
+                            "(3.000,0.000,0.000) m/s by 5.00 m/s (> wind_warn_mps = 2): its certificate is for "
+                            "other air; a trigger replans with the estimate")
+    nothing = _beat(None, [0.0, 4.0, 0.0])
+    assert nothing.level == OK and nothing.values["wind_change_mps"] == "" and nothing.values["plan_wind_mps"] == ""
+
+
+def test_wind_refused_names_the_reason_and_the_wind_kept():
+    a = answers.wind_refused("header.frame_id = 'odom': must be 'map'", [1.0, 2.0, 0.0])
+    assert a.level == ERROR and a.event == "wind_refused" and a.values == {"wind_mps": "1.000,2.000,0.000"}
+    assert a.message == ("wind estimate refused: header.frame_id = 'odom': must be 'map'; the wind in force "
+                         "(1.000,2.000,0.000) m/s and the plan in force kept")

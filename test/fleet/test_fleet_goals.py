@@ -8,7 +8,8 @@ from fleet_cases import T0_NS, line_plan, odom, trigger
 from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.vehicle import Vehicle
-from bcbs_ros.fleet.goals import check_reachable, check_trigger, fleet_goals
+from bcbs_ros.core.plan import make_plan
+from bcbs_ros.fleet.goals import build_problem, check_reachable, check_trigger, fleet_goals
 
 S = 10**9
 NOW = T0_NS + 10 * S
@@ -74,3 +75,26 @@ def test_goal_outside_the_speed_or_climb_limits_is_refused_with_the_trigger_fiel
     assert str(err.value) == ("points[0].velocities[0].linear = '-35.00 deg': "
                               "goal flight-path angle of uav1 outside [-20, 30] deg")
     check_reachable("uav1", 0, goal(25.0, 29.0), v)
+
+
+def test_in_wind_starts_and_kept_goals_are_air_relative_and_the_problem_has_the_wind():
+    """Odometry gives ground velocity: the start is v_ground - w of the request's wind; a
+    kept goal is the plan's final ground velocity less the plan's own wind."""
+    plan_wind, wind = np.array([4.0, 0.0, 0.0]), np.array([-3.0, 5.0, 0.0])
+    base = line_plan(("uav1", "uav2"))
+    plan = make_plan(base.stamp_ns, base.uav_ids, base.control_points, base.duration_s, wind_mps=plan_wind)
+    ground_v = np.array([27.0, 1.0, 0.0])
+    odometry = {"uav1": odom(NOW - S // 10, [0.0, 0.0, 3000.0], ground_v),
+                "uav2": odom(NOW - S // 10, [0.0, 1000.0, 3000.0], ground_v)}
+    trig = trigger(("uav1",), goals=[[7000.0, 0.0, 3000.0]], velocities=[[0.0, 24.0, 0.0]])
+    fleet = fleet_goals(("uav1", "uav2"), trig, odometry, NOW, 0.5, plan)
+    np.testing.assert_array_equal(fleet.goals["uav2"].velocity_mps, plan.final_state("uav2").velocity_mps - plan_wind)
+    t0 = NOW + 2 * S
+    values = {"max_plan_deviation_m": 50.0, "degree": 6, "separation_m": 200.0, "nodes": 40, "wind_mps": wind}
+    built = build_problem(fleet, trig, odometry, t0, values, Vehicle(), lambda uid, t: None)
+    np.testing.assert_array_equal(built.problem.wind_mps, wind)
+    u1, u2 = built.problem.uavs
+    np.testing.assert_allclose(u1.start.velocity, ground_v - wind, atol=1e-12)
+    np.testing.assert_allclose(u1.start.position, odometry["uav1"].position_m + ground_v * 2.1, atol=1e-9)
+    np.testing.assert_allclose(u1.goal.velocity, [0.0, 24.0, 0.0], atol=1e-12)  # the trigger's: air-relative
+    np.testing.assert_allclose(u2.goal.velocity, plan.final_state("uav2").velocity_mps - plan_wind, atol=1e-12)

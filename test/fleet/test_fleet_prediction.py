@@ -4,6 +4,7 @@ import pytest
 from fleet_cases import T0_NS, line_plan, odom
 
 from bcbs_ros.core.bernstein import subdivide
+from bcbs_ros.core.plan import make_plan
 from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.problem import UavSpec
 from bcbs_ros.core.vehicle import Vehicle
@@ -78,3 +79,16 @@ def test_no_warm_start_outside_the_plan_or_without_a_uav_that_qualifies():
     assert warm_start([keeps], [plan], plan.end_ns + S) is None
     assert warm_start([keeps], [None], T0_NS + 15 * S) is None
     assert warm_start([spec("uav1", *plan.final_state("uav1"), degree=7)], [plan], T0_NS + 15 * S) is None
+
+
+def test_warm_start_in_wind_compares_air_relative_goals_and_needs_the_same_wind():
+    wind = np.array([6.0, -2.0, 0.0])
+    plan = make_plan(T0_NS, ("uav1",), [line_plan().control_points_of("uav1")], 60.0, wind_mps=wind)
+    t0 = T0_NS + 15 * S
+    p_end, v_end = plan.final_state("uav1")
+    keeps = spec("uav1", p_end, v_end - wind)  # the goal is air-relative: the end's ground velocity less w
+    warm = warm_start([keeps], [plan], t0, wind_mps=wind)
+    assert warm is not None and warm.rows[0] is not None
+    assert warm_start([spec("uav1", p_end, v_end)], [plan], t0, wind_mps=wind) is None  # ground v is not the goal
+    assert warm_start([keeps], [plan], t0, wind_mps=wind + [0.5, 0.0, 0.0]) is None  # other air: other ends
+    assert warm_start([keeps], [plan], t0) is None  # still air
