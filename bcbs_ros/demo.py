@@ -26,6 +26,7 @@ import argparse
 import contextlib
 import faulthandler
 import json
+import math
 import os
 import pathlib
 import signal
@@ -162,6 +163,11 @@ def _parse_args(argv):
     parser.add_argument("--bag", nargs="?", const="", default=None, metavar="PATH",
                         help="record every topic of the flight to a rosbag2 bag in MCAP storage, a new "
                              "directory (default: OUT/bag/); needs the extra 'bag'")
+    parser.add_argument("--wind", type=_wind_arg, default=(0.0, 0.0, 0.0), metavar="WX,WY,WZ",
+                        help="constant wind, ENU m/s (the air mass over the ground): the simulators fly "
+                             "in it and the planner's estimate starts at it (default 0,0,0)")
+    parser.add_argument("--wind-error", type=_wind_arg, default=(0.0, 0.0, 0.0), metavar="WX,WY,WZ",
+                        help="added to the planner's wind estimate only, m/s (default 0,0,0)")
     args = parser.parse_args(argv)
     if not 0 < args.speedup <= 50 or not 0 < args.swap_at:
         parser.error("--speedup must be in (0, 50] and --swap-at > 0")
@@ -173,6 +179,17 @@ def _parse_args(argv):
         if args.bag.exists():  # as ros2 bag record: a bag is never overwritten or appended to
             parser.error(f"--bag: {args.bag} exists already; remove it or name another directory")
     return args
+
+
+def _wind_arg(text: str) -> tuple:
+    """``WX,WY,WZ`` (m/s) as a tuple of 3 finite floats; argparse reports a bad one."""
+    try:
+        wind = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        wind = ()
+    if len(wind) != 3 or not all(math.isfinite(w) for w in wind):
+        raise argparse.ArgumentTypeError(f"{text!r}: need three finite numbers WX,WY,WZ (m/s)")
+    return wind
 
 
 def _environment(domain_id: int, out: pathlib.Path) -> dict:
@@ -190,13 +207,14 @@ def _environment(domain_id: int, out: pathlib.Path) -> dict:
     return env
 
 
-def _start_nodes(children: Children, problem, bag: bool) -> None:
+def _start_nodes(children: Children, problem, bag: bool, winds: dict) -> None:
     """The fleet of :func:`bcbs_ros.fleet_layout.fleet_layout` (what launch/sim_fleet.launch.py
     starts too): sim_clock held until every /clock reader is up (each node's time source,
     this monitor, and the bag's recorder if ``bag``), a sim_uav and a follower per UAV, the
-    planner."""
+    planner. ``winds``: {executable: its ``wind_mps``} (the sims' truth, the planner's estimate)."""
     for spec in fleet_layout(problem, clock_observers=1 + bool(bag)):
-        children.start(spec.executable, spec.name, spec.parameters)
+        extra = {"wind_mps": list(winds[spec.executable])} if spec.executable in winds else {}
+        children.start(spec.executable, spec.name, {**spec.parameters, **extra})
 
 
 def _send_trigger(mon, flight: Flight, seq: int, goals, velocities, what: str, speedup: float):
@@ -288,8 +306,16 @@ def _measure(mon, mission: Mission, flight: Flight) -> dict:
     }
 
 
+def _winds(args) -> dict:
+    """The ``wind_mps`` of each executable: the sims fly in ``--wind``; the planner's
+    estimate is ``--wind`` plus ``--wind-error``."""
+    truth = [float(w) for w in args.wind]
+    return {"sim_uav": truth, "planner": [w + e for w, e in zip(truth, args.wind_error)]}
+
+
 def _print_summary(summary: dict) -> None:
     print("summary:")
+    print(f"  wind {summary['wind_mps']} m/s, planner's estimate {summary['planner_wind_mps']} m/s")
     print(f"  solve times: {', '.join(f'{t:.1f} ms' for t in summary['solve_time_ms'])}; flight times T: "
           f"{', '.join(f'{t:.1f} s' for t in summary['T_s'])}")
     print(f"  arrival spread {summary['arrival_spread_s']:.3f} s, largest miss "
@@ -402,7 +428,7 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     mon, verdict, group_ctrl_c = None, None, False
     try:
         mission = Mission.case1()
-        _start_nodes(children, mission.problem, args.bag is not None)
+        _start_nodes(children, mission.problem, args.bag is not None, _winds(args))
         from .demo_monitor import Monitor  # rclpy only for a flight
         mon = Monitor(mission.ids, bag=args.bag)
         print(f"bcbs_ros demo: {len(children.procs)} node processes, ROS_DOMAIN_ID {args.domain_id}, "
@@ -412,7 +438,8 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
         except (FlightStopped, TimeoutError, RuntimeError) as exc:  # RuntimeError: MonitorError, sim_clock
             verdict = demo_checks.stopped(f"{exc}")
             return verdict
-        summary = _measure(mon, mission, flight)
+        summary = {**_measure(mon, mission, flight), "wind_mps": _winds(args)["sim_uav"],
+                   "planner_wind_mps": _winds(args)["planner"]}
         _print_summary(summary)
         verdict = demo_checks.judge(summary)
         (out / "demo_summary.json").write_text(json.dumps({**summary, **verdict.as_json()}, indent=2))

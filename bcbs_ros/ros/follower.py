@@ -15,6 +15,8 @@ publishes
 - ``/<uav_id>/command/feedforward`` (sensor_msgs/JointState, names ``thrust``,
   ``angle_of_attack``, ``roll``; positions in N, rad, rad; roll with the sign of Eq. (1)),
   the exact inversion of Eq. (1) (:func:`bcbs_ros.core.dynamics.invert`) at the setpoint,
+  air-relative: with the wind the plan carries (setpoints stay ground-relative; in hold,
+  before any plan, still air),
 - ``/<uav_id>/command/mode`` (std_msgs/String, on change): ``hold``, ``plan`` or ``loiter``,
 - ``/diagnostics`` (status ``bcbs_follower/<uav_id>``) on every plan accepted or refused and
   once a wall second (event ``heartbeat``): key-values ``event``, ``mode``, ``plan_stamp``
@@ -34,13 +36,15 @@ What it commands:
   force is flown until then.
 - **loiter** (after t0 + T): the level coordinated circle through the final point at the
   final speed (:func:`bcbs_ros.core.loiter.loiter_circle`, clockwise, radius from 80 %
-  of the bank limit), as PX4 Hold and ArduPlane LOITER do; the setpoints and the
-  feedforward are those of the circle.
+  of the bank limit), as PX4 Hold and ArduPlane LOITER do; in wind a ground-fixed circle
+  (:meth:`bcbs_ros.core.plan.UavFlight.state_at`); the setpoints and the feedforward are
+  those of the circle.
 
 A plan is refused, with a logged reason, and the current plan kept, when: it fails
 :func:`bcbs_ros.ros.codec.decode_plan` (malformed, wrong frame, bad times or sizes); it
-is older than the newest plan this follower holds; its own row leaves this vehicle's
-speed or acceleration envelope by more than ``ENVELOPE_TOLERANCE`` (a plan for another
+is older than the newest plan this follower holds; its wind is at or above this vehicle's
+v_min; its own row leaves this vehicle's airspeed (in the plan's wind) or acceleration
+envelope by more than ``ENVELOPE_TOLERANCE`` (a plan for another
 airframe, or a corrupt one that still decodes); or it arrives after its epoch and
 taking it over now would move the commanded position by more than
 ``late_plan_max_jump_m``. A follower that flies no plan yet (it started late, or
@@ -64,6 +68,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..core.dynamics import invert
 from ..core.errors import BcbsError, InvalidInputError
 from ..core.plan import FleetPlan, PlanState
+from ..core.wind import air_velocity, check_wind
 from ..fleet.acceptance import stamp_text
 from . import codec, fast_log, qos, run_node
 from .names import DEFAULT_UAV_ID, VehicleNode
@@ -98,12 +103,12 @@ ENVELOPE_TOLERANCE = 0.02
 ENVELOPE_SAMPLES = 201
 
 
-def _check_flyable(trajectory, uav_id: str, vehicle) -> None:
-    """Raise InvalidInputError if ``trajectory`` leaves this vehicle's speed or
-    acceleration envelope (m/s, m/s^2) by more than ENVELOPE_TOLERANCE."""
+def _check_flyable(trajectory, uav_id: str, vehicle, wind_mps) -> None:
+    """Raise InvalidInputError if ``trajectory`` leaves this vehicle's airspeed (in the
+    wind (3,) m/s) or acceleration envelope (m/s, m/s^2) by more than ENVELOPE_TOLERANCE."""
     t = np.linspace(0.0, trajectory.duration_s, ENVELOPE_SAMPLES)
     _, v, a = trajectory.sample(t)
-    speed, accel = np.linalg.norm(v, axis=1), np.linalg.norm(a, axis=1)
+    speed, accel = np.linalg.norm(air_velocity(v, wind_mps), axis=1), np.linalg.norm(a, axis=1)
     tol = ENVELOPE_TOLERANCE
     checks = (("speed", speed.min(), speed.min() < vehicle.v_min_mps * (1.0 - tol),
                f">= v_min {vehicle.v_min_mps:g} m/s"),
@@ -123,8 +128,9 @@ class _Active:
 
     def __init__(self, plan: FleetPlan, uav_id: str, vehicle):
         self.plan = plan
+        self.wind_mps = check_wind(plan.wind_mps, vehicle, field="plan wind (points[0].velocities)")
         self.flight = plan.flight_of(uav_id, vehicle)
-        _check_flyable(self.flight.trajectory, uav_id, vehicle)
+        _check_flyable(self.flight.trajectory, uav_id, vehicle, self.wind_mps)
         self.loiter = self.flight.loiter  # built now: a plan it could not hold after T is refused now
 
     def command(self, now_ns: int) -> PlanState:
@@ -268,7 +274,7 @@ class Follower(VehicleNode):
             self.log.info(f"{self.uav_id}: waiting for odometry", throttle_duration_sec=5.0)
             return
         mode, p, v, a = self._command_of_current(now)
-        fs = invert(v, a, self.params.vehicle())
+        fs = invert(v, a, self.params.vehicle(), wind_mps=None if self._current is None else self._current.wind_mps)
         self._pub_traj.publish(codec.encode_setpoint(now, self.uav_id, p, v, a, frame=self.frame))
         self._pub_ff.publish(codec.encode_feedforward(now, fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0]))
         if mode != self._mode:

@@ -274,6 +274,14 @@ def check_uav_id(value: str, name: str = "uav_id") -> None:
         raise InvalidInputError(name, value, UAV_ID_RULE)
 
 
+def wind_param(what: str) -> Param:
+    """``wind_mps``: a constant wind (3 doubles), the velocity of the air mass over the
+    ground; ``what`` says whose (an estimate, or the truth a simulator flies in)."""
+    return Param("wind_mps", [0.0, 0.0, 0.0], f"{what} (wx, wy, wz): the velocity of the air mass over "
+                 "the ground in world_frame, ENU, m/s; each component finite and |w| below the vehicle's "
+                 "v_min_mps.", size=3)
+
+
 def rate_param(default: float = 50.0, what: str = "Loop rate") -> Param:
     return Param("rate_hz", default, f"{what}, Hz of ROS time (sim time under use_sim_time).",
                  1.0, 1000.0, read_only=True)

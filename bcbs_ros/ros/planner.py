@@ -6,7 +6,8 @@ followers' statuses); odometry and triggers must be in ``world_frame`` (default 
 and plans and markers are stamped with it. Publishes ``/fleet/plan``,
 ``/fleet/plan_markers`` (:mod:`bcbs_ros.ros.markers`; the newest array again every second,
 for RViz) and ``/diagnostics`` (status ``bcbs_planner``: an answer to every trigger, and a
-heartbeat). A trigger is checked in the executor and solved in a worker
+heartbeat). ``/fleet/wind`` (geometry_msgs/Vector3Stamped in ``world_frame``) sets the
+``wind_mps`` parameter, the wind estimate the next trigger is planned with. A trigger is checked in the executor and solved in a worker
 thread, so the executor never blocks on a solve. The behaviour (queue, prediction, kept
 goals, rejoin, repeats, state file) and every key and event: ``docs/planner.md``.
 """
@@ -17,16 +18,19 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from ..core.errors import BcbsError, InvalidInputError
+from ..core.wind import check_wind
 from ..fleet import answers
 from ..fleet.answers import ERROR, OK, WARN, stamp_text
 from ..fleet.goals import check_trigger
@@ -67,6 +71,7 @@ class Planner(Node):
             self.create_subscription(Odometry, f"/{uid}/odom", lambda m, u=uid: self._on_odom(u, m), qos.ODOMETRY)
         self.create_subscription(MultiDOFJointTrajectory, "/fleet/replan", self._on_trigger, qos.TRIGGER)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, qos.DIAGNOSTICS)
+        self.create_subscription(Vector3Stamped, "/fleet/wind", self._on_wind, qos.WIND)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._heartbeat, clock=steady)
         # One early heartbeat once discovery has had a moment: a restarted planner reports
@@ -130,7 +135,8 @@ class Planner(Node):
             report, self._startup_report = self._startup_report, None
             self._answer(report)
         now = self.get_clock().now().nanoseconds
-        beat = self._state.heartbeat(now, self.params["max_odom_age_s"], bool(self._state_file), self._state_problem)
+        beat = self._state.heartbeat(now, self.params["max_odom_age_s"], bool(self._state_file), self._state_problem,
+                                     wind_mps=self.params["wind_mps"], wind_warn_mps=self.params["wind_warn_mps"])
         self._pub_diag.publish(codec.diagnostic_array(now, beat.level, beat.message, beat.values))
 
     def _on_odom(self, uid, msg):
@@ -138,6 +144,25 @@ class Planner(Node):
             self._state.set_odometry(uid, codec.decode_odometry(msg, frame=self.frame))
         except BcbsError as exc:
             self.log.warn(f"ignored odometry of {uid}: {exc}", throttle_duration_sec=5.0)
+
+    def _on_wind(self, msg):
+        """A new wind estimate: the ``wind_mps`` parameter, through its checks (a refused
+        one is answered ``wind_refused`` and the estimate in force stays). No replan."""
+        in_force = self.params["wind_mps"]
+        try:
+            sample = codec.decode_wind(msg, frame=self.frame)
+            wind = check_wind(sample.wind_mps, self.params.vehicle(), field="/fleet/wind vector")
+            result = self.set_parameters([Parameter("wind_mps", Parameter.Type.DOUBLE_ARRAY,
+                                                    [float(w) for w in wind])])[0]
+            if not result.successful:
+                raise InvalidInputError("/fleet/wind", wind.tolist(), result.reason)
+        except Exception as exc:  # a hostile message must not take the planner down
+            self._answer(answers.wind_refused(str(exc) if isinstance(exc, BcbsError) else f"unreadable ({exc!r})",
+                                              in_force))
+            return
+        if list(in_force) != list(self.params["wind_mps"]):
+            fast_log(self.log, LoggingSeverity.INFO, f"wind estimate now ({answers.wind_text(wind)}) m/s; "
+                                                     "used from the next trigger")
 
     def _on_trigger(self, msg):
         seq = self._state.new_trigger()

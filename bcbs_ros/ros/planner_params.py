@@ -6,11 +6,12 @@ planner's behaviour: ``docs/planner.md``.
 from __future__ import annotations
 
 from ..core.errors import InvalidInputError
+from ..core.wind import check_wind
 # The solver's options module imports no SciPy: the planner loads SciPy in its worker only.
 from ..core.options import OPTIMIZERS
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M
-from .params import (DEGREE_PARAM_RANGE, Param, check_uav_id, check_world_frame, validate_vehicle, vehicle_params,
-                     world_frame_param)
+from .params import (DEGREE_PARAM_RANGE, Param, check_uav_id, check_world_frame, validate_vehicle,
+                     vehicle_from_values, vehicle_params, wind_param, world_frame_param)
 
 
 def planner_params():
@@ -53,6 +54,10 @@ def planner_params():
         Param("state_file", "",
               "Path of the file that keeps the plans in force across a restart (written atomically on "
               "every publish, loaded at start); empty: off. One file per mission.", read_only=True),
+        wind_param("The wind estimate in force, used at the next trigger and carried with its plan; "
+                   "/fleet/wind updates it"),
+        Param("wind_warn_mps", 2.0, "The heartbeat warns (wind_change_mps) when the wind estimate differs "
+              "from the wind of the plan in force by more than this, m/s.", 0.0, 500.0),
         *vehicle_params(),
     ]
 
@@ -70,3 +75,4 @@ def validate_planner(values):
     if "\0" in values["state_file"]:
         raise InvalidInputError("state_file", values["state_file"], "must not contain NUL")
     validate_vehicle(values)
+    check_wind(values["wind_mps"], vehicle_from_values(values))

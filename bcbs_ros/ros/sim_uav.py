@@ -1,6 +1,10 @@
 r"""``sim_uav``: one simulated fixed-wing UAV, the point mass of Eq. (1) integrated by RK4.
 
-State ``s = (x, y, z, v, gamma, psi)``; controls ``u = (F_T, alpha, phi)``. Every
+State ``s = (x, y, z, v, gamma, psi)``, the velocity air-relative (airspeed, air-relative
+flight-path angle and heading); controls ``u = (F_T, alpha, phi)``. It flies in the
+constant wind of its parameter ``wind_mps`` (the truth; it never reads ``/fleet/wind``):
+the position rate is the air velocity plus the wind, and odometry reports the ground
+velocity. Every
 ``1 / rate_hz`` s of ROS time (sim time under ``use_sim_time``) it integrates Eq. (1)
 (:func:`bcbs_ros.core.dynamics.point_mass_rhs`, aerodynamics of Eq. (2)) with fixed-step
 RK4 over the elapsed time, controls held over each step, then publishes
@@ -16,15 +20,16 @@ state parameters are the state at its first tick (the first ROS time it sees).
 
 Control law (documented tracking feedback). From the follower's latest setpoint
 (p_c, v_c, a_c at its stamp, extrapolated to the step time at constant acceleration) and
-feedforward u_ff:
+feedforward u_ff, with v the UAV's ground velocity:
 
 .. math::
 
     a_{des} = a_c + k_p (p_c - p) + k_d (v_c - v), \qquad
     u = u_{ff} + \mathrm{inv}(v, a_{des}) - \mathrm{inv}(v, a_c),
 
-where inv is the exact inversion of Eq. (1) at the UAV's own velocity
-(:func:`bcbs_ros.core.dynamics.invert`): the bracket is the control change that turns the
+where inv is the exact inversion of Eq. (1) at the UAV's own velocity, air-relative in the
+true wind (:func:`bcbs_ros.core.dynamics.invert`; an autopilot knows its own air data): the
+bracket is the control change that turns the
 commanded acceleration into the corrected one. On the commanded trajectory (zero error)
 u = u_ff exactly. Defaults k_p = 0.16 1/s^2, k_d = 0.8 1/s: a critically damped error
 with natural frequency 0.4 rad/s, slow next to the dynamics and fast next to a 200 s
@@ -55,10 +60,11 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from ..core.dynamics import invert, point_mass_rhs
 from ..core.errors import BcbsError, InvalidInputError
 from ..core.plan import MAX_ABS_POSITION_M
+from ..core.wind import check_wind, ground_velocity
 from . import codec, qos, run_node
 from .names import DEFAULT_UAV_ID, VehicleNode
 from .params import (Param, ParameterBlock, check_uav_id, check_world_frame, rate_param, uav_id_param,
-                     validate_vehicle, vehicle_params, world_frame_param)
+                     validate_vehicle, vehicle_from_values, vehicle_params, wind_param, world_frame_param)
 
 
 def sim_params(uav_id: str = DEFAULT_UAV_ID):
@@ -69,11 +75,13 @@ def sim_params(uav_id: str = DEFAULT_UAV_ID):
         Param("initial_position_m", [0.0, 0.0, 3000.0],
               f"Initial position (x, y, z) in world_frame, ENU, m; each |value| <= {MAX_ABS_POSITION_M:g} m.",
               size=3, read_only=True),
-        Param("initial_speed_mps", 25.0, "Initial speed v, m/s (no wind: airspeed and ground speed are one).", 0.1, 500.0, read_only=True),
-        Param("initial_flight_path_angle_deg", 0.0, "Initial flight-path angle gamma, deg (positive climbing).",
-              -89.0, 89.0, read_only=True),
-        Param("initial_heading_deg", 0.0, "Initial heading psi, deg, from +x (east) toward +y (north).",
-              -360.0, 360.0, read_only=True),
+        Param("initial_speed_mps", 25.0, "Initial airspeed v, m/s (in still air also the ground speed).",
+              0.1, 500.0, read_only=True),
+        Param("initial_flight_path_angle_deg", 0.0, "Initial air-relative flight-path angle gamma, deg "
+              "(positive climbing).", -89.0, 89.0, read_only=True),
+        Param("initial_heading_deg", 0.0, "Initial air-relative heading psi, deg, from +x (east) toward +y "
+              "(north).", -360.0, 360.0, read_only=True),
+        wind_param("The wind this UAV flies in, the truth (not /fleet/wind)"),
         rate_param(50.0, "Integration (RK4 step) and odometry rate"),
         Param("kp_per_s2", 0.16, "Tracking feedback gain on the position error, 1/s^2.", 0.0, 100.0),
         Param("kd_per_s", 0.8, "Tracking feedback gain on the velocity error, 1/s.", 0.0, 100.0),
@@ -86,41 +94,47 @@ def _validate(values):
     check_uav_id(values["uav_id"])
     check_world_frame(values["world_frame"])
     validate_vehicle(values)
+    check_wind(values["wind_mps"], vehicle_from_values(values))
     p = values["initial_position_m"]
     if any(abs(c) > MAX_ABS_POSITION_M for c in p):
         raise InvalidInputError("initial_position_m", p, f"|value| must be <= {MAX_ABS_POSITION_M:g} m")
 
 
-def rk4_step(state, controls, dt, vehicle):
-    """One RK4 step of Eq. (1), controls held; state (6,), dt s. Returns (6,)."""
-    f = point_mass_rhs
-    k1 = f(state, *controls, vehicle)
-    k2 = f(state + 0.5 * dt * k1, *controls, vehicle)
-    k3 = f(state + 0.5 * dt * k2, *controls, vehicle)
-    k4 = f(state + dt * k3, *controls, vehicle)
+def rk4_step(state, controls, dt, vehicle, wind_mps=None):
+    """One RK4 step of Eq. (1) in the wind (3,) m/s (None: still air), controls held;
+    state (6,) air-relative, dt s. Returns (6,)."""
+    def f(s):
+        return point_mass_rhs(s, *controls, vehicle, wind_mps=wind_mps)
+    k1 = f(state)
+    k2 = f(state + 0.5 * dt * k1)
+    k3 = f(state + 0.5 * dt * k2)
+    k4 = f(state + dt * k3)
     return state + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def velocity_of(state) -> np.ndarray:
-    """Inertial velocity (3,) of a state (x, y, z, v, gamma, psi), m/s."""
+def velocity_of(state, wind_mps=None) -> np.ndarray:
+    """Ground velocity (3,) of a state (x, y, z, v, gamma, psi), m/s: the air velocity
+    plus the wind (3,) m/s (None: still air)."""
     v, g, psi = state[3], state[4], state[5]
-    return v * np.array([math.cos(g) * math.cos(psi), math.cos(g) * math.sin(psi), math.sin(g)])
+    air = v * np.array([math.cos(g) * math.cos(psi), math.cos(g) * math.sin(psi), math.sin(g)])
+    return air if wind_mps is None else ground_velocity(air, wind_mps)
 
 
-def control_law(state, setpoint, feedforward, now_ns, vehicle, kp, kd):
+def control_law(state, setpoint, feedforward, now_ns, vehicle, kp, kd, wind_mps=None):
     """Controls (F_T, alpha, phi) of the documented law (module docstring), saturated.
 
-    setpoint : codec.Setpoint or None; feedforward : codec.Feedforward or None.
+    setpoint : codec.Setpoint or None; feedforward : codec.Feedforward or None;
+    wind_mps : the true wind (3,) m/s (None: still air).
     """
-    vel = velocity_of(state)
+    vel = velocity_of(state, wind_mps)
     if setpoint is None:
-        fs = invert(vel, np.zeros(3), vehicle)
+        fs = invert(vel, np.zeros(3), vehicle, wind_mps=wind_mps)
         u = np.array([fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0]])
     else:
         p_c, v_c = setpoint.extrapolate(now_ns)
         a_c = setpoint.acceleration_mps2
         a_des = a_c + kp * (p_c - state[:3]) + kd * (v_c - vel)
-        fb = invert(np.stack([vel, vel]), np.stack([a_des, a_c]), vehicle)
+        fb = invert(np.stack([vel, vel]), np.stack([a_des, a_c]), vehicle, wind_mps=wind_mps)
         u = np.array([fb.thrust_n[0], fb.alpha_rad[0], fb.phi_rad[0]])
         if feedforward is not None:
             u_ff = np.array([feedforward.thrust_n, feedforward.alpha_rad, feedforward.phi_rad])
@@ -212,6 +226,11 @@ class SimUav(VehicleNode):
         self.log.info(f"sim_uav {self.uav_id}: start {self.state.round(3).tolist()} "
                       "(x, y, z m, v m/s, gamma rad, psi rad)")
 
+    @property
+    def wind(self) -> np.ndarray:
+        """The true wind (3,) m/s: the parameter, which a test may change in flight (a gust)."""
+        return np.array(self.params["wind_mps"])
+
     def _on_setpoint(self, msg):
         try:
             self._setpoint = codec.decode_setpoint(msg, frame=self.frame)
@@ -238,7 +257,7 @@ class SimUav(VehicleNode):
             self._publish(now, np.zeros(3))
             return
         vehicle = self.params.vehicle()
-        kp, kd = self.params["kp_per_s2"], self.params["kd_per_s"]
+        kp, kd, wind = self.params["kp_per_s2"], self.params["kd_per_s"], self.wind
         t = self._last_ns
         prev_phi = self.controls[2] if self.controls is not None else 0.0
         while t < now:
@@ -247,13 +266,14 @@ class SimUav(VehicleNode):
             self._log_ages(self._ages.step(t, None if setpoint is None else t - setpoint.stamp_ns,
                                            now - self._last_ns))
             u = control_law(self.state, setpoint, self._fresh(self._feedforward, t),
-                            t, vehicle, kp, kd)
-            self.state = rk4_step(self.state, u, step * 1e-9, vehicle)
+                            t, vehicle, kp, kd, wind)
+            self.state = rk4_step(self.state, u, step * 1e-9, vehicle, wind)
             self.controls = u
             t += step
         elapsed = (now - self._last_ns) * 1e-9
         self._last_ns = now
-        rhs = point_mass_rhs(self.state, *self.controls, vehicle) if self.controls is not None else np.zeros(6)
+        rhs = point_mass_rhs(self.state, *self.controls, vehicle, wind_mps=wind) \
+            if self.controls is not None else np.zeros(6)
         phidot = (self.controls[2] - prev_phi) / elapsed if self.controls is not None and elapsed > 0 else 0.0
         self._publish(now, np.array([phidot, rhs[4], rhs[5]]))
 
@@ -269,7 +289,8 @@ class SimUav(VehicleNode):
         phi = self.controls[2] if self.controls is not None else 0.0
         # REP-103 roll of the body frame is minus the phi of Eq. (1) (see codec).
         self._pub.publish(codec.encode_odometry(now, self.uav_id, self.state, roll_rad=-phi,
-                                                rates=(-rates[0], rates[1], rates[2]), frame=self.frame))
+                                                rates=(-rates[0], rates[1], rates[2]), frame=self.frame,
+                                                wind_mps=self.wind))
 
 
 def main(args=None):
