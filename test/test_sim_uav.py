@@ -1,5 +1,6 @@
 """The simulator's control law and integrator, without ROS processes."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -108,3 +109,62 @@ def test_the_setpoint_age_record_reports_each_window_worth_logging_once():
     only_missing = SetpointAgeRecord(window_s=1.0)
     only_missing.step(0, None, 20 * ms)
     assert only_missing.flush().startswith("no setpoint, tick gap up to 20 ms")
+
+
+WIND = np.array([8.0, -3.0, 0.0])
+
+
+def test_rk4_in_wind_is_the_air_relative_turn_drifted_by_the_wind():
+    # The same steady turn through the air mass; over the ground the air mass moves by w t.
+    v, phi = 25.0, math.radians(15.0)
+    fs = invert([v, 0, 0], [0, v * V.gravity_mps2 * math.tan(phi) / v, 0], V)  # still air: v is air-relative
+    u = (fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0])
+    s = np.array([0.0, 0.0, 3000.0, v, 0.0, 0.0])
+    for _ in range(500):
+        s = rk4_step(s, u, 0.02, V, WIND)
+    r = V.gravity_mps2 * math.tan(phi) / v
+    expected = np.array([v / r * math.sin(r * 10.0), v / r * (1 - math.cos(r * 10.0)), 3000.0]) + WIND * 10.0
+    np.testing.assert_allclose(s[:3], expected, atol=1e-6)
+    np.testing.assert_allclose(s[3:5], [v, 0.0], atol=1e-9)
+    np.testing.assert_allclose(velocity_of(s, WIND) - velocity_of(s), WIND, atol=1e-12)
+
+
+def test_in_wind_on_the_trajectory_the_law_returns_the_feedforward_exactly():
+    state = np.array([10.0, 20.0, 3000.0, 25.0, 0.05, 1.0])
+    ground = velocity_of(state, WIND)
+    acc = np.array([0.3, -0.4, 0.1])
+    fs = invert(ground, acc, V, wind_mps=WIND)
+    sp = codec.Setpoint(0, state[:3].copy(), ground, acc, 1.0, 0.05)
+    ff = codec.Feedforward(0, fs.thrust_n[0] + 0.01, fs.alpha_rad[0], fs.phi_rad[0])
+    u = control_law(state, sp, ff, 0, V, 0.16, 0.8, WIND)
+    np.testing.assert_allclose(u, [ff.thrust_n, ff.alpha_rad, ff.phi_rad], atol=1e-12)
+    # Straight flight without commands holds the air velocity: no air-relative acceleration.
+    u0 = control_law(state, None, None, 0, V, 0.16, 0.8, WIND)
+    np.testing.assert_allclose(point_mass_rhs(state, *u0, V, wind_mps=WIND)[3:], 0.0, atol=1e-9)
+
+
+def test_closed_loop_in_wind_tracks_the_case1_plan_made_for_that_wind():
+    """Case 1 planned in an 8 m/s wind and flown in it, the feedforward inverted with the
+    plan's wind, commands at 5 Hz and RK4 at 10 Hz as above; the sim starts from the
+    problem's air-relative start states."""
+    problem = replace(load_scenario("case1"), wind_mps=(0.0, -8.0, 0.0))
+    wind = np.array(problem.wind_mps)
+    result = solve(problem)
+    assert result.success
+    for k, uav in enumerate(problem.uavs):
+        traj = BezierTrajectory(result.control_points[k], result.T_s)
+        b = uav.start
+        s = np.array([*b.position, b.speed_mps, b.flight_path_angle_rad, b.heading_rad])
+        worst, sp, ff = 0.0, None, None
+        for step in range(int(result.T_s / 0.1)):
+            t = step * 0.1
+            if step % 2 == 0:
+                p, v, a = traj.sample(t)
+                fs = invert(v, a, uav.vehicle, wind_mps=wind)
+                ns = int(round(t * 1e9))
+                sp = codec.Setpoint(ns, p[0], v[0], a[0], 0.0, 0.0)
+                ff = codec.Feedforward(ns, fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0])
+            u = control_law(s, sp, ff, int(round(t * 1e9)), uav.vehicle, 0.16, 0.8, wind)
+            s = rk4_step(s, u, 0.1, uav.vehicle, wind)
+            worst = max(worst, float(np.linalg.norm(traj.sample(t + 0.1)[0][0] - s[:3])))
+        assert worst < 0.5, (uav.id, worst)

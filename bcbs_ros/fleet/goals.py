@@ -144,7 +144,8 @@ def build_problem(fleet: FleetGoals, trigger, odometry: dict, t0_ns: int, values
         if uid in trigger.uav_ids:
             check_reachable(uid, trigger.uav_ids.index(uid), goal, vehicle)
         uavs.append(UavSpec(id=uid, start=start, goal=goal, vehicle=vehicle, degree=values["degree"]))
-    problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"], wind_mps=wind)
+    problem = Problem(uavs=tuple(uavs), separation_m=values["separation_m"], nodes=values["nodes"],
+                      wind_mps=tuple(float(w) for w in wind))
     return FleetProblem(problem, tuple(sources), tuple(plans_used))
 
 
