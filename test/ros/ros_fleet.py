@@ -189,6 +189,8 @@ def set_parameter(probe, node_name, name, value, timeout=30.0):
         pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, value
     elif isinstance(value, str):
         pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
+    elif isinstance(value, list) and all(isinstance(x, float) for x in value):
+        pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, value
     else:
         raise TypeError(value)
     future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name=name, value=pv)]))
@@ -198,7 +200,7 @@ def set_parameter(probe, node_name, name, value, timeout=30.0):
 
 @contextlib.contextmanager
 def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscribers=1,
-          sims=None, speedup=SPEEDUP, recorder=None, follower_params=None, namespaced=False):
+          sims=None, speedup=SPEEDUP, recorder=None, follower_params=None, namespaced=False, sim_extra=None):
     """Start sim_clock, a sim_uav and a follower per UAV, and the planner.
 
     The clock holds until every node (and ``extra_subscribers`` probes) subscribed to
@@ -208,7 +210,8 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
     sent before the match is gone (CI once recorded a first sample 1 s into the flight).
     ``follower_params``: {uav id: extra parameters of that follower}. ``namespaced``:
     each simulator and follower is started in ``/<id>`` (``-r __ns:=/<id>``) with neither
-    a ``uav_id`` nor a node name (the names they take from the namespace).
+    a ``uav_id`` nor a node name (the names they take from the namespace). ``sim_extra``:
+    extra parameters of every simulator (e.g. the ``wind_mps`` it flies in).
     """
     ids = [u.id for u in problem.uavs]
     sims = ids if sims is None else sims
@@ -222,7 +225,7 @@ def fleet(launch, problem, *, followers=True, planner_params=None, extra_subscri
         for u in problem.uavs:
             naming = {"namespace": f"/{u.id}"} if namespaced else None
             if u.id in sims:
-                params = sim_params(u)
+                params = {**sim_params(u), **(sim_extra or {})}
                 if naming:
                     del params["uav_id"]
                 procs[f"sim_{u.id}"] = stack.enter_context(
@@ -263,9 +266,12 @@ class StraightOdometry:
     stops one UAV's odometry, so that it turns stale.
     """
 
-    def __init__(self, probe, uavs, period_s=0.05, moving=True, frame="map"):
+    def __init__(self, probe, uavs, period_s=0.05, moving=True, frame="map", wind_mps=None):
         self.probe = probe
         self.frame = frame
+        #: The air mass's velocity (3,) m/s: the start velocities are air-relative, the
+        #: odometry reports (and a moving UAV flies) their ground velocity, plus the wind.
+        self.wind = np.zeros(3) if wind_mps is None else np.asarray(wind_mps, dtype=float)
         self.uavs = {u.id: u for u in uavs}
         self.moving = moving
         self.silent = set()
@@ -274,11 +280,11 @@ class StraightOdometry:
         self._timer = probe.node.create_timer(period_s, self.publish)
 
     def state(self, uid, t_ns):
-        """(position (3,) m, velocity (3,) m/s) of ``uid`` published at ROS time ``t_ns``."""
+        """(position (3,) m, air velocity (3,) m/s) of ``uid`` published at ROS time ``t_ns``."""
         s = self.uavs[uid].start
         if not self.moving:
             return s.position, s.velocity
-        return s.position + s.velocity * (t_ns - self.t_start_ns) * 1e-9, s.velocity
+        return s.position + (s.velocity + self.wind) * (t_ns - self.t_start_ns) * 1e-9, s.velocity
 
     def publish(self):
         now = self.probe.now_ns()
@@ -288,7 +294,8 @@ class StraightOdometry:
             p, v = self.state(uid, now)
             speed = float(np.linalg.norm(v))
             gamma, psi = math.atan2(v[2], math.hypot(v[0], v[1])), math.atan2(v[1], v[0])
-            self._pubs[uid].publish(codec.encode_odometry(now, uid, [*p, speed, gamma, psi], frame=self.frame))
+            self._pubs[uid].publish(codec.encode_odometry(now, uid, [*p, speed, gamma, psi], frame=self.frame,
+                                                          wind_mps=self.wind))
 
     def silence(self, uid):
         self.silent.add(uid)
