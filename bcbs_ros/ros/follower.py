@@ -16,7 +16,7 @@ publishes
   ``angle_of_attack``, ``roll``; positions in N, rad, rad; roll with the sign of Eq. (1)),
   the exact inversion of Eq. (1) (:func:`bcbs_ros.core.dynamics.invert`) at the setpoint,
   air-relative: with the wind the plan carries (setpoints stay ground-relative; in hold,
-  before any plan, still air),
+  before any plan, with the parameter ``wind_mps``, still air by default),
 - ``/<uav_id>/command/mode`` (std_msgs/String, on change): ``hold``, ``plan`` or ``loiter``,
 - ``/diagnostics`` (status ``bcbs_follower/<uav_id>``) on every plan accepted or refused and
   once a wall second (event ``heartbeat``): key-values ``event``, ``mode``, ``plan_stamp``
@@ -73,7 +73,7 @@ from ..fleet.acceptance import stamp_text
 from . import codec, fast_log, qos, run_node
 from .names import DEFAULT_UAV_ID, VehicleNode
 from .params import (Param, ParameterBlock, check_uav_id, check_world_frame, rate_param, uav_id_param,
-                     validate_vehicle, vehicle_params, world_frame_param)
+                     validate_vehicle, vehicle_from_values, vehicle_params, wind_param, world_frame_param)
 
 
 def follower_params(uav_id: str = DEFAULT_UAV_ID):
@@ -82,6 +82,8 @@ def follower_params(uav_id: str = DEFAULT_UAV_ID):
         uav_id_param(uav_id),
         world_frame_param(),
         rate_param(50.0, "Setpoint and feedforward rate"),
+        wind_param("The wind estimate of the feedforward in hold, before the first plan (a plan's own wind "
+                   "replaces it)"),
         Param("late_plan_max_jump_m", 1.0,
               "A plan that arrives after its epoch is taken over only if the commanded position "
               "moves by at most this much, m.", 0.0, 1.0e4),
@@ -93,6 +95,7 @@ def _validate(values):
     check_uav_id(values["uav_id"])
     check_world_frame(values["world_frame"])
     validate_vehicle(values)
+    check_wind(values["wind_mps"], vehicle_from_values(values))
 
 
 #: A plan row is refused when, at any of ENVELOPE_SAMPLES evenly spaced times, its speed
@@ -274,7 +277,8 @@ class Follower(VehicleNode):
             self.log.info(f"{self.uav_id}: waiting for odometry", throttle_duration_sec=5.0)
             return
         mode, p, v, a = self._command_of_current(now)
-        fs = invert(v, a, self.params.vehicle(), wind_mps=None if self._current is None else self._current.wind_mps)
+        wind = self.params["wind_mps"] if self._current is None else self._current.wind_mps
+        fs = invert(v, a, self.params.vehicle(), wind_mps=wind)
         self._pub_traj.publish(codec.encode_setpoint(now, self.uav_id, p, v, a, frame=self.frame))
         self._pub_ff.publish(codec.encode_feedforward(now, fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0]))
         if mode != self._mode:

@@ -8,7 +8,7 @@ import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from reference import curve_at_times, envelope_curve, inversion
-from ros_fleet import SPEEDUP, Recorder, case1, fleet, goals_of, set_parameter
+from ros_fleet import Recorder, case1, fleet, goals_of, set_parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -17,12 +17,17 @@ from bcbs_ros.core.vehicle import Vehicle
 from bcbs_ros.ros import codec, qos
 
 ERROR, WARN, OK = 2, 1, 0
-#: The wind of the tests, ENU m/s: 8 m/s from the north (a headwind for uav1, which flies south).
+#: The wind of the tests, ENU m/s: 8 m/s from the north (a tailwind for uav1, which flies south).
 WIND = (0.0, -8.0, 0.0)
 #: Tracking allowance on the separation from odometry, m (as test_closed_loop.py).
 TRACKING_ALLOWANCE_M = 10.0
 #: Wall seconds allowed per sim second beyond the nominal speed-up (a loaded 2-core CI).
 SLACK = 4.0
+#: Sim seconds per wall second of the closed-loop flight: the followers run at their
+#: default 50 Hz here, ten times the other closed-loop tests' rate, so a lower speed-up
+#: than theirs keeps a loaded machine from starving them (late setpoints are tracking
+#: error that the flight does not have).
+SPEEDUP = 2.0
 
 
 def short_mission(scale=0.4):
@@ -48,8 +53,8 @@ def test_a_plan_in_an_8_mps_wind_planned_with_it_arrives_together_separated_and_
     rec = Recorder(probe, ids)
     # The followers at their default rate (50 Hz), as the issue's tracking target says.
     with fleet(launch, problem, speedup=1.0, recorder=rec, sim_extra={"wind_mps": list(WIND)},
-               follower_params={u: {"rate_hz": 50.0} for u in ids},
-               planner_params={"start_delay_s": 1.0, "wind_mps": list(WIND)}) as procs:
+               follower_params={u: {"rate_hz": 50.0, "wind_mps": list(WIND)} for u in ids},
+               planner_params={"start_delay_s": 4.0, "wind_mps": list(WIND)}) as procs:
         rec.wait_odometry()
         # The simulators start at their air-relative start states: odometry is ground velocity.
         for u in problem.uavs:
