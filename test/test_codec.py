@@ -229,6 +229,11 @@ def _plan_msg():
     return codec.encode_plan(5_000_000_000, CASE1_IDS, random_rows(rng, (6, 6, 6)), 120.0)
 
 
+def _set_wind(msg, winds):
+    """Fill the wind slot of ``msg`` with one Twist per entry of ``winds`` ((3,) m/s each)."""
+    msg.points[0].velocities = [Twist(linear=Vector3(x=w[0], y=w[1], z=w[2])) for w in winds]
+
+
 def _set_time(msg, j, seconds):
     msg.points[j].time_from_start = codec.seconds_to_duration(seconds)
 
@@ -259,6 +264,15 @@ BAD_PLANS = {
     "nonzero first time": (lambda m: _set_time(m, 0, 1.0), "points[0].time_from_start"),
     "zero T": (lambda m: [_set_time(m, j, 0.0) for j in range(7)], "points[6].time_from_start"),
     "T too long": (lambda m: [_set_time(m, j, j * 4000.0 / 6) for j in range(7)], "points[6].time_from_start"),
+    # The wind slot (points[0].velocities): a plan in wind made bad in one way each.
+    "wind slot of one entry for three ids": (lambda m: _set_wind(m, [(8.0, 0.0, 0.0)]), "points[0].velocities"),
+    "winds differ": (lambda m: _set_wind(m, [(8.0, 0.0, 0.0)] * 2 + [(7.0, 0.0, 0.0)]),
+                     "points[0].velocities[2].linear"),
+    "wind with an angular part": (lambda m: (_set_wind(m, [(8.0, 0.0, 0.0)] * 3),
+                                             setattr(m.points[0].velocities[1].angular, "z", 0.1)),
+                                  "points[0].velocities[1].angular"),
+    "nan wind": (lambda m: _set_wind(m, [(8.0, math.nan, 0.0)] * 3), "points[0].velocities[0].linear"),
+    "wind above 100 m/s": (lambda m: _set_wind(m, [(150.0, 0.0, 0.0)] * 3), "points[0].velocities[0].linear"),
 }
 
 
@@ -571,35 +585,6 @@ def test_the_schema_example_in_wind_decodes_with_its_wind():
     winds = [codec.decode_plan(dict_to_msg(e, MultiDOFJointTrajectory())).wind_mps.tolist()
              for e in schema["examples"]]
     assert winds == [[0.0, 0.0, 0.0], [8.0, 0.0, 0.0]]
-
-
-def _windy_plan_msg():
-    rng = np.random.default_rng(12345)
-    return codec.encode_plan(5_000_000_000, CASE1_IDS, random_rows(rng, (6, 6, 6)), 120.0, wind_mps=WIND)
-
-
-BAD_WIND_SLOTS = {
-    "one entry for three ids": (lambda m: setattr(m.points[0], "velocities", m.points[0].velocities[:1]),
-                                "points[0].velocities"),
-    "winds differ": (lambda m: setattr(m.points[0].velocities[2].linear, "x", 7.0), "points[0].velocities[2].linear"),
-    "angular": (lambda m: setattr(m.points[0].velocities[1].angular, "z", 0.1), "points[0].velocities[1].angular"),
-    "nan": (lambda m: setattr(m.points[0].velocities[0].linear, "y", float("nan")), "points[0].velocities[0].linear"),
-    "above 100 m/s": (lambda m: [setattr(tw.linear, "x", 150.0) for tw in m.points[0].velocities],
-                      "points[0].velocities[0].linear"),
-    "velocities on a later point": (lambda m: setattr(m.points[3], "velocities", list(m.points[0].velocities)),
-                                    "points[3].velocities/accelerations"),
-}
-
-
-@pytest.mark.parametrize("case", sorted(BAD_WIND_SLOTS))
-def test_malformed_wind_slots_are_refused_naming_the_field(case):
-    mutate, field = BAD_WIND_SLOTS[case]
-    msg = _windy_plan_msg()
-    codec.decode_plan(msg)
-    mutate(msg)
-    with pytest.raises(PlanFormatError) as info:
-        codec.decode_plan(msg)
-    assert info.value.field == field, str(info.value)
 
 
 def test_wind_message_roundtrip_and_refusals():

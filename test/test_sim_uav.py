@@ -60,8 +60,17 @@ def test_no_command_means_straight_flight_on_the_current_velocity():
 def test_closed_loop_tracks_the_case1_plan_with_held_commands():
     """Commands at 5 Hz (held, extrapolated), RK4 at 10 Hz: the test fleet's rates."""
     problem = load_scenario("case1")
+    for uid, worst in held_command_flight(problem):
+        assert worst < 0.5, (uid, worst)
+
+
+def held_command_flight(problem):
+    """Each UAV of ``problem``'s plan flown from its start by the law, commands at 5 Hz
+    (held), RK4 at 10 Hz, in the problem's wind: [(id, worst |planned - flown| m)]."""
+    wind = np.array(problem.wind_mps)
     result = solve(problem)
     assert result.success
+    out = []
     for k, uav in enumerate(problem.uavs):
         traj = BezierTrajectory(result.control_points[k], result.T_s)
         b = uav.start
@@ -71,14 +80,15 @@ def test_closed_loop_tracks_the_case1_plan_with_held_commands():
             t = step * 0.1
             if step % 2 == 0:
                 p, v, a = traj.sample(t)
-                fs = invert(v, a, uav.vehicle)
+                fs = invert(v, a, uav.vehicle, wind_mps=wind)
                 ns = int(round(t * 1e9))
                 sp = codec.Setpoint(ns, p[0], v[0], a[0], 0.0, 0.0)
                 ff = codec.Feedforward(ns, fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0])
-            u = control_law(s, sp, ff, int(round(t * 1e9)), uav.vehicle, 0.16, 0.8)
-            s = rk4_step(s, u, 0.1, uav.vehicle)
+            u = control_law(s, sp, ff, int(round(t * 1e9)), uav.vehicle, 0.16, 0.8, wind)
+            s = rk4_step(s, u, 0.1, uav.vehicle, wind)
             worst = max(worst, float(np.linalg.norm(traj.sample(t + 0.1)[0][0] - s[:3])))
-        assert worst < 0.5, (uav.id, worst)
+        out.append((uav.id, worst))
+    return out
 
 
 def test_the_setpoint_age_record_reports_each_window_worth_logging_once():
@@ -148,23 +158,5 @@ def test_closed_loop_in_wind_tracks_the_case1_plan_made_for_that_wind():
     plan's wind, commands at 5 Hz and RK4 at 10 Hz as above; the sim starts from the
     problem's air-relative start states."""
     problem = replace(load_scenario("case1"), wind_mps=(0.0, -8.0, 0.0))
-    wind = np.array(problem.wind_mps)
-    result = solve(problem)
-    assert result.success
-    for k, uav in enumerate(problem.uavs):
-        traj = BezierTrajectory(result.control_points[k], result.T_s)
-        b = uav.start
-        s = np.array([*b.position, b.speed_mps, b.flight_path_angle_rad, b.heading_rad])
-        worst, sp, ff = 0.0, None, None
-        for step in range(int(result.T_s / 0.1)):
-            t = step * 0.1
-            if step % 2 == 0:
-                p, v, a = traj.sample(t)
-                fs = invert(v, a, uav.vehicle, wind_mps=wind)
-                ns = int(round(t * 1e9))
-                sp = codec.Setpoint(ns, p[0], v[0], a[0], 0.0, 0.0)
-                ff = codec.Feedforward(ns, fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0])
-            u = control_law(s, sp, ff, int(round(t * 1e9)), uav.vehicle, 0.16, 0.8, wind)
-            s = rk4_step(s, u, 0.1, uav.vehicle, wind)
-            worst = max(worst, float(np.linalg.norm(traj.sample(t + 0.1)[0][0] - s[:3])))
-        assert worst < 0.5, (uav.id, worst)
+    for uid, worst in held_command_flight(problem):
+        assert worst < 0.5, (uid, worst)

@@ -11,6 +11,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -174,6 +175,18 @@ class Recorder:
         first = after[0]
         p_before, _ = before[-1].extrapolate(first.stamp_ns)
         return float(np.linalg.norm(first.position_m - p_before))
+
+
+def follower_io(probe, uid):
+    """The probe records a follower's setpoints ({stamp ns: Setpoint}) and feedforward
+    (list), and publishes its odometry and ``/fleet/plan``: (setpoints, ffs, odom_pub, plan_pub)."""
+    setpoints, ffs = {}, []
+    probe.record(f"/{uid}/command/trajectory", MultiDOFJointTrajectory, qos.COMMAND,
+                 lambda m: setpoints.setdefault(codec.time_to_ns(m.header.stamp), codec.decode_setpoint(m)))
+    probe.record(f"/{uid}/command/feedforward", JointState, qos.COMMAND,
+                 lambda m: ffs.append(codec.decode_feedforward(m)))
+    return (setpoints, ffs, probe.publisher(f"/{uid}/odom", Odometry, qos.ODOMETRY),
+            probe.publisher("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN))
 
 
 def set_parameter(probe, node_name, name, value, timeout=30.0):

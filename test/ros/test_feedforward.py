@@ -8,10 +8,8 @@ loiter, of the straight line and of the commanded circle. The setpoint published
 same stamp is checked against the same evaluation.
 """
 import numpy as np
-from nav_msgs.msg import Odometry
 from reference import curve_at_times, envelope_curve, inversion
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
+from ros_fleet import follower_io
 
 from bcbs_ros.core.vehicle import Vehicle
 from bcbs_ros.core.plan import make_plan
@@ -41,13 +39,7 @@ def _check_controls(ffs, velocities, accelerations, vehicle, what):
 def test_feedforward_is_the_inversion_of_eq1_along_the_plan_and_the_loiter(launch, wall_probe):
     probe = wall_probe
     vehicle = Vehicle()  # the follower's parameters are left at their defaults, Table 2
-    setpoints, ffs = {}, []
-    probe.record(f"/{UID}/command/trajectory", MultiDOFJointTrajectory, qos.COMMAND,
-                 lambda m: setpoints.setdefault(codec.time_to_ns(m.header.stamp), codec.decode_setpoint(m)))
-    probe.record(f"/{UID}/command/feedforward", JointState, qos.COMMAND,
-                 lambda m: ffs.append(codec.decode_feedforward(m)))
-    odom_pub = probe.publisher(f"/{UID}/odom", Odometry, qos.ODOMETRY)
-    plan_pub = probe.publisher("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN)
+    setpoints, ffs, odom_pub, plan_pub = follower_io(probe, UID)
     P = envelope_curve(START_M, VELOCITY_MPS, T_S, np.random.default_rng(SEED).normal(size=(DEGREE + 1, 3)) * 100.0,
                        vehicle)
     hold_v = np.array([25.0, 5.0, 0.0])

@@ -6,11 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
-from nav_msgs.msg import Odometry
 from reference import curve_at_times, envelope_curve, inversion
-from ros_fleet import Recorder, case1, fleet, goals_of, set_parameter
-from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
+from ros_fleet import Recorder, case1, fleet, follower_io, goals_of, set_parameter
 
 from bcbs_ros.core.plan import make_plan
 from bcbs_ros.core.vehicle import Vehicle
@@ -172,13 +169,7 @@ def test_feedforward_in_wind_is_the_inversion_of_the_air_relative_velocity(launc
     v - w and acceleration of the probe's own evaluation of the setpoint at its stamp, on
     the curve and on the ground-fixed loiter after T."""
     probe, vehicle = wall_probe, Vehicle()
-    setpoints, ffs = {}, []
-    probe.record(f"/{UID}/command/trajectory", MultiDOFJointTrajectory, qos.COMMAND,
-                 lambda m: setpoints.setdefault(codec.time_to_ns(m.header.stamp), codec.decode_setpoint(m)))
-    probe.record(f"/{UID}/command/feedforward", JointState, qos.COMMAND,
-                 lambda m: ffs.append(codec.decode_feedforward(m)))
-    odom_pub = probe.publisher(f"/{UID}/odom", Odometry, qos.ODOMETRY)
-    plan_pub = probe.publisher("/fleet/plan", MultiDOFJointTrajectory, qos.PLAN)
+    setpoints, ffs, odom_pub, plan_pub = follower_io(probe, UID)
     # A curve through the air within the envelope, carried over the ground by the wind:
     # p(t) = p_air(t) + w t, i.e. P_j + w T j / n (Bezier curves are affine in their points).
     air = envelope_curve(START_M, AIR_VELOCITY_MPS, T_S,
