@@ -211,7 +211,8 @@ def _start_nodes(children: Children, problem, bag: bool, winds: dict) -> None:
     """The fleet of :func:`bcbs_ros.fleet_layout.fleet_layout` (what launch/sim_fleet.launch.py
     starts too): sim_clock held until every /clock reader is up (each node's time source,
     this monitor, and the bag's recorder if ``bag``), a sim_uav and a follower per UAV, the
-    planner. ``winds``: {executable: its ``wind_mps``} (the sims' truth, the planner's estimate)."""
+    planner. ``winds``: {executable: its ``wind_mps``} (the sims' truth, the estimate of the
+    planner and of the followers' hold)."""
     for spec in fleet_layout(problem, clock_observers=1 + bool(bag)):
         extra = {"wind_mps": list(winds[spec.executable])} if spec.executable in winds else {}
         children.start(spec.executable, spec.name, {**spec.parameters, **extra})
@@ -307,10 +308,12 @@ def _measure(mon, mission: Mission, flight: Flight) -> dict:
 
 
 def _winds(args) -> dict:
-    """The ``wind_mps`` of each executable: the sims fly in ``--wind``; the planner's
-    estimate is ``--wind`` plus ``--wind-error``."""
+    """The ``wind_mps`` of each executable: the sims fly in ``--wind``; the estimate,
+    ``--wind`` plus ``--wind-error``, is the planner's and the followers' (their feedforward
+    in hold, before the first plan brings its own wind)."""
     truth = [float(w) for w in args.wind]
-    return {"sim_uav": truth, "planner": [w + e for w, e in zip(truth, args.wind_error)]}
+    estimate = [w + e for w, e in zip(truth, args.wind_error)]
+    return {"sim_uav": truth, "planner": estimate, "follower": estimate}
 
 
 def _print_summary(summary: dict) -> None:

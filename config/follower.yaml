@@ -15,6 +15,9 @@
     # A plan that arrives after its epoch is taken over only if the commanded position
     # moves by at most this much, m. Range [0, 10000].
     late_plan_max_jump_m: 1.0
+    # The wind estimate of the feedforward in hold, before the first plan (a plan's own
+    # wind replaces it), ENU m/s; |w| below v_min_mps. Demo: --wind plus --wind-error.
+    wind_mps: [0.0, 0.0, 0.0]
     # Vehicle (paper Table 2). The same values on the planner, every follower and every
     # sim_uav: the planner plans, the follower checks and the simulator flies this airframe.
     # Mass M, kg. Range [0.01, 10000].

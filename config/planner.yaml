@@ -45,6 +45,13 @@
     # File that keeps the plans in force across a restart, one per mission ("": off).
     # Start only.
     state_file: ""
+    # The wind estimate in force (wx, wy, wz), ENU m/s: the velocity of the air mass over
+    # the ground; used at the next trigger and carried with its plan; /fleet/wind sets it.
+    # |w| below v_min_mps. Demo: --wind plus --wind-error.
+    wind_mps: [0.0, 0.0, 0.0]
+    # The heartbeat warns (wind_change_mps) when the estimate differs from the wind of the
+    # plan in force by more than this, m/s. Range [0, 500].
+    wind_warn_mps: 2.0
     # Vehicle (paper Table 2). The same values on the planner, every follower and every
     # sim_uav: the planner plans, the follower checks and the simulator flies this airframe.
     # Mass M, kg. Range [0.01, 10000].

@@ -23,6 +23,9 @@
     # Demo: 3.0, so that a follower starved of CPU for a moment does not send its UAV
     # straight (default 1.0).
     command_timeout_s: 3.0
+    # The wind this UAV flies in, the truth (it does not read /fleet/wind), ENU m/s; |w|
+    # below v_min_mps. Demo: --wind.
+    wind_mps: [0.0, 0.0, 0.0]
     # Vehicle (paper Table 2). The same values on the planner, every follower and every
     # sim_uav: the planner plans, the follower checks and the simulator flies this airframe.
     # Mass M, kg. Range [0.01, 10000].
