@@ -79,6 +79,25 @@ def test_state_file_round_trip_is_exact_and_gives_the_identical_message(tmp_path
     assert plan_store.load_plans(tmp_path / "absent.json") == []
 
 
+def test_a_plan_in_wind_keeps_its_wind_and_a_file_from_before_wind_reads_as_still_air(tmp_path):
+    rng = np.random.default_rng(12345)
+    base = _plans(rng, 1)[0].plan
+    windy = FleetPlan(base.stamp_ns, base.uav_ids, base.control_points, base.duration_s, wind_mps=(6.0, -2.5, 0.25))
+    path = tmp_path / "state.json"
+    plan_store.save_plans(path, [plan_store.StoredPlan(windy, 300.0)])
+    back = plan_store.load_plans(path)[0].plan
+    assert back.same_as(windy) and codec.plan_to_msg(back) == codec.plan_to_msg(windy)
+    data = json.loads(path.read_text())
+    del data["plans"][0]["wind_mps"]
+    path.write_text(json.dumps(data))
+    assert plan_store.load_plans(path)[0].plan.wind_mps.tolist() == [0.0, 0.0, 0.0]
+    data["plans"][0]["wind_mps"] = [1.0, float("nan"), 0.0]
+    path.write_text(json.dumps(data))
+    with pytest.raises(InvalidInputError) as info:
+        plan_store.load_plans(path)
+    assert "plans[0].wind_mps" in info.value.field, info.value
+
+
 def test_a_one_uav_plan_with_its_infinite_certificate_is_stored_and_read_back(tmp_path):
     # Regression: a one-UAV plan's certified bound is +inf (no pair), which json.dumps
     # with allow_nan=False refused with a ValueError the planner did not expect: a
