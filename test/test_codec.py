@@ -481,6 +481,11 @@ def test_plan_is_much_smaller_on_the_wire_than_100_samples():
     assert _plan_bytes(7) - plan_bytes == 3 * 56 + 3 * 4 + 4 + 8 == 192
     assert plan_bytes == 60 + 7 * 192 == 1404
     assert samples_bytes == 60 + 100 * (192 + 2 * (3 * 48 + 4)) == 48860
+    # The wind slot fills points[0].velocities with 3 Twists (the length word was there,
+    # the 4 B padding before the doubles is not new either): 3 x 48 B more.
+    windy = codec.encode_plan(0, CASE1_IDS, random_rows(np.random.default_rng(12345), (6,) * 3), 197.8,
+                              wind_mps=WIND)
+    assert len(serialize_message(windy)) == plan_bytes + 3 * 48 == 1548
 
 
 def test_follower_statuses_are_picked_out_of_a_diagnostics_message_by_name():
