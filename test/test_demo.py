@@ -111,6 +111,18 @@ def test_a_flight_that_stopped_fails_with_its_reason_only():
     assert verdict.as_json() == {"checks": [], "verdict": verdict.line}
 
 
+def test_wind_flags_set_the_truth_and_the_estimate_and_refuse_bad_vectors(capsys):
+    from bcbs_ros import demo
+    args = demo._parse_args(["--wind", "0,-8,0", "--wind-error=3,0,0.5"])
+    assert demo._winds(args) == {"sim_uav": [0.0, -8.0, 0.0], "planner": [3.0, -8.0, 0.5],
+                                 "follower": [3.0, -8.0, 0.5]}
+    assert demo._winds(demo._parse_args([]))["planner"] == [0.0, 0.0, 0.0]
+    for bad in ("8,0", "8,0,nan", "a,b,c"):
+        with pytest.raises(SystemExit):
+            demo._parse_args(["--wind", bad])
+        assert f"'{bad}': need three finite numbers WX,WY,WZ (m/s)" in capsys.readouterr().err
+
+
 # --- end to end -----------------------------------------------------------------------------
 
 #: Sim speed of the end-to-end mission: the clock's steps (speedup / its 50 Hz) stay at
