@@ -7,8 +7,9 @@ and plans and markers are stamped with it. Publishes ``/fleet/plan``,
 ``/fleet/plan_markers`` (:mod:`bcbs_ros.ros.markers`; the newest array again every second,
 for RViz) and ``/diagnostics`` (status ``bcbs_planner``: an answer to every trigger, and a
 heartbeat). ``/fleet/wind`` (geometry_msgs/Vector3Stamped in ``world_frame``) sets the
-``wind_mps`` parameter, the wind estimate the next trigger is planned with. A trigger is checked in the executor and solved in a worker
-thread, so the executor never blocks on a solve. The behaviour (queue, prediction, kept
+``wind_mps`` parameter, the wind estimate the next trigger is planned with. A trigger is
+checked in the executor and solved in a worker thread, so the executor never blocks on a
+solve. The behaviour (queue, prediction, kept
 goals, rejoin, repeats, state file) and every key and event: ``docs/planner.md``.
 """
 from __future__ import annotations
