@@ -5,13 +5,16 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from geometry_msgs.msg import Vector3Stamped
 from reference import curve_at_times, envelope_curve, inversion
 from ros_fleet import Recorder, case1, fleet, follower_io, goals_of, set_parameter
 
+from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.plan import make_plan
 from bcbs_ros.core.vehicle import Vehicle
 from bcbs_ros.ros import codec, qos
+from bcbs_ros.ros.follower import _Active
 
 ERROR, WARN, OK = 2, 1, 0
 #: The wind of the tests, ENU m/s: 8 m/s from the north (a tailwind for uav1, which flies south).
@@ -215,3 +218,18 @@ def test_feedforward_in_wind_is_the_inversion_of_the_air_relative_velocity(launc
     air_h = np.linalg.norm(sp_v[:, :2] - FF_WIND[:2], axis=1)
     assert np.ptp(air_h) < 1e-6 and np.ptp(np.linalg.norm(sp_v[:, :2], axis=1)) > 0.05, \
         (np.ptp(air_h), np.ptp(np.linalg.norm(sp_v[:, :2], axis=1)))
+
+
+def test_a_follower_refuses_a_plan_whose_wind_or_airspeed_its_airframe_cannot_fly():
+    """The envelope check of an accepted plan is on the airspeed |p' - w| in the plan's
+    wind; a wind at or above v_min is refused outright (no rclpy graph needed)."""
+    vehicle = Vehicle()
+    # Straight and level east at 30 m/s over the ground for 10 s.
+    P = START_M + np.outer(np.arange(DEGREE + 1) / DEGREE, [300.0, 0.0, 0.0])
+    _Active(make_plan(10**9, (UID,), [P], 10.0), UID, vehicle)  # still air: 30 m/s airspeed, inside [18, 32]
+    _Active(make_plan(10**9, (UID,), [P], 10.0, wind_mps=(5.0, 0.0, 0.0)), UID, vehicle)  # tailwind: 25 m/s
+    with pytest.raises(InvalidInputError) as info:  # headwind: 35 m/s through the air
+        _Active(make_plan(10**9, (UID,), [P], 10.0, wind_mps=(-5.0, 0.0, 0.0)), UID, vehicle)
+    assert str(info.value).startswith(f"plan row {UID} speed = 35.0: this vehicle cannot fly it"), info.value
+    with pytest.raises(InvalidInputError, match=r"^plan wind \(points\[0\]\.velocities\) = .*v_min = 18"):
+        _Active(make_plan(10**9, (UID,), [P], 10.0, wind_mps=(0.0, 18.0, 0.0)), UID, vehicle)
