@@ -90,7 +90,9 @@ def main(argv=None):
     ap.add_argument("--errors", type=_vector, nargs="*", default=[(0.0, 3.0, 0.0), (3.0, 0.0, 0.0)],
                     help="errors of the planner's estimate, one case each, WX,WY,WZ m/s")
     ap.add_argument("--speedup", type=float, default=5.0, help="sim seconds per wall second (the demo's default 5)")
-    ap.add_argument("--domain-id", type=int, default=61, help="ROS_DOMAIN_ID of the first case (+1 per case)")
+    # 215-232: the upper block of domain ids, outside the 1-101 the ROS tests lock (a test's
+    # fleet and a case's in one domain would fly each other's plans).
+    ap.add_argument("--domain-id", type=int, default=215, help="ROS_DOMAIN_ID of the first case (+1 per case)")
     ap.add_argument("--no-still-air", dest="still_air", action="store_false", help="skip the still-air baseline")
     docs_page.add_docs_option(ap, DOCS_PAGE)
     args = ap.parse_args(argv)
