@@ -25,7 +25,7 @@ DUE_S = 200.0
 #: Keys of ``demo_summary.json`` before the verdict existed; they stay.
 FIGURE_KEYS = {"solve_time_ms", "T_s", "arrival_time_s", "arrival_spread_s", "arrival_miss_m", "min_separation_m",
                "separation_required_m", "worst_tracking_error_m", "tracking_error_m"}
-NEW_KEYS = {"triggers", "arrival_due_s", "checks", "verdict"}
+NEW_KEYS = {"triggers", "arrival_due_s", "checks", "verdict", "wind_mps", "planner_wind_mps"}
 
 
 def trigger(seq, ok=True, plan=True):
@@ -215,6 +215,7 @@ def test_a_short_case1_mission_passes_its_checks_and_exits_without_a_traceback(d
     summary = json.loads((out / "demo_summary.json").read_text())
     assert set(summary) == FIGURE_KEYS | NEW_KEYS
     assert summary["verdict"] == verdicts[0]
+    assert summary["wind_mps"] == summary["planner_wind_mps"] == [0.0, 0.0, 0.0]  # no --wind: still air
     assert [t["seq"] for t in summary["triggers"]] == [1, 2]
     assert all(t["answered_ok"] and t["plan_received"] for t in summary["triggers"])
     assert all(c["passed"] for c in summary["checks"]) and len(summary["checks"]) == 5
