@@ -37,6 +37,7 @@ import argparse
 import contextlib
 import faulthandler
 import json
+import math
 import os
 import pathlib
 import signal
@@ -190,6 +191,11 @@ def _parse_args(argv):
     parser.add_argument("--bag", nargs="?", const="", default=None, metavar="PATH",
                         help="record every topic of the flight to a rosbag2 bag in MCAP storage, a new "
                              "directory (default: OUT/bag/); needs the extra 'bag'")
+    parser.add_argument("--wind", type=_wind_arg, default=(0.0, 0.0, 0.0), metavar="WX,WY,WZ",
+                        help="constant wind, ENU m/s (the air mass over the ground): the simulators fly "
+                             "in it and the planner's estimate starts at it (default 0,0,0)")
+    parser.add_argument("--wind-error", type=_wind_arg, default=(0.0, 0.0, 0.0), metavar="WX,WY,WZ",
+                        help="added to the planner's wind estimate only, m/s (default 0,0,0)")
     args = parser.parse_args(argv)
     if args.sim == "jsbsim":
         import importlib.util
@@ -205,6 +211,17 @@ def _parse_args(argv):
         if args.bag.exists():  # as ros2 bag record: a bag is never overwritten or appended to
             parser.error(f"--bag: {args.bag} exists already; remove it or name another directory")
     return args
+
+
+def _wind_arg(text: str) -> tuple:
+    """``WX,WY,WZ`` (m/s) as a tuple of 3 finite floats; argparse reports a bad one."""
+    try:
+        wind = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        wind = ()
+    if len(wind) != 3 or not all(math.isfinite(w) for w in wind):
+        raise argparse.ArgumentTypeError(f"{text!r}: need three finite numbers WX,WY,WZ (m/s)")
+    return wind
 
 
 def _environment(domain_id: int, out: pathlib.Path) -> dict:
@@ -345,8 +362,18 @@ def _measure(mon, mission: Mission, flight: Flight) -> dict:
     }
 
 
+def _winds(args) -> dict:
+    """The ``wind_mps`` of each executable: the sims fly in ``--wind``; the estimate,
+    ``--wind`` plus ``--wind-error``, is the planner's and the followers' (their feedforward
+    in hold, before the first plan brings its own wind)."""
+    truth = [float(w) for w in args.wind]
+    estimate = [w + e for w, e in zip(truth, args.wind_error)]
+    return {"sim_uav": truth, "sim_jsbsim": truth, "planner": estimate, "follower": estimate}
+
+
 def _print_summary(summary: dict) -> None:
     print("summary:")
+    print(f"  wind {summary['wind_mps']} m/s, planner's estimate {summary['planner_wind_mps']} m/s")
     print(f"  solve times: {', '.join(f'{t:.1f} ms' for t in summary['solve_time_ms'])}; flight times T: "
           f"{', '.join(f'{t:.1f} s' for t in summary['T_s'])}")
     print(f"  arrival spread {summary['arrival_spread_s']:.3f} s, largest miss "
@@ -468,8 +495,9 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     mon, verdict, group_ctrl_c = None, None, False
     try:
         mission = Mission.case1(SIMULATORS[args.sim][1])
+        winds = {exe: {"wind_mps": wind} for exe, wind in _winds(args).items()}
         try:
-            installation = _start_nodes(children, mission.problem, out, bag=args.bag is not None,
+            installation = _start_nodes(children, mission.problem, out, bag=args.bag is not None, extra=winds,
                                         simulator=SIMULATORS[args.sim][0])
         except InvalidInputError as exc:  # no install or source tree to start the nodes from
             verdict = demo_checks.stopped(f"cannot start the fleet: {exc}")
@@ -486,7 +514,8 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
         except (FlightStopped, TimeoutError, RuntimeError) as exc:  # RuntimeError: MonitorError, sim_clock
             verdict = demo_checks.stopped(f"{exc}")
             return verdict
-        summary = _measure(mon, mission, flight)
+        summary = {**_measure(mon, mission, flight), "wind_mps": _winds(args)["sim_uav"],
+                   "planner_wind_mps": _winds(args)["planner"]}
         _print_summary(summary)
         verdict = demo_checks.judge(summary)
         (out / "demo_summary.json").write_text(json.dumps({**summary, **verdict.as_json()}, indent=2))

@@ -168,7 +168,8 @@ def test_plan_layout_matches_schema_and_names_every_field():
     d = msg_to_dict(msg)
     assert schema_errors(d, schema) == []
     missing = schema_field_paths(schema) - instance_paths(d)
-    assert missing == set()
+    # A still-air plan leaves the wind slot empty (a plan in wind names it: test below).
+    assert {p for p in missing if not p.startswith("points[].velocities[]")} == set()
 
 
 def test_plan_fields_are_the_issue_layout():
@@ -228,6 +229,11 @@ def _plan_msg():
     return codec.encode_plan(5_000_000_000, CASE1_IDS, random_rows(rng, (6, 6, 6)), 120.0)
 
 
+def _set_wind(msg, winds):
+    """Fill the wind slot of ``msg`` with one Twist per entry of ``winds`` ((3,) m/s each)."""
+    msg.points[0].velocities = [Twist(linear=Vector3(x=w[0], y=w[1], z=w[2])) for w in winds]
+
+
 def _set_time(msg, j, seconds):
     msg.points[j].time_from_start = codec.seconds_to_duration(seconds)
 
@@ -258,6 +264,15 @@ BAD_PLANS = {
     "nonzero first time": (lambda m: _set_time(m, 0, 1.0), "points[0].time_from_start"),
     "zero T": (lambda m: [_set_time(m, j, 0.0) for j in range(7)], "points[6].time_from_start"),
     "T too long": (lambda m: [_set_time(m, j, j * 4000.0 / 6) for j in range(7)], "points[6].time_from_start"),
+    # The wind slot (points[0].velocities): a plan in wind made bad in one way each.
+    "wind slot of one entry for three ids": (lambda m: _set_wind(m, [(8.0, 0.0, 0.0)]), "points[0].velocities"),
+    "winds differ": (lambda m: _set_wind(m, [(8.0, 0.0, 0.0)] * 2 + [(7.0, 0.0, 0.0)]),
+                     "points[0].velocities[2].linear"),
+    "wind with an angular part": (lambda m: (_set_wind(m, [(8.0, 0.0, 0.0)] * 3),
+                                             setattr(m.points[0].velocities[1].angular, "z", 0.1)),
+                                  "points[0].velocities[1].angular"),
+    "nan wind": (lambda m: _set_wind(m, [(8.0, math.nan, 0.0)] * 3), "points[0].velocities[0].linear"),
+    "wind above 100 m/s": (lambda m: _set_wind(m, [(150.0, 0.0, 0.0)] * 3), "points[0].velocities[0].linear"),
 }
 
 
@@ -466,6 +481,11 @@ def test_plan_is_much_smaller_on_the_wire_than_100_samples():
     assert _plan_bytes(7) - plan_bytes == 3 * 56 + 3 * 4 + 4 + 8 == 192
     assert plan_bytes == 60 + 7 * 192 == 1404
     assert samples_bytes == 60 + 100 * (192 + 2 * (3 * 48 + 4)) == 48860
+    # The wind slot fills points[0].velocities with 3 Twists (the length word was there,
+    # the 4 B padding before the doubles is not new either): 3 x 48 B more.
+    windy = codec.encode_plan(0, CASE1_IDS, random_rows(np.random.default_rng(12345), (6,) * 3), 197.8,
+                              wind_mps=WIND)
+    assert len(serialize_message(windy)) == plan_bytes + 3 * 48 == 1548
 
 
 def test_follower_statuses_are_picked_out_of_a_diagnostics_message_by_name():
@@ -532,3 +552,70 @@ def test_the_frame_keyword_stamps_and_checks_the_world_frame():
         with pytest.raises(PlanFormatError) as info:
             decode(in_map, frame="uav1/odom")
         assert str(info.value) == "header.frame_id = 'map': must be 'uav1/odom'", str(info.value)
+
+
+# ---------------------------------------------------------------- wind
+
+WIND = (8.0, -3.0, 0.5)
+
+
+def test_a_still_air_plan_keeps_the_layout_without_velocities():
+    rng = np.random.default_rng(12345)
+    msg = codec.encode_plan(5_000_000_000, CASE1_IDS, random_rows(rng, (6, 6, 6)), 120.0)
+    assert all(len(p.velocities) == 0 and len(p.accelerations) == 0 for p in msg.points)
+    np.testing.assert_array_equal(codec.decode_plan(msg).wind_mps, [0.0, 0.0, 0.0])
+
+
+def test_a_plan_in_wind_carries_it_in_the_first_point_and_matches_the_schema():
+    rng = np.random.default_rng(12345)
+    schema = load_schema("fleet_plan.schema.json")
+    rows = random_rows(rng, (6, 6, 6))
+    msg = serialize_roundtrip(codec.encode_plan(5_000_000_000, CASE1_IDS, rows, 120.0, wind_mps=WIND))
+    d = msg_to_dict(msg)
+    assert schema_errors(d, schema) == []
+    assert schema_field_paths(schema) - instance_paths(d) == set()
+    assert [len(p.velocities) for p in msg.points] == [3] + [0] * 6
+    assert all((tw.linear.x, tw.linear.y, tw.linear.z) == WIND for tw in msg.points[0].velocities)
+    plan = codec.decode_plan(msg)
+    np.testing.assert_array_equal(plan.wind_mps, WIND)
+    for k, uid in enumerate(CASE1_IDS):
+        np.testing.assert_array_equal(plan.control_points_of(uid), rows[k])
+    # The wind is part of the plan's identity: the same curves in other air are another plan.
+    still = codec.decode_plan(codec.encode_plan(5_000_000_000, CASE1_IDS, rows, 120.0))
+    assert not plan.same_as(still) and plan.same_as(codec.decode_plan(msg))
+
+
+def test_the_schema_example_in_wind_decodes_with_its_wind():
+    schema = load_schema("fleet_plan.schema.json")
+    winds = [codec.decode_plan(dict_to_msg(e, MultiDOFJointTrajectory())).wind_mps.tolist()
+             for e in schema["examples"]]
+    assert winds == [[0.0, 0.0, 0.0], [8.0, 0.0, 0.0]]
+
+
+def test_wind_message_roundtrip_and_refusals():
+    msg = serialize_roundtrip(codec.encode_wind(2_500_000_000, WIND))
+    assert msg.header.frame_id == "map" and (msg.vector.x, msg.vector.y, msg.vector.z) == WIND
+    sample = codec.decode_wind(msg)
+    assert sample.stamp_ns == 2_500_000_000
+    np.testing.assert_array_equal(sample.wind_mps, WIND)
+    with pytest.raises(PlanFormatError) as info:
+        codec.decode_wind(codec.encode_wind(0, WIND, frame="odom"))
+    assert str(info.value) == "header.frame_id = 'odom': must be 'map'"
+    bad = codec.encode_wind(0, WIND)
+    bad.vector.z = float("inf")
+    with pytest.raises(PlanFormatError, match=r"^vector = \[8.0, -3.0, inf\]: the wind must be finite"):
+        codec.decode_wind(bad)
+
+
+def test_odometry_in_wind_decodes_to_air_velocity_plus_wind():
+    """The body x axis is the air velocity (heading psi, flight-path angle gamma); the
+    decoded map velocity is the ground velocity, v (cos g cos psi, cos g sin psi, sin g) + w."""
+    v, gamma, psi = 24.0, 0.1, 2.2
+    state = [10.0, 20.0, 3000.0, v, gamma, psi]
+    msg = serialize_roundtrip(codec.encode_odometry(1, "uav1", state, roll_rad=-0.4, wind_mps=WIND))
+    air = v * np.array([math.cos(gamma) * math.cos(psi), math.cos(gamma) * math.sin(psi), math.sin(gamma)])
+    np.testing.assert_allclose(codec.decode_odometry(msg).velocity_mps, air + np.array(WIND), atol=1e-12)
+    still = codec.encode_odometry(1, "uav1", state, roll_rad=-0.4)
+    assert msg.pose.pose.orientation == still.pose.pose.orientation  # the nose into the air flow
+    # The twist's x is the airspeed plus the wind along the nose.
+    assert msg.twist.twist.linear.x == pytest.approx(v + float(air @ np.array(WIND)) / v, abs=1e-12)

@@ -28,7 +28,7 @@ DUE_S = 200.0
 #: Keys of ``demo_summary.json`` before the verdict existed; they stay.
 FIGURE_KEYS = {"solve_time_ms", "T_s", "arrival_time_s", "arrival_spread_s", "arrival_miss_m", "min_separation_m",
                "separation_required_m", "worst_tracking_error_m", "tracking_error_m"}
-NEW_KEYS = {"triggers", "arrival_due_s", "checks", "verdict"}
+NEW_KEYS = {"triggers", "arrival_due_s", "checks", "verdict", "wind_mps", "planner_wind_mps"}
 
 
 def trigger(seq, ok=True, plan=True):
@@ -112,6 +112,18 @@ def test_a_flight_that_stopped_fails_with_its_reason_only():
     assert verdict.exit_code == 1
     assert verdict.line == "verdict: FAIL: node(s) died: planner; see out/logs"
     assert verdict.as_json() == {"checks": [], "verdict": verdict.line}
+
+
+def test_wind_flags_set_the_truth_and_the_estimate_and_refuse_bad_vectors(capsys):
+    from bcbs_ros import demo
+    args = demo._parse_args(["--wind", "0,-8,0", "--wind-error=3,0,0.5"])
+    assert demo._winds(args) == {"sim_uav": [0.0, -8.0, 0.0], "planner": [3.0, -8.0, 0.5],
+                                 "follower": [3.0, -8.0, 0.5]}
+    assert demo._winds(demo._parse_args([]))["planner"] == [0.0, 0.0, 0.0]
+    for bad in ("8,0", "8,0,nan", "a,b,c"):
+        with pytest.raises(SystemExit):
+            demo._parse_args(["--wind", bad])
+        assert f"'{bad}': need three finite numbers WX,WY,WZ (m/s)" in capsys.readouterr().err
 
 
 # --- end to end -----------------------------------------------------------------------------
@@ -243,6 +255,7 @@ def _fly_short_mission(demo: Demo, out: pathlib.Path) -> dict:
     summary = json.loads((out / "demo_summary.json").read_text())
     assert set(summary) == FIGURE_KEYS | NEW_KEYS
     assert summary["verdict"] == verdicts[0]
+    assert summary["wind_mps"] == summary["planner_wind_mps"] == [0.0, 0.0, 0.0]  # no --wind: still air
     assert [t["seq"] for t in summary["triggers"]] == [1, 2]
     assert all(t["answered_ok"] and t["plan_received"] for t in summary["triggers"])
     assert all(c["passed"] for c in summary["checks"]) and len(summary["checks"]) == 5

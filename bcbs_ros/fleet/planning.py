@@ -80,7 +80,7 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
         from ..core.time_on_target import feasible_range
         ends, _, _ = feasible_range(built.problem, solve, budget_s=budget, options=options)
         return Planned(None, answers.arrival_passed(req, str(exc), ends), None, fleet)
-    warm = warm_start(problem.uavs, built.plans_used, req.t0_ns)
+    warm = warm_start(problem.uavs, built.plans_used, req.t0_ns, wind_mps=problem.wind_mps)
     result = solve(problem, budget_s=budget, warm_start=warm, options=options)
     stats = answers.solve_values(result, answers.request_scope(fleet, req.trigger, built.sources,
                                                                problem, warm))
@@ -94,7 +94,8 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
     now = clock_ns()
     if now >= req.t0_ns:
         return Planned(None, answers.late(req, (now - req.t0_ns) * 1e-9, stats), result, fleet, stats)
-    plan = make_plan(req.t0_ns, tuple(fleet.goals), result.control_points, result.T_s)
+    plan = make_plan(req.t0_ns, tuple(fleet.goals), result.control_points, result.T_s,
+                     wind_mps=built.problem.wind_mps)
     return Planned(plan, None, result, fleet, stats)
 
 
