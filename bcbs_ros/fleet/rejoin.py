@@ -18,6 +18,7 @@ import numpy as np
 
 from ..core.plan import FleetPlan
 from ..core.trigger import ReplanRequest
+from ..core.wind import air_velocity
 
 #: Rejoin solves per trigger that may publish nothing (failed, or late: each next one with
 #: twice the start delay) before the planner gives up and asks for a trigger.
@@ -83,10 +84,11 @@ def rejoin_delay_s(start_delay_s: float, attempt: int) -> float:
 
 
 def rejoin_trigger(plan: FleetPlan, now_ns: int) -> ReplanRequest:
-    """The trigger of a rejoin: every UAV of ``plan`` toward its final state there."""
+    """The trigger of a rejoin: every UAV of ``plan`` toward its final state there. A
+    trigger's velocities are air-relative: the final ground velocity less the plan's wind."""
     goals = [plan.final_state(u) for u in plan.uav_ids]
     return ReplanRequest(now_ns, tuple(plan.uav_ids), np.array([g.position_m for g in goals]),
-                         np.array([g.velocity_mps for g in goals]))
+                         air_velocity([g.velocity_mps for g in goals], plan.wind_mps))
 
 
 class Retry(enum.Enum):

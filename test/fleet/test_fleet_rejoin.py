@@ -1,4 +1,6 @@
 """The rejoin policy: once per trigger, after the answers or a wait, retried, abandoned."""
+from dataclasses import replace
+
 import numpy as np
 from fleet_cases import line_plan
 
@@ -44,6 +46,16 @@ def test_rejoin_trigger_flies_every_uav_to_its_final_state():
     for k, uid in enumerate(plan.uav_ids):
         np.testing.assert_array_equal(trig.goal_positions[k], plan.final_state(uid).position_m)
         np.testing.assert_array_equal(trig.goal_velocities[k], plan.final_state(uid).velocity_mps)
+
+
+def test_rejoin_trigger_in_wind_asks_for_the_final_airspeed_not_the_ground_speed():
+    # A trigger's velocities are air-relative (as a scenario's): the rejoin toward a plan
+    # made in a wind asks for the final ground velocity less that wind.
+    wind = np.array([6.0, -2.0, 0.5])
+    plan = replace(line_plan(("uav1", "uav2")), wind_mps=wind)
+    trig = rejoin_trigger(plan, 123)
+    for k, uid in enumerate(plan.uav_ids):
+        np.testing.assert_allclose(trig.goal_velocities[k] + wind, plan.final_state(uid).velocity_mps, atol=1e-12)
 
 
 def test_retry_while_the_target_is_newest_and_refused_then_abandon():
