@@ -25,7 +25,9 @@ from below. On the curve pieces both curves are restricted to the same time inte
 (de Casteljau, affine in time) and :math:`|p_i - q_k|^2` is a polynomial of degree
 :math:`n_i + n_k` in the common local parameter, bounded by its Bernstein coefficients as
 in :func:`bcbs_ros.core.verify.certify_separation`. The certificate covers the new
-curves' span [0, T]; after T the named UAVs loiter like a fleet plan's UAVs.
+curves' span [0, T]; after T, :func:`certify_after_arrival` bounds each committed curve
+still flown from the named UAV's whole loiter circle (the same bound, roles swapped; no
+rows: a plan that fails it is not verified). Two loitering UAVs are not checked.
 numpy only.
 """
 from __future__ import annotations
@@ -355,6 +357,74 @@ def _sample_ends(br: _Bracket, item, a: float, b: float, T: float) -> None:
         else:
             real = bound = float(data[local])
         br.sample(real, bound, t, pair)
+
+
+def certify_after_arrival(ids, control_points, T: float, committed, separation_m: float, loiters, *,
+                          tol_m: float = CERTIFICATE_TOL_M,
+                          max_subdivisions: int = MAX_SUBDIVISIONS) -> SeparationCertificate:
+    """Certify every named UAV's loiter after T against every committed flight still on its
+    curve (or holding before it) then: E_d from the *whole* circle of the named UAV,
+    whatever its phase (the bound of the loiter rows with the roles swapped), for t in
+    [T, end_s] of each committed flight. Without it a named UAV that arrives early holds
+    on a circle the others fly through later.
+
+    Parameters
+    ----------
+    ids, control_points, T, committed, separation_m : as :func:`certify_committed`.
+    loiters : per named UAV its LoiterCircle after T (entered at t = T).
+
+    Returns
+    -------
+    SeparationCertificate (``pair`` (named id, committed id), ``t_s`` after the new
+    epoch, >= T); certified with +inf bounds when every committed flight ends by T.
+    """
+    E2 = separation_m**2
+    heap, br, counter = [], _Bracket(), 0
+    for i, L in enumerate(loiters):
+        for c in committed:
+            pieces = []
+            if c.start_s > T:  # it holds P_0 until its plan starts (module docstring)
+                pieces.append((np.repeat(c.control_points[:1], 2, axis=0), T, c.start_s))
+            a = max(T, c.start_s)
+            if c.end_s > a:
+                pieces.append((_segment(c.control_points, (a - c.start_s) / c.duration_s, 1.0), a, c.end_s))
+            for Q, ta, tb in pieces:
+                item = (Q, c, L, ids[i], ta, tb)
+                _sample_after(br, item, ta, T)
+                _sample_after(br, item, tb, T)
+                heapq.heappush(heap, (_circle_lower_sq(Q, L), counter, item))
+                counter += 1
+    subdivisions = 0
+    while heap:
+        lower = heap[0][0]
+        if br.upper < E2 or br.bound_upper < E2 and lower < E2:
+            break
+        if br.bound_upper - lower <= 2.0 * tol_m * math.sqrt(max(br.bound_upper, 0.0)) + 1e-12 \
+                or subdivisions >= max_subdivisions:
+            break
+        _, _, (Q, c, L, uid, ta, tb) = heapq.heappop(heap)
+        subdivisions += 1
+        mid = 0.5 * (ta + tb)
+        for h, (lo, hi) in zip(bernstein.subdivide(Q, 0.5), ((ta, mid), (mid, tb))):
+            sub = (h, c, L, uid, lo, hi)
+            _sample_after(br, sub, mid, T)
+            heapq.heappush(heap, (_circle_lower_sq(h, L), counter, sub))
+            counter += 1
+    lower = min(heap[0][0] if heap else math.inf, br.bound_upper)
+    status = "violated" if br.upper < E2 else "certified" if lower >= E2 else "indeterminate"
+    return SeparationCertificate(status=status, separation_m=float(separation_m),
+                                 min_lower_bound_m=math.sqrt(max(lower, 0.0)),
+                                 min_sampled_m=math.sqrt(max(br.upper, 0.0)), pair=br.pair,
+                                 t_s=float(br.t) if br.pair else float(T), subdivisions=subdivisions)
+
+
+def _sample_after(br: _Bracket, item, t: float, T: float) -> None:
+    """Record, at ``t`` s (>= T), the real squared distance of the committed flight to the
+    named UAV on its circle and the bounded one (to the whole circle)."""
+    _, c, L, uid, _, _ = item
+    q = c.position_at(t)
+    real = float(np.sum((L.sample(t - T)[0][0] - q[0]) ** 2))
+    br.sample(real, float(circle_distance_sq(q, L)[0]), t, (uid, c.uav_id))
 
 
 def merge_certificates(fleet: SeparationCertificate, committed: SeparationCertificate) -> SeparationCertificate:

@@ -116,7 +116,7 @@ def refine_grids(problem, nlp: CooperativeNlp, x: np.ndarray, opts) -> Refinemen
         new_path = np.union1d(new_path, tau[np.any(deepest, axis=(0, 2))])
     new_sep = []
     if not report.separation.certified:
-        new_sep.append(report.separation.t_s / T)
+        new_sep.append(min(report.separation.t_s / T, 1.0))  # a loiter after T: rows at the end are all there is
         # Also the local minima of the dense separation below E_d (+margin).
         pos = np.stack([bernstein.evaluate(P, tau) for P in cps])
         E2 = problem.separation_m**2 * (1 + 2 * opts.row_margin)

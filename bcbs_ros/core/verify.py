@@ -26,9 +26,10 @@ import math
 import numpy as np
 
 from . import bernstein
-from .committed import certify_committed, merge_certificates
+from .committed import certify_after_arrival, certify_committed, merge_certificates
 from .dynamics import invert
 from .errors import InvalidInputError
+from .loiter import loiter_circle
 from .problem import Problem
 from .result import ConstraintCheck, SeparationCertificate, VerificationReport
 from .zones import certify_zones
@@ -244,8 +245,22 @@ def verify_with_margins(problem: Problem, T: float, control_points, *, samples: 
     if problem.committed:  # a named replan: also against the others' plans in force
         cert = merge_certificates(cert, certify_committed(ids, control_points, T, problem.committed,
                                                           problem.separation_m))
+        cert = merge_certificates(cert, certify_after_arrival(ids, control_points, T, problem.committed,
+                                                              problem.separation_m,
+                                                              _loiters(problem, T, control_points)))
     zones = certify_zones(control_points, T, problem.no_fly_zones, ids)
     ok = ok and cert.certified and all(z.certified for z in zones)
     report = VerificationReport(ok=ok, samples_per_uav=int(samples), constraints=tuple(checks), separation=cert,
                                 zones=zones)
     return report, dense
+
+
+def _loiters(problem: Problem, T: float, control_points) -> list:
+    """The hold circle each UAV of ``problem`` enters at T (``control_points`` per UAV
+    (n+1, 3) m), in the problem's wind: what its follower flies after the plan."""
+    out = []
+    for uav, P in zip(problem.uavs, control_points):
+        P = np.asarray(P, dtype=float)
+        velocity = (P.shape[0] - 1) * (P[-1] - P[-2]) / T  # p'(T), m/s
+        out.append(loiter_circle(P[-1], velocity, uav.vehicle, wind_mps=problem.wind_mps))
+    return out

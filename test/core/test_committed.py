@@ -7,15 +7,16 @@ import pytest
 
 from bcbs_ros.core import bernstein
 from bcbs_ros.core.boundary import BoundaryState
-from bcbs_ros.core.committed import (CommittedFlight, certify_committed, circle_distance_sq,
-                                     merge_certificates)
+from bcbs_ros.core.committed import (CommittedFlight, certify_after_arrival, certify_committed,
+                                     circle_distance_sq, merge_certificates)
 from bcbs_ros.core.errors import InvalidInputError
-from bcbs_ros.core.loiter import LoiterCircle
+from bcbs_ros.core.loiter import LoiterCircle, loiter_circle
 from bcbs_ros.core.nlp import CooperativeNlp, Selection
 from bcbs_ros.core.plan import make_plan
-from bcbs_ros.core.problem import Problem
+from bcbs_ros.core.problem import Problem, UavSpec
 from bcbs_ros.core.result import SeparationCertificate
 from bcbs_ros.core.solver import solve
+from bcbs_ros.core.vehicle import Vehicle
 
 from reference import DENSE_SAMPLES, bezier, committed_positions
 
@@ -174,3 +175,50 @@ def test_named_replan_with_a_time_on_target_arrives_with_the_rest_of_the_fleet(n
     assert result.report.separation.certified
     dense = _dense_distance_to_committed(result.control_points[0], result.T_s, problem.committed)
     assert dense >= problem.separation_m * (1 - 1e-6), dense
+
+
+def _crossing_after_arrival():
+    """uav2 flies 4 km north to a goal on uav1's committed line, arriving long before uav1
+    passes there (uav1: 12 km east at 25 m/s, over the goal at t = 240 s)."""
+    vehicle = Vehicle()
+    P = _line([-6000.0, 0.0, 3000.0], [6000.0, 0.0, 3000.0])
+    committed = CommittedFlight("uav1", P, 0.0, 480.0, loiter_circle(P[-1], np.array([25.0, 0.0, 0.0]), vehicle))
+    start = BoundaryState.from_position_velocity(np.array([0.0, -4000.0, 3000.0]), np.array([0.0, 25.0, 0.0]))
+    goal = BoundaryState.from_position_velocity(np.array([0.0, 0.0, 3000.0]), np.array([0.0, 25.0, 0.0]))
+    uav2 = UavSpec(id="uav2", start=start, goal=goal, vehicle=vehicle, degree=6)
+    return Problem((uav2,), separation_m=300.0, committed=(committed,))
+
+
+def test_a_named_uav_holding_where_a_committed_flight_passes_later_is_not_called_safe():
+    problem = _crossing_after_arrival()
+    c, E_d = problem.committed[0], problem.separation_m
+    alone = solve(replace(problem, committed=()))
+    assert alone.success, alone.message
+    P, T = alone.control_points[0], alone.T_s
+    assert T < c.end_s  # uav2 holds while uav1 still flies its curve
+    # Independent dense check of the whole overlap, uav2 on its hold circle after T.
+    circle = loiter_circle(P[-1], 6 * (P[-1] - P[-2]) / T, problem.uavs[0].vehicle)
+    t = np.linspace(T, c.end_s, DENSE_SAMPLES)
+    dense = np.linalg.norm(committed_positions(P, 0.0, T, circle, t)
+                           - committed_positions(c.control_points, c.start_s, c.duration_s, c.loiter, t), axis=1)
+    assert dense.min() < 0.5 * E_d
+    cert = certify_after_arrival(("uav2",), [P], T, problem.committed, E_d, [circle])
+    assert not cert.certified and cert.t_s >= T and cert.pair == ("uav2", "uav1")
+    assert cert.min_lower_bound_m <= dense.min() + 1e-6
+    # The solve against uav1 calls no plan safe: no curve to that goal avoids the crossing.
+    result = solve(problem)
+    assert not result.success
+    assert not result.report.separation.certified
+
+
+def test_after_arrival_certificate_passes_a_committed_flight_that_stays_clear_of_the_circle():
+    problem = _crossing_after_arrival()
+    c = problem.committed[0]
+    far = replace(c, control_points=c.control_points + np.array([0.0, 2000.0, 0.0]))
+    P = _line([0.0, -4000.0, 3000.0], [0.0, 0.0, 3000.0])
+    circle = loiter_circle(P[-1], np.array([0.0, 25.0, 0.0]), problem.uavs[0].vehicle)
+    cert = certify_after_arrival(("uav2",), [P], 160.0, (far,), problem.separation_m, [circle])
+    assert cert.certified
+    # Closed form: clockwise from heading north, the circle is centred at (R, 0); its
+    # northernmost point (R, R) is the nearest to the level line y = 2000 m.
+    assert cert.min_lower_bound_m == pytest.approx(2000.0 - circle.radius_m, abs=0.01)
