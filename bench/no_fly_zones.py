@@ -98,7 +98,8 @@ def reallocated(base, rng):
 
 
 def with_random_zones(problem, rng):
-    """``problem`` with a random zone set, drawn again until no start or goal is inside."""
+    """``problem`` with a random zone set, drawn again until no start or goal, nor a goal's
+    hold circle, is inside."""
     while True:
         zones = tuple(random_zone(rng) for _ in range(int(rng.integers(1, 4))))
         try:

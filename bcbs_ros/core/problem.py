@@ -17,7 +17,7 @@ from .errors import InvalidInputError
 from .limits import boundary_limit_violation
 from .vehicle import Vehicle
 from .wind import check_wind, wind_vector
-from .zones import check_ends_outside, check_zones
+from .zones import check_ends_outside, check_holds_outside, check_zones
 
 #: A UAV id becomes its ROS namespace (``/<id>/odom``): one ROS name token, a letter, then
 #: up to 62 letters, digits or '_'. The one rule for scenario files, plans and parameters.
@@ -179,6 +179,7 @@ class Problem:
         zones = check_zones(self.no_fly_zones)
         object.__setattr__(self, "no_fly_zones", zones)
         check_ends_outside(zones, uavs)
+        check_holds_outside(zones, uavs, self.wind_mps)
 
     @property
     def ids(self) -> tuple:

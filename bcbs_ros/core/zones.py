@@ -30,6 +30,7 @@ import numpy as np
 
 from . import bernstein
 from .errors import InvalidInputError
+from .loiter import loiter_circle
 
 #: Width of the clearance bracket the certificate refines to, m.
 ZONE_TOL_M = 1e-3
@@ -205,6 +206,31 @@ def check_ends_outside(zones, uavs, *, by_index: bool = False, error=InvalidInpu
                     raise error(f"{who}.{end}.position_m", [float(v) for v in position],
                                 f"is inside no_fly_zones[{k}]: {z.horizontal_distance_m(position):.1f} m from its "
                                 f"axis, radius_m = {z.radius_m:g}, altitude in ({z.z_min_m:g}, {z.z_max_m:g}) m")
+
+
+def check_holds_outside(zones, uavs, wind_mps) -> None:
+    """Refuse a goal of ``uavs`` (UavSpec) whose hold circle enters a zone: after T each
+    follower loiters on the level circle through its goal (:func:`bcbs_ros.core.loiter.loiter_circle`,
+    fixed by the goal's velocity, the vehicle and the wind ``wind_mps`` (3,) m/s), which no
+    curve of the plan can move. Closed form: at the circle's altitude, the horizontal
+    distance of its points to a zone's axis spans [| |c - a| - R |, |c - a| + R]."""
+    for u in uavs:
+        goal = u.goal
+        try:
+            circle = loiter_circle(goal.position, goal.ground_velocity(wind_mps), u.vehicle, wind_mps=wind_mps)
+        except InvalidInputError:  # no hold circle (a vertical end): the follower refuses such a plan
+            continue
+        z_c = float(circle.center_m[2])
+        for k, z in enumerate(zones):
+            if not z.z_min_m < z_c < z.z_max_m:
+                continue
+            nearest = abs(float(np.hypot(*(circle.center_m[:2] - z.center_m))) - circle.radius_m)
+            if nearest < z.radius_m:
+                raise InvalidInputError(
+                    f"uav[{u.id}].goal.position_m", [float(v) for v in goal.position],
+                    f"its hold circle after T (centre ({circle.center_m[0]:.1f}, {circle.center_m[1]:.1f}) m, "
+                    f"radius {circle.radius_m:.1f} m) comes {nearest:.1f} m from the axis of no_fly_zones[{k}], "
+                    f"radius_m = {z.radius_m:g}: the hold would enter it")
 
 
 # ----------------------------------------------------------------------- certificate

@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 from bcbs_ros.core import bernstein
+from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.nlp import CooperativeNlp, Selection
+from bcbs_ros.core.problem import Problem, UavSpec
+from bcbs_ros.core.vehicle import Vehicle
 from bcbs_ros.core.zones import (NoFlyZone, certify_zone, push_outside, zone_from_dict, zones_from_flat,
                                  zones_to_flat)
 
@@ -231,16 +234,39 @@ def test_case1_around_a_zone_is_certified_and_outside_by_independent_evaluation(
 
 
 def test_a_start_heading_into_a_zone_1m_ahead_gets_no_plan():
-    # Every start and goal sits 1 m outside a 2999 m column and heads across it: the UAVs
-    # fly into the zone at once (no turn is that tight), so no safe plan exists.
+    # Every start sits 1 m outside a 2999 m zone up to 3500 m and heads across it: the UAVs
+    # fly into the zone at once (no turn is that tight, no climb that steep), so no safe
+    # plan exists. (The goals, at 4000 m, are above it: a goal whose hold circle enters a
+    # zone is refused before any solve.)
     from bcbs_ros.core.result import SolveStatus
     from bcbs_ros.core.solver import solve
 
-    zone = NoFlyZone((0.0, 0.0), 2999.0)
+    zone = NoFlyZone((0.0, 0.0), 2999.0, -math.inf, 3500.0)
     p = dataclasses.replace(make_case1(), no_fly_zones=(zone,))
     r = solve(p, budget_s=120.0)
     assert r.status in (SolveStatus.INFEASIBLE, SolveStatus.BUDGET_EXCEEDED) and not r.success
     assert r.report is None or not r.report.ok
+
+
+def test_a_goal_whose_hold_circle_enters_a_zone_is_refused_naming_it():
+    # uav1 ends 600 m south of a 500 m column heading west; its clockwise hold circle
+    # (centre north of the goal) would reach inside: no curve of the plan can prevent that.
+    vehicle = Vehicle()
+    start = BoundaryState.from_position_velocity(np.array([4000.0, -600.0, 3000.0]), np.array([-25.0, 0.0, 0.0]))
+    goal = BoundaryState.from_position_velocity(np.array([0.0, -600.0, 3000.0]), np.array([-25.0, 0.0, 0.0]))
+    zone = NoFlyZone((0.0, 0.0), 500.0)
+    uav = UavSpec(id="uav1", start=start, goal=goal, vehicle=vehicle, degree=6)
+    with pytest.raises(InvalidInputError, match=r"hold circle .* no_fly_zones\[0\]") as err:
+        Problem((uav,), no_fly_zones=(zone,))
+    assert err.value.field == "uav[uav1].goal.position_m"
+    # Independently: the level coordinated circle at 80 % of the bank limit (R = V^2 / (g tan phi)),
+    # centred R north of the goal, comes within 600 - 2 R of the axis.
+    R = 25.0**2 / (vehicle.gravity_mps2 * math.tan(0.8 * vehicle.phi_max_rad))
+    assert f"comes {600.0 - 2.0 * R:.1f} m" in str(err.value)
+    # Heading east, the circle lies south of the goal, away from the zone: accepted.
+    east = BoundaryState.from_position_velocity(np.array([0.0, -600.0, 3000.0]), np.array([25.0, 0.0, 0.0]))
+    west_start = BoundaryState.from_position_velocity(np.array([-4000.0, -600.0, 3000.0]), np.array([25.0, 0.0, 0.0]))
+    Problem((UavSpec(id="uav1", start=west_start, goal=east, vehicle=vehicle, degree=6),), no_fly_zones=(zone,))
 
 
 def test_quality_mode_with_zones_solves_by_slsqp_and_certifies():
