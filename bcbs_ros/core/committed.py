@@ -27,7 +27,7 @@ from below. On the curve pieces both curves are restricted to the same time inte
 in :func:`bcbs_ros.core.verify.certify_separation`. The certificate covers the new
 curves' span [0, T]; after T, :func:`certify_after_arrival` bounds each committed curve
 still flown from the named UAV's whole loiter circle (the same bound, roles swapped; no
-rows: a plan that fails it is not verified). Two loitering UAVs are not checked.
+rows: a plan that fails it is not verified), and once both hold, the two whole circles.
 numpy only.
 """
 from __future__ import annotations
@@ -365,7 +365,8 @@ def certify_after_arrival(ids, control_points, T: float, committed, separation_m
     """Certify every named UAV's loiter after T against every committed flight still on its
     curve (or holding before it) then: E_d from the *whole* circle of the named UAV,
     whatever its phase (the bound of the loiter rows with the roles swapped), for t in
-    [T, end_s] of each committed flight. Without it a named UAV that arrives early holds
+    [T, end_s] of each committed flight; and, once both hold, E_d between the two whole
+    circles (:func:`circles_distance_sq`). Without it a named UAV that arrives early holds
     on a circle the others fly through later.
 
     Parameters
@@ -380,8 +381,12 @@ def certify_after_arrival(ids, control_points, T: float, committed, separation_m
     """
     E2 = separation_m**2
     heap, br, counter = [], _Bracket(), 0
+    circles = (math.inf, T, None)  # both holding: (squared bound, from when, pair)
     for i, L in enumerate(loiters):
         for c in committed:
+            both = circles_distance_sq(L, c.loiter)
+            if both < circles[0]:
+                circles = (both, max(T, c.end_s), (ids[i], c.uav_id))
             pieces = []
             if c.start_s > T:  # it holds P_0 until its plan starts (module docstring)
                 pieces.append((np.repeat(c.control_points[:1], 2, axis=0), T, c.start_s))
@@ -411,11 +416,23 @@ def certify_after_arrival(ids, control_points, T: float, committed, separation_m
             heapq.heappush(heap, (_circle_lower_sq(h, L), counter, sub))
             counter += 1
     lower = min(heap[0][0] if heap else math.inf, br.bound_upper)
-    status = "violated" if br.upper < E2 else "certified" if lower >= E2 else "indeterminate"
+    status = "violated" if br.upper < E2 else "certified" if min(lower, circles[0]) >= E2 else "indeterminate"
+    pair, t_s = (br.pair, br.t) if br.pair else (None, T)
+    if status == "indeterminate" and circles[0] < E2 <= lower:  # the two holds, whatever their phases
+        _, t_s, pair = circles
     return SeparationCertificate(status=status, separation_m=float(separation_m),
-                                 min_lower_bound_m=math.sqrt(max(lower, 0.0)),
-                                 min_sampled_m=math.sqrt(max(br.upper, 0.0)), pair=br.pair,
-                                 t_s=float(br.t) if br.pair else float(T), subdivisions=subdivisions)
+                                 min_lower_bound_m=math.sqrt(max(min(lower, circles[0]), 0.0)),
+                                 min_sampled_m=math.sqrt(max(br.upper, 0.0)), pair=pair,
+                                 t_s=float(t_s), subdivisions=subdivisions)
+
+
+def circles_distance_sq(a: LoiterCircle, b: LoiterCircle) -> float:
+    """Squared smallest distance between two level circles, m^2 (closed form: the gap of the
+    planar circles, max(0, d - R_a - R_b, |R_a - R_b| - d) with d the distance of the
+    centres, and the altitude difference)."""
+    d = float(np.hypot(*(a.center_m[:2] - b.center_m[:2])))
+    gap = max(0.0, d - a.radius_m - b.radius_m, abs(a.radius_m - b.radius_m) - d)
+    return gap**2 + float(a.center_m[2] - b.center_m[2]) ** 2
 
 
 def _sample_after(br: _Bracket, item, t: float, T: float) -> None:

@@ -8,7 +8,7 @@ import pytest
 from bcbs_ros.core import bernstein
 from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.committed import (CommittedFlight, certify_after_arrival, certify_committed,
-                                     circle_distance_sq, merge_certificates)
+                                     circle_distance_sq, circles_distance_sq, merge_certificates)
 from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.loiter import LoiterCircle, loiter_circle
 from bcbs_ros.core.nlp import CooperativeNlp, Selection
@@ -222,3 +222,26 @@ def test_after_arrival_certificate_passes_a_committed_flight_that_stays_clear_of
     # Closed form: clockwise from heading north, the circle is centred at (R, 0); its
     # northernmost point (R, R) is the nearest to the level line y = 2000 m.
     assert cert.min_lower_bound_m == pytest.approx(2000.0 - circle.radius_m, abs=0.01)
+
+
+def test_circles_distance_is_the_gap_of_the_planar_circles_and_the_altitude_difference():
+    a = _circle([0.0, 0.0, 1000.0], 200.0)
+    assert circles_distance_sq(a, _circle([1000.0, 0.0, 1000.0], 300.0)) == pytest.approx(500.0**2)
+    assert circles_distance_sq(a, _circle([0.0, 300.0, 1400.0], 300.0)) == pytest.approx(400.0**2)  # they cross
+    assert circles_distance_sq(a, _circle([50.0, 0.0, 1000.0], 500.0)) == pytest.approx(250.0**2)  # one inside
+
+
+def test_a_named_uav_holding_near_a_committed_hold_is_not_certified_whatever_the_phases():
+    # uav1's committed flight ended already; uav2's hold circle passes 100 m from uav1's.
+    problem = _crossing_after_arrival()
+    c, vehicle = problem.committed[0], problem.uavs[0].vehicle
+    done = replace(c, start_s=-1000.0)  # in its hold (centre south of its end, clockwise) since -520 s
+    gap = 100.0
+    goal = c.loiter.center_m - np.array([c.loiter.radius_m + gap, 0.0, 0.0])  # west of uav1's circle
+    P = _line(goal + np.array([0.0, 4000.0, 0.0]), goal)
+    mine = loiter_circle(P[-1], np.array([0.0, -25.0, 0.0]), vehicle)  # clockwise: centre to the west
+    cert = certify_after_arrival(("uav2",), [P], 160.0, (done,), problem.separation_m, [mine])
+    assert cert.status == "indeterminate" and cert.pair == ("uav2", "uav1")
+    assert cert.min_lower_bound_m == pytest.approx(gap, abs=1e-6)
+    far = certify_after_arrival(("uav2",), [P], 160.0, (done,), 50.0, [mine])
+    assert far.certified
