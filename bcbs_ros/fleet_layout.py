@@ -3,7 +3,8 @@
 For a scenario's problem: ``sim_clock``; per UAV, in the namespace ``/<id>``, a ``sim_uav``
 that starts from the UAV's start state and a ``follower``; then the ``planner``,
 commanding every UAV at the scenario's separation and around its no-fly zones
-(``no_fly_zones``, set only when there are some). Each node is started only with its
+(``no_fly_zones``, set only when there are some); a scenario's wind (``wind_mps``, set only
+when not still air) goes to the simulators, the followers and the planner alike. Each node is started only with its
 namespace and params files (:func:`ros_arguments`): first the ``/**`` file of its
 executable, ``config/<executable>.yaml``, which holds bcbs-demo's rates and delays
 (:data:`DEMO_PARAMETERS`: a light simulation; a planner start delay that suffices because
@@ -163,12 +164,16 @@ def fleet_layout(problem, *, clock_observers: int = 0, simulator: str = "sim_uav
     ids = [u.id for u in problem.uavs]
     fleet_vehicle = vehicle_overrides(_fleet_vehicle(problem))
     nodes = [NodeSpec("sim_clock", "sim_clock", {"wait_for_subscribers": 2 * len(ids) + 1 + clock_observers})]
+    # The scenario's wind (set only when there is one): the truth the simulators fly in, the
+    # planner's estimate, and the followers' hold before the first plan. Starts are air-relative.
+    wind = {"wind_mps": [float(w) for w in problem.wind_mps]} if any(problem.wind_mps) else {}
     for u in problem.uavs:
-        nodes.append(NodeSpec(simulator, simulator, {**start_parameters(u.start), **fleet_vehicle}, f"/{u.id}"))
-        nodes.append(NodeSpec("follower", "follower", dict(fleet_vehicle), f"/{u.id}"))
+        nodes.append(NodeSpec(simulator, simulator, {**start_parameters(u.start), **fleet_vehicle, **wind},
+                              f"/{u.id}"))
+        nodes.append(NodeSpec("follower", "follower", {**fleet_vehicle, **wind}, f"/{u.id}"))
     zones = {"no_fly_zones": zones_to_flat(problem.no_fly_zones)} if problem.no_fly_zones else {}
     nodes.append(NodeSpec("planner", "planner", {"uav_ids": ids, "separation_m": float(problem.separation_m),
-                                                 **zones, **fleet_vehicle}))
+                                                 **zones, **wind, **fleet_vehicle}))
     return tuple(nodes)
 
 

@@ -187,6 +187,16 @@ def test_fleet_params_key_each_node_by_its_full_name_and_each_uav_node_by_its_pl
     assert "/uav1/follower" not in fleet_params(load_scenario("case1"))
 
 
+def test_a_scenario_wind_reaches_the_simulators_the_followers_and_the_planner():
+    # A launch of a windy scenario must not fly it in still air: the sims' truth, the
+    # planner's estimate and the followers' hold all take the scenario's wind_mps.
+    problem = replace(load_scenario("case1"), wind_mps=(3.0, -4.0, 0.0))
+    sections = {key: section["ros__parameters"] for key, section in fleet_params(problem).items()}
+    for key in ("/planner", *(f"/uav{k}/{n}" for k in (1, 2, 3) for n in ("sim_uav", "follower"))):
+        assert sections[key]["wind_mps"] == [3.0, -4.0, 0.0], key
+    assert all("wind_mps" not in s["ros__parameters"] for s in fleet_params(load_scenario("case1")).values())
+
+
 def test_a_written_fleet_file_reads_back_equal_and_without_yaml_aliases(tmp_path):
     doc = fleet_params(load_scenario("case1"))
     path = write_params_file(doc, tmp_path / "sub" / "fleet.yaml")
