@@ -83,12 +83,14 @@ def rejoin_delay_s(start_delay_s: float, attempt: int) -> float:
     return start_delay_s * 2 ** attempt
 
 
-def rejoin_trigger(plan: FleetPlan, now_ns: int) -> ReplanRequest:
+def rejoin_trigger(plan: FleetPlan, now_ns: int, arrival_ns: int | None = None) -> ReplanRequest:
     """The trigger of a rejoin: every UAV of ``plan`` toward its final state there. A
-    trigger's velocities are air-relative: the final ground velocity less the plan's wind."""
+    trigger's velocities are air-relative: the final ground velocity less the plan's wind.
+    ``arrival_ns``: the time on target of the trigger that made ``plan`` (ROS time, ns),
+    kept by the rejoin; None: as early as possible."""
     goals = [plan.final_state(u) for u in plan.uav_ids]
     return ReplanRequest(now_ns, tuple(plan.uav_ids), np.array([g.position_m for g in goals]),
-                         air_velocity([g.velocity_mps for g in goals], plan.wind_mps))
+                         air_velocity([g.velocity_mps for g in goals], plan.wind_mps), arrival_ns=arrival_ns)
 
 
 class Retry(enum.Enum):

@@ -71,10 +71,12 @@ class PlannerState:
             self.lock.notify_all()
         return replaced
 
-    def enqueue_rejoin(self, plan: FleetPlan, attempt: int, now_ns: int, values: dict) -> bool:
+    def enqueue_rejoin(self, plan: FleetPlan, attempt: int, now_ns: int, values: dict,
+                       arrival_ns: int | None = None) -> bool:
         """Queue a rejoin toward ``plan``'s goals unless a request waits; ``values`` carry its
-        start delay. Raises a BcbsError when no trigger can be made of ``plan``."""
-        trigger = rejoin_trigger(plan, now_ns)
+        start delay, ``arrival_ns`` the time on target ``plan`` was made for (None: none).
+        Raises a BcbsError when no trigger can be made of ``plan``."""
+        trigger = rejoin_trigger(plan, now_ns, arrival_ns)
         with self.lock:
             odometry = {u: self.odometry.get(u) for u in self.uav_ids}
             t0 = self.queue.next_epoch(now_ns, values["start_delay_s"], self.history.newest_stamp_ns)

@@ -64,6 +64,8 @@ class Planner(Node):
         self._pub_plan = self.create_publisher(MultiDOFJointTrajectory, "/fleet/plan", qos.PLAN)
         self._pub_markers = self.create_publisher(MarkerArray, "/fleet/plan_markers", qos.MARKERS)
         self._markers = None  # the array of the plan in force, re-published for volatile readers (RViz)
+        # Time on target of the newest plans made for one (stamp ns -> arrival ns): their rejoin keeps it.
+        self._arrival_of = {}
         # A reader that matches gets a heartbeat at once (and the start-up report, if it
         # still waits): a monitor, or the operator after a restart, learns the plan in force.
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS,
@@ -214,7 +216,8 @@ class Planner(Node):
         values = dict(self.params.values)
         values["start_delay_s"] = rejoin_delay_s(values["start_delay_s"], attempt)
         try:
-            self._state.enqueue_rejoin(plan, attempt, self.get_clock().now().nanoseconds, values)
+            self._state.enqueue_rejoin(plan, attempt, self.get_clock().now().nanoseconds, values,
+                                       self._arrival_of.get(plan.stamp_ns))
         except BcbsError as exc:
             self._answer(answers.rejoin_impossible(self._state.seq, exc))
         return values["start_delay_s"]
@@ -292,6 +295,9 @@ class Planner(Node):
                 file_note = f"; state file NOT written ({exc}): a restart would not know this plan"
                 self._state_problem = f"not written: {exc}"
         self._state.commit(items, "published")
+        if req.trigger.arrival_ns is not None:
+            self._arrival_of = {k: v for k, v in self._arrival_of.items() if k in {i.plan.stamp_ns for i in items}}
+            self._arrival_of[out.plan.stamp_ns] = req.trigger.arrival_ns
         self._publish_plan(out.plan, req.values)
         stats = dict(out.stats, handling_ms=f"{(time.monotonic() - req.received) * 1e3:.1f}")
         self._answer(answers.published(req, out.result, out.plan, out.fleet, stats, file_note))

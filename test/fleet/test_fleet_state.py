@@ -1,7 +1,7 @@
 """The planner's shared state: what the worker waits for, and the requests it is given."""
 import threading
 
-from fleet_cases import T0_NS, trigger
+from fleet_cases import T0_NS, line_plan, trigger
 
 from bcbs_ros.fleet.repeats import Repeat
 from bcbs_ros.fleet.state import PlannerState
@@ -39,3 +39,14 @@ def test_wait_for_work_returns_none_once_closed():
     state.close()
     worker.join(timeout=10.0)
     assert not worker.is_alive() and got == [None]
+
+
+def test_a_rejoin_keeps_the_time_on_target_of_the_plan_it_rejoins_and_none_without_one():
+    # The rejoin re-issues the operator's trigger: a plan made to arrive at a given time
+    # is rejoined toward that same arrival (its end), not replanned to arrive earliest.
+    plan = line_plan(("uav1",))
+    for arrival in (plan.end_ns, None):
+        state = PlannerState(("uav1",))
+        assert state.enqueue_rejoin(plan, 0, T0_NS + 10**9, VALUES, arrival)
+        job = state.wait_for_work(lambda: 0.0)
+        assert job.rejoin_target is plan and job.trigger.arrival_ns == arrival
