@@ -149,3 +149,24 @@ def test_layers_that_share_a_namespace_and_id_are_refused():
         m.ns = "another_layer"
     array = markers.fleet_markers([curves, extra], frame_id="map")
     assert [m.ns for m in array.markers[1:]] == [markers.PLAN_NAMESPACE] * 3 + ["another_layer"] * 3
+
+
+def test_after_a_named_replan_the_array_still_draws_every_uav_each_from_its_plan_in_force():
+    # The partial plan names uav2 only; uav1 and uav3 keep flying the fleet plan. The
+    # DELETEALL at the head of the new array must not leave RViz with uav2 alone.
+    rng = np.random.default_rng(7)
+    fleet = _plan(rng)
+    partial = _plan(rng, ids=("uav2",), stamp_ns=fleet.stamp_ns + 10**9)
+    array = markers.plan_markers(partial, VEHICLE, others=[fleet, fleet])
+    curves = _layer(array, markers.PLAN_NAMESPACE)
+    assert [m.text for m in curves] == ["uav2", "uav1", "uav3"]
+    assert len({m.id for m in curves}) == 3
+    tau = np.linspace(0.0, 1.0, markers.CURVE_SAMPLES)
+    for m in curves:
+        source = partial if m.text == "uav2" else fleet
+        np.testing.assert_allclose(_xyz(m), bezier(source.control_points_of(m.text), tau), atol=1e-6)
+    assert sorted(m.text for m in _layer(array, markers.LOITER_NAMESPACE)) == ["uav1", "uav2", "uav3"]
+    display = _Display()
+    display.take(markers.plan_markers(fleet, VEHICLE))
+    display.take(array)
+    assert sorted(m.text for key, m in display.kept.items() if key[0] == markers.PLAN_NAMESPACE) == sorted(IDS)

@@ -5,7 +5,8 @@ Every array is the whole picture, in layers:
 1. one ``DELETEALL`` marker, so that what an earlier plan drew (a UAV it had and this
    one has not, a longer curve) is gone before the new markers are added;
 2. namespace ``bcbs_plan``: one LINE_STRIP per UAV along its Bezier curve (id = index of
-   the UAV in the plan, ``text`` = its id);
+   the UAV in the plan, ``text`` = its id; after a named replan the UAVs it does not name
+   follow, from their plans in force, ids on from there);
 3. namespace ``bcbs_loiter``: one closed LINE_STRIP per UAV along the level hold circle
    it flies after T (:func:`bcbs_ros.core.loiter.loiter_circle`), for the planner's
    vehicle.
@@ -99,15 +100,15 @@ def delete_all(frame_id: str = "map") -> Marker:
 
 
 def curve_markers(plan: FleetPlan, *, frame_id: str = "map", samples: int = CURVE_SAMPLES,
-                  line_width_m: float = CURVE_WIDTH_M) -> list:
+                  line_width_m: float = CURVE_WIDTH_M, first_id: int = 0) -> list:
     """One LINE_STRIP per UAV of ``plan``: its curve at ``samples`` evenly spaced tau in
-    [0, 1] (namespace PLAN_NAMESPACE, id = index in the plan, ``text`` = UAV id)."""
+    [0, 1] (namespace PLAN_NAMESPACE, id = ``first_id`` + index in the plan, ``text`` = UAV id)."""
     tau = np.linspace(0.0, 1.0, int(samples))
     out = []
     for k, uid in enumerate(plan.uav_ids):
-        m = _marker(frame_id, PLAN_NAMESPACE, k, Marker.LINE_STRIP)
+        m = _marker(frame_id, PLAN_NAMESPACE, first_id + k, Marker.LINE_STRIP)
         m.scale.x = float(line_width_m)
-        m.color = _color(k, 1.0)
+        m.color = _color(first_id + k, 1.0)
         m.text = uid
         m.points = _points(evaluate(plan.control_points[k], tau))
         out.append(m)
@@ -130,20 +131,20 @@ def loiter_circles(plan: FleetPlan, vehicle: Vehicle) -> dict:
 
 
 def circle_markers(plan: FleetPlan, circles: dict, *, frame_id: str = "map", samples: int = CIRCLE_SAMPLES,
-                   line_width_m: float = CIRCLE_WIDTH_M) -> list:
+                   line_width_m: float = CIRCLE_WIDTH_M, first_id: int = 0) -> list:
     """One closed LINE_STRIP per entry of ``circles`` (index in ``plan`` -> LoiterCircle):
     ``samples`` points over one period from the entry point (the curve's end), in the
     direction flown, level at the circle's altitude (namespace LOITER_NAMESPACE, id =
-    index in the plan, ``text`` = UAV id, the UAV's colour at CIRCLE_ALPHA)."""
+    ``first_id`` + index in the plan, ``text`` = UAV id, the UAV's colour at CIRCLE_ALPHA)."""
     out = []
     for k in sorted(circles):
         circle: LoiterCircle = circles[k]
         s = np.linspace(0.0, circle.period_s, int(samples))
         xyz = circle.sample(s)[0]
         xyz[-1] = xyz[0]  # closed exactly, not within rounding of the angle 2 pi
-        m = _marker(frame_id, LOITER_NAMESPACE, k, Marker.LINE_STRIP)
+        m = _marker(frame_id, LOITER_NAMESPACE, first_id + k, Marker.LINE_STRIP)
         m.scale.x = float(line_width_m)
-        m.color = _color(k, CIRCLE_ALPHA)
+        m.color = _color(first_id + k, CIRCLE_ALPHA)
         m.text = plan.uav_ids[k]
         m.points = _points(xyz)
         out.append(m)
@@ -192,13 +193,27 @@ def fleet_markers(layers, *, frame_id: str = "map") -> MarkerArray:
 
 
 def plan_markers(plan: FleetPlan, vehicle: Vehicle | None = None, *, frame_id: str = "map",
-                 samples: int = CURVE_SAMPLES, line_width_m: float = CURVE_WIDTH_M, zones=()) -> MarkerArray:
+                 samples: int = CURVE_SAMPLES, line_width_m: float = CURVE_WIDTH_M, zones=(),
+                 others=()) -> MarkerArray:
     """The ``/fleet/plan_markers`` array of ``plan``: DELETEALL, the curves, given the
     ``vehicle`` whose limits set their radius the hold circles, and the no-fly ``zones``
-    (NoFlyZone) it was solved against (module docstring)."""
-    layers = [curve_markers(plan, frame_id=frame_id, samples=samples, line_width_m=line_width_m)]
-    if vehicle is not None:
-        layers.append(circle_markers(plan, loiter_circles(plan, vehicle), frame_id=frame_id))
+    (NoFlyZone) it was solved against (module docstring). ``others``: the plans in force of
+    UAVs that ``plan`` does not name (after a named replan), drawn too, each UAV once, with
+    ids after those of ``plan``'s UAVs, so that the DELETEALL does not hide them."""
+    parts = [plan]
+    drawn = set(plan.uav_ids)
+    for other in others:
+        ids = tuple(u for u in other.uav_ids if u not in drawn)
+        if ids:
+            parts.append(FleetPlan(other.stamp_ns, ids, np.stack([other.control_points_of(u) for u in ids]),
+                                   other.duration_s, other.wind_mps))
+            drawn.update(ids)
+    layers, first = [], 0
+    for part in parts:
+        layers.append(curve_markers(part, frame_id=frame_id, samples=samples, line_width_m=line_width_m,
+                                    first_id=first))
+        if vehicle is not None:
+            layers.append(circle_markers(part, loiter_circles(part, vehicle), frame_id=frame_id, first_id=first))
+        first += len(part.uav_ids)
     layers.append(zone_markers(zones, plan, frame_id=frame_id))
     return fleet_markers(layers, frame_id=frame_id)
-

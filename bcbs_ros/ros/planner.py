@@ -309,8 +309,10 @@ class Planner(Node):
         self._pub_plan.publish(msg)
         self._state.start_repeat(msg, plan.stamp_ns, values["plan_repeat_period_s"], values["plan_repeat_for_s"],
                                  time.monotonic())
+        in_force = (self._state.plan_at(u, plan.stamp_ns) for u in self.uav_ids if u not in plan.uav_ids)
         self._markers = markers.plan_markers(plan, vehicle_from_values(values), frame_id=self.frame,
-                                             zones=values.get("no_fly_zones", ()))
+                                             zones=values.get("no_fly_zones", ()),
+                                             others=[p for p in in_force if p is not None])
         self._pub_markers.publish(self._markers)
 
     def _republish_markers(self):
