@@ -19,6 +19,7 @@ import scipy.linalg
 from scipy.optimize import OptimizeResult, minimize
 
 from . import bernstein
+from .dynamics import N_ROWS
 from .nlp import CooperativeNlp, Selection
 from .objective import objective_for
 from .options import SolverOptions
@@ -26,13 +27,16 @@ from .problem import Problem
 from .stage import Clock, StageResult, refine_grids
 from .stats import StatsBuilder
 from .verify import verify
+from .wind import is_still
 
 #: A round that crosses an unseen row by more than this (scaled units: 10 % of a limit,
 #: or a separation 5 % short) restarts part of the way back along its step
 #: (:func:`backtrack`); a smaller crossing is repaired from where it ended, which keeps
 #: the progress made.
 REVERT_VIOLATION = 0.1
-
+#: In wind, the working set also holds every local minimum over the nodes of each UAV's
+#: row of each kind (``ROW_NAMES``) whose scaled slack is below this (:func:`row_minima`).
+WIND_MINIMA_BAND = 1.0
 
 
 def separation_band(problem: Problem, opts: SolverOptions) -> float:
@@ -49,11 +53,29 @@ def working_set(nlp: CooperativeNlp, rows: np.ndarray, opts: SolverOptions) -> n
 
     A band, not just the nearest rows: thinning it to the local minima of each row
     (tried) let SLSQP cross the rows it did not see and cost more rounds.
+    In wind the rows' local minima join (:func:`row_minima`).
     """
     keep = np.empty(rows.shape, dtype=bool)
     keep[: nlp.n_path_rows] = rows[: nlp.n_path_rows] < opts.active_threshold
     keep[nlp.n_path_rows :] = rows[nlp.n_path_rows :] < separation_band(nlp.problem, opts)
+    if not is_still(nlp.problem.wind_mps):
+        keep[: nlp.n_path_rows] |= row_minima(nlp, rows, WIND_MINIMA_BAND)
     return np.flatnonzero(keep & ~nlp.constant_rows)
+
+
+def row_minima(nlp: CooperativeNlp, rows: np.ndarray, band: float) -> np.ndarray:
+    """Mask (n_path_rows,) of the path rows that are a local minimum over the nodes of
+    their UAV and kind with scaled slack below ``band``.
+
+    Why in wind: the start bends a downwind UAV away from its limits, so the band of
+    :func:`working_set` holds few of its rows, and the preconditioner (built from the
+    working set's Jacobian) leaves the directions they would limit unscaled. SLSQP then
+    steps far along them and crosses climb and thrust rows it does not see, and the next
+    round repeats the first. One row per dip of every kind watches those directions.
+    """
+    G = rows[: nlp.n_path_rows].reshape(len(nlp.problem.uavs), nlp.path_tau.size, N_ROWS)
+    padded = np.pad(G, ((0, 0), (1, 1), (0, 0)), mode="edge")
+    return ((G <= padded[:, :-2]) & (G <= padded[:, 2:]) & (G < band)).reshape(-1)
 
 
 class _Stalled(Exception):
