@@ -37,6 +37,10 @@ REVERT_VIOLATION = 0.1
 #: In wind, the working set also holds every local minimum over the nodes of each UAV's
 #: row of each kind (``ROW_NAMES``) whose scaled slack is below this (:func:`row_minima`).
 WIND_MINIMA_BAND = 1.0
+#: In wind, the first path grid has this many times ``problem.nodes`` LGL nodes, and the
+#: separation grid this many times ``separation_nodes`` points (:func:`initial_grids`).
+WIND_PATH_FACTOR = 1.5
+WIND_SEPARATION_FACTOR = 2
 
 
 def separation_band(problem: Problem, opts: SolverOptions) -> float:
@@ -206,12 +210,26 @@ def backtrack(nlp: CooperativeNlp, x_prev: np.ndarray, x_end: np.ndarray, opts: 
     return x_prev
 
 
+def initial_grids(problem: Problem, opts: SolverOptions):
+    """(path tau, separation tau) of a stage's first round, ndarrays in [0, 1].
+
+    Still air: ``problem.nodes`` LGL nodes and ``opts.separation_nodes`` uniform points.
+    In wind the airspeed of a minimum-time plan peaks between nodes (and the closest
+    approaches fall between separation points) by more than the rows' margin, and the
+    dense check would send almost every solve into a refinement round: a denser first
+    grid costs less than that round (``bench/wind.py``).
+    """
+    if is_still(problem.wind_mps):
+        return bernstein.lgl_nodes(problem.nodes), np.linspace(0.0, 1.0, opts.separation_nodes)
+    return (bernstein.lgl_nodes(round(WIND_PATH_FACTOR * problem.nodes)),
+            np.linspace(0.0, 1.0, WIND_SEPARATION_FACTOR * opts.separation_nodes))
+
+
 def solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: Clock,
                        stats: StatsBuilder) -> StageResult:
     """Working-set loop at the problem's own degrees from control points ``x0_cps`` (per UAV
     three axis arrays, m) and T0 (s); counts rounds and rows into ``stats``."""
-    path_tau = bernstein.lgl_nodes(problem.nodes)
-    sep_tau = np.linspace(0.0, 1.0, opts.separation_nodes)
+    path_tau, sep_tau = initial_grids(problem, opts)
     nlp = CooperativeNlp(problem, path_tau, sep_tau, T_ref=T0)
     x = nlp.pack(T0, x0_cps)
     selected = working_set(nlp, nlp.all_rows(x), opts)
