@@ -5,8 +5,8 @@ by :math:`A\sin(\pi\tau)` with :math:`A = E_d / (2\sin(\pi/N))`: the radius of a
 N-gon of side E_d, so UAVs that would meet in the middle start already apart (a
 symmetric head-on start is a saddle the optimiser is slow to leave). T0 is the longest
 straight distance over 15/16 of the slowest v_max (about v_max: minimum-time plans fly
-near it). ``bench/bench_solver.py`` measures the effect of the start. Points of the bent
-line inside a no-fly zone are moved radially out of it (:func:`bcbs_ros.core.zones.push_outside`).
+near it; 0.96 of it in wind). ``bench/bench_solver.py`` measures the effect of the start.
+Points of the bent line inside a no-fly zone are moved radially out of it (:func:`bcbs_ros.core.zones.push_outside`).
 
 In a wind, the fixed end points take the ground velocities (airspeed plus wind) and T0
 is the longest flight along each UAV's straight line at the ground speed that airspeed
@@ -30,6 +30,10 @@ from .zones import push_outside
 
 #: Fraction of v_max the offset start assumes.
 START_SPEED_FRACTION = 15.0 / 16.0
+#: The same in wind. Closer to v_max: a downwind UAV's bend is sized for T0, and a bend
+#: sized for a longer T than the plan's wastes length that the solve must then take back
+#: out of its curve, often in a second working-set round (``bench/wind.py``).
+WIND_START_SPEED_FRACTION = 0.96
 #: In wind, the offset start bends a line further until its airspeed stays this share
 #: of (v_max - v_min) above v_min (a little room for the fit's end segments).
 WIND_AIRSPEED_MARGIN = 0.1
@@ -125,7 +129,8 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
     N = len(problem.uavs)
     wind = problem.wind_mps
     if method == "offset":
-        v = min(u.vehicle.v_max_mps for u in problem.uavs) * START_SPEED_FRACTION
+        v = min(u.vehicle.v_max_mps for u in problem.uavs) * (
+            START_SPEED_FRACTION if is_still(wind) else WIND_START_SPEED_FRACTION)
         T0 = _start_T(problem, max(_longest_flight_s(problem, v), 1.0))
         A = problem.separation_m / (2.0 * math.sin(math.pi / N)) if N >= 2 else 0.0
         out = []
