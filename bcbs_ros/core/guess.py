@@ -41,6 +41,8 @@ WIND_AIRSPEED_MARGIN = 0.1
 WIND_BEND_STEPS = 40
 #: Samples of a bent line for its length and arc-length timing (the curve is smooth).
 ARC_SAMPLES = 257
+#: Samples of each bent line in the search for its amplitude (speeds vary slowly along it).
+SEARCH_SAMPLES = 65
 
 
 def _right_of(direction: np.ndarray) -> np.ndarray:
@@ -99,20 +101,22 @@ def _wind_path(p0, d, right, T0: float, A: float, vehicle, wind, tau):
     """A UAV's start path in a wind, (k, 3) m at ``tau``: the bent line flown at constant
     ground speed (arc-length timing, so a longer path is faster everywhere), its amplitude
     the smallest of A, A + |d|/WIND_BEND_STEPS, ... (up to A + |d|) whose airspeed stays
-    above v_min + WIND_AIRSPEED_MARGIN (v_max - v_min), else the one with the highest
-    minimum: a downwind UAV given the headwind UAV's T0 must fly further to stay above v_min."""
-    sigma = np.linspace(0.0, 1.0, ARC_SAMPLES)
+    WIND_AIRSPEED_MARGIN (v_max - v_min) inside [v_min, v_max], else the one with the most
+    room to the nearer limit: a downwind UAV given the headwind UAV's T0 must fly further
+    to stay above v_min, and a bend so wide that it turns into the wind flies too fast."""
+    sigma = np.linspace(0.0, 1.0, SEARCH_SAMPLES)
     target = vehicle.v_min_mps + WIND_AIRSPEED_MARGIN * (vehicle.v_max_mps - vehicle.v_min_mps)
-    best, best_air = A, -math.inf
-    for bend in A + np.linspace(0.0, float(np.linalg.norm(d)), WIND_BEND_STEPS + 1):
-        _, tangent = _bent_line(p0, d, right, bend, sigma)
-        norm = np.linalg.norm(tangent, axis=1)
-        length = float(np.sum(0.5 * (norm[1:] + norm[:-1]) * np.diff(sigma)))
-        air = float(np.linalg.norm(length / T0 * tangent / norm[:, None] - wind, axis=1).min())
-        if air > best_air:
-            best, best_air = float(bend), air
-        if air >= target:
-            break
+    top = vehicle.v_max_mps - WIND_AIRSPEED_MARGIN * (vehicle.v_max_mps - vehicle.v_min_mps)
+    bends = A + np.linspace(0.0, float(np.linalg.norm(d)), WIND_BEND_STEPS + 1)
+    # Every amplitude at once: tangents (bends, samples, 3), their airspeeds (bends, samples).
+    tangent = d + np.multiply.outer(np.outer(bends, np.pi * np.cos(np.pi * sigma)), right)
+    norm = np.linalg.norm(tangent, axis=2)
+    length = np.sum(0.5 * (norm[:, 1:] + norm[:, :-1]) * np.diff(sigma), axis=1)
+    air = np.linalg.norm((length / T0)[:, None, None] * tangent / norm[:, :, None] - wind, axis=2)
+    room = np.minimum(air.min(axis=1) - target, top - air.max(axis=1))
+    enough = np.flatnonzero(room >= 0.0)
+    best = float(bends[enough[0]] if enough.size else bends[np.argmax(room)])
+    sigma = np.linspace(0.0, 1.0, ARC_SAMPLES)
     pts, _ = _bent_line(p0, d, right, best, sigma)
     arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))))
     return _bent_line(p0, d, right, best, np.interp(tau * arc[-1], arc, sigma))[0]
