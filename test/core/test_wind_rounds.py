@@ -5,11 +5,14 @@ import numpy as np
 
 from bcbs_ros.core import bernstein
 from bcbs_ros.core.dynamics import N_ROWS
+from bcbs_ros.core.guess import initial_guess
 from bcbs_ros.core.nlp import CooperativeNlp
 from bcbs_ros.core.options import SolverOptions
 from bcbs_ros.core.slsqp_stage import initial_grids, row_minima, working_set
 from bcbs_ros.core.solver import solve
+from bcbs_ros.core.vehicle import Vehicle
 from core_cases import make_case1
+from reference import curve_at_times
 
 WIND = (10.0, 0.0, 0.0)
 #: 10 m/s toward each of the 8 compass directions.
@@ -76,3 +79,17 @@ def test_case1_in_10_mps_needs_one_working_set_round_in_most_directions():
     results = [solve(make_case1().with_changes(wind_mps=w)) for w in WINDS_10]
     assert all(r.success and r.safe for r in results), [r.message for r in results]
     assert sum(r.stats.rounds == 1 for r in results) >= 7, [r.stats.rounds for r in results]
+
+
+def test_the_wind_start_does_not_bend_a_downwind_uav_into_the_wind():
+    """A bend sized for v_min alone turned into a crosswind and flew the start at 1.4
+    v_max (10 m/s toward 90 deg); the search keeps room to both limits, so the fitted
+    start stays within 1.3 v_max and above v_min - 2 m/s in every direction."""
+    veh = Vehicle()
+    for w in WINDS_10:
+        problem = make_case1().with_changes(wind_mps=w)
+        T0, cps = initial_guess(problem)
+        for axes in cps:
+            P = np.stack([np.asarray(a) for a in axes], axis=1)
+            air = np.linalg.norm(curve_at_times(P, T0, np.linspace(0.0, T0, 401)).v - np.array(w), axis=1)
+            assert veh.v_min_mps - 2.0 < air.min() and air.max() < 1.3 * veh.v_max_mps, (w, air.min(), air.max())
