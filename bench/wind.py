@@ -13,7 +13,7 @@ Part 2. The still-air case-1 plan (its curves and T unchanged) judged by the den
 in a ``--check-speed`` m/s wind from each of the 8 directions: every limit it breaks, by
 how much (in the limit's unit), which UAV and when.
 
-Usage: ``python bench/wind.py [--speeds 5 10] [--repeats 5] [--check-speed 10] [--docs [PAGE]]``;
+Usage: ``python bench/wind.py [--speeds 5 10] [--repeats 9] [--check-speed 10] [--docs [PAGE]]``;
 ``--docs`` alone writes docs/bench/wind.md.
 """
 from __future__ import annotations
@@ -52,7 +52,7 @@ def timed_solve(problem):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--speeds", nargs="*", type=float, default=[5.0, 10.0], help="wind speeds, m/s")
-    ap.add_argument("--repeats", type=int, default=5, help="timed solves per wind after a warm-up (median)")
+    ap.add_argument("--repeats", type=int, default=9, help="timed solves per wind after a warm-up (median)")
     ap.add_argument("--check-speed", type=float, default=10.0,
                     help="wind speed, m/s, in which the still-air plan is checked (part 2)")
     docs_page.add_docs_option(ap, DOCS_PAGE)
