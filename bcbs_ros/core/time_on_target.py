@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from .options import SolverOptions
 from .problem import Problem
@@ -55,17 +55,32 @@ def _longest(free: Problem, solve, budget_s, opts: SolverOptions, started: float
     return best if best.success else first
 
 
-def feasible_range(problem: Problem, solve, *, budget_s=None, options: SolverOptions | None = None):
-    """(T_min, T_max) in s the fleet of ``problem`` can fly at its degrees, each nan when
-    its solve gave no verified plan, and the two PlanResults, from ``solve`` (the solver's
-    entry point, passed in: this module sits below it). ``arrival_time_s`` is ignored."""
+@dataclass(frozen=True)
+class FeasibleRange:
+    """The flight times a fleet can fly at its degrees.
+
+    Attributes
+    ----------
+    ends_s : (T_min, T_max), s: the minimum T and the longest T without loops, each nan
+        when its solve gave no verified plan.
+    shortest, longest : the PlanResults of the min-T and the max-T solves.
+    """
+
+    ends_s: tuple
+    shortest: PlanResult
+    longest: PlanResult
+
+
+def feasible_range(problem: Problem, solve, *, budget_s=None, options: SolverOptions | None = None) -> FeasibleRange:
+    """The :class:`FeasibleRange` of ``problem``, from ``solve`` (the solver's entry point,
+    passed in: this module sits below it). ``arrival_time_s`` is ignored."""
     opts = fixed_time_options(options or SolverOptions())
     free = replace(problem, arrival_time_s=None)
     started = time.perf_counter()
     shortest = solve(free, budget_s=budget_s, options=replace(opts, time_objective="min"))
     longest = _longest(free, solve, budget_s, replace(opts, time_objective="max"), started)
     ends = tuple(r.T_s if r.success else math.nan for r in (shortest, longest))
-    return ends, shortest, longest
+    return FeasibleRange(ends, shortest, longest)
 
 
 def _where(target: float, ends) -> str:
@@ -91,7 +106,8 @@ def off_target_result(problem: Problem, failed: PlanResult, solve, *, budget_s=N
     the target is outside it, INFEASIBLE (with the range) when inside (the solver found
     no plan where one may exist), BUDGET_EXCEEDED when the range solves ran out of time."""
     started = time.perf_counter()
-    ends, shortest, longest = feasible_range(problem, solve, budget_s=budget_s, options=options)
+    found = feasible_range(problem, solve, budget_s=budget_s, options=options)
+    ends, shortest, longest = found.ends_s, found.shortest, found.longest
     target = problem.arrival_time_s
     spent = failed.solve_time_s + (time.perf_counter() - started)
     iterations = failed.iterations + shortest.iterations + longest.iterations

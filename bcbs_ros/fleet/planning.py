@@ -78,7 +78,7 @@ def plan_request(req, uav_ids, newest: FleetPlan | None, plan_at: Callable, vehi
         # An arrival that has passed: say when the fleet could arrive instead. Imported
         # here, as the solver is: the node imports this module at start-up.
         from ..core.time_on_target import feasible_range
-        ends, _, _ = feasible_range(built.problem, solve, budget_s=budget, options=options)
+        ends = feasible_range(built.problem, solve, budget_s=budget, options=options).ends_s
         return Planned(None, answers.arrival_passed(req, str(exc), ends), None, fleet)
     warm = warm_start(problem.uavs, built.plans_used, req.t0_ns, wind_mps=problem.wind_mps)
     result = solve(problem, budget_s=budget, warm_start=warm, options=options)

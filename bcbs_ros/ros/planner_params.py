@@ -11,12 +11,12 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.parameter import Parameter
 
 from ..core.errors import InvalidInputError
-from ..core.wind import check_wind
 # The solver's options module imports no SciPy: the planner loads SciPy in its worker only.
 from ..core.options import OPTIMIZERS
 from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M
-from ..fleet.partial import REPLAN_SCOPES
+from ..core.wind import check_wind
 from ..core.zones import zones_from_flat
+from ..fleet.partial import REPLAN_SCOPES
 from .params import (DEGREE_PARAM_RANGE, Param, check_uav_id, check_world_frame, validate_vehicle,
                      vehicle_from_values, vehicle_params, wind_param, world_frame_param)
 

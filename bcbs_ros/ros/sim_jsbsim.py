@@ -52,32 +52,18 @@ from .sim_uav import _validate as _validate_sim
 MAX_FRAMES_PER_TICK = 120
 #: JSBSim behind ROS time by more than this is logged (at most every 10 s), s.
 LAG_WARN_S = 0.5
-#: Largest |wind component| accepted, m/s: above any wind a light aircraft such as the J3Cub flies in.
-MAX_WIND_MPS = 25.0
 
 
 def jsbsim_params(uav_id: str = DEFAULT_UAV_ID):
-    """sim_uav's parameters, plus the wind and the identification file."""
-    params = sim_params(uav_id)
-    names = {p.name for p in params}
+    """sim_uav's parameters (its ``wind_mps`` the truth JSBSim flies in), plus the
+    identification file and the controls log."""
     extra = [Param("identification", "",
                    "Identification JSON of the aircraft (bench/identify_jsbsim.py --save); empty: the packaged "
                    "J3Cub one.", read_only=True),
              Param("controls_log", "",
                    "CSV file to write the flown thrust (N), alpha and roll (rad) beside the feedforward at each "
                    "odometry tick (bcbs_ros.sim.controls_log); empty: none.", read_only=True)]
-    if "wind_mps" not in names:
-        extra.append(Param("wind_mps", [0.0, 0.0, 0.0],
-                           f"Constant wind (x, y, z) in world_frame, ENU, m/s: the air mass's velocity over the ground; "
-                           f"each |value| <= {MAX_WIND_MPS:g}.", size=3, read_only=True))
-    return params + extra
-
-
-def _validate(values):
-    _validate_sim(values)
-    w = values["wind_mps"]
-    if any(abs(c) > MAX_WIND_MPS for c in w):
-        raise InvalidInputError("wind_mps", w, f"|value| must be <= {MAX_WIND_MPS:g} m/s")
+    return sim_params(uav_id) + extra
 
 
 class SimJsbsim(VehicleNode):
@@ -88,7 +74,7 @@ class SimJsbsim(VehicleNode):
 
     def __init__(self):
         super().__init__("sim_jsbsim", jsbsim_params)
-        self.params = ParameterBlock(self, jsbsim_params(self.uav_id), validate=_validate)
+        self.params = ParameterBlock(self, jsbsim_params(self.uav_id), validate=_validate_sim)  # the wind: below v_min, as sim_uav's
         p = self.params
         self.frame = p["world_frame"]
         self.log = self.get_logger()

@@ -132,7 +132,8 @@ def test_below_the_minimum_is_refused_naming_the_minimum_found(below_minimum):
 
 def test_feasible_range_holds_against_the_straight_flight_bound_and_is_flyable():
     problem = make_case1()
-    (lo, hi), shortest, longest = feasible_range(problem, solve)
+    found = feasible_range(problem, solve)
+    (lo, hi), shortest, longest = found.ends_s, found.shortest, found.longest
     assert shortest.success and longest.success
     # No plan is faster than the slowest UAV flying its straight line alone at v_max.
     assert lo >= max(straight_flight_bound_s(u) for u in problem.uavs)
