@@ -149,3 +149,26 @@ def test_layers_that_share_a_namespace_and_id_are_refused():
         m.ns = "another_layer"
     array = markers.fleet_markers([curves, extra], frame_id="map")
     assert [m.ns for m in array.markers[1:]] == [markers.PLAN_NAMESPACE] * 3 + ["another_layer"] * 3
+
+
+def test_plans_in_force_of_different_epochs_draw_every_uav_with_its_fleet_index():
+    rng = np.random.default_rng(11)
+    fleet_plan = _plan(rng)
+    named = _plan(rng, ids=("uav2",), stamp_ns=fleet_plan.stamp_ns + 10**10)
+    kept = make_plan(fleet_plan.stamp_ns, ("uav1", "uav3"), fleet_plan.control_points[[0, 2]], T_S)
+    array = markers.in_force_markers([kept, named], VEHICLE, IDS, zones=())
+    assert array.markers[0].action == Marker.DELETEALL
+    curves = {m.id: m for m in _layer(array, markers.PLAN_NAMESPACE)}
+    circles = {m.id: m for m in _layer(array, markers.LOITER_NAMESPACE)}
+    assert sorted(curves) == sorted(circles) == [0, 1, 2]
+    tau = np.linspace(0.0, 1.0, markers.CURVE_SAMPLES)
+    for k, (uid, plan) in enumerate([("uav1", kept), ("uav2", named), ("uav3", kept)]):
+        assert curves[k].text == circles[k].text == uid
+        np.testing.assert_allclose(_xyz(curves[k]), bezier(plan.control_points_of(uid), tau), atol=1e-9)
+        np.testing.assert_allclose(_xyz(circles[k])[0], plan.control_points_of(uid)[-1], atol=1e-9)
+        r, g, b = markers.PALETTE[k]
+        assert (curves[k].color.r, curves[k].color.g, curves[k].color.b) == pytest.approx((r, g, b))
+    # The same fleet drawn from one plan gives the same markers (ids and points).
+    whole = markers.plan_markers(fleet_plan, VEHICLE)
+    for k in (0, 2):
+        np.testing.assert_allclose(_xyz(curves[k]), _xyz(_layer(whole, markers.PLAN_NAMESPACE)[k]), atol=1e-9)

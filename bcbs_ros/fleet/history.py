@@ -10,6 +10,8 @@ newest :data:`PLAN_HISTORY`, the newest plan naming each UAV is kept too (:func:
 """
 from __future__ import annotations
 
+import numpy as np
+
 from ..core.plan import FleetPlan
 
 #: Plans remembered, newest last (also what the state file holds), besides each UAV's newest.
@@ -29,6 +31,30 @@ def trimmed(items) -> list:
             keep.add(k)
         seen |= ids
     return [s for k, s in enumerate(items) if k in keep]
+
+
+def restricted(plan: FleetPlan, uav_ids) -> FleetPlan:
+    """``plan`` with the rows of ``uav_ids`` only (in the plan's order): same epoch, T and
+    wind, each kept row unchanged, so a follower of a kept UAV sees the plan it holds."""
+    keep = [k for k, uid in enumerate(plan.uav_ids) if uid in set(uav_ids)]
+    return FleetPlan(plan.stamp_ns, tuple(plan.uav_ids[k] for k in keep),
+                     np.asarray(plan.control_points)[keep], plan.duration_s, plan.wind_mps)
+
+
+def in_force(items) -> list:
+    """The plans in force of ``items`` (stored plans, oldest first): each UAV's newest plan
+    naming it, restricted to the UAVs it is the newest of, oldest first. Every UAV named
+    by some item is named by exactly one of them; the newest plan is the last, whole."""
+    owner = {}
+    for k, s in enumerate(items):
+        for uid in s.plan.uav_ids:
+            owner[uid] = k
+    out = []
+    for k, s in enumerate(items):
+        ids = [uid for uid in s.plan.uav_ids if owner[uid] == k]
+        if ids:
+            out.append(s.plan if len(ids) == len(s.plan.uav_ids) else restricted(s.plan, ids))
+    return out
 
 
 class PlanHistory:
@@ -59,6 +85,10 @@ class PlanHistory:
     def plans_by_stamp(self) -> dict:
         """{epoch ns: FleetPlan} of every plan remembered."""
         return {s.plan.stamp_ns: s.plan for s in self.items}
+
+    def in_force(self) -> list:
+        """:func:`in_force` of the plans remembered."""
+        return in_force(self.items)
 
     def with_new(self, stored) -> list:
         """The items once ``stored`` is added (the oldest dropped past PLAN_HISTORY unless

@@ -161,6 +161,11 @@ class PlannerState:
         with self.lock:
             return self.history.newest_plan
 
+    def in_force_plans(self) -> list:
+        """Each UAV's plan in force (:func:`.history.in_force`), oldest first."""
+        with self.lock:
+            return self.history.in_force()
+
     def newest_stamp_ns(self) -> int | None:
         with self.lock:
             return self.history.newest_stamp_ns

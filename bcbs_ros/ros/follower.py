@@ -52,9 +52,14 @@ restarted) takes over the plan in force at once, whatever its epoch: the fleet's
 separation assumes every UAV flies it. A plan that does not name this UAV is not for it
 (ignored): a partial plan of a named replan (the planner's ``replan_scope`` ``named``)
 names only the replanned UAVs, and this follower then keeps flying the plan it holds,
-its curve and then its loiter, which the partial plan was certified against. A plan with the stamp of the one held and the same content is a
-re-publication (a restarted planner sends the plan in force again for late joiners): it
-is logged at info level and ignored. The same stamp with other content is refused.
+its curve and then its loiter, which the partial plan was certified against. A plan with the stamp of the one held and the same T, wind and own row is
+a re-publication (a restarted planner sends the plans in force again for late joiners,
+each restricted to the UAVs it is in force for): it is logged at info level and ignored.
+The same stamp with another T, wind or own row is refused. A late follower receives the
+planner's writer history oldest first (``qos.PLAN_IN_FORCE``): a newer plan naming it
+whose epoch is before the time this follower took its first plan was in force when it
+joined, and replaces the plan held at once (no jump check): this UAV flies the newest
+plan naming it.
 """
 from __future__ import annotations
 
@@ -153,13 +158,14 @@ class Follower(VehicleNode):
         self._current: _Active | None = None
         self._pending: _Active | None = None  # accepted, epoch in the future
         self._mode = None
+        self._joined_ns = None  # ROS time this follower took its first plan, ns
         self._pub_traj = self.create_publisher(MultiDOFJointTrajectory, "command/trajectory", qos.COMMAND)
         self._pub_ff = self.create_publisher(JointState, "command/feedforward", qos.COMMAND)
         self._pub_mode = self.create_publisher(String, "command/mode", qos.MODE)
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
         self._status_name = codec.FOLLOWER_STATUS_PREFIX + self.uav_id
         self.create_timer(1.0, self._heartbeat, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.create_subscription(MultiDOFJointTrajectory, "/fleet/plan", self._on_plan, qos.PLAN)
+        self.create_subscription(MultiDOFJointTrajectory, "/fleet/plan", self._on_plan, qos.PLAN_IN_FORCE)
         self.create_subscription(Odometry, "odom", self._on_odom, qos.ODOMETRY)
         self.create_timer(1.0 / self.params["rate_hz"], self._tick)
         self.log.info(f"follower {self.uav_id}: {self.params['rate_hz']:g} Hz, holding until a plan arrives")
@@ -227,7 +233,7 @@ class Follower(VehicleNode):
         newest = self._pending or self._current
         if newest is not None:
             if plan.stamp_ns == newest.plan.stamp_ns:
-                if plan.same_as(newest.plan):
+                if self._same_flight(plan, newest.plan):
                     fast_log(self.log, LoggingSeverity.INFO,
                              f"plan with epoch {plan.epoch_s:.3f} s received again: already held, ignored")
                     return
@@ -244,7 +250,9 @@ class Follower(VehicleNode):
             self._refuse(str(exc), plan)
             return
         now = self.get_clock().now().nanoseconds
-        if plan.stamp_ns <= now and self._current is not None:
+        if self._joined_ns is None:
+            self._joined_ns = now
+        if plan.stamp_ns <= now and self._current is not None and plan.stamp_ns > self._joined_ns:
             late = plan.time_into_plan_s(now)
             _, p_old, _, _ = self._command_of_current(now)
             _, p_new, _, _ = active.command(now)
@@ -261,6 +269,13 @@ class Follower(VehicleNode):
                 f"degree {plan.degree}, {len(plan.uav_ids)} UAVs")
         fast_log(self.log, LoggingSeverity.INFO, text)
         self._diag(DiagnosticStatus.OK[0], "plan_accepted", text, plan)
+
+    def _same_flight(self, plan: FleetPlan, held: FleetPlan) -> bool:
+        """Whether ``plan`` gives this UAV the flight ``held`` gives it: same epoch, T, wind
+        and own row (other rows may differ: a re-publication restricted to some UAVs)."""
+        return (plan.stamp_ns == held.stamp_ns and plan.duration_s == held.duration_s
+                and np.array_equal(plan.wind_mps, held.wind_mps)
+                and np.array_equal(plan.control_points_of(self.uav_id), held.control_points_of(self.uav_id)))
 
     # ------------------------------------------------------------------ output
 

@@ -1,11 +1,13 @@
-"""``/fleet/plan_markers`` (visualization_msgs/MarkerArray): the plan in force, for RViz.
+"""``/fleet/plan_markers`` (visualization_msgs/MarkerArray): the plans in force, for RViz.
 
-Every array is the whole picture, in layers:
+Every array is the whole picture: each UAV from the plan it flies (after named replans,
+plans of different epochs, :func:`in_force_markers`), in layers:
 
 1. one ``DELETEALL`` marker, so that what an earlier plan drew (a UAV it had and this
    one has not, a longer curve) is gone before the new markers are added;
 2. namespace ``bcbs_plan``: one LINE_STRIP per UAV along its Bezier curve (id = index of
-   the UAV in the plan, ``text`` = its id);
+   the UAV in the planner's ``uav_ids``, in :func:`plan_markers` in the plan; ``text`` =
+   its id);
 3. namespace ``bcbs_loiter``: one closed LINE_STRIP per UAV along the level hold circle
    it flies after T (:func:`bcbs_ros.core.loiter.loiter_circle`), for the planner's
    vehicle.
@@ -99,15 +101,17 @@ def delete_all(frame_id: str = "map") -> Marker:
 
 
 def curve_markers(plan: FleetPlan, *, frame_id: str = "map", samples: int = CURVE_SAMPLES,
-                  line_width_m: float = CURVE_WIDTH_M) -> list:
+                  line_width_m: float = CURVE_WIDTH_M, index_of=None) -> list:
     """One LINE_STRIP per UAV of ``plan``: its curve at ``samples`` evenly spaced tau in
-    [0, 1] (namespace PLAN_NAMESPACE, id = index in the plan, ``text`` = UAV id)."""
+    [0, 1] (namespace PLAN_NAMESPACE, id and colour = ``index_of[uid]``, by default the
+    index in the plan; ``text`` = UAV id)."""
     tau = np.linspace(0.0, 1.0, int(samples))
     out = []
     for k, uid in enumerate(plan.uav_ids):
-        m = _marker(frame_id, PLAN_NAMESPACE, k, Marker.LINE_STRIP)
+        i = k if index_of is None else index_of[uid]
+        m = _marker(frame_id, PLAN_NAMESPACE, i, Marker.LINE_STRIP)
         m.scale.x = float(line_width_m)
-        m.color = _color(k, 1.0)
+        m.color = _color(i, 1.0)
         m.text = uid
         m.points = _points(evaluate(plan.control_points[k], tau))
         out.append(m)
@@ -130,20 +134,22 @@ def loiter_circles(plan: FleetPlan, vehicle: Vehicle) -> dict:
 
 
 def circle_markers(plan: FleetPlan, circles: dict, *, frame_id: str = "map", samples: int = CIRCLE_SAMPLES,
-                   line_width_m: float = CIRCLE_WIDTH_M) -> list:
+                   line_width_m: float = CIRCLE_WIDTH_M, index_of=None) -> list:
     """One closed LINE_STRIP per entry of ``circles`` (index in ``plan`` -> LoiterCircle):
     ``samples`` points over one period from the entry point (the curve's end), in the
     direction flown, level at the circle's altitude (namespace LOITER_NAMESPACE, id =
-    index in the plan, ``text`` = UAV id, the UAV's colour at CIRCLE_ALPHA)."""
+    ``index_of[uid]``, by default the index in the plan, ``text`` = UAV id, the UAV's
+    colour at CIRCLE_ALPHA)."""
     out = []
     for k in sorted(circles):
+        i = k if index_of is None else index_of[plan.uav_ids[k]]
         circle: LoiterCircle = circles[k]
         s = np.linspace(0.0, circle.period_s, int(samples))
         xyz = circle.sample(s)[0]
         xyz[-1] = xyz[0]  # closed exactly, not within rounding of the angle 2 pi
-        m = _marker(frame_id, LOITER_NAMESPACE, k, Marker.LINE_STRIP)
+        m = _marker(frame_id, LOITER_NAMESPACE, i, Marker.LINE_STRIP)
         m.scale.x = float(line_width_m)
-        m.color = _color(k, CIRCLE_ALPHA)
+        m.color = _color(i, CIRCLE_ALPHA)
         m.text = plan.uav_ids[k]
         m.points = _points(xyz)
         out.append(m)
@@ -202,3 +208,20 @@ def plan_markers(plan: FleetPlan, vehicle: Vehicle | None = None, *, frame_id: s
     layers.append(zone_markers(zones, plan, frame_id=frame_id))
     return fleet_markers(layers, frame_id=frame_id)
 
+
+
+def in_force_markers(plans, vehicle: Vehicle | None, uav_ids, *, frame_id: str = "map", zones=()) -> MarkerArray:
+    """The ``/fleet/plan_markers`` array of every UAV's plan in force: DELETEALL, each
+    UAV's curve and (given ``vehicle``) hold circle from the plan it flies, and the no-fly
+    ``zones``. ``plans``: FleetPlans naming each UAV once (oldest first,
+    :func:`bcbs_ros.fleet.history.in_force`), the newest last; ``uav_ids``: the fleet, whose
+    order gives each UAV's marker id and colour, so a UAV keeps both across named replans."""
+    plans = list(plans)
+    index_of = {uid: k for k, uid in enumerate(uav_ids)}
+    layers = [curve_markers(p, frame_id=frame_id, index_of=index_of) for p in plans]
+    if vehicle is not None:
+        layers += [circle_markers(p, loiter_circles(p, vehicle), frame_id=frame_id, index_of=index_of)
+                   for p in plans]
+    if plans:
+        layers.append(zone_markers(zones, plans[-1], frame_id=frame_id))
+    return fleet_markers(layers, frame_id=frame_id)

@@ -35,6 +35,7 @@ from ..core.wind import check_wind
 from ..fleet import answers
 from ..fleet.answers import ERROR, OK, WARN, stamp_text
 from ..fleet.goals import check_trigger
+from ..fleet.latched import LatchedPlans
 from ..fleet.planning import plan_request, warm_up
 from ..fleet.rejoin import MAX_REJOIN_ATTEMPTS, Retry, rejoin_delay_s
 from ..fleet.repeats import Repeat, Step, expired_text
@@ -61,9 +62,11 @@ class Planner(Node):
         self._state = PlannerState(self.uav_ids)
         self._startup_report = None  # an Answer for the first heartbeat with a reader
         self._state_problem = ""  # what the heartbeat says of the state file ("": fine)
-        self._pub_plan = self.create_publisher(MultiDOFJointTrajectory, "/fleet/plan", qos.PLAN)
+        plan_qos = qos.plan_writer(len(self.uav_ids))
+        self._pub_plan = self.create_publisher(MultiDOFJointTrajectory, "/fleet/plan", plan_qos)
+        self._latched = LatchedPlans(plan_qos.depth)  # the writer history, for late followers
         self._pub_markers = self.create_publisher(MarkerArray, "/fleet/plan_markers", qos.MARKERS)
-        self._markers = None  # the array of the plan in force, re-published for volatile readers (RViz)
+        self._markers = None  # the array of the plans in force, re-published for volatile readers (RViz)
         # A reader that matches gets a heartbeat at once (and the start-up report, if it
         # still waits): a monitor, or the operator after a restart, learns the plan in force.
         self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS,
@@ -93,7 +96,8 @@ class Planner(Node):
         self._worker.join(timeout=5.0)
 
     def _recover(self):
-        """Load the state file; re-publish its newest plan unchanged. Never raises."""
+        """Load the state file; re-publish its plans in force unchanged (each UAV's newest,
+        the newest plan last). Never raises."""
         path = self._state_file
         try:
             stored = plan_store.load_fleet_plans(path, self.uav_ids)
@@ -261,7 +265,7 @@ class Planner(Node):
         try:
             step = self._state.repeat_step(repeat, time.monotonic(), self._pub_plan.wait_for_all_acked(Duration(seconds=0)))
             if step is Step.AGAIN:
-                self._pub_plan.publish(repeat.msg)
+                self._send(self._state.newest_plan(), repeat.msg)
                 self._state.repeat_sent(repeat, time.monotonic())
             elif step is Step.EXPIRED:
                 fast_log(self.log, LoggingSeverity.WARN, expired_text(repeat, time.monotonic()))
@@ -297,14 +301,25 @@ class Planner(Node):
         self._answer(answers.published(req, out.result, out.plan, out.fleet, stats, file_note))
         return True
 
-    def _publish_plan(self, plan, values):
-        """Publish ``plan`` and its markers, and repeat it until acknowledged."""
-        msg = codec.plan_to_msg(plan, frame=self.frame)
+    def _send(self, plan, msg):
+        """Publish ``msg`` (of ``plan``, the newest), first re-publishing the plans in force
+        the writer history would lose (:mod:`bcbs_ros.fleet.latched`)."""
+        for older in self._latched.to_republish(plan, self._state.in_force_plans()):
+            self._pub_plan.publish(codec.plan_to_msg(older, frame=self.frame))
+            self._latched.sent(older)
         self._pub_plan.publish(msg)
+        self._latched.sent(plan)
+
+    def _publish_plan(self, plan, values):
+        """Publish ``plan`` and the markers of every plan in force, and repeat it until
+        acknowledged."""
+        msg = codec.plan_to_msg(plan, frame=self.frame)
+        self._send(plan, msg)
         self._state.start_repeat(msg, plan.stamp_ns, values["plan_repeat_period_s"], values["plan_repeat_for_s"],
                                  time.monotonic())
-        self._markers = markers.plan_markers(plan, vehicle_from_values(values), frame_id=self.frame,
-                                             zones=values.get("no_fly_zones", ()))
+        self._markers = markers.in_force_markers(self._state.in_force_plans(), vehicle_from_values(values),
+                                                 self.uav_ids, frame_id=self.frame,
+                                                 zones=values.get("no_fly_zones", ()))
         self._pub_markers.publish(self._markers)
 
     def _republish_markers(self):

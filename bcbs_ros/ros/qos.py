@@ -6,15 +6,47 @@ that a publisher and its subscribers cannot drift apart.
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 
-#: ``/fleet/plan``. Reliable: a lost plan would leave a UAV on an old one, and a plan is
-#: one small message (the control points only), so retransmission costs little. Transient-local
-#: with depth 1: a follower that starts (or restarts) late gets the plan in force, and
-#: only the newest plan matters.
+#: ``/fleet/plan``, a reader of the newest message only (monitors, recorders, tools).
+#: Reliable: a lost plan would leave a UAV on an old one, and a plan is one small message
+#: (the control points only), so retransmission costs little. Transient-local with depth
+#: 1: a reader that starts late gets the newest plan message at once.
 PLAN = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+
+#: Depth of the followers' ``/fleet/plan`` reader (:data:`PLAN_IN_FORCE`): it must hold
+#: the whole writer history replayed to a late follower (:func:`plan_writer`), so fleets
+#: of up to PLAN_READER_DEPTH - PLAN_WRITER_SLACK UAVs get every plan in force.
+PLAN_READER_DEPTH = 256
+#: Messages the planner's writer history holds beyond one per UAV: re-publications of
+#: the plans in force (:mod:`bcbs_ros.fleet.latched`) are needed once every few replans.
+PLAN_WRITER_SLACK = 4
+
+#: ``/fleet/plan``, the followers' reader: as :data:`PLAN`, but deep enough for the
+#: planner's whole writer history, so that a follower that starts (or restarts) late
+#: after named replans receives the plan in force of its UAV, not only the newest message.
+#: The depth is not matched between writer and reader: any transient-local plan writer
+#: serves it.
+PLAN_IN_FORCE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=PLAN_READER_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+def plan_writer(uav_count: int) -> QoSProfile:
+    """The planner's ``/fleet/plan`` writer for ``uav_count`` UAVs: reliable and
+    transient-local as :data:`PLAN`, with a history of one message per UAV plus
+    PLAN_WRITER_SLACK (capped at PLAN_READER_DEPTH): it holds every UAV's plan in force
+    (:mod:`bcbs_ros.fleet.latched`), replayed oldest first to a late reader."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=min(int(uav_count) + PLAN_WRITER_SLACK, PLAN_READER_DEPTH),
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
 
 #: ``/fleet/replan``. Reliable: an operator's trigger must not vanish. Volatile: a trigger
 #: is an order for now; replaying an old one to a restarted planner would re-fly it.
