@@ -6,7 +6,8 @@ second: such a reader, created after the plan was published, still draws it (the
 of the plan on /fleet/plan, as BezierTrajectory samples them), and so does a
 transient-local reader (the profile serves both). After a second plan, the first array
 that reader gets of it starts with DELETEALL. A planner that recovers its plan from its
-state file draws it for such a reader too, without a trigger. Planner alone, on wall time.
+state file draws it for such a reader too, without a trigger, and after a named replan each
+UAV from the plan it flies. Planner alone, on wall time.
 """
 import numpy as np
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -103,3 +104,28 @@ def test_a_recovered_plan_is_drawn_for_a_late_default_qos_reader(launch, wall_pr
         array = probe.wait_for(lambda: late[:1], LATE_READER_BOUND_S, "markers of the recovered plan")[0]
         assert array.markers[0].action == Marker.DELETEALL and _draws(array, plan)
         assert [m.id for m in array.markers if m.ns == LOITER_NAMESPACE] == [0, 1, 2]
+
+
+def test_recovered_plans_of_different_epochs_draw_every_uav_from_its_own(launch, wall_probe, tmp_path):
+    probe, problem = wall_probe, case1()
+    ids = [u.id for u in problem.uavs]
+    goals, _ = goals_of(problem)
+    rows = [np.linspace(u.start.position, g, 4) for u, g in zip(problem.uavs, goals)]  # straight, degree 3
+    fleet_plan = make_plan(probe.now_ns() + 10**10, ids, rows, 400.0)
+    # A named replan of uav2 (another straight curve, another T) after the fleet plan.
+    named = make_plan(fleet_plan.stamp_ns + 10**10, ["uav2"], [np.linspace(rows[1][1], goals[0] + 500.0, 4)], 300.0)
+    state = tmp_path / "state.json"
+    plan_store.save_plans(state, [plan_store.StoredPlan(fleet_plan, problem.separation_m),
+                                  plan_store.StoredPlan(named, problem.separation_m)])
+    with launch("planner", {"uav_ids": ids, "state_file": str(state)}):
+        late = probe.record("/fleet/plan_markers", MarkerArray, RVIZ_DEFAULT)
+        array = probe.wait_for(lambda: late[:1], LATE_READER_BOUND_S, "markers of the recovered plans")[0]
+    assert array.markers[0].action == Marker.DELETEALL
+    curves = {m.id: m for m in _curves(array)}
+    circles = [m.id for m in array.markers if m.ns == LOITER_NAMESPACE]
+    assert sorted(curves) == sorted(circles) == [0, 1, 2]
+    for k, (uid, plan) in enumerate(zip(ids, (fleet_plan, named, fleet_plan))):
+        xyz = np.array([[p.x, p.y, p.z] for p in curves[k].points])
+        want = plan.trajectory_of(uid).sample(np.linspace(0.0, plan.duration_s, len(xyz)))[0]
+        assert curves[k].text == uid
+        np.testing.assert_allclose(xyz, want, rtol=0.0, atol=1e-9)
