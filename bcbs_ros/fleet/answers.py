@@ -85,7 +85,17 @@ def solve_values(result, scope: dict) -> dict:
     cert = certificate_m(result)
     return dict(solve_time_ms=f"{result.solve_time_s * 1e3:.1f}", T_s=f"{result.T_s:.3f}",
                 certified_min_separation_m=f"{cert:.1f}", iterations=result.iterations,
-                optimizer=result.stats.optimizer, **scope)
+                optimizer=result.stats.optimizer, **zone_values(result), **scope)
+
+
+def zone_values(result) -> dict:
+    """``min_zone_clearance_m``: the certified lower bound of the smallest horizontal
+    distance of any curve to any no-fly zone's surface in its band, m (``inf``: no curve in
+    any band; negative: not proven clear); no key for a solve without zones."""
+    zones = result.report.zones if result.report is not None else ()
+    if not zones:
+        return {}
+    return {"min_zone_clearance_m": f"{min(z.clearance_lower_bound_m for z in zones):.1f}"}
 
 
 def certificate_m(result) -> float:

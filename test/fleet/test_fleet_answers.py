@@ -1,11 +1,15 @@
 """The planner's answers: levels, texts and keys."""
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
 
 from fleet_cases import line_plan, odom, request
 
 from bcbs_ros.core.plan import make_plan
 from bcbs_ros.core.stats import SolveStats
+from bcbs_ros.core.zones import NoFlyZone, certify_zones
 from bcbs_ros.fleet import answers
 from bcbs_ros.fleet.answers import ERROR, OK, WARN
 from bcbs_ros.fleet.freshness import odometry_report
@@ -99,3 +103,15 @@ def test_wind_refused_names_the_reason_and_the_wind_kept():
     assert a.level == ERROR and a.event == "wind_refused" and a.values == {"wind_mps": "1.000,2.000,0.000"}
     assert a.message == ("wind estimate refused: header.frame_id = 'odom': must be 'map'; the wind in force "
                          "(1.000,2.000,0.000) m/s and the plan in force kept")
+
+
+def test_solve_values_carry_the_certified_zone_clearance_of_the_closest_zone():
+    # Straight level passes at 1300 m and 1050 m from the axis of 1000 m columns: the
+    # clearance is the offset minus r exactly, and the answer gives the smaller.
+    rows = [np.linspace([-3000.0, offset, 1000.0], [3000.0, offset, 1000.0], 4) for offset in (1300.0, 1050.0)]
+    far_zone = NoFlyZone(np.array([0.0, -5000.0]), 1000.0)
+    zones = certify_zones(rows, 200.0, (NoFlyZone(np.array([0.0, 0.0]), 1000.0), far_zone))
+    report = SimpleNamespace(zones=zones, separation=SimpleNamespace(min_lower_bound_m=300.0))
+    values = answers.solve_values(Result(report=report), {})
+    assert abs(float(values["min_zone_clearance_m"]) - 50.0) <= 0.1, values
+    assert "min_zone_clearance_m" not in answers.solve_values(Result(), {})
