@@ -91,11 +91,10 @@ def test_late_followers_fly_their_plans_in_force_after_a_named_replan_and_a_plan
     planner_params = {"start_delay_s": 1.0, "replan_scope": "named", "state_file": str(tmp_path / "state.json")}
     with fleet(launch, problem, planner_params=planner_params, speedup=1.0) as procs, \
             contextlib.ExitStack() as stack:
-        probe.wait_for(lambda: probe.node.count_subscribers("/fleet/replan") >= 1, 60.0, "planner up")
-        rec.wait_odometry()
-        positions, velocities = goals_of(problem)
-        rec.trigger(ids, positions, velocities)
-        assert rec.wait_answer(1)[0] == 0
+        rec.wait_odometry()  # (rec.trigger waits for the planner's reader)
+        rec.trigger(ids, *goals_of(problem))
+        level, message, _ = rec.wait_answer(1)
+        assert level == 0, message
         first = probe.wait_for(lambda: rec.plans, 30.0, "the fleet plan")[-1]
         set_parameter(probe, "sim_clock", "speedup", SPEEDUP)
         rec.wait_sim_time(first.stamp_ns + 9 * S, 120.0)

@@ -53,7 +53,11 @@ def test_zones_set_at_run_time_shape_the_next_plan_and_bad_ones_keep_the_plan(la
         assert level == OK, message
         plan1 = probe.wait_for(lambda: rec.plans, 30.0, "plan 1")[-1]
         # The straight paths cross at the axis; the plan goes round, outside the radius.
-        assert horizontal_clearance_m(plan1, np.zeros(2), 1000.0) >= 0.0
+        clearance = horizontal_clearance_m(plan1, np.zeros(2), 1000.0)
+        assert clearance >= 0.0
+        # The answer's certified clearance: a lower bound of the one evaluated here (written
+        # to 0.1 m, so within half of that).
+        assert 0.0 <= float(kv["min_zone_clearance_m"]) <= clearance + 0.05, (kv, clearance)
 
         def cylinders():
             for array in reversed(marker_arrays):

@@ -88,12 +88,17 @@ def test_a_late_default_qos_reader_gets_the_markers_and_deleteall_heads_a_new_pl
         assert all(a.markers[0].action == Marker.DELETEALL for a in list(late))
 
 
-def test_a_recovered_plan_is_drawn_for_a_late_default_qos_reader(launch, wall_probe, tmp_path):
-    probe, problem = wall_probe, case1()
+def _straight_fleet_plan(probe, problem):
+    """(ids, goals, rows, plan): case 1 flown straight to its goals (degree 3), epoch in 10 s."""
     ids = [u.id for u in problem.uavs]
     goals, _ = goals_of(problem)
-    rows = [np.linspace(u.start.position, g, 4) for u, g in zip(problem.uavs, goals)]  # straight, degree 3
-    plan = make_plan(probe.now_ns() + 10**10, ids, rows, 400.0)
+    rows = [np.linspace(u.start.position, g, 4) for u, g in zip(problem.uavs, goals)]
+    return ids, goals, rows, make_plan(probe.now_ns() + 10**10, ids, rows, 400.0)
+
+
+def test_a_recovered_plan_is_drawn_for_a_late_default_qos_reader(launch, wall_probe, tmp_path):
+    probe, problem = wall_probe, case1()
+    ids, _, _, plan = _straight_fleet_plan(probe, problem)
     state = tmp_path / "state.json"
     plan_store.save_plans(state, [plan_store.StoredPlan(plan, problem.separation_m)])
     rec = Recorder(probe, ids, commands=False)
@@ -108,10 +113,7 @@ def test_a_recovered_plan_is_drawn_for_a_late_default_qos_reader(launch, wall_pr
 
 def test_recovered_plans_of_different_epochs_draw_every_uav_from_its_own(launch, wall_probe, tmp_path):
     probe, problem = wall_probe, case1()
-    ids = [u.id for u in problem.uavs]
-    goals, _ = goals_of(problem)
-    rows = [np.linspace(u.start.position, g, 4) for u, g in zip(problem.uavs, goals)]  # straight, degree 3
-    fleet_plan = make_plan(probe.now_ns() + 10**10, ids, rows, 400.0)
+    ids, goals, rows, fleet_plan = _straight_fleet_plan(probe, problem)
     # A named replan of uav2 (another straight curve, another T) after the fleet plan.
     named = make_plan(fleet_plan.stamp_ns + 10**10, ["uav2"], [np.linspace(rows[1][1], goals[0] + 500.0, 4)], 300.0)
     state = tmp_path / "state.json"
