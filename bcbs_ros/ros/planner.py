@@ -3,7 +3,8 @@
 Subscribes ``/<uav_id>/odom`` for every id in ``uav_ids`` (absolute names, whatever the
 planner's own namespace), ``/fleet/replan`` (triggers) and ``/diagnostics`` (the
 followers' statuses); odometry and triggers must be in ``world_frame`` (default ``map``),
-and plans and markers are stamped with it. Publishes ``/fleet/plan``,
+and plans and markers are stamped with it. Publishes ``/fleet/plan`` (its writer history
+keeps every UAV's plan in force for late followers, :mod:`bcbs_ros.fleet.latched`),
 ``/fleet/plan_markers`` (:mod:`bcbs_ros.ros.markers`; the newest array again every second,
 for RViz) and ``/diagnostics`` (status ``bcbs_planner``: an answer to every trigger, and a
 heartbeat). ``/fleet/wind`` (geometry_msgs/Vector3Stamped in ``world_frame``) sets the
