@@ -116,6 +116,32 @@ def squared_distance_coefficients(P_i, P_j) -> np.ndarray:
     return bernstein.product(D.T, D.T).sum(axis=0)
 
 
+def all_squared_distance_coefficients(control_points):
+    """:func:`squared_distance_coefficients` of every pair i < j, computed per degree in
+    one batch (the same numbers as pair by pair).
+
+    Returns
+    -------
+    (pairs, coefficients): ndarray (P, 2) of indices in order (0, 1), (0, 2) ...; a list
+    of P ndarrays (2 n_ij + 1,), m^2, n_ij the larger degree of the pair.
+    """
+    cps = [np.asarray(P, dtype=float) for P in control_points]
+    N = len(cps)
+    pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
+    degree = np.array([P.shape[0] - 1 for P in cps], dtype=int)
+    pair_degree = np.maximum(degree[pairs[:, 0]], degree[pairs[:, 1]]) if pairs.size else np.zeros(0, int)
+    out = [None] * len(pairs)
+    for n in np.unique(pair_degree):
+        members = np.flatnonzero(pair_degree == n)
+        lifted = {k: bernstein.elevate(cps[k], int(n)) for k in np.unique(pairs[members])}
+        D = np.stack([lifted[i] - lifted[j] for i, j in pairs[members]])  # (G, n+1, 3)
+        Dt = D.transpose(0, 2, 1)
+        c = bernstein.product(Dt, Dt).sum(axis=1)  # (G, 2n+1)
+        for g, p in enumerate(members):
+            out[p] = c[g]
+    return pairs, out
+
+
 def certify_separation(control_points, T: float, separation_m: float, ids=None, *,
                        tol_m: float = CERTIFICATE_TOL_M,
                        max_subdivisions: int = MAX_SUBDIVISIONS) -> SeparationCertificate:
@@ -137,15 +163,15 @@ def certify_separation(control_points, T: float, separation_m: float, ids=None, 
     E2 = separation_m**2
     if N < 2:
         return SeparationCertificate("certified", separation_m, math.inf, math.inf, None, 0.0, 0)
+    pairs, coefficients = all_squared_distance_coefficients(control_points)
     heap = []
     upper, upper_t, upper_pair = math.inf, 0.0, None
-    for i in range(N):
-        for j in range(i + 1, N):
-            c = squared_distance_coefficients(np.asarray(control_points[i]), np.asarray(control_points[j]))
-            for value, t in ((c[0], 0.0), (c[-1], 1.0)):
-                if value < upper:
-                    upper, upper_t, upper_pair = value, t, (i, j)
-            heapq.heappush(heap, (float(c.min()), 0.0, 1.0, i, j, c))
+    for (i, j), c in zip(pairs, coefficients):
+        for value, t in ((c[0], 0.0), (c[-1], 1.0)):
+            if value < upper:
+                upper, upper_t, upper_pair = float(value), t, (int(i), int(j))
+        heap.append((float(c.min()), 0.0, 1.0, int(i), int(j), c))
+    heapq.heapify(heap)
     subdivisions = 0
     lower = heap[0][0]
     while heap:
