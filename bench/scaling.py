@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Solve time and T against the number of UAVs and against the degree / node count.
 
-1. N UAVs on the circle scenario (:func:`bcbs_ros.core.scenario.circle_problem`: R = 3 km,
-   every path crosses the centre), N in ``--n`` (default 3 6 10 16 24): BCBS (median of
+1. N UAVs on the circle scenario (:func:`bcbs_ros.core.scenario.circle_problem`, every
+   path crosses the centre; R = 3 km, or the smallest whole number of km that keeps
+   neighbouring starts 300 m apart: :func:`circle_radius_m`, 5 km at N = 100), N in ``--n``
+   (default 3 6 10 16 24 32 50 100): BCBS (median of
    ``--repeats`` runs after a warm-up) and the collocation baseline seeded with the BCBS
    plan (50 LG roots; up to ``--baseline-max-n`` UAVs; a straight-line seed where BCBS gave
    no verified plan). IPOPT is capped at ``--baseline-max-wall-s`` of wall time: a capped
@@ -10,11 +12,12 @@
    warm-up takes longer than ``--single-run-above-s`` is timed by that one run only (the
    table says how many runs each median is of). ``--bcbs-budget-s`` caps one BCBS solve.
    The growth exponent is the least-squares slope of log(CPU time) against log(N), over
-   all N and over N >= 6 (successful runs only).
+   all N, over N >= 6 and over N = 10-50 (successful runs only).
 2. Case 1 against the Bezier degree n (BCBS) and against the number of LG roots K (baseline).
 3. Where the time goes: BCBS's own counters (``PlanResult.stats``: working-set rows per
    round, rounds, restarts) plus a cProfile of one solve for each N in ``--profile-n``
-   (own time by module, C built-ins such as SLSQP's Fortran by name); the baseline's split
+   (own time by module, C built-ins such as SLSQP's Fortran by name; capped by
+   ``--bcbs-budget-s`` like the sweep); the baseline's split
    between CasADi function evaluations and IPOPT's internal work (KKT factorisation), and
    its NLP size.
 
@@ -31,6 +34,7 @@ import argparse
 import cProfile
 import io
 import json
+import math
 import pstats
 import statistics
 import sys
@@ -45,6 +49,24 @@ import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
 
 DOCS_PAGE = "docs/bench/scaling.md"
 DOCS_PLOT = "docs/reproduction/scaling.png"  # the figure a --docs run draws when --plot is not given
+
+
+#: Closest spacing of neighbouring starts on the circle, m (issue 16: 300 m or more).
+MIN_START_SPACING_M = 300.0
+
+
+def circle_radius_m(n_uavs: int) -> float:
+    """Radius of the N-UAV circle, m: 3 km, or the smallest whole number of km that keeps
+    neighbouring starts (chord 2 R sin(pi / N)) at least 300 m apart."""
+    radius = 3000.0
+    while n_uavs > 1 and 2.0 * radius * math.sin(math.pi / n_uavs) < MIN_START_SPACING_M:
+        radius += 1000.0
+    return radius
+
+
+def circle(n_uavs: int):
+    """The circle problem of the sweep for ``n_uavs``."""
+    return circle_problem(n_uavs, radius_m=circle_radius_m(n_uavs))
 
 
 def bcbs(problem, repeats, single_above_s=30.0, budget_s=None, options=None):
@@ -79,18 +101,18 @@ def baseline(problem, seed, nodes, max_wall_time_s):
             "dense_min_sep_m": r.report.dense_min_separation_m, **r.stats.to_dict()}
 
 
-def slope(ns, ts, min_n=0):
+def slope(ns, ts, min_n=0, max_n=math.inf):
     ns, ts = np.asarray(ns, float), np.asarray(ts, float)
-    ok = np.isfinite(ts) & (ts > 0) & (ns >= min_n)
+    ok = np.isfinite(ts) & (ts > 0) & (ns >= min_n) & (ns <= max_n)
     if ok.sum() < 2:
         return float("nan")
     return float(np.polyfit(np.log(ns[ok]), np.log(ts[ok]), 1)[0])
 
 
-def profile_bcbs(problem, top=8, options=None):
+def profile_bcbs(problem, top=8, options=None, budget_s=None):
     prof = cProfile.Profile()
     prof.enable()
-    solve(problem, options=options)
+    solve(problem, options=options, budget_s=budget_s)
     prof.disable()
     st = pstats.Stats(prof, stream=io.StringIO())
     total = sum(v[2] for v in st.stats.values())
@@ -105,7 +127,8 @@ def profile_bcbs(problem, top=8, options=None):
     # Stages by cumulative time (they nest: SLSQP's QP calls neither rows nor Jacobian).
     stage_of = {("nlp.py", "rows"): "working-set rows", ("nlp.py", "jacobian"): "working-set Jacobian",
                 ("nlp.py", "all_rows"): "all rows (re-check after a round)",
-                ("solver.py", "_working_set"): "working-set selection",
+                ("slsqp_stage.py", "working_set"): "working-set selection",
+                ("slsqp_stage.py", "cons_jac"): "working-set Jacobian, preconditioned (J M)",
                 ("verify.py", "verify"): "verification (dense check + certificate)",
                 ("verify.py", "verify_with_margins"): "verification (dense check + certificate)",
                 ("guess.py", "initial_guess"): "start",
@@ -160,7 +183,7 @@ def plot(out, path):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", nargs="*", type=int, default=[3, 6, 10, 16, 24], help="fleet sizes of the circle sweep")
+    ap.add_argument("--n", nargs="*", type=int, default=[3, 6, 10, 16, 24, 32, 50, 100], help="fleet sizes of the circle sweep")
     ap.add_argument("--degrees", nargs="*", type=int, default=[6, 8, 10, 12], help="Bezier degrees of the degree sweep")
     ap.add_argument("--nodes", nargs="*", type=int, default=[20, 30, 40, 50],
                     help="collocation roots K of the baseline's sweep")
@@ -177,7 +200,7 @@ def main(argv=None):
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--baseline-json", help="take the baseline rows (N and K sweeps) from this saved --json "
                                             "output instead of solving them again")
-    ap.add_argument("--profile-n", nargs="*", type=int, default=[3, 10],
+    ap.add_argument("--profile-n", nargs="*", type=int, default=[3, 10, 50],
                     help="N of the circle solves profiled with cProfile (none: no profile)")
     ap.add_argument("--plot", help="write the log-log plot of solve time against N to this PNG")
     ap.add_argument("--plot-from", help="only redraw --plot from a saved --json output")
@@ -212,18 +235,18 @@ def run(args):
             with open(args.json, "w", encoding="utf-8") as fh:
                 json.dump(out, fh, indent=1, default=str)
 
-    print("\n### Against the number of UAVs (circle, R = 3 km, E_d = 300 m)\n")
+    print("\n### Against the number of UAVs (circle, E_d = 300 m)\n")
     print(f"Times: wall (CPU), s; BCBS median of the runs shown. Baseline IPOPT capped at "
           f"{out['baseline_max_wall_s']:g} s wall"
           + (f" (baseline rows from {args.baseline_json})" if saved is not None else "") + ".\n")
-    print("| N | BCBS T (s) | BCBS time (s), runs | BCBS iterations | largest working set (rows) "
+    print("| N | R (km) | BCBS T (s) | BCBS time (s), runs | BCBS iterations | largest working set (rows) "
           "| certificate (lower bound m) "
           "| GPM T (s) | GPM IPOPT time (s) | GPM iterations | GPM variables / constraints / Jacobian nnz "
           "| GPM eval / IPOPT-internal (s) | GPM dense min sep (m) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.n:
         print(f"[N = {n}] BCBS ...", file=sys.stderr, flush=True)
-        problem = circle_problem(n)
+        problem = circle(n)
         b, res = bcbs(problem, args.repeats, args.single_run_above_s, args.bcbs_budget_s)
         a = None
         if alt is not None:
@@ -244,7 +267,7 @@ def run(args):
                 f"| {g['function_eval_s']:.2f} / {g['ipopt_internal_s']:.2f} | {g['dense_min_sep_m']:.1f}"
                 if g else "- | - | - | - | - | -")
         sep_txt = "-" if b["min_sep_lower_m"] is None else f"{b['min_sep_lower_m']:.2f}"
-        print(f"| {n} | {b['T_s']:.3f} ({b['status']}) | {b['time_s']:.3f} ({b['cpu_s']:.3f}), {b['runs']} "
+        print(f"| {n} | {circle_radius_m(n) / 1000:g} | {b['T_s']:.3f} ({b['status']}) | {b['time_s']:.3f} ({b['cpu_s']:.3f}), {b['runs']} "
               f"| {b['iterations']} | {b['max_working_set_rows']} | {b['certificate']} ({sep_txt}) | {gtxt} |",
               flush=True)
         for label, e in (("default options", b), (alt_name, a)):
@@ -267,10 +290,12 @@ def run(args):
         print(f"\nGrowth (CPU), {alt_name}: BCBS ~ N^{slope(ns, at):.2f} (N >= 6: N^{slope(ns, at, 6):.2f}).")
     bt = [out["n"][n]["bcbs"]["cpu_s"] if out["n"][n]["bcbs"]["success"] else np.nan for n in ns]
     gt = [out["n"][n]["gpm"]["cpu_s"] if _ok(out["n"][n]["gpm"]) else np.nan for n in ns]
-    print(f"\nGrowth (CPU time, log-log least squares over the successful runs): "
-          f"BCBS ~ N^{slope(ns, bt):.2f} (N >= 6: N^{slope(ns, bt, 6):.2f}), "
+    wt = [out["n"][n]["bcbs"]["time_s"] if out["n"][n]["bcbs"]["success"] else np.nan for n in ns]
+    print(f"\nGrowth (log-log least squares over the successful runs): BCBS CPU ~ N^{slope(ns, bt):.2f} "
+          f"(N >= 6: N^{slope(ns, bt, 6):.2f}; N = 10-50: N^{slope(ns, bt, 10, 50):.2f}, wall N^{slope(ns, wt, 10, 50):.2f}), "
           f"baseline IPOPT ~ N^{slope(ns, gt):.2f} (N >= 6: N^{slope(ns, gt, 6):.2f}).")
-    out["growth"] = {"bcbs": slope(ns, bt), "bcbs_n6": slope(ns, bt, 6),
+    out["growth"] = {"bcbs": slope(ns, bt), "bcbs_n6": slope(ns, bt, 6), "bcbs_n10_50": slope(ns, bt, 10, 50),
+                     "bcbs_wall_n10_50": slope(ns, wt, 10, 50),
                      "gpm": slope(ns, gt), "gpm_n6": slope(ns, gt, 6)}
     dump()
 
@@ -310,11 +335,14 @@ def run(args):
         entry = out["n"].get(n, {})
         use_alt = alt is not None and entry and not entry["bcbs"]["success"] and entry["bcbs_alt"]["success"]
         print(f"[profile N = {n}] ...", file=sys.stderr, flush=True)
-        total, rows, stages = profile_bcbs(circle_problem(n), options=alt if use_alt else None)
+        total, rows, stages = profile_bcbs(circle(n), options=alt if use_alt else None,
+                                           budget_s=args.bcbs_budget_s)
         out.setdefault("profile", {})[n] = {"total_s": total, "rows": rows, "stages": stages,
                                             "alt_options": bool(use_alt)}
         how = f", {alt_name}" if use_alt else ""
-        print(f"\n### Where BCBS spends its time: one solve, N = {n}{how} (cProfile, {total:.3f} s own time)\n")
+        capped = f", capped at {args.bcbs_budget_s:g} s wall" if args.bcbs_budget_s else ""
+        print(f"\n### Where BCBS spends its time: one solve, N = {n}, R = {circle_radius_m(n) / 1000:g} km{how} "
+              f"(cProfile, {total:.3f} s own time{capped})\n")
         print("| module or built-in | own time (s) | share |")
         print("|---|---|---|")
         for name, tt, share in rows:

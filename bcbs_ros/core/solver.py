@@ -184,13 +184,15 @@ def _anytime_result(problem: Problem, best: _Verified, ids, budget_s, elapsed, s
 
 def _attempt_list(problem: Problem, opts: SolverOptions) -> list:
     """(initial-guess method, problem) of every attempt, in order: the chosen start, the
-    fallback starts, then the chosen start with every degree raised."""
-    attempts = [(opts.initial_guess, problem)]
-    attempts += [(m, problem) for m in opts.fallback_guesses if m != opts.initial_guess]
+    fallback starts, then the chosen start with every degree raised. The problem is a
+    function of no argument: the raised one is validated only if that attempt runs."""
+    attempts = [(opts.initial_guess, lambda: problem)]
+    attempts += [(m, lambda: problem) for m in opts.fallback_guesses if m != opts.initial_guess]
     if opts.fallback_degree_step:
-        raised = replace(problem, uavs=tuple(
-            replace(u, degree=tuple(min(d + opts.fallback_degree_step, bernstein.MAX_DEGREE) for d in u.degree))
-            for u in problem.uavs))
+        def raised():
+            return replace(problem, uavs=tuple(
+                replace(u, degree=tuple(min(d + opts.fallback_degree_step, bernstein.MAX_DEGREE) for d in u.degree))
+                for u in problem.uavs))
         attempts.append((opts.initial_guess, raised))
     return attempts
 
@@ -202,7 +204,8 @@ def _run_attempts(problem: Problem, opts: SolverOptions, clock: Clock, stats: St
     answer, not a later fallback's."""
     attempts = _attempt_list(problem, opts)
     first_failure = None
-    for k, (method, attempt_problem) in enumerate(attempts):
+    for k, (method, problem_of) in enumerate(attempts):
+        attempt_problem = problem_of()
         stage = _attempt(attempt_problem, method, opts, clock, stats, warm if k == 0 else None, verified)
         progress.iterations += stage.iterations
         progress.stage = stage

@@ -7,6 +7,7 @@ new grid points, and the stage goes on from there.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -16,6 +17,7 @@ import numpy as np
 from . import bernstein
 from .interior import InteriorResult
 from .nlp import CooperativeNlp
+from .pairs import screen_pairs
 from .result import VerificationReport
 from .verify import VERIFY_RTOL, verify_with_margins
 
@@ -116,11 +118,12 @@ def refine_grids(problem, nlp: CooperativeNlp, x: np.ndarray, opts) -> Refinemen
     if not report.separation.certified:
         new_sep.append(report.separation.t_s / T)
         # Also the local minima of the dense separation below E_d (+margin).
-        pos = np.stack([bernstein.evaluate(P, tau) for P in cps])
-        d2 = np.stack([np.einsum("ka,ka->k", pos[i] - pos[j], pos[i] - pos[j])
-                       for i, j in nlp.pairs])
         E2 = problem.separation_m**2 * (1 + 2 * opts.row_margin)
-        for row in d2:
+        # Only pairs whose hulls come within that distance can have such a minimum.
+        near = screen_pairs(cps, math.sqrt(E2), pairs=nlp.pairs)
+        pos = np.stack([bernstein.evaluate(P, tau) for P in cps])
+        for i, j in nlp.pairs[near.near]:
+            row = np.einsum("ka,ka->k", pos[i] - pos[j], pos[i] - pos[j])
             idx = np.flatnonzero((row[1:-1] < row[:-2]) & (row[1:-1] <= row[2:]) & (row[1:-1] < E2)) + 1
             new_sep.extend(tau[idx])
     path_tau = np.union1d(path_tau, new_path)
