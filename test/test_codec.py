@@ -532,3 +532,21 @@ def test_the_frame_keyword_stamps_and_checks_the_world_frame():
         with pytest.raises(PlanFormatError) as info:
             decode(in_map, frame="uav1/odom")
         assert str(info.value) == "header.frame_id = 'map': must be 'uav1/odom'", str(info.value)
+
+
+def test_odometry_velocity_is_the_rotation_matrix_times_the_body_twist():
+    # decode_odometry rotates in plain floats; the matrix form of rotation_matrix is the
+    # reference, on seeded random attitudes, banks and unnormalised quaternions.
+    rng = np.random.default_rng(77)
+    for _ in range(200):
+        state = (*rng.normal(0.0, 1000.0, 3), 5.0 + 25.0 * rng.random(), rng.normal(0.0, 0.3), rng.uniform(-3.1, 3.1))
+        msg = codec.encode_odometry(12, "uav1", state, roll_rad=rng.normal(0.0, 0.5))
+        q = msg.pose.pose.orientation
+        scale = rng.uniform(0.5, 2.0)
+        q.x, q.y, q.z, q.w = q.x * scale, q.y * scale, q.z * scale, q.w * scale
+        tl = msg.twist.twist.linear
+        tl.y, tl.z = rng.normal(0.0, 2.0, 2)
+        sample = codec.decode_odometry(msg)
+        expected = codec.rotation_matrix([q.x, q.y, q.z, q.w]) @ np.array([tl.x, tl.y, tl.z])
+        np.testing.assert_allclose(sample.velocity_mps, expected, rtol=1e-13, atol=1e-12)
+        np.testing.assert_array_equal(sample.position_m, state[:3])

@@ -415,11 +415,19 @@ def decode_odometry(msg: Odometry, *, frame: str = MAP_FRAME) -> OdometrySample:
     ``frame``; PlanFormatError for another frame."""
     _check_frame(msg.header.frame_id, frame)
     p, q, tl = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
-    arr = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w, tl.x, tl.y, tl.z])
-    if not np.all(np.isfinite(arr)) or np.linalg.norm(arr[3:7]) == 0.0:
-        raise PlanFormatError("pose/twist", arr.tolist(), "must be finite with a non-zero quaternion")
-    return OdometrySample(time_to_ns(msg.header.stamp), arr[:3].copy(),
-                          rotation_matrix(arr[3:7]) @ arr[7:])
+    # Plain floats, not arrays: a planner reads thousands of these a second (one per UAV
+    # at the odometry rate), and array set-up would cost more than the arithmetic.
+    vals = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, tl.x, tl.y, tl.z)
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if not all(map(math.isfinite, vals)) or norm == 0.0:
+        raise PlanFormatError("pose/twist", list(vals), "must be finite with a non-zero quaternion")
+    x, y, z, w = q.x / norm, q.y / norm, q.z / norm, q.w / norm
+    u, v, t = tl.x, tl.y, tl.z
+    # R(q) of rotation_matrix times the body-frame linear velocity.
+    velocity = ((1 - 2 * (y * y + z * z)) * u + 2 * (x * y - z * w) * v + 2 * (x * z + y * w) * t,
+                2 * (x * y + z * w) * u + (1 - 2 * (x * x + z * z)) * v + 2 * (y * z - x * w) * t,
+                2 * (x * z - y * w) * u + 2 * (y * z + x * w) * v + (1 - 2 * (x * x + y * y)) * t)
+    return OdometrySample(time_to_ns(msg.header.stamp), np.array(vals[:3]), np.array(velocity))
 
 
 # --------------------------------------------------------------------------- diagnostics

@@ -1,0 +1,328 @@
+#!/usr/bin/env python3
+"""The planner under a large fleet's odometry, over real DDS.
+
+Starts the planner for ``--uavs`` UAVs (ids ``uav1`` ..., the starts of the N-UAV circle
+of ``bench/scaling.py``) and one publisher process that publishes every UAV's
+``/<id>/odom`` at ``--rate-hz`` (each UAV flying straight and level at 25 m/s from its
+start, outward, away from the centre, so that the fleet spreads), so ``uavs x rate``
+messages a second reach the planner. For ``--duration-s`` it
+then measures, in this process:
+
+- the planner's heartbeats (1 Hz on a steady timer): how many came, their spacing (a
+  planner whose executor falls behind its odometry callbacks beats late), and how many
+  reported a UAV's odometry older than ``max_odom_age_s`` (a backlog of odometry shows as
+  stale samples: the planner would be holding messages it has not read yet);
+- ``--triggers`` replan triggers, one every ``duration / triggers`` seconds, each naming
+  every UAV (the planner refuses a trigger that leaves a flying UAV out), with goals 4 km
+  further out and 300 m up: the time to the planner's answer and what it was (a plan, or
+  a refusal: odometry not fresh, which a backlog would cause, or the solve budget
+  ``--solve-budget-s`` spent). The heartbeats go on while the planner solves;
+- the planner's CPU (utime + stime of its process over the window, from /proc) and the
+  publisher's, and how many messages the publisher sent against its target.
+
+    python bench/planner_load.py [--uavs 50] [--rate-hz 50] [--duration-s 30] [--triggers 10]
+        [--domain-id 63] [--docs [PAGE]]
+
+``--docs`` writes the run as docs/bench/planner_load.md (or PAGE).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import pathlib
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import docs_page  # bench/ is on sys.path when run as a script
+
+DOCS_PAGE = "docs/bench/planner_load.md"
+#: Boundary speed of the UAVs the publisher flies, m/s (the circle scenario's).
+SPEED_MPS = 25.0
+#: Goal of a trigger: this far ahead along the UAV's heading, m, and this much higher, m.
+GOAL_AHEAD_M = 4000.0
+GOAL_CLIMB_M = 300.0
+
+
+def _circle_starts(n_uavs: int):
+    """(ids, positions (N, 3) m, outward headings (N,) rad) of the N-UAV circle's starts."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from scaling import circle  # the same circle as the scaling bench
+
+    problem = circle(n_uavs)
+    ids = [u.id for u in problem.uavs]
+    pos = [u.start.position_m for u in problem.uavs]
+    heading = [u.start.heading_rad + math.pi for u in problem.uavs]
+    return ids, pos, heading
+
+
+def publisher(args) -> int:
+    """Child process: every UAV's odometry at ``rate_hz`` until SIGINT; prints a summary."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import ExternalShutdownException
+
+    from bcbs_ros.ros import codec, qos
+
+    ids, pos, heading = _circle_starts(args.uavs)
+    rclpy.init()
+    node = rclpy.create_node("bcbs_load_odometry")
+    pubs = [node.create_publisher(Odometry, f"/{u}/odom", qos.ODOMETRY) for u in ids]
+    t0 = time.monotonic()
+    sent = [0]
+
+    def tick():
+        t = time.monotonic() - t0
+        # A late timer (a loaded machine) publishes the rounds it missed, up to a second's
+        # worth: the planner is to see the target rate on average.
+        due = min(int(t * args.rate_hz) + 1 - sent[0] // len(pubs), int(args.rate_hz))
+        stamp = node.get_clock().now()
+        for _ in range(max(due, 0)):
+            for k, pub in enumerate(pubs):
+                x = pos[k][0] + SPEED_MPS * t * math.cos(heading[k])
+                y = pos[k][1] + SPEED_MPS * t * math.sin(heading[k])
+                pub.publish(codec.encode_odometry(stamp, ids[k], (x, y, pos[k][2], SPEED_MPS, 0.0, heading[k])))
+            sent[0] += len(pubs)
+
+    node.create_timer(1.0 / args.rate_hz, tick)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        wall = time.monotonic() - t0
+        cpu = time.process_time()
+        print(f"SENT {sent[0]} {wall:.3f} {cpu:.3f}", flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _cpu_s(pid: int) -> float:
+    """utime + stime of process ``pid``, s (/proc/<pid>/stat)."""
+    with open(f"/proc/{pid}/stat") as fh:
+        fields = fh.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--uavs", type=int, default=50, help="fleet size, >= 2 (default 50)")
+    ap.add_argument("--rate-hz", type=float, default=50.0, help="odometry rate per UAV, Hz (default 50)")
+    ap.add_argument("--duration-s", type=float, default=30.0, help="measured window, wall s (default 30)")
+    ap.add_argument("--triggers", type=int, default=2, help="whole-fleet triggers sent in the window (default 2)")
+    ap.add_argument("--solve-budget-s", type=float, default=20.0,
+                    help="the planner's solve_budget_s, s (default 20)")
+    ap.add_argument("--domain-id", type=int, default=63, help="ROS_DOMAIN_ID of the run (default 63)")
+    ap.add_argument("--publisher", action="store_true", help=argparse.SUPPRESS)
+    docs_page.add_docs_option(ap, DOCS_PAGE)
+    args = ap.parse_args(argv)
+    if args.uavs < 2 or args.rate_hz <= 0 or args.duration_s <= 0 or args.triggers < 0:
+        ap.error("--uavs >= 2, --rate-hz > 0, --duration-s > 0, --triggers >= 0")
+    if args.publisher:
+        return publisher(args)
+    with docs_page.record(args.docs, "The planner under a large fleet's odometry", script=__file__, argv=argv,
+                          extras=("rclpy",)):
+        return run(args, argv)
+
+
+def _start_publisher(args, env, logs: pathlib.Path):
+    out = open(logs / "publisher.log", "w")
+    cmd = [sys.executable, os.path.abspath(__file__), "--publisher", "--uavs", str(args.uavs),
+           "--rate-hz", str(args.rate_hz)]
+    return subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL), out
+
+
+def _stop(proc, out, timeout_s=10.0):
+    """SIGINT, then SIGTERM; the child's printed output."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if proc.poll() is None:
+            proc.send_signal(sig)
+            try:
+                proc.wait(timeout=timeout_s)
+            except subprocess.TimeoutExpired:
+                continue
+    out.close()
+    return pathlib.Path(out.name).read_text(errors="replace")
+
+
+class _Monitor:
+    """What this process hears from the planner on /diagnostics."""
+
+    def __init__(self):
+        self.cond = threading.Condition()
+        self.beats = []  # (monotonic s, fresh count, stale text, busy)
+        self.answers = {}  # trigger stamp text -> (monotonic s, level, kv)
+
+    def on_diag(self, msg):
+        from bcbs_ros.ros import codec
+        t = time.monotonic()
+        with self.cond:
+            for st in msg.status:
+                if st.name != codec.PLANNER_STATUS_NAME:
+                    continue
+                kv = {v.key: v.value for v in st.values}
+                if kv.get("event") == "heartbeat":
+                    fresh = [u for u in kv.get("fresh_odometry", "").split(",") if u]
+                    self.beats.append((t, len(fresh), kv.get("stale_odometry", ""), kv.get("busy") == "true"))
+                elif kv.get("trigger_stamp"):
+                    self.answers[kv["trigger_stamp"]] = (t, codec.status_level(st), dict(kv, message=st.message))
+            self.cond.notify_all()
+
+    def wait(self, pred, timeout_s, what):
+        deadline = time.monotonic() + timeout_s
+        with self.cond:
+            while not pred():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(what)
+                self.cond.wait(0.1)
+
+
+def _trigger_goals(pos, heading, elapsed_s):
+    """Goal positions (N, 3) m and velocities (N, 3) m/s of a trigger ``elapsed_s`` after
+    the publisher started: ``GOAL_AHEAD_M`` beyond where each UAV is, ``GOAL_CLIMB_M`` up."""
+    goals, vels = [], []
+    for k in range(len(pos)):
+        c, s = math.cos(heading[k]), math.sin(heading[k])
+        ahead = SPEED_MPS * elapsed_s + GOAL_AHEAD_M
+        goals.append((pos[k][0] + ahead * c, pos[k][1] + ahead * s, pos[k][2] + GOAL_CLIMB_M))
+        vels.append((SPEED_MPS * c, SPEED_MPS * s, 0.0))
+    return goals, vels
+
+
+def run(args, argv) -> int:
+    """Start the planner and the publisher, measure the window, print the table."""
+    import numpy as np
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from bcbs_ros.demo import Children
+    from bcbs_ros.fleet.acceptance import stamp_text
+    from bcbs_ros.ros import codec, qos
+
+    ids, pos, heading = _circle_starts(args.uavs)
+    logs = pathlib.Path(tempfile.mkdtemp(prefix="bcbs_load_"))
+    prefix = os.environ.get("AMENT_PREFIX_PATH", "")
+    if sys.prefix not in prefix.split(os.pathsep):
+        prefix = os.pathsep.join(p for p in (sys.prefix, prefix) if p)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain_id), ROS_LOG_DIR=str(logs / "ros"),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", AMENT_PREFIX_PATH=prefix, PYTHONUNBUFFERED="1",
+               OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                            "AMENT_PREFIX_PATH")})
+    load_before = os.getloadavg()
+    children = Children(env, logs)
+    children.start("planner", "planner", {"uav_ids": ids, "start_delay_s": 1.0,
+                                          "solve_budget_s": float(args.solve_budget_s)})
+    planner_pid = children.procs[0][1].pid
+    pub_proc, pub_out = _start_publisher(args, env, logs)
+    t_publisher = time.monotonic()
+    rclpy.init()
+    node = rclpy.create_node("bcbs_load_bench")
+    mon = _Monitor()
+    node.create_subscription(DiagnosticArray, "/diagnostics", mon.on_diag, qos.DIAGNOSTICS)
+    trig = node.create_publisher(MultiDOFJointTrajectory, "/fleet/replan", qos.TRIGGER)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    threading.Thread(target=ex.spin, daemon=True).start()
+    sent = []  # (stamp text, monotonic s published, pair)
+    published_summary = ""
+    try:
+        # Up: a heartbeat that has every UAV's odometry fresh and the solver loaded, and
+        # the planner's trigger subscription known here.
+        mon.wait(lambda: mon.beats and mon.beats[-1][1] == len(ids) and not mon.beats[-1][3]
+                 and node.count_subscribers("/fleet/replan") >= 1, 180.0, "planner up with every odometry fresh")
+        t_start = time.monotonic()
+        cpu_start = _cpu_s(planner_pid)
+        first_beat = len(mon.beats)
+        gap = args.duration_s / max(args.triggers, 1)
+        for n in range(args.triggers):
+            target = t_start + n * gap + 1.0
+            time.sleep(max(0.0, target - time.monotonic()))
+            goals, vels = _trigger_goals(pos, heading, time.monotonic() - t_publisher)
+            stamp = node.get_clock().now().nanoseconds
+            sent.append((stamp_text(stamp), time.monotonic()))
+            trig.publish(codec.encode_trigger(ids, np.array(goals), np.array(vels), stamp=stamp))
+        time.sleep(max(0.0, t_start + args.duration_s - time.monotonic()))
+        window = time.monotonic() - t_start
+        cpu = _cpu_s(planner_pid) - cpu_start
+        with mon.cond:
+            beats = mon.beats[first_beat:]
+        try:
+            mon.wait(lambda: all(tag in mon.answers for tag, _ in sent), args.solve_budget_s + 60.0,
+                     "every trigger answered")
+        except TimeoutError:
+            pass
+    finally:
+        published_summary = _stop(pub_proc, pub_out)
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+        children.stop()
+    load_after = os.getloadavg()
+    _report(args, ids, beats, window, cpu, sent, mon.answers, published_summary, load_before, load_after, logs)
+    return 0
+
+
+def _answer_text(kv) -> str:
+    """The parts of an answer's key-values worth a table cell."""
+    keys = ("event", "T_s", "solve_time_ms", "iterations", "certified_min_separation_m", "message")
+    return ", ".join(f"{k} = {kv[k][:160]}" for k in keys if kv.get(k))
+
+
+def _report(args, ids, beats, window, cpu, sent, answers, published_summary, load_before, load_after, logs):
+    """Print the run's table."""
+    import numpy as np
+
+    target = args.uavs * args.rate_hz
+    line = [ln for ln in published_summary.splitlines() if ln.startswith("SENT ")]
+    pub_txt = "-"
+    if line:
+        _, n_sent, pub_wall, pub_cpu = line[-1].split()
+        pub_txt = (f"{int(n_sent)} messages in {float(pub_wall):.1f} s = {int(n_sent) / float(pub_wall):.0f} /s "
+                   f"(target {target:.0f} /s), publisher CPU {float(pub_cpu):.1f} s")
+    spacing = np.diff([b[0] for b in beats]) if len(beats) > 1 else np.zeros(0)
+    stale_beats = sum(1 for b in beats if b[1] < len(ids))
+    print(f"{args.uavs} UAVs' odometry at {args.rate_hz:g} Hz into the planner over real DDS, "
+          f"{window:.1f} s window; load average {load_before[0]:.2f} before, {load_after[0]:.2f} after; "
+          f"logs {logs}\n")
+    print("| measure | value |")
+    print("|---|---|")
+    print(f"| odometry published | {pub_txt} |")
+    print(f"| planner CPU over the window | {cpu:.2f} s = {100.0 * cpu / window:.0f} % of one core |")
+    print(f"| heartbeats received | {len(beats)} (expected about {window:.0f}) |")
+    if spacing.size:
+        print(f"| heartbeat spacing, s: median / max | {statistics.median(spacing):.3f} / {spacing.max():.3f} |")
+    print(f"| heartbeats with any UAV's odometry stale or missing | {stale_beats} of {len(beats)} |")
+    worst = [b[2] for b in beats if b[2]]
+    if worst:
+        print(f"| first stale report | {worst[0][:200]} |")
+    lat, planned, refused = [], 0, []
+    for tag, t_pub in sent:
+        got = answers.get(tag)
+        if got is None:
+            continue
+        t, level, kv = got
+        lat.append((t - t_pub) * 1e3)
+        if level == 0:
+            planned += 1
+        else:
+            refused.append(kv.get("event", "?"))
+        print(f"| trigger {len(lat)} | {'planned' if level == 0 else 'refused'} after {lat[-1]:.0f} ms: "
+              f"{_answer_text(kv)} |")
+    print(f"| whole-fleet triggers answered | {len(lat)} of {len(sent)}: {planned} planned, {len(refused)} refused"
+          + (f" ({', '.join(sorted(set(refused)))})" if refused else "") + " |")
+    if lat:
+        print(f"| trigger -> answer, ms: median / max | {statistics.median(lat):.1f} / {max(lat):.1f} |")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
