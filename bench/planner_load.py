@@ -5,22 +5,22 @@ Starts the planner for ``--uavs`` UAVs (ids ``uav1`` ..., the starts of the N-UA
 of ``bench/scaling.py``) and one publisher process that publishes every UAV's
 ``/<id>/odom`` at ``--rate-hz`` (each UAV flying straight and level at 25 m/s from its
 start, outward, away from the centre, so that the fleet spreads), so ``uavs x rate``
-messages a second reach the planner. For ``--duration-s`` it
-then measures, in this process:
+messages a second reach the planner. It measures two windows of ``--duration-s``, the
+first with odometry only, the second with ``--triggers`` replan triggers (one every
+``duration / triggers`` seconds from its start), in this process:
 
 - the planner's heartbeats (1 Hz on a steady timer): how many came, their spacing (a
   planner whose executor falls behind its odometry callbacks beats late), and how many
   reported a UAV's odometry older than ``max_odom_age_s`` (a backlog of odometry shows as
   stale samples: the planner would be holding messages it has not read yet);
-- ``--triggers`` replan triggers, one every ``duration / triggers`` seconds, each naming
-  every UAV (the planner refuses a trigger that leaves a flying UAV out), with goals 4 km
-  further out and 300 m up: the time to the planner's answer and what it was (a plan, or
-  a refusal: odometry not fresh, which a backlog would cause, or the solve budget
-  ``--solve-budget-s`` spent). The heartbeats go on while the planner solves;
-- the planner's CPU (utime + stime of its process over the window, from /proc) and the
-  publisher's, and how many messages the publisher sent against its target.
+- the planner's CPU (utime + stime of its process over the window, from /proc), per
+  odometry message published, and the publisher's rate against its target;
+- each trigger, naming every UAV (the planner refuses a trigger that leaves a flying UAV
+  out), with goals 4 km further out and 300 m up: the time to the planner's answer and
+  what it was (a plan, or a refusal: odometry not fresh, which a backlog would cause, or
+  the solve budget ``--solve-budget-s`` spent).
 
-    python bench/planner_load.py [--uavs 50] [--rate-hz 50] [--duration-s 30] [--triggers 10]
+    python bench/planner_load.py [--uavs 50] [--rate-hz 50] [--duration-s 30] [--triggers 1]
         [--domain-id 63] [--docs [PAGE]]
 
 ``--docs`` writes the run as docs/bench/planner_load.md (or PAGE).
@@ -115,8 +115,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--uavs", type=int, default=50, help="fleet size, >= 2 (default 50)")
     ap.add_argument("--rate-hz", type=float, default=50.0, help="odometry rate per UAV, Hz (default 50)")
-    ap.add_argument("--duration-s", type=float, default=30.0, help="measured window, wall s (default 30)")
-    ap.add_argument("--triggers", type=int, default=2, help="whole-fleet triggers sent in the window (default 2)")
+    ap.add_argument("--duration-s", type=float, default=30.0,
+                    help="length of each measured window (odometry only, then with triggers), wall s (default 30)")
+    ap.add_argument("--triggers", type=int, default=1,
+                    help="whole-fleet triggers sent in the second window (default 1; 0: no second window)")
     ap.add_argument("--solve-budget-s", type=float, default=20.0,
                     help="the planner's solve_budget_s, s (default 20)")
     ap.add_argument("--domain-id", type=int, default=63, help="ROS_DOMAIN_ID of the run (default 63)")
@@ -150,6 +152,21 @@ def _stop(proc, out, timeout_s=10.0):
                 continue
     out.close()
     return pathlib.Path(out.name).read_text(errors="replace")
+
+
+class _Phase:
+    """One measured window: its start (monotonic s), the planner's CPU then (s), and the
+    heartbeats that came in it."""
+
+    def __init__(self, name, t0, cpu0, first_beat):
+        self.name, self.t0, self.cpu0, self.first_beat = name, t0, cpu0, first_beat
+        self.window = self.cpu = 0.0
+        self.beats = []
+
+    def close(self, t1, cpu1, mon):
+        self.window, self.cpu = t1 - self.t0, cpu1 - self.cpu0
+        with mon.cond:
+            self.beats = mon.beats[self.first_beat:]
 
 
 class _Monitor:
@@ -240,22 +257,21 @@ def run(args, argv) -> int:
         # the planner's trigger subscription known here.
         mon.wait(lambda: mon.beats and mon.beats[-1][1] == len(ids) and not mon.beats[-1][3]
                  and node.count_subscribers("/fleet/replan") >= 1, 180.0, "planner up with every odometry fresh")
-        t_start = time.monotonic()
-        cpu_start = _cpu_s(planner_pid)
-        first_beat = len(mon.beats)
-        gap = args.duration_s / max(args.triggers, 1)
-        for n in range(args.triggers):
-            target = t_start + n * gap + 1.0
-            time.sleep(max(0.0, target - time.monotonic()))
-            goals, vels = _trigger_goals(pos, heading, time.monotonic() - t_publisher)
-            stamp = node.get_clock().now().nanoseconds
-            sent.append((stamp_text(stamp), time.monotonic()))
-            trig.publish(codec.encode_trigger(ids, np.array(goals), np.array(vels), stamp=stamp))
-        time.sleep(max(0.0, t_start + args.duration_s - time.monotonic()))
-        window = time.monotonic() - t_start
-        cpu = _cpu_s(planner_pid) - cpu_start
-        with mon.cond:
-            beats = mon.beats[first_beat:]
+        phases = [_Phase("odometry only", time.monotonic(), _cpu_s(planner_pid), len(mon.beats))]
+        time.sleep(args.duration_s)
+        phases[0].close(time.monotonic(), _cpu_s(planner_pid), mon)
+        if args.triggers:
+            phases.append(_Phase("odometry and whole-fleet triggers", time.monotonic(), _cpu_s(planner_pid),
+                                 len(mon.beats)))
+            gap = args.duration_s / args.triggers
+            for n in range(args.triggers):
+                time.sleep(max(0.0, phases[1].t0 + n * gap - time.monotonic()))
+                goals, vels = _trigger_goals(pos, heading, time.monotonic() - t_publisher)
+                stamp = node.get_clock().now().nanoseconds
+                sent.append((stamp_text(stamp), time.monotonic()))
+                trig.publish(codec.encode_trigger(ids, np.array(goals), np.array(vels), stamp=stamp))
+            time.sleep(max(0.0, phases[1].t0 + args.duration_s - time.monotonic()))
+            phases[1].close(time.monotonic(), _cpu_s(planner_pid), mon)
         try:
             mon.wait(lambda: all(tag in mon.answers for tag, _ in sent), args.solve_budget_s + 60.0,
                      "every trigger answered")
@@ -268,7 +284,7 @@ def run(args, argv) -> int:
         rclpy.try_shutdown()
         children.stop()
     load_after = os.getloadavg()
-    _report(args, ids, beats, window, cpu, sent, mon.answers, published_summary, load_before, load_after, logs)
+    _report(args, ids, phases, sent, mon.answers, published_summary, load_before, load_after, logs)
     return 0
 
 
@@ -278,50 +294,52 @@ def _answer_text(kv) -> str:
     return ", ".join(f"{k} = {kv[k][:160]}" for k in keys if kv.get(k))
 
 
-def _report(args, ids, beats, window, cpu, sent, answers, published_summary, load_before, load_after, logs):
-    """Print the run's table."""
+def _report(args, ids, phases, sent, answers, published_summary, load_before, load_after, logs):
+    """Print the run's table: one column per phase."""
     import numpy as np
 
     target = args.uavs * args.rate_hz
     line = [ln for ln in published_summary.splitlines() if ln.startswith("SENT ")]
-    pub_txt = "-"
+    rate = math.nan
     if line:
         _, n_sent, pub_wall, pub_cpu = line[-1].split()
-        pub_txt = (f"{int(n_sent)} messages in {float(pub_wall):.1f} s = {int(n_sent) / float(pub_wall):.0f} /s "
-                   f"(target {target:.0f} /s), publisher CPU {float(pub_cpu):.1f} s")
-    spacing = np.diff([b[0] for b in beats]) if len(beats) > 1 else np.zeros(0)
-    stale_beats = sum(1 for b in beats if b[1] < len(ids))
-    print(f"{args.uavs} UAVs' odometry at {args.rate_hz:g} Hz into the planner over real DDS, "
-          f"{window:.1f} s window; load average {load_before[0]:.2f} before, {load_after[0]:.2f} after; "
-          f"logs {logs}\n")
-    print("| measure | value |")
-    print("|---|---|")
-    print(f"| odometry published | {pub_txt} |")
-    print(f"| planner CPU over the window | {cpu:.2f} s = {100.0 * cpu / window:.0f} % of one core |")
-    print(f"| heartbeats received | {len(beats)} (expected about {window:.0f}) |")
-    if spacing.size:
-        print(f"| heartbeat spacing, s: median / max | {statistics.median(spacing):.3f} / {spacing.max():.3f} |")
-    print(f"| heartbeats with any UAV's odometry stale or missing | {stale_beats} of {len(beats)} |")
-    worst = [b[2] for b in beats if b[2]]
-    if worst:
-        print(f"| first stale report | {worst[0][:200]} |")
-    lat, planned, refused = [], 0, []
-    for tag, t_pub in sent:
+        rate = int(n_sent) / float(pub_wall)
+        print(f"Odometry published: {int(n_sent)} messages in {float(pub_wall):.1f} s = {rate:.0f} /s "
+              f"(target {target:.0f} /s); publisher CPU {float(pub_cpu):.1f} s.")
+    print(f"{args.uavs} UAVs' odometry at {args.rate_hz:g} Hz into the planner over real DDS; "
+          f"load average {load_before[0]:.2f} before, {load_after[0]:.2f} after; logs {logs}\n")
+    print("| measure | " + " | ".join(p.name for p in phases) + " |")
+    print("|---|" + "---|" * len(phases))
+
+    def row(name, cells):
+        print(f"| {name} | " + " | ".join(cells) + " |")
+    row("window, s", [f"{p.window:.1f}" for p in phases])
+    row("planner CPU, s (share of one core)", [f"{p.cpu:.2f} ({100.0 * p.cpu / p.window:.0f} %)" for p in phases])
+    row("planner CPU per odometry message, us", [f"{1e6 * p.cpu / (rate * p.window):.0f}" for p in phases])
+    row("heartbeats (expected about one a second)", [f"{len(p.beats)}" for p in phases])
+    spacing = [np.diff([b[0] for b in p.beats]) for p in phases]
+    row("heartbeat spacing, s: median / max",
+        [f"{statistics.median(d):.3f} / {d.max():.3f}" if d.size else "-" for d in spacing])
+    row("heartbeats with a UAV's odometry older than max_odom_age_s",
+        [f"{sum(1 for b in p.beats if b[1] < len(ids))} of {len(p.beats)}" for p in phases])
+    row("first stale report (oldest ages)", [_first_stale(p.beats) for p in phases])
+    for n, (tag, t_pub) in enumerate(sent, 1):
         got = answers.get(tag)
         if got is None:
+            print(f"\ntrigger {n}: no answer")
             continue
         t, level, kv = got
-        lat.append((t - t_pub) * 1e3)
-        if level == 0:
-            planned += 1
-        else:
-            refused.append(kv.get("event", "?"))
-        print(f"| trigger {len(lat)} | {'planned' if level == 0 else 'refused'} after {lat[-1]:.0f} ms: "
-              f"{_answer_text(kv)} |")
-    print(f"| whole-fleet triggers answered | {len(lat)} of {len(sent)}: {planned} planned, {len(refused)} refused"
-          + (f" ({', '.join(sorted(set(refused)))})" if refused else "") + " |")
-    if lat:
-        print(f"| trigger -> answer, ms: median / max | {statistics.median(lat):.1f} / {max(lat):.1f} |")
+        print(f"\ntrigger {n}: {'planned' if level == 0 else 'refused'}, answered after {(t - t_pub) * 1e3:.0f} ms: "
+              f"{_answer_text(kv)}")
+
+
+def _first_stale(beats) -> str:
+    """The stale list of the first heartbeat that had one, shortened to its first ages."""
+    for b in beats:
+        if b[2]:
+            parts = b[2].split(", ")
+            return ", ".join(parts[:3]) + (f" ... ({len(parts)} UAVs)" if len(parts) > 3 else "")
+    return "-"
 
 
 if __name__ == "__main__":
