@@ -50,6 +50,11 @@ class SolverOptions:
         round after round; for small fleets the wide band only costs time
         (``bench/scaling.py`` measures both).
     separation_nodes : uniform tau of the separation rows before refinement.
+    large_fleet_separation_nodes : the same with at least ``large_fleet_uavs`` UAVs. Most
+        separation rows of a large fleet's working set belong to neighbours flying side by
+        side, whose distance changes slowly along tau: a coarser grid keeps them watched
+        with fewer rows in SLSQP's dense QP, and the refinement adds the closest
+        approaches the grid misses (``bench/scaling.py`` measures both).
     max_rounds : working-set / refinement rounds before giving up.
     max_iterations : SLSQP iterations per round.
     warm_start_degrees : degrees solved first, in order, when a UAV's degree is higher
@@ -104,6 +109,7 @@ class SolverOptions:
     large_fleet_uavs: int = 20
     large_fleet_separation_threshold: float = 3.0
     separation_nodes: int = 200
+    large_fleet_separation_nodes: int = 50
     max_rounds: int = 12
     max_iterations: int = 400
     warm_start_degrees: tuple = (6, 10)
@@ -139,7 +145,7 @@ class SolverOptions:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(name, v, "must be a finite number > 0")
-        for name, low in (("separation_nodes", 2), ("fallback_degree_step", 0), ("max_rounds", 1),
+        for name, low in (("separation_nodes", 2), ("large_fleet_separation_nodes", 2), ("fallback_degree_step", 0), ("max_rounds", 1),
                           ("large_fleet_uavs", 2),
                           ("max_iterations", 1), ("stall_window", 0), ("verify_samples", 100),
                           ("interior_max_iterations", 1), ("interior_max_rounds", 1)):

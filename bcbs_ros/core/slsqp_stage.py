@@ -41,6 +41,13 @@ def separation_band(problem: Problem, opts: SolverOptions) -> float:
     return opts.separation_threshold
 
 
+def separation_nodes(problem: Problem, opts: SolverOptions) -> int:
+    """Uniform tau of the separation rows before refinement, for this fleet size."""
+    if len(problem.uavs) >= opts.large_fleet_uavs:
+        return opts.large_fleet_separation_nodes
+    return opts.separation_nodes
+
+
 def working_set(nlp: CooperativeNlp, rows: np.ndarray, opts: SolverOptions) -> np.ndarray:
     """Flat indices of the rows SLSQP sees at a point whose rows are ``rows``: every path
     row with scaled slack below ``active_threshold``, every separation row below
@@ -182,7 +189,7 @@ def solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock:
     """Working-set loop at the problem's own degrees from control points ``x0_cps`` (per UAV
     three axis arrays, m) and T0 (s); counts rounds and rows into ``stats``."""
     path_tau = bernstein.lgl_nodes(problem.nodes)
-    sep_tau = np.linspace(0.0, 1.0, opts.separation_nodes)
+    sep_tau = np.linspace(0.0, 1.0, separation_nodes(problem, opts))
     nlp = CooperativeNlp(problem, path_tau, sep_tau, T_ref=T0)
     x = nlp.pack(T0, x0_cps)
     selected = working_set(nlp, nlp.all_rows(x), opts)

@@ -1,5 +1,6 @@
-"""Large-fleet shortcuts change no answer: the screened refinement and the batched
-certificate against independent dense computations over every pair."""
+"""Large-fleet shortcuts keep every answer certified and T within 0.1 %: the screened
+refinement, the batched certificate and the coarse large-fleet separation grid against
+independent dense computations over every pair."""
 import numpy as np
 import pytest
 
@@ -8,6 +9,7 @@ from bcbs_ros.core.guess import initial_guess
 from bcbs_ros.core.nlp import CooperativeNlp
 from bcbs_ros.core.options import SolverOptions
 from bcbs_ros.core.scenario import circle_problem
+from bcbs_ros.core.solver import solve
 from bcbs_ros.core.stage import refine_grids
 from bcbs_ros.core.verify import certify_separation
 
@@ -57,3 +59,24 @@ def test_certificate_of_a_large_fleet_brackets_the_dense_minimum_over_all_pairs(
     assert cert.min_lower_bound_m <= cert.min_sampled_m <= dense + 0.01
     assert cert.status == ("certified" if cert.min_lower_bound_m >= problem.separation_m else
                            "violated" if cert.min_sampled_m < problem.separation_m else "indeterminate")
+
+
+@pytest.mark.parametrize("n_uavs", [6, 8, 12])
+def test_coarse_large_fleet_separation_grid_gives_the_same_certified_T(n_uavs):
+    # The large-fleet path (wide band, coarse separation grid) forced on small circles:
+    # the coarse grid must reach the T of the fine one within 0.1 %, certified.
+    problem = circle_problem(n_uavs)
+    fine = solve(problem, options=SolverOptions(large_fleet_uavs=2, large_fleet_separation_nodes=200))
+    coarse = solve(problem, options=SolverOptions(large_fleet_uavs=2))
+    assert fine.success and coarse.success, (fine.message, coarse.message)
+    assert coarse.report.separation.certified
+    assert coarse.T_s == pytest.approx(fine.T_s, rel=1e-3)
+    # Independent of the certificate: a dense sample of every pair clears E_d.
+    assert min_pair_distance(coarse.control_points, np.linspace(0.0, 1.0, 20001)) >= problem.separation_m - 1e-6
+
+
+@pytest.mark.parametrize("value", [1, 0, 2.5, True])
+def test_large_fleet_separation_nodes_refuses_fewer_than_two_or_a_non_integer(value):
+    from bcbs_ros.core.errors import InvalidInputError
+    with pytest.raises(InvalidInputError, match="large_fleet_separation_nodes"):
+        SolverOptions(large_fleet_separation_nodes=value)
