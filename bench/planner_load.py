@@ -21,7 +21,7 @@ first with odometry only, the second with ``--triggers`` replan triggers (one ev
   the solve budget ``--solve-budget-s`` spent).
 
     python bench/planner_load.py [--uavs 50] [--rate-hz 50] [--duration-s 30] [--triggers 1]
-        [--domain-id 63] [--docs [PAGE]]
+        [--solve-budget-s 20] [--max-odom-age-s 0.5] [--domain-id 63] [--docs [PAGE]]
 
 ``--docs`` writes the run as docs/bench/planner_load.md (or PAGE).
 """
@@ -75,9 +75,12 @@ def publisher(args) -> int:
     pubs = [node.create_publisher(Odometry, f"/{u}/odom", qos.ODOMETRY) for u in ids]
     t0 = time.monotonic()
     sent = [0]
+    last = [0.0, 0.0]  # time of the last round, s since t0; longest gap between rounds, s
 
     def tick():
         t = time.monotonic() - t0
+        last[1] = max(last[1], t - last[0]) if sent[0] else 0.0
+        last[0] = t
         # A late timer (a loaded machine) publishes the rounds it missed, up to a second's
         # worth: the planner is to see the target rate on average.
         due = min(int(t * args.rate_hz) + 1 - sent[0] // len(pubs), int(args.rate_hz))
@@ -97,7 +100,7 @@ def publisher(args) -> int:
     finally:
         wall = time.monotonic() - t0
         cpu = time.process_time()
-        print(f"SENT {sent[0]} {wall:.3f} {cpu:.3f}", flush=True)
+        print(f"SENT {sent[0]} {wall:.3f} {cpu:.3f} {last[1]:.3f}", flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
@@ -121,6 +124,9 @@ def main(argv=None) -> int:
                     help="whole-fleet triggers sent in the second window (default 1; 0: no second window)")
     ap.add_argument("--solve-budget-s", type=float, default=20.0,
                     help="the planner's solve_budget_s, s (default 20)")
+    ap.add_argument("--max-odom-age-s", type=float, default=0.5,
+                    help="the planner's max_odom_age_s, s (default 0.5, the planner's default); a loaded "
+                         "machine that pauses the publisher needs more for a trigger to be planned")
     ap.add_argument("--domain-id", type=int, default=63, help="ROS_DOMAIN_ID of the run (default 63)")
     ap.add_argument("--publisher", action="store_true", help=argparse.SUPPRESS)
     docs_page.add_docs_option(ap, DOCS_PAGE)
@@ -238,7 +244,8 @@ def run(args, argv) -> int:
     load_before = os.getloadavg()
     children = Children(env, logs)
     children.start("planner", "planner", {"uav_ids": ids, "start_delay_s": 1.0,
-                                          "solve_budget_s": float(args.solve_budget_s)})
+                                          "solve_budget_s": float(args.solve_budget_s),
+                                          "max_odom_age_s": float(args.max_odom_age_s)})
     planner_pid = children.procs[0][1].pid
     pub_proc, pub_out = _start_publisher(args, env, logs)
     t_publisher = time.monotonic()
@@ -302,10 +309,12 @@ def _report(args, ids, phases, sent, answers, published_summary, load_before, lo
     line = [ln for ln in published_summary.splitlines() if ln.startswith("SENT ")]
     rate = math.nan
     if line:
-        _, n_sent, pub_wall, pub_cpu = line[-1].split()
+        _, n_sent, pub_wall, pub_cpu, pub_gap = line[-1].split()
         rate = int(n_sent) / float(pub_wall)
         print(f"Odometry published: {int(n_sent)} messages in {float(pub_wall):.1f} s = {rate:.0f} /s "
-              f"(target {target:.0f} /s); publisher CPU {float(pub_cpu):.1f} s.")
+              f"(target {target:.0f} /s); publisher CPU {float(pub_cpu):.1f} s; its longest pause between "
+              f"rounds {float(pub_gap):.2f} s (a pause that long makes every UAV's odometry that old, "
+              f"whatever the planner does).")
     print(f"{args.uavs} UAVs' odometry at {args.rate_hz:g} Hz into the planner over real DDS; "
           f"load average {load_before[0]:.2f} before, {load_after[0]:.2f} after; logs {logs}\n")
     print("| measure | " + " | ".join(p.name for p in phases) + " |")
@@ -318,8 +327,11 @@ def _report(args, ids, phases, sent, answers, published_summary, load_before, lo
     row("planner CPU per odometry message, us", [f"{1e6 * p.cpu / (rate * p.window):.0f}" for p in phases])
     row("heartbeats (expected about one a second)", [f"{len(p.beats)}" for p in phases])
     spacing = [np.diff([b[0] for b in p.beats]) for p in phases]
-    row("heartbeat spacing, s: median / max",
-        [f"{statistics.median(d):.3f} / {d.max():.3f}" if d.size else "-" for d in spacing])
+    row("heartbeat spacing, s: median",
+        [f"{statistics.median(d):.3f}" if d.size else "-" for d in spacing])
+    # The window's ends count: a planner that stops beating leaves no spacing to measure.
+    silence = [np.diff([p.t0] + [b[0] for b in p.beats] + [p.t0 + p.window]).max() for p in phases]
+    row("longest time without a heartbeat, s", [f"{d:.2f}" for d in silence])
     row("heartbeats with a UAV's odometry older than max_odom_age_s",
         [f"{sum(1 for b in p.beats if b[1] < len(ids))} of {len(p.beats)}" for p in phases])
     row("first stale report (oldest ages)", [_first_stale(p.beats) for p in phases])
