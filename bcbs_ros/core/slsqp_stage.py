@@ -50,6 +50,13 @@ def separation_band(problem: Problem, opts: SolverOptions) -> float:
     return opts.separation_threshold
 
 
+def separation_nodes(problem: Problem, opts: SolverOptions) -> int:
+    """Uniform tau of the separation rows before refinement, for this fleet size."""
+    if len(problem.uavs) >= opts.large_fleet_uavs:
+        return opts.large_fleet_separation_nodes
+    return opts.separation_nodes
+
+
 def working_set(nlp: CooperativeNlp, rows: np.ndarray, opts: SolverOptions) -> np.ndarray:
     """Flat indices of the rows SLSQP sees at a point whose rows are ``rows``: every path
     row with scaled slack below ``active_threshold``, every separation row below
@@ -213,16 +220,16 @@ def backtrack(nlp: CooperativeNlp, x_prev: np.ndarray, x_end: np.ndarray, opts: 
 def initial_grids(problem: Problem, opts: SolverOptions):
     """(path tau, separation tau) of a stage's first round, ndarrays in [0, 1].
 
-    Still air: ``problem.nodes`` LGL nodes and ``opts.separation_nodes`` uniform points.
+    Still air: ``problem.nodes`` LGL nodes and :func:`separation_nodes` uniform points.
     In wind the airspeed of a minimum-time plan peaks between nodes (and the closest
     approaches fall between separation points) by more than the rows' margin, and the
     dense check would send almost every solve into a refinement round: a denser first
     grid costs less than that round (``bench/wind.py``).
     """
     if is_still(problem.wind_mps):
-        return bernstein.lgl_nodes(problem.nodes), np.linspace(0.0, 1.0, opts.separation_nodes)
+        return bernstein.lgl_nodes(problem.nodes), np.linspace(0.0, 1.0, separation_nodes(problem, opts))
     return (bernstein.lgl_nodes(round(WIND_PATH_FACTOR * problem.nodes)),
-            np.linspace(0.0, 1.0, WIND_SEPARATION_FACTOR * opts.separation_nodes))
+            np.linspace(0.0, 1.0, WIND_SEPARATION_FACTOR * separation_nodes(problem, opts)))
 
 
 def solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: Clock,

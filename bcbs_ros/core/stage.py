@@ -7,6 +7,7 @@ new grid points, and the stage goes on from there.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -17,6 +18,7 @@ from . import bernstein
 from .committed import closest_taus
 from .interior import InteriorResult
 from .nlp import CooperativeNlp
+from .pairs import screen_pairs
 from .result import VerificationReport
 from .verify import VERIFY_RTOL, verify_with_margins
 from .zones import zone_refinement_tau
@@ -118,9 +120,11 @@ def refine_grids(problem, nlp: CooperativeNlp, x: np.ndarray, opts) -> Refinemen
     if not report.separation.certified:
         new_sep.append(min(report.separation.t_s / T, 1.0))  # a loiter after T: rows at the end are all there is
         # Also the local minima of the dense separation below E_d (+margin).
-        pos = np.stack([bernstein.evaluate(P, tau) for P in cps])
         E2 = problem.separation_m**2 * (1 + 2 * opts.row_margin)
-        for i, j in nlp.pairs:  # none for one named UAV against committed flights
+        # Only pairs whose hulls come within that distance can have such a minimum.
+        near = screen_pairs(cps, math.sqrt(E2), pairs=nlp.pairs)
+        pos = np.stack([bernstein.evaluate(P, tau) for P in cps])
+        for i, j in nlp.pairs[near.near]:  # none for one named UAV against committed flights
             row = np.einsum("ka,ka->k", pos[i] - pos[j], pos[i] - pos[j])
             idx = np.flatnonzero((row[1:-1] < row[:-2]) & (row[1:-1] <= row[2:]) & (row[1:-1] < E2)) + 1
             new_sep.extend(tau[idx])
