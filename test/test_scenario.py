@@ -94,8 +94,9 @@ def test_table3_cases_change_exactly_one_parameter_of_case1(name, changed):
 
 @pytest.mark.parametrize("name", PAPER_CASES)
 def test_packaged_files_name_themselves_and_describe_their_change(name):
-    from bcbs_ros.core.scenario import _packaged_dir, _parse_yaml
-    data = _parse_yaml((_packaged_dir() / f"{name}.yaml").read_text(), name)
+    from bcbs_ros.core.scenario import _packaged_dir
+    from bcbs_ros.core.scenario_yaml import parse_yaml
+    data = parse_yaml((_packaged_dir() / f"{name}.yaml").read_text(), name)
     assert data["name"] == name
     words = data["description"]
     assert "E_d 300 m" in words and "degree 6" in words and "100 nodes" in words
