@@ -201,7 +201,7 @@ class CommittedRows:
         return (rows - self.E2) / self.E2, gp / self.E2, gT / self.E2
 
 
-def committed_jacobian(nlp, obs_index: np.ndarray, cache: dict, l_ref_m: float) -> np.ndarray:
+def committed_jacobian(nlp, obs_index: np.ndarray, cache: dict) -> np.ndarray:
     r"""Jacobian of the committed rows ``obs_index`` (flat, see :class:`CommittedRows`) in
     the NLP's scaled variables, shape (s, nlp.n_vars).
 
@@ -213,16 +213,8 @@ def committed_jacobian(nlp, obs_index: np.ndarray, cache: dict, l_ref_m: float) 
     K, ks = nlp.committed.K, nlp.ks
     i, k, q = np.unravel_index(obs_index, (nlp.N, K, ks))
     gp = cache["obs_gp"][i, k, q]  # (s, 3)
-    gT = cache["obs_gT"][i, k, q]
-    J = np.zeros((obs_index.size, nlp.n_vars))
-    J[:, 0] = nlp.T_ref * (np.einsum("sa,sa->s", gp, nlp.c1[q, i]) + gT)
-    for cv in nlp.curves:
-        if cv.degree <= 3:
-            continue
-        rows = np.flatnonzero(i == cv.uav)
-        if rows.size:
-            _, B0x = nlp._sep_B[cv.degree]
-            J[rows[:, None], cv.cols[None, :]] = l_ref_m * gp[rows, cv.axis, None] * B0x[q[rows]]
+    J = nlp.position_rows_jacobian(i, q, gp, np.zeros((obs_index.size, nlp.n_vars)))
+    J[:, 0] += nlp.T_ref * cache["obs_gT"][i, k, q]
     return J
 
 

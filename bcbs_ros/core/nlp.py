@@ -355,10 +355,28 @@ class CooperativeNlp:
                     _, B0x = self._sep_B[n]
                     J[off + rows[:, None], cols] += sign * L_REF_M * scale * delta[rows, a, None] * B0x[q[rows]]
         if s.n_obs:
-            J[s.n_path + s.n_sep : s.n_path + s.n_sep + s.n_obs] = committed_jacobian(self, s.obs_index, c, L_REF_M)
+            J[s.n_path + s.n_sep : s.n_path + s.n_sep + s.n_obs] = committed_jacobian(self, s.obs_index, c)
         if s.n_zone:
-            self.zone_rows.jacobian(self, s.zone_index, c["p0"], J[s.n_path + s.n_sep + s.n_obs :], L_REF_M)
+            self.zone_rows.jacobian(self, s.zone_index, c["p0"], J[s.n_path + s.n_sep + s.n_obs :])
         return J
+
+    def position_rows_jacobian(self, uav, node, grad_p, out) -> np.ndarray:
+        r"""Write into ``out`` (s, n_vars), zeroed by the caller, the Jacobian of s rows in
+        the scaled variables, row r a function of UAV ``uav[r]``'s position at separation
+        node ``node[r]`` with gradient ``grad_p[r]`` (s, 3; per m). With
+        :math:`p_i(\tau_q) = B_{fixed}F(T) + B_{free}X`, column 0 gets
+        :math:`T_{ref}\, g_p \cdot c_1` (a row's own T-dependence is the caller's to add)
+        and the free points of axis a :math:`L\, g_{p,a} B_{free}`. Shared by the rows
+        against committed flights and the no-fly-zone rows."""
+        out[:, 0] = self.T_ref * np.einsum("sa,sa->s", grad_p, self.c1[node, uav])
+        for cv in self.curves:
+            if cv.degree <= 3:
+                continue
+            rows = np.flatnonzero(uav == cv.uav)
+            if rows.size:
+                _, B0x = self._sep_B[cv.degree]
+                out[rows[:, None], cv.cols[None, :]] = L_REF_M * grad_p[rows, cv.axis, None] * B0x[node[rows]]
+        return out
 
     def lagrangian_hessian(self, x, multipliers) -> np.ndarray:
         r"""Hessian of :math:`-\sum_i z_i g_i(x)` (the Lagrangian of ``min x[0]``), (n_vars, n_vars).

@@ -75,11 +75,11 @@ class ZoneRows:
             self.branch = np.argmax(cand, axis=0)
         return np.take_along_axis(cand, self.branch[None], axis=0)[0].reshape(-1)
 
-    def jacobian(self, nlp, index: np.ndarray, p0: np.ndarray, out: np.ndarray, length_scale_m: float) -> None:
+    def jacobian(self, nlp, index: np.ndarray, p0: np.ndarray, out: np.ndarray) -> None:
         """Write d rows[index] / dx into ``out`` (len(index), n_vars), zeroed by the caller.
 
-        nlp : the CooperativeNlp (its T_ref, fixed-point slopes ``c1`` and separation
-        bases); p0 : (ks, N, 3) positions at x, m; length_scale_m : L of the free points.
+        nlp : the CooperativeNlp (:meth:`CooperativeNlp.position_rows_jacobian` maps the
+        position gradient to the variables); p0 : (ks, N, 3) positions at x, m.
         """
         i, z, q = np.unravel_index(index, (self.N, self.Z, self.ks))
         b = self.branch[i, z, q]
@@ -89,11 +89,4 @@ class ZoneRows:
         w[h, :2] = 2.0 * (p0[q[h], i[h], :2] - self.center[z[h]]) / r[h, None] ** 2
         w[b == ABOVE, 2] = 1.0 / r[b == ABOVE]
         w[b == BELOW, 2] = -1.0 / r[b == BELOW]
-        out[:, 0] = nlp.T_ref * np.einsum("sa,sa->s", w, nlp.c1[q, i])
-        for c in nlp.curves:
-            if c.degree <= 3:
-                continue
-            rows = np.flatnonzero(i == c.uav)
-            if rows.size:
-                _, B0x = nlp._sep_B[c.degree]
-                out[rows[:, None], c.cols[None, :]] = length_scale_m * w[rows, c.axis, None] * B0x[q[rows]]
+        nlp.position_rows_jacobian(i, q, w, out)
