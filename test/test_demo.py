@@ -117,8 +117,8 @@ def test_a_flight_that_stopped_fails_with_its_reason_only():
 def test_wind_flags_set_the_truth_and_the_estimate_and_refuse_bad_vectors(capsys):
     from bcbs_ros import demo
     args = demo._parse_args(["--wind", "0,-8,0", "--wind-error=3,0,0.5"])
-    assert demo._winds(args) == {"sim_uav": [0.0, -8.0, 0.0], "planner": [3.0, -8.0, 0.5],
-                                 "follower": [3.0, -8.0, 0.5]}
+    assert demo._winds(args) == {"sim_uav": [0.0, -8.0, 0.0], "sim_jsbsim": [0.0, -8.0, 0.0],
+                                 "planner": [3.0, -8.0, 0.5], "follower": [3.0, -8.0, 0.5]}
     assert demo._winds(demo._parse_args([]))["planner"] == [0.0, 0.0, 0.0]
     for bad in ("8,0", "8,0,nan", "a,b,c"):
         with pytest.raises(SystemExit):
