@@ -59,8 +59,10 @@ INF = 1e20
 class Qp:
     """One SQP subproblem ``min 1/2 d'Hd + g'd s.t. c + J d >= 0`` in the NLP's variables.
 
-    H : csc (n, n). g : (n,). J : csc (m, n). c : (m,). M : (n, n) dense preconditioner of
-    SLSQP (x = x0 + M z, M' H_gn M = I). n_uavs, degree, rows_path, rows_sep : what it is.
+    H : csc (n, n). g : (n,). J : csc (m, n), the last row the T floor. c : (m,).
+    M : (n, n) dense with M' H M = I: SLSQP's variables z (x = x0 + M z), in which its
+    identity start is this H. n_uavs : fleet size. rows_path, rows_sep : the working set's
+    path and separation rows.
     """
 
     H: sp.csc_matrix
@@ -220,11 +222,11 @@ def run(args) -> int:
                 results.append(timed(name, qp, reps))
             ref = min((r for r in results if qp.violation(r.d) < 1e-6), key=lambda r: qp.objective(r.d),
                       default=results[0])
-            fastest_dense = next((r for r in results if r.name == "slsqp (dense)"), None)
+            dense = next((r for r in results if r.name == "slsqp (dense)"), None)
             print("| solver | status | time (s) | vs SLSQP (CPU) | objective | max violation | max abs d - d_best |")
             print("|---|---|---|---|---|---|---|")
             for r in results:
-                ratio = f"{fastest_dense.cpu_s / r.cpu_s:.1f}x" if fastest_dense else "-"
+                ratio = f"{dense.cpu_s / r.cpu_s:.1f}x" if dense else "-"
                 print(f"| {r.name} | {r.status} | {r.wall_s:.4f} ({r.cpu_s:.4f}) | {ratio} | {qp.objective(r.d):.8g} "
                       f"| {qp.violation(r.d):.2e} | {np.max(np.abs(r.d - ref.d)):.2e} |")
             print(f"\nd_best: the {ref.name} solution (lowest objective among those feasible to 1e-6).")
