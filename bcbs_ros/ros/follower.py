@@ -159,6 +159,7 @@ class Follower(VehicleNode):
         self._pending: _Active | None = None  # accepted, epoch in the future
         self._mode = None
         self._joined_ns = None  # ROS time this follower took its first plan, ns
+        self._refused = None  # the newest plan refused: its copies are not refused again
         self._pub_traj = self.create_publisher(MultiDOFJointTrajectory, "command/trajectory", qos.COMMAND)
         self._pub_ff = self.create_publisher(JointState, "command/feedforward", qos.COMMAND)
         self._pub_mode = self.create_publisher(String, "command/mode", qos.MODE)
@@ -187,6 +188,14 @@ class Follower(VehicleNode):
         self._pub_diag.publish(codec.diagnostic_array(now, level, message, values, name=self._status_name))
 
     def _refuse(self, reason, plan=None):
+        # An exact copy of the plan just refused (a repeat, or the writer history delivered at
+        # once after a link cut) gets the same answer: it is logged, not reported again.
+        if plan is not None and plan.same_as(self._refused):
+            fast_log(self.log, LoggingSeverity.INFO,
+                     f"plan with epoch {plan.epoch_s:.3f} s received again: refused before, ignored")
+            return
+        if plan is not None:
+            self._refused = plan
         text = f"plan refused: {reason}; keeping the current plan"
         fast_log(self.log, LoggingSeverity.ERROR, text)
         self._diag(DiagnosticStatus.ERROR[0], "plan_refused", text, plan)

@@ -67,7 +67,12 @@ def test_follows_the_clock_and_flies_a_climbing_setpoint_stream(launch, probe):
     samples = [codec.decode_odometry(m) for m in odom]
     stamps = np.array([s.stamp_ns for s in samples])
     assert np.all(np.diff(stamps) > 0)  # sim time, increasing
-    np.testing.assert_allclose(samples[0].position_m, START, atol=1e-6)  # the start state at the first tick
+    # The first odometry the probe received: the start state at the first tick, or (a
+    # best-effort message or two lost while the link was being matched) a point a few
+    # ticks down the start line.
+    along = (samples[0].position_m - np.array(START)) @ vel / np.linalg.norm(vel)
+    assert -1e-6 <= along < np.linalg.norm(vel), along
+    np.testing.assert_allclose(samples[0].position_m, np.array(START) + along * vel / np.linalg.norm(vel), atol=0.05)
     errors = [np.linalg.norm(s.position_m - line(s.stamp_ns)) for s in samples]
     assert max(errors) < 5.0, max(errors)
     last = samples[-1]
