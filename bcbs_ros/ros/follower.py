@@ -63,6 +63,8 @@ plan naming it.
 """
 from __future__ import annotations
 
+import collections
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
@@ -111,6 +113,9 @@ def _validate(values):
 #: rounding from refusing a verified plan, while a corrupt or foreign plan is caught.
 ENVELOPE_TOLERANCE = 0.02
 ENVELOPE_SAMPLES = 201
+#: Refused plans remembered, newest last, so that their copies are not judged again (a
+#: follower refuses a plan or two per replan; older ones have long stopped being repeated).
+REFUSED_PLANS_KEPT = 64
 
 
 def _check_flyable(trajectory, uav_id: str, vehicle, wind_mps) -> None:
@@ -159,7 +164,10 @@ class Follower(VehicleNode):
         self._pending: _Active | None = None  # accepted, epoch in the future
         self._mode = None
         self._joined_ns = None  # ROS time this follower took its first plan, ns
-        self._refused = None  # the newest plan refused: its copies are not refused again
+        # The plans refused (newest last, bounded): a refusal is final, so a copy (a repeat,
+        # or the writer history delivered at once after a link cut) is not judged again,
+        # not even after this follower's limits changed.
+        self._refused = collections.deque(maxlen=REFUSED_PLANS_KEPT)
         self._pub_traj = self.create_publisher(MultiDOFJointTrajectory, "command/trajectory", qos.COMMAND)
         self._pub_ff = self.create_publisher(JointState, "command/feedforward", qos.COMMAND)
         self._pub_mode = self.create_publisher(String, "command/mode", qos.MODE)
@@ -188,14 +196,8 @@ class Follower(VehicleNode):
         self._pub_diag.publish(codec.diagnostic_array(now, level, message, values, name=self._status_name))
 
     def _refuse(self, reason, plan=None):
-        # An exact copy of the plan just refused (a repeat, or the writer history delivered at
-        # once after a link cut) gets the same answer: it is logged, not reported again.
-        if plan is not None and plan.same_as(self._refused):
-            fast_log(self.log, LoggingSeverity.INFO,
-                     f"plan with epoch {plan.epoch_s:.3f} s received again: refused before, ignored")
-            return
         if plan is not None:
-            self._refused = plan
+            self._refused.append(plan)
         text = f"plan refused: {reason}; keeping the current plan"
         fast_log(self.log, LoggingSeverity.ERROR, text)
         self._diag(DiagnosticStatus.ERROR[0], "plan_refused", text, plan)
@@ -238,6 +240,10 @@ class Follower(VehicleNode):
             self._refuse(f"unreadable ({exc!r})")
             return
         if self.uav_id not in plan.uav_ids:
+            return
+        if any(plan.same_as(refused) for refused in self._refused):
+            fast_log(self.log, LoggingSeverity.INFO,
+                     f"plan with epoch {plan.epoch_s:.3f} s received again: refused before, ignored")
             return
         newest = self._pending or self._current
         if newest is not None:

@@ -93,7 +93,7 @@ def test_follower_refuses_500_hostile_plans_and_flies_only_the_valid_one(launch,
 
         sent = collections.Counter()
 
-        last_refused = [None]  # the newest well-formed hostile plan sent
+        refused = []  # the well-formed hostile plans sent, each refused once
 
         @FUZZ
         @given(msg=hostile_plans(ids=(uid, "uav2"), stamp_ns=valid.stamp_ns + 10**9))
@@ -110,15 +110,15 @@ def test_follower_refuses_500_hostile_plans_and_flies_only_the_valid_one(launch,
                 older_ns = int(valid.stamp_ns) - 1 - (msg.header.stamp.nanosec % 10**9)
                 msg.header.stamp = codec.ns_to_time(max(older_ns, 0))
                 plan = codec.decode_plan(msg)
-                if plan.same_as(last_refused[0]):
-                    # An exact copy of the plan refused last (hypothesis repeats examples): the
+                if any(plan.same_as(p) for p in refused[-64:]):
+                    # An exact copy of a plan refused before (hypothesis repeats examples): the
                     # follower answers a copy once, as it does a planner's repeat.
                     sent["exact copy of the last refused"] += 1
                     plan_pub.publish(msg)
                     assert follower.alive(), follower.output()[-3000:]
                     return
                 sent["well-formed, older"] += 1
-                last_refused[0] = plan
+                refused.append(plan)
             before = diags.count("plan_refused")
             plan_pub.publish(msg)
             probe.wait_for(lambda: diags.count("plan_refused") > before, ANSWER_TIMEOUT_S,
