@@ -192,8 +192,11 @@ class LoiterCircle:
         return pos, vel, acc
 
 
-def _feasible(V: float, R: float, direction: int, vehicle: Vehicle) -> bool:
-    w = direction * V / R
+def _feasible(circle: LoiterCircle, vehicle: Vehicle) -> bool:
+    """Whether bank, alpha, thrust and |p''| are within the limits on a still-air
+    ``circle`` (one state: the same all round)."""
+    V, R = circle.speed_mps, circle.radius_m
+    w = circle.direction * V / R
     fs = invert(np.array([[V, 0.0, 0.0]]), np.array([[0.0, V * w, 0.0]]), vehicle)
     return bool(abs(fs.alpha_rad[0]) <= vehicle.alpha_max_rad
                 and vehicle.thrust_min_n <= fs.thrust_n[0] <= vehicle.thrust_max_n
@@ -262,15 +265,7 @@ def loiter_circle(final_position, final_velocity, vehicle: Vehicle, *, wind_mps=
     bank = bank_fraction * vehicle.phi_max_rad
     if not is_still(wind_mps):
         return _wind_circle(p, v, psi, vehicle, wind_vector(wind_mps), direction, bank)
-    R = max(V * V / (vehicle.gravity_mps2 * math.tan(bank)), V * V / vehicle.a_max_mps2)
-    R0 = R
-    for _ in range(MAX_GROWTH_STEPS):
-        if _feasible(V, R, direction, vehicle):
-            break
-        R *= RADIUS_GROWTH
-    else:
-        R = R0
-    return _circle_through(p, psi, R, V, direction, ZERO_WIND)
+    return _grown_circle(p, psi, V, V, direction, ZERO_WIND, bank, vehicle, _feasible)
 
 
 def _wind_circle(p, v, psi: float, vehicle: Vehicle, wind: np.ndarray, direction: int,
@@ -282,12 +277,20 @@ def _wind_circle(p, v, psi: float, vehicle: Vehicle, wind: np.ndarray, direction
     if not W < Va:
         raise InvalidInputError("wind_mps", tuple(wind),
                                 f"|w| = {W:g} m/s must be below the final airspeed {Va:g} m/s")
-    Vg = Va + W
-    R = max(Vg * Vg / (vehicle.gravity_mps2 * math.tan(bank)), Vg * Vg / vehicle.a_max_mps2)
-    R0 = R
+    return _grown_circle(p, psi, Va + W, Va, direction, wind, bank, vehicle, _feasible_in_wind)
+
+
+def _grown_circle(p, psi: float, sizing_speed: float, airspeed: float, direction: int, wind,
+                  bank: float, vehicle: Vehicle, feasible) -> LoiterCircle:
+    """The circle through p tangent to psi, flown at ``airspeed`` (m/s): its radius sized
+    for ``bank`` and a_max at ``sizing_speed`` (m/s), then grown by RADIUS_GROWTH until
+    ``feasible(circle, vehicle)``; the sized circle if no radius is."""
+    V2 = sizing_speed * sizing_speed
+    R0 = max(V2 / (vehicle.gravity_mps2 * math.tan(bank)), V2 / vehicle.a_max_mps2)
+    R = R0
     for _ in range(MAX_GROWTH_STEPS):
-        circle = _circle_through(p, psi, R, Va, direction, wind)
-        if _feasible_in_wind(circle, vehicle):
+        circle = _circle_through(p, psi, R, airspeed, direction, wind)
+        if feasible(circle, vehicle):
             return circle
         R *= RADIUS_GROWTH
-    return _circle_through(p, psi, R0, Va, direction, wind)
+    return _circle_through(p, psi, R0, airspeed, direction, wind)
