@@ -92,9 +92,8 @@ def _longest_flight_s(problem: Problem, airspeed_mps: float) -> float:
 
 
 def _bent_line(p0, d, right, bend: float, sigma):
-    """Points p0 + sigma d + bend sin(pi sigma) right, (k, 3) m, and their sigma-tangents."""
-    pts = p0 + np.outer(sigma, d) + np.outer(bend * np.sin(np.pi * sigma), right)
-    return pts, d + np.outer(bend * np.pi * np.cos(np.pi * sigma), right)
+    """Points p0 + sigma d + bend sin(pi sigma) right at ``sigma`` (k,), shape (k, 3), m."""
+    return p0 + np.outer(sigma, d) + np.outer(bend * np.sin(np.pi * sigma), right)
 
 
 def _wind_path(p0, d, right, T0: float, A: float, vehicle, wind, tau):
@@ -117,9 +116,9 @@ def _wind_path(p0, d, right, T0: float, A: float, vehicle, wind, tau):
     enough = np.flatnonzero(room >= 0.0)
     best = float(bends[enough[0]] if enough.size else bends[np.argmax(room)])
     sigma = np.linspace(0.0, 1.0, ARC_SAMPLES)
-    pts, _ = _bent_line(p0, d, right, best, sigma)
+    pts = _bent_line(p0, d, right, best, sigma)
     arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))))
-    return _bent_line(p0, d, right, best, np.interp(tau * arc[-1], arc, sigma))[0]
+    return _bent_line(p0, d, right, best, np.interp(tau * arc[-1], arc, sigma))
 
 
 def _start_T(problem: Problem, T0: float) -> float:
@@ -143,7 +142,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
             d = pf - p0
             right = _right_of(d / max(np.linalg.norm(d), 1e-9))
             if is_still(wind):
-                path = p0 + np.outer(tau, d) + np.outer(A * np.sin(np.pi * tau), right)
+                path = _bent_line(p0, d, right, A, tau)
             else:
                 path = _wind_path(p0, d, right, T0, A, u.vehicle, problem.wind, tau)
             path = push_outside(path, problem.no_fly_zones, right)
