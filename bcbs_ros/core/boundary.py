@@ -115,18 +115,19 @@ def fixed_control_points(start: BoundaryState, goal: BoundaryState, degree: int,
     Parameters
     ----------
     start, goal : boundary states.
-    degree : n >= 3, shared by the three axes here (see :func:`fixed_points_affine` for
-        per-axis degrees).
+    degree : n >= 3 shared by the three axes, or 3 ints, the degree of the x, y and z
+        curves.
     T : flight time, s.
     wind_mps : (3,) m/s, default still air.
 
     Returns
     -------
-    ndarray, shape (4, 3): rows P_0, P_1, P_{n-1}, P_n.
+    ndarray, shape (4, 3): rows P_0, P_1, P_{n-1}, P_n, column = axis.
     """
     pi, pf = start.position, goal.position
     vi, vf = start.ground_velocity(wind_mps), goal.ground_velocity(wind_mps)
-    return np.array([pi, pi + T * vi / degree, pf - T * vf / degree, pf])
+    n = np.asarray(degree, dtype=float)
+    return np.array([pi, pi + T * vi / n, pf - T * vf / n, pf])
 
 
 def fixed_points_affine(start: BoundaryState, goal: BoundaryState, degrees, *, wind_mps=None):

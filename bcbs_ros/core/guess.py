@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from . import bernstein
+from .boundary import fixed_control_points
 from .errors import InvalidInputError
 from .problem import Problem
 from .wind import ground_speed_along, is_still
@@ -67,11 +68,10 @@ def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.nd
     -------
     list of 3 ndarrays (n_a+1,): control points per axis, m.
     """
-    p0, pf = start.position, goal.position
-    v0, vf = start.ground_velocity(wind_mps), goal.ground_velocity(wind_mps)
+    ends = fixed_control_points(start, goal, degrees, T, wind_mps=wind_mps)
     axes = []
     for a, n in enumerate(degrees):
-        fixed = np.array([p0[a], p0[a] + T * v0[a] / n, pf[a] - T * vf[a] / n, pf[a]])
+        fixed = ends[:, a]
         B = bernstein.basis(n, tau)
         rhs = path[:, a] - B[:, [0, 1, n - 1, n]] @ fixed
         free = np.linalg.lstsq(B[:, 2 : n - 1], rhs, rcond=None)[0] if n > 3 else np.zeros(0)
