@@ -29,7 +29,7 @@ from .loiter import LoiterCircle, loiter_circle
 from .problem import UAV_ID_PATTERN, UAV_ID_RULE
 from .trajectory import BezierTrajectory
 from .vehicle import Vehicle
-from .wind import MAX_WIND_MPS, ZERO_WIND, wind_vector
+from .wind import MAX_WIND_MPS, ZERO_WIND
 
 #: Longest plan accepted, s. An hour is far past any leg a fixed-wing replanner is used
 #: for; the bound keeps a hostile plan from making a follower sample absurd horizons.
@@ -153,7 +153,7 @@ class FleetPlan:
         if wind.shape != (3,):
             raise PlanFormatError("wind_mps", self.wind_mps, f"must be 3 numbers (m/s), got shape {wind.shape}")
         check_finite_bounded(wind, MAX_WIND_MPS, "wind_mps", "m/s")
-        object.__setattr__(self, "wind_mps", wind_vector(wind))
+        object.__setattr__(self, "wind_mps", readonly(wind))
 
     @property
     def degree(self) -> int:
