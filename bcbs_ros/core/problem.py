@@ -179,7 +179,8 @@ class Problem:
         zones = check_zones(self.no_fly_zones)
         object.__setattr__(self, "no_fly_zones", zones)
         check_ends_outside(zones, uavs)
-        check_holds_outside(zones, uavs, self.wind_mps)
+        if zones:  # the hold circles are sized for nothing without a zone to keep them from
+            check_holds_outside(zones, uavs, self.wind_mps)
 
     @property
     def ids(self) -> tuple:
