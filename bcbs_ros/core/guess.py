@@ -121,7 +121,7 @@ def _wind_path(p0, d, right, T0: float, A: float, vehicle, wind, tau):
     return _bent_line(p0, d, right, best, np.interp(tau * arc[-1], arc, sigma))
 
 
-def _start_T(problem: Problem, T0: float) -> float:
+def start_T(problem: Problem, T0: float) -> float:
     """The start's T, s: the problem's fixed ``arrival_time_s`` (time on target), else ``T0``."""
     return T0 if problem.arrival_time_s is None else problem.arrival_time_s
 
@@ -134,7 +134,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
     if method == "offset":
         v = min(u.vehicle.v_max_mps for u in problem.uavs) * (
             START_SPEED_FRACTION if is_still(wind) else WIND_START_SPEED_FRACTION)
-        T0 = _start_T(problem, max(_longest_flight_s(problem, v), 1.0))
+        T0 = start_T(problem, max(_longest_flight_s(problem, v), 1.0))
         A = problem.separation_m / (2.0 * math.sin(math.pi / N)) if N >= 2 else 0.0
         out = []
         for u in problem.uavs:
@@ -150,7 +150,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
         return T0, out
     if method == "paper":
         u0 = problem.uavs[0]
-        T0 = _start_T(problem, max(_longest_flight_s(problem, 0.5 * (u0.vehicle.v_min_mps + u0.vehicle.v_max_mps)), 1.0))
+        T0 = start_T(problem, max(_longest_flight_s(problem, 0.5 * (u0.vehicle.v_min_mps + u0.vehicle.v_max_mps)), 1.0))
         out = []
         for u in problem.uavs:
             cubic = fit_free_points(u.start, u.goal, (3, 3, 3), T0, tau, np.zeros((tau.size, 3)), wind_mps=wind)

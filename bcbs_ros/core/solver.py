@@ -39,7 +39,7 @@ import numpy as np
 
 from . import bernstein, interior_stage, slsqp_stage, time_on_target
 from .errors import InvalidInputError
-from .guess import initial_guess
+from .guess import initial_guess, start_T
 from .options import BACKTRACK_STEPS, OPTIMIZERS, SolverOptions
 from .problem import Problem
 from .result import PlanResult, SolveStatus, VerificationReport
@@ -164,7 +164,7 @@ def _attempt(problem: Problem, method: str, opts: SolverOptions, clock: Clock, s
         cps0 = [list(cps0[k]) if P is None else [P[:, 0], P[:, 1], P[:, 2]] for k, P in enumerate(warm[1])]
         stats.warm_start = tuple(P is not None for P in warm[1])
         # A time on target starts at its own T: the stage holds T where it starts.
-        T0 = warm[0] if problem.arrival_time_s is None else problem.arrival_time_s
+        T0 = start_T(problem, warm[0])
         return _final_stage(opts, True, problem)(problem, cps0, T0, opts, clock, stats)
     chain = _warm_start_chain(problem, method, opts, clock, [] if verified is None else verified)
     if chain.stage_iterations:
