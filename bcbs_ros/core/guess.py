@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from . import bernstein
+from .boundary import fixed_control_points
 from .errors import InvalidInputError
 from .problem import Problem
 from .wind import ground_speed_along, is_still
@@ -67,11 +68,10 @@ def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.nd
     -------
     list of 3 ndarrays (n_a+1,): control points per axis, m.
     """
-    p0, pf = start.position, goal.position
-    v0, vf = start.ground_velocity(wind_mps), goal.ground_velocity(wind_mps)
+    ends = fixed_control_points(start, goal, degrees, T, wind_mps=wind_mps)
     axes = []
     for a, n in enumerate(degrees):
-        fixed = np.array([p0[a], p0[a] + T * v0[a] / n, pf[a] - T * vf[a] / n, pf[a]])
+        fixed = ends[:, a]
         B = bernstein.basis(n, tau)
         rhs = path[:, a] - B[:, [0, 1, n - 1, n]] @ fixed
         free = np.linalg.lstsq(B[:, 2 : n - 1], rhs, rcond=None)[0] if n > 3 else np.zeros(0)
@@ -92,9 +92,8 @@ def _longest_flight_s(problem: Problem, airspeed_mps: float) -> float:
 
 
 def _bent_line(p0, d, right, bend: float, sigma):
-    """Points p0 + sigma d + bend sin(pi sigma) right, (k, 3) m, and their sigma-tangents."""
-    pts = p0 + np.outer(sigma, d) + np.outer(bend * np.sin(np.pi * sigma), right)
-    return pts, d + np.outer(bend * np.pi * np.cos(np.pi * sigma), right)
+    """Points p0 + sigma d + bend sin(pi sigma) right at ``sigma`` (k,), shape (k, 3), m."""
+    return p0 + np.outer(sigma, d) + np.outer(bend * np.sin(np.pi * sigma), right)
 
 
 def _wind_path(p0, d, right, T0: float, A: float, vehicle, wind, tau):
@@ -117,12 +116,12 @@ def _wind_path(p0, d, right, T0: float, A: float, vehicle, wind, tau):
     enough = np.flatnonzero(room >= 0.0)
     best = float(bends[enough[0]] if enough.size else bends[np.argmax(room)])
     sigma = np.linspace(0.0, 1.0, ARC_SAMPLES)
-    pts, _ = _bent_line(p0, d, right, best, sigma)
+    pts = _bent_line(p0, d, right, best, sigma)
     arc = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))))
-    return _bent_line(p0, d, right, best, np.interp(tau * arc[-1], arc, sigma))[0]
+    return _bent_line(p0, d, right, best, np.interp(tau * arc[-1], arc, sigma))
 
 
-def _start_T(problem: Problem, T0: float) -> float:
+def start_T(problem: Problem, T0: float) -> float:
     """The start's T, s: the problem's fixed ``arrival_time_s`` (time on target), else ``T0``."""
     return T0 if problem.arrival_time_s is None else problem.arrival_time_s
 
@@ -135,7 +134,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
     if method == "offset":
         v = min(u.vehicle.v_max_mps for u in problem.uavs) * (
             START_SPEED_FRACTION if is_still(wind) else WIND_START_SPEED_FRACTION)
-        T0 = _start_T(problem, max(_longest_flight_s(problem, v), 1.0))
+        T0 = start_T(problem, max(_longest_flight_s(problem, v), 1.0))
         A = problem.separation_m / (2.0 * math.sin(math.pi / N)) if N >= 2 else 0.0
         out = []
         for u in problem.uavs:
@@ -143,7 +142,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
             d = pf - p0
             right = _right_of(d / max(np.linalg.norm(d), 1e-9))
             if is_still(wind):
-                path = p0 + np.outer(tau, d) + np.outer(A * np.sin(np.pi * tau), right)
+                path = _bent_line(p0, d, right, A, tau)
             else:
                 path = _wind_path(p0, d, right, T0, A, u.vehicle, problem.wind, tau)
             path = push_outside(path, problem.no_fly_zones, right)
@@ -151,7 +150,7 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
         return T0, out
     if method == "paper":
         u0 = problem.uavs[0]
-        T0 = _start_T(problem, max(_longest_flight_s(problem, 0.5 * (u0.vehicle.v_min_mps + u0.vehicle.v_max_mps)), 1.0))
+        T0 = start_T(problem, max(_longest_flight_s(problem, 0.5 * (u0.vehicle.v_min_mps + u0.vehicle.v_max_mps)), 1.0))
         out = []
         for u in problem.uavs:
             cubic = fit_free_points(u.start, u.goal, (3, 3, 3), T0, tau, np.zeros((tau.size, 3)), wind_mps=wind)
