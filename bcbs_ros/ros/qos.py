@@ -6,15 +6,18 @@ that a publisher and its subscribers cannot drift apart.
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 
+
+def _plan_profile(depth: int) -> QoSProfile:
+    """Reliable, transient-local, keep-last ``depth``: every ``/fleet/plan`` profile."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth),
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 #: ``/fleet/plan``, a reader of the newest message only (monitors, recorders, tools).
 #: Reliable: a lost plan would leave a UAV on an old one, and a plan is one small message
 #: (the control points only), so retransmission costs little. Transient-local with depth
 #: 1: a reader that starts late gets the newest plan message at once.
-PLAN = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+PLAN = _plan_profile(1)
 
 #: Depth of the followers' ``/fleet/plan`` reader (:data:`PLAN_IN_FORCE`): it must hold
 #: the whole writer history replayed to a late follower (:func:`plan_writer`), so fleets
@@ -29,11 +32,7 @@ PLAN_WRITER_SLACK = 4
 #: after named replans receives the plan in force of its UAV, not only the newest message.
 #: The depth is not matched between writer and reader: any transient-local plan writer
 #: serves it.
-PLAN_IN_FORCE = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=PLAN_READER_DEPTH,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+PLAN_IN_FORCE = _plan_profile(PLAN_READER_DEPTH)
 
 
 def plan_writer(uav_count: int) -> QoSProfile:
@@ -41,11 +40,7 @@ def plan_writer(uav_count: int) -> QoSProfile:
     transient-local as :data:`PLAN`, with a history of one message per UAV plus
     PLAN_WRITER_SLACK (capped at PLAN_READER_DEPTH): it holds every UAV's plan in force
     (:mod:`bcbs_ros.fleet.latched`), replayed oldest first to a late reader."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=min(int(uav_count) + PLAN_WRITER_SLACK, PLAN_READER_DEPTH),
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
+    return _plan_profile(min(int(uav_count) + PLAN_WRITER_SLACK, PLAN_READER_DEPTH))
 
 
 #: ``/fleet/replan``. Reliable: an operator's trigger must not vanish. Volatile: a trigger
