@@ -202,15 +202,12 @@ def plan_markers(plan: FleetPlan, vehicle: Vehicle | None = None, *, frame_id: s
     """The ``/fleet/plan_markers`` array of ``plan``: DELETEALL, the curves, given the
     ``vehicle`` whose limits set their radius the hold circles, and the no-fly ``zones``
     (NoFlyZone) it was solved against (module docstring)."""
-    layers = [curve_markers(plan, frame_id=frame_id, samples=samples, line_width_m=line_width_m)]
-    if vehicle is not None:
-        layers.append(circle_markers(plan, loiter_circles(plan, vehicle), frame_id=frame_id))
-    layers.append(zone_markers(zones, plan, frame_id=frame_id))
-    return fleet_markers(layers, frame_id=frame_id)
+    return in_force_markers([plan], vehicle, plan.uav_ids, frame_id=frame_id, zones=zones, samples=samples,
+                            line_width_m=line_width_m)
 
 
-
-def in_force_markers(plans, vehicle: Vehicle | None, uav_ids, *, frame_id: str = "map", zones=()) -> MarkerArray:
+def in_force_markers(plans, vehicle: Vehicle | None, uav_ids, *, frame_id: str = "map", zones=(),
+                     samples: int = CURVE_SAMPLES, line_width_m: float = CURVE_WIDTH_M) -> MarkerArray:
     """The ``/fleet/plan_markers`` array of every UAV's plan in force: DELETEALL, each
     UAV's curve and (given ``vehicle``) hold circle from the plan it flies, and the no-fly
     ``zones``. ``plans``: FleetPlans naming each UAV once (oldest first,
@@ -218,7 +215,8 @@ def in_force_markers(plans, vehicle: Vehicle | None, uav_ids, *, frame_id: str =
     order gives each UAV's marker id and colour, so a UAV keeps both across named replans."""
     plans = list(plans)
     index_of = {uid: k for k, uid in enumerate(uav_ids)}
-    layers = [curve_markers(p, frame_id=frame_id, index_of=index_of) for p in plans]
+    layers = [curve_markers(p, frame_id=frame_id, samples=samples, line_width_m=line_width_m, index_of=index_of)
+              for p in plans]
     if vehicle is not None:
         layers += [circle_markers(p, loiter_circles(p, vehicle), frame_id=frame_id, index_of=index_of)
                    for p in plans]
