@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .acceptance import stamp_text
 from ..core.plan import NS_PER_S
+from ..core.wind import wind_vector
+from .acceptance import stamp_text
 from .arrival import ARRIVAL_FIELD, ahead_s
 
 #: Levels of diagnostic_msgs/DiagnosticStatus (its OK, WARN and ERROR bytes, as ints).
@@ -205,8 +206,8 @@ def heartbeat(*, seq: int, loading: bool, busy: bool, odometry, max_age_s: float
         level = WARN
         text += f"; the newest plan was refused by {', '.join(refused_by)}: the fleet flies more than one plan"
     plan = None if newest is None else newest.plan
-    wind = [0.0, 0.0, 0.0] if wind_mps is None else [float(w) for w in wind_mps]
-    change = None if plan is None else math.dist(wind, [float(w) for w in plan.wind_mps])
+    wind = wind_vector(wind_mps)
+    change = None if plan is None else math.dist(wind, plan.wind_mps)
     if change is not None and change > wind_warn_mps:
         level = WARN
         text += (f"; the wind estimate ({wind_text(wind)}) m/s differs from the plan in force's wind "

@@ -16,6 +16,7 @@ import numpy as np
 from ..core.errors import BcbsError
 from ..core.plan import FleetPlan
 from ..core.vehicle import Vehicle
+from ..core.wind import wind_vector
 
 
 @dataclass(frozen=True)
@@ -94,7 +95,7 @@ def warm_start(specs, plans, t0_ns: int, wind_mps=None) -> WarmStart | None:
         return None
     stamp = max(set(stamps), key=stamps.count)
     plan = next(p for p in plans if p is not None and p.stamp_ns == stamp)
-    wind = np.zeros(3) if wind_mps is None else np.asarray(wind_mps, dtype=float)
+    wind = wind_vector(wind_mps)
     if not np.allclose(plan.wind_mps, wind, rtol=0.0, atol=1e-9):
         return None
     tau0 = plan.time_into_plan_s(t0_ns) / plan.duration_s
