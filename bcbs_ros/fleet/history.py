@@ -36,7 +36,8 @@ def trimmed(items) -> list:
 def restricted(plan: FleetPlan, uav_ids) -> FleetPlan:
     """``plan`` with the rows of ``uav_ids`` only (in the plan's order): same epoch, T and
     wind, each kept row unchanged, so a follower of a kept UAV sees the plan it holds."""
-    keep = [k for k, uid in enumerate(plan.uav_ids) if uid in set(uav_ids)]
+    wanted = set(uav_ids)
+    keep = [k for k, uid in enumerate(plan.uav_ids) if uid in wanted]
     return FleetPlan(plan.stamp_ns, tuple(plan.uav_ids[k] for k in keep),
                      np.asarray(plan.control_points)[keep], plan.duration_s, plan.wind_mps)
 
