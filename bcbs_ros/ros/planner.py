@@ -269,7 +269,7 @@ class Planner(Node):
         try:
             step = self._state.repeat_step(repeat, time.monotonic(), self._pub_plan.wait_for_all_acked(Duration(seconds=0)))
             if step is Step.AGAIN:
-                self._send(self._state.newest_plan(), repeat.msg)
+                self._send(self._state.newest_plan(), repeat.msg, self._state.in_force_plans())
                 self._state.repeat_sent(repeat, time.monotonic())
             elif step is Step.EXPIRED:
                 fast_log(self.log, LoggingSeverity.WARN, expired_text(repeat, time.monotonic()))
@@ -301,17 +301,18 @@ class Planner(Node):
                 self._state_problem = f"not written: {exc}"
         self._state.commit(items, "published")
         if req.trigger.arrival_ns is not None:
-            self._arrival_of = {k: v for k, v in self._arrival_of.items() if k in {i.plan.stamp_ns for i in items}}
+            stamps = {i.plan.stamp_ns for i in items}
+            self._arrival_of = {k: v for k, v in self._arrival_of.items() if k in stamps}
             self._arrival_of[out.plan.stamp_ns] = req.trigger.arrival_ns
         self._publish_plan(out.plan, req.values)
         stats = dict(out.stats, handling_ms=f"{(time.monotonic() - req.received) * 1e3:.1f}")
         self._answer(answers.published(req, out.result, out.plan, out.fleet, stats, file_note))
         return True
 
-    def _send(self, plan, msg):
-        """Publish ``msg`` (of ``plan``, the newest), first re-publishing the plans in force
-        the writer history would lose (:mod:`bcbs_ros.fleet.latched`)."""
-        for older in self._latched.to_republish(plan, self._state.in_force_plans()):
+    def _send(self, plan, msg, in_force):
+        """Publish ``msg`` (of ``plan``, the newest), first re-publishing those of the plans
+        in force ``in_force`` the writer history would lose (:mod:`bcbs_ros.fleet.latched`)."""
+        for older in self._latched.to_republish(plan, in_force):
             self._pub_plan.publish(codec.plan_to_msg(older, frame=self.frame))
             self._latched.sent(older)
         self._pub_plan.publish(msg)
@@ -321,10 +322,11 @@ class Planner(Node):
         """Publish ``plan`` and the markers of every plan in force, and repeat it until
         acknowledged."""
         msg = codec.plan_to_msg(plan, frame=self.frame)
-        self._send(plan, msg)
+        in_force = self._state.in_force_plans()
+        self._send(plan, msg, in_force)
         self._state.start_repeat(msg, plan.stamp_ns, values["plan_repeat_period_s"], values["plan_repeat_for_s"],
                                  time.monotonic())
-        self._markers = markers.in_force_markers(self._state.in_force_plans(), vehicle_from_values(values),
+        self._markers = markers.in_force_markers(in_force, vehicle_from_values(values),
                                                  self.uav_ids, frame_id=self.frame,
                                                  zones=values.get("no_fly_zones", ()))
         self._pub_markers.publish(self._markers)
