@@ -50,7 +50,7 @@ from ..core.errors import PlanFormatError
 from ..core.plan import (MAX_ABS_POSITION_M, MAX_PLAN_DURATION_S, MIN_PLAN_DURATION_S, NS_PER_S as _NS_PER_S,
                          FleetPlan, check_finite_bounded, check_ids, make_plan)
 from ..core.trigger import ReplanRequest
-from ..core.wind import MAX_WIND_MPS
+from ..core.wind import MAX_WIND_MPS, is_still
 
 #: The default world frame every plan, trigger, setpoint and odometry pose is expressed
 #: in (the ``frame`` keyword of the functions below, the nodes' ``world_frame``).
@@ -121,9 +121,8 @@ def plan_to_msg(plan: FleetPlan, *, frame: str = MAP_FRAME) -> MultiDOFJointTraj
         ]
         point.time_from_start = seconds_to_duration(j * plan.duration_s / n)
         msg.points.append(point)
-    wind = np.asarray(plan.wind_mps, dtype=float)
-    if np.any(wind != 0.0):  # a still-air plan keeps the layout it always had
-        msg.points[0].velocities = [Twist(linear=_vec(wind)) for _ in plan.uav_ids]
+    if not is_still(plan.wind_mps):  # a still-air plan keeps the layout it always had
+        msg.points[0].velocities = [Twist(linear=_vec(plan.wind_mps)) for _ in plan.uav_ids]
     return msg
 
 
