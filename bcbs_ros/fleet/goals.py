@@ -53,6 +53,13 @@ class FleetGoals:
     left_out: tuple
 
 
+def named_goals(trigger) -> dict:
+    """{id: Goal} of the UAVs ``trigger`` (a ReplanRequest) names, in its order, each with
+    the field ``points[0].velocities[k].linear`` its goal came from."""
+    return {uid: Goal(trigger.goal_positions[k], trigger.goal_velocities[k], f"points[0].velocities[{k}].linear")
+            for k, uid in enumerate(trigger.uav_ids)}
+
+
 def fleet_goals(uav_ids, trigger, odometry: dict, now_ns: int, max_age_s: float,
                 newest: FleetPlan | None, plan_of: Callable | None = None) -> FleetGoals:
     """The goals of every UAV of ``uav_ids`` for ``trigger`` (a ReplanRequest).
@@ -63,8 +70,7 @@ def fleet_goals(uav_ids, trigger, odometry: dict, now_ns: int, max_age_s: float,
     Raises InvalidInputError for an unnamed UAV it cannot cover (it flies with no plan and
     no goal) or an unnamed one of ``newest`` without fresh odometry.
     """
-    named = {uid: Goal(trigger.goal_positions[k], trigger.goal_velocities[k], f"points[0].velocities[{k}].linear")
-             for k, uid in enumerate(trigger.uav_ids)}
+    named = named_goals(trigger)
     goals, kept, left_out, uncovered = {}, [], [], []
     for uid in uav_ids:
         if uid in named:

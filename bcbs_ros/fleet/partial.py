@@ -29,7 +29,7 @@ from ..core.errors import InvalidInputError
 from ..core.plan import NS_PER_S
 from ..core.vehicle import Vehicle
 from .freshness import check_fresh, is_recent
-from .goals import FleetGoals, Goal
+from .goals import FleetGoals, named_goals
 
 #: Values of the planner parameter ``replan_scope``: ``fleet`` replans every UAV flying a
 #: plan (the unnamed keep their goals), ``named`` only the UAVs a trigger names.
@@ -68,10 +68,8 @@ def named_request(uav_ids, trigger, odometry: dict, now_ns: int, t0_ns: int, val
     Raises InvalidInputError (field ``joint_names``) for an unnamed UAV no committed
     flight can be certified against (module docstring).
     """
-    named = set(trigger.uav_ids)
-    goals = {uid: Goal(trigger.goal_positions[k], trigger.goal_velocities[k], f"points[0].velocities[{k}].linear")
-             for k, uid in enumerate(trigger.uav_ids)}
-    ordered = {uid: goals[uid] for uid in uav_ids if uid in named}
+    named = named_goals(trigger)
+    ordered = {uid: named[uid] for uid in uav_ids if uid in named}
     committed, left_out, uncovered = [], [], []
     for uid in uav_ids:
         if uid in named:
