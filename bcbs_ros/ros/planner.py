@@ -34,7 +34,8 @@ from visualization_msgs.msg import MarkerArray
 from ..core.errors import BcbsError, InvalidInputError
 from ..core.wind import check_wind
 from ..fleet import answers
-from ..fleet.answers import ERROR, OK, WARN, stamp_text
+from ..fleet.acceptance import stamp_text
+from ..fleet.answers import ERROR, OK, WARN
 from ..fleet.goals import check_trigger
 from ..fleet.latched import LatchedPlans
 from ..fleet.planning import plan_request, warm_up
