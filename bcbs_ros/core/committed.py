@@ -41,6 +41,7 @@ import numpy as np
 from . import bernstein
 from .errors import InvalidInputError
 from .loiter import LoiterCircle
+from .pairs import squared_distance_coefficients
 from .result import SeparationCertificate
 
 #: Width of the bracket the certificate refines to, m (as the fleet certificate).
@@ -295,9 +296,7 @@ def certify_committed(ids, control_points, T: float, committed, separation_m: fl
                         if kind == "curve" else (0.0, 0.0)
                     Q = _segment(c.control_points, max(sa, 0.0), min(sb, 1.0)) if kind == "curve" \
                         else np.repeat(c.control_points[:1], 2, axis=0)
-                    n = max(Pi.shape[0], Q.shape[0]) - 1
-                    D = bernstein.elevate(Pi, n) - bernstein.elevate(Q, n)
-                    coef = bernstein.product(D.T, D.T).sum(axis=0)
+                    coef = squared_distance_coefficients(Pi, Q)
                     item, lower = (coef, c, pair, kind), float(coef.min())
                 _sample_ends(br, item, a, b, T)
                 heapq.heappush(heap, (lower, counter, a, b, item))

@@ -39,6 +39,7 @@ from . import bernstein
 from .boundary import fixed_points_affine
 from .committed import CommittedRows, committed_jacobian
 from .dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows, path_rows_hessian
+from .pairs import all_pairs
 from .problem import Problem
 from .zone_rows import ZoneRows
 
@@ -150,7 +151,7 @@ class CooperativeNlp:
             # Columns are numbered UAV by UAV, axis by axis: each UAV's are one range.
             assert all(np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size)) for cols in self.uav_cols)
         self.va = VehicleArrays.stack([u.vehicle for u in problem.uavs], [k] * N)
-        self.pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
+        self.pairs = all_pairs(N)
         self.n_path_rows = N * k * N_ROWS
         self.n_sep_rows = len(self.pairs) * ks
         # Rows against other UAVs' plans in force (a named replan), after the pairs' rows;

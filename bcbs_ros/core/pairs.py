@@ -67,6 +67,24 @@ class PairScreen:
         return int(np.count_nonzero(~self.near))
 
 
+def all_pairs(n_uavs: int) -> np.ndarray:
+    """Every pair i < j of ``n_uavs`` UAVs, ndarray (P, 2) in order (0, 1), (0, 2) ..."""
+    N = int(n_uavs)
+    return np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
+
+
+def squared_distance_coefficients(P_i, P_j) -> np.ndarray:
+    """Bernstein coefficients of |p_i(tau) - p_j(tau)|^2, shape (2n+1,), m^2.
+
+    Parameters
+    ----------
+    P_i, P_j : ndarray (n_i+1, 3), (n_j+1, 3); elevated to the larger degree first.
+    """
+    n = max(P_i.shape[0], P_j.shape[0]) - 1
+    D = bernstein.elevate(P_i, n) - bernstein.elevate(P_j, n)
+    return bernstein.product(D.T, D.T).sum(axis=0)
+
+
 def _common_degree(control_points) -> np.ndarray:
     """Control points of every curve at the highest degree, ndarray (N, n+1, 3), m."""
     cps = [np.asarray(P, dtype=float) for P in control_points]
@@ -119,10 +137,7 @@ def screen_pairs(control_points, reach_m: float, *, pairs=None,
     """
     if not (isinstance(reach_m, (int, float, np.floating)) and np.isfinite(reach_m) and reach_m > 0):
         raise InvalidInputError("reach_m", reach_m, "must be a finite distance > 0, m")
-    N = len(control_points)
-    if pairs is None:
-        pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
-    pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+    pairs = all_pairs(len(control_points)) if pairs is None else np.asarray(pairs, dtype=int).reshape(-1, 2)
     if not pairs.size:
         empty = np.zeros(0)
         return PairScreen(pairs, empty, float(reach_m), empty.astype(bool))

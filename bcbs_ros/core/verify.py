@@ -30,6 +30,7 @@ from .committed import certify_after_arrival, certify_committed, merge_certifica
 from .dynamics import invert
 from .errors import InvalidInputError
 from .loiter import loiter_circle
+from .pairs import all_pairs
 from .problem import Problem
 from .result import ConstraintCheck, SeparationCertificate, VerificationReport
 from .zones import certify_zones
@@ -112,21 +113,9 @@ def dense_margins(problem: Problem, T: float, control_points, samples: int = DEF
     return tau, np.stack(out), np.stack(lims), np.stack(scs)
 
 
-def squared_distance_coefficients(P_i, P_j) -> np.ndarray:
-    """Bernstein coefficients of |p_i(tau) - p_j(tau)|^2, shape (2n+1,), m^2.
-
-    Parameters
-    ----------
-    P_i, P_j : ndarray (n_i+1, 3), (n_j+1, 3); elevated to the larger degree first.
-    """
-    n = max(P_i.shape[0], P_j.shape[0]) - 1
-    D = bernstein.elevate(P_i, n) - bernstein.elevate(P_j, n)
-    return bernstein.product(D.T, D.T).sum(axis=0)
-
-
 def all_squared_distance_coefficients(control_points):
-    """:func:`squared_distance_coefficients` of every pair i < j, computed per degree in
-    one batch (the same numbers as pair by pair).
+    """:func:`bcbs_ros.core.pairs.squared_distance_coefficients` of every pair i < j,
+    computed per degree in one batch (the same numbers as pair by pair).
 
     Returns
     -------
@@ -134,8 +123,7 @@ def all_squared_distance_coefficients(control_points):
     of P ndarrays (2 n_ij + 1,), m^2, n_ij the larger degree of the pair.
     """
     cps = [np.asarray(P, dtype=float) for P in control_points]
-    N = len(cps)
-    pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
+    pairs = all_pairs(len(cps))
     degree = np.array([P.shape[0] - 1 for P in cps], dtype=int)
     pair_degree = np.maximum(degree[pairs[:, 0]], degree[pairs[:, 1]]) if pairs.size else np.zeros(0, int)
     out = [None] * len(pairs)

@@ -4,9 +4,8 @@ import pytest
 
 from bcbs_ros.core import bernstein
 from bcbs_ros.core.errors import InvalidInputError
-from bcbs_ros.core.pairs import hull_boxes, pair_lower_bounds, screen_pairs
-from bcbs_ros.core.verify import (all_squared_distance_coefficients, certify_separation,
-                                  squared_distance_coefficients)
+from bcbs_ros.core.pairs import hull_boxes, pair_lower_bounds, screen_pairs, squared_distance_coefficients
+from bcbs_ros.core.verify import all_squared_distance_coefficients, certify_separation
 
 from reference import bezier, min_pair_distance
 

@@ -7,8 +7,8 @@ import pytest
 
 from bcbs_ros.core import bernstein
 from bcbs_ros.core.bernstein import MAX_DEGREE
-from bcbs_ros.core.verify import (CONSTRAINT_NAMES, MAX_SUBDIVISIONS, VERIFY_RTOL, certify_separation,
-                                  squared_distance_coefficients, verify)
+from bcbs_ros.core.pairs import squared_distance_coefficients
+from bcbs_ros.core.verify import CONSTRAINT_NAMES, MAX_SUBDIVISIONS, VERIFY_RTOL, certify_separation, verify
 
 from reference import bezier, closest_pair
 
