@@ -42,12 +42,7 @@ from . import bernstein
 from .errors import InvalidInputError
 from .loiter import LoiterCircle
 from .pairs import squared_distance_coefficients
-from .result import SeparationCertificate
-
-#: Width of the bracket the certificate refines to, m (as the fleet certificate).
-CERTIFICATE_TOL_M = 1e-3
-#: Subdivision cap of the certificate; past it an undecided bound is "indeterminate".
-MAX_SUBDIVISIONS = 20000
+from .result import CERTIFICATE_TOL_M, MAX_SUBDIVISIONS, SeparationCertificate
 
 
 @dataclass(frozen=True)
@@ -255,8 +250,16 @@ class _Bracket:
             self.upper, self.t, self.pair = d2_real, t, pair
         self.bound_upper = min(self.bound_upper, d2_bound)
 
+    def settled(self, lower: float, E2: float, tol_m: float) -> bool:
+        """The search can stop with ``lower`` (m^2) the smallest bound left: decided (a real
+        violation, or the bound itself below E_d^2 where ``lower`` is too), or the bracket
+        narrower than ``tol_m``."""
+        if self.upper < E2 or self.bound_upper < E2 and lower < E2:
+            return True
+        return self.bound_upper - lower <= 2.0 * tol_m * math.sqrt(max(self.bound_upper, 0.0)) + 1e-12
 
-def _pieces(Pi: np.ndarray, c: CommittedFlight, T: float):
+
+def _pieces(c: CommittedFlight, T: float):
     """(tau_a, tau_b, kind) of the stretches of [0, 1] where ``c`` holds, flies, loiters."""
     cuts = [0.0, min(max(c.start_s / T, 0.0), 1.0), min(max(c.end_s / T, 0.0), 1.0), 1.0]
     for (a, b), kind in zip(zip(cuts[:-1], cuts[1:]), ("hold", "curve", "loiter")):
@@ -287,7 +290,7 @@ def certify_committed(ids, control_points, T: float, committed, separation_m: fl
         P = np.asarray(P, dtype=float)
         for c in committed:
             pair = (ids[i], c.uav_id)
-            for a, b, kind in _pieces(P, c, T):
+            for a, b, kind in _pieces(c, T):
                 Pi = _segment(P, a, b)
                 if kind == "loiter":
                     item, lower = (Pi, c, pair, kind), _circle_lower_sq(Pi, c.loiter)
@@ -304,10 +307,7 @@ def certify_committed(ids, control_points, T: float, committed, separation_m: fl
     subdivisions = 0
     while heap:
         lower, _, a, b, item = heap[0]
-        if br.upper < E2 or br.bound_upper < E2 and lower < E2:
-            break  # decided: a real violation, or the bound itself is below E_d there
-        if br.bound_upper - lower <= 2.0 * tol_m * math.sqrt(max(br.bound_upper, 0.0)) + 1e-12 \
-                or subdivisions >= max_subdivisions:
+        if br.settled(lower, E2, tol_m) or subdivisions >= max_subdivisions:
             break
         heapq.heappop(heap)
         subdivisions += 1
@@ -392,11 +392,7 @@ def certify_after_arrival(ids, control_points, T: float, committed, separation_m
                 counter += 1
     subdivisions = 0
     while heap:
-        lower = heap[0][0]
-        if br.upper < E2 or br.bound_upper < E2 and lower < E2:
-            break
-        if br.bound_upper - lower <= 2.0 * tol_m * math.sqrt(max(br.bound_upper, 0.0)) + 1e-12 \
-                or subdivisions >= max_subdivisions:
+        if br.settled(heap[0][0], E2, tol_m) or subdivisions >= max_subdivisions:
             break
         _, _, (Q, c, L, uid, ta, tb) = heapq.heappop(heap)
         subdivisions += 1

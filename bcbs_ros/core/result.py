@@ -60,6 +60,13 @@ class ConstraintCheck:
         return max(0.0, -self.margin)
 
 
+#: Width of the separation bracket a certificate refines to, m (the fleet's and the one
+#: against committed flights).
+CERTIFICATE_TOL_M = 1e-3
+#: Subdivision cap; past it a certificate is "indeterminate" unless already decided.
+MAX_SUBDIVISIONS = 20000
+
+
 @dataclass(frozen=True)
 class SeparationCertificate:
     """Pairwise separation for all t in [0, T], from Bernstein bounds with subdivision.

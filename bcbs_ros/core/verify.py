@@ -32,7 +32,8 @@ from .errors import InvalidInputError
 from .loiter import loiter_circle
 from .pairs import all_pairs
 from .problem import Problem
-from .result import ConstraintCheck, SeparationCertificate, VerificationReport
+from .result import (CERTIFICATE_TOL_M, MAX_SUBDIVISIONS, ConstraintCheck, SeparationCertificate,
+                     VerificationReport)
 from .zones import certify_zones
 
 #: Dense grid size per UAV (issue 2 asks for >= 2000).
@@ -41,10 +42,6 @@ DEFAULT_SAMPLES = 2001
 #: a limit is far below anything a UAV can fly to (3e-5 m/s of speed, 1e-5 N of thrust)
 #: and above the round-off of the inversion (~1e-12).
 VERIFY_RTOL = 1e-6
-#: Width of the separation bracket the certificate refines to, m.
-CERTIFICATE_TOL_M = 1e-3
-#: Subdivision cap; past it the certificate is "indeterminate" unless already decided.
-MAX_SUBDIVISIONS = 20000
 
 #: (name, unit) of every path constraint in the report, in order.
 CONSTRAINTS = (
