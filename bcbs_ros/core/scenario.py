@@ -70,7 +70,7 @@ from .boundary import MAX_COORDINATE_M, BoundaryState
 from .errors import InvalidInputError, ScenarioError
 from .limits import boundary_limit_violation
 from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, UAV_ID_PATTERN, UAV_ID_RULE, Problem, UavSpec
-from .scenario_yaml import ScenarioDumper, parse_yaml
+from .scenario_yaml import ScenarioDumper, is_number, parse_yaml
 from .vehicle import Vehicle
 from .wind import check_wind, is_still
 from .zones import check_ends_outside, zone_to_dict, zones_from_list
@@ -95,14 +95,9 @@ _ULP_SEARCH = 8
 
 # ----------------------------------------------------------------------- validation
 
-def _is_number(value) -> bool:
-    return not isinstance(value, (bool, np.bool_)) and isinstance(
-        value, (int, float, np.integer, np.floating))
-
-
 def _number(value, path: str, *, positive=False, non_negative=False) -> float:
     """A finite real number (YAML int or float), optionally > 0 or >= 0."""
-    if not _is_number(value):
+    if not is_number(value):
         raise ScenarioError(path, value, "must be a number")
     try:
         x = float(value)
@@ -175,9 +170,9 @@ def _respell_vehicle_error(exc: InvalidInputError, path: str) -> ScenarioError:
         if rad_key in field:
             field, respelled = field.replace(rad_key, deg_key), True
     if respelled:
-        if _is_number(value):
+        if is_number(value):
             value = _round_degrees(math.degrees(value))
-        elif isinstance(value, tuple) and all(_is_number(v) for v in value):
+        elif isinstance(value, tuple) and all(is_number(v) for v in value):
             value = tuple(_round_degrees(math.degrees(v)) for v in value)
         reason = reason.replace("pi/2", "90 deg").replace("pi/4", "45 deg")
     return ScenarioError(field, value, reason)
@@ -508,7 +503,7 @@ def circle_problem(n_uavs: int, *, radius_m: float = 3000.0, start_alt_m: float 
         raise InvalidInputError("n_uavs", n_uavs, "must be an integer >= 1")
     for field_name, value in (("radius_m", radius_m), ("start_alt_m", start_alt_m),
                               ("goal_alt_m", goal_alt_m)):
-        if not _is_number(value) or not math.isfinite(value):
+        if not is_number(value) or not math.isfinite(value):
             raise InvalidInputError(field_name, value, "must be a finite number")
     if radius_m <= 0:
         raise InvalidInputError("radius_m", radius_m, "must be > 0")

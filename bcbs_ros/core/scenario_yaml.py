@@ -83,9 +83,14 @@ class ScenarioDumper(yaml.SafeDumper):
     """Block style for mappings, flow style for short number lists ([x, y, z])."""
 
 
+def is_number(value) -> bool:
+    """``value`` is an int or a float (Python or numpy), not a bool."""
+    return not isinstance(value, (bool, np.bool_)) and isinstance(
+        value, (int, float, np.integer, np.floating))
+
+
 def _represent_list(dumper, data):
-    flow = all(not isinstance(x, (bool, np.bool_)) and isinstance(x, (int, float, np.integer, np.floating))
-               for x in data)
+    flow = all(is_number(x) for x in data)
     return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
 
 
