@@ -45,6 +45,7 @@ from pathlib import Path
 from . import __version__
 from .core.errors import BcbsError, InvalidInputError, ScenarioError
 from .core.result import PlanResult, SolveStatus
+from .core.time_on_target import range_text
 from .core.wind import speed_ranges
 
 __all__ = ["main", "result_to_json", "format_summary"]
@@ -139,7 +140,6 @@ def format_summary(problem, result: PlanResult, *, scenario: str = "") -> str:
     if problem.arrival_time_s is not None:
         lines.append(f"on target   T fixed to {problem.arrival_time_s:g} s (least control effort)")
     if result.feasible_range_s is not None:
-        from .core.time_on_target import range_text
         lines.append(f"feasible    T in {range_text(result.feasible_range_s)} "
                      "(minimum T, longest T without loops at this degree)")
     lines.append(f"solve time  {result.solve_time_s * 1e3:.1f} ms  ({result.iterations} iterations, "
@@ -222,26 +222,29 @@ def _list_scenarios(out) -> int:
     return EXIT_SAFE
 
 
+def _wind_option(text: str) -> list:
+    """The ``--wind`` text WX,WY,WZ as three floats, m/s."""
+    try:
+        wind = [float(c) for c in text.split(",")]
+    except ValueError:
+        wind = []
+    if len(wind) != 3:
+        raise InvalidInputError("--wind", text, "must be three numbers WX,WY,WZ (m/s)")
+    return wind
+
+
 def _apply_overrides(problem, args):
-    for option, key, value in (("--degree", "degree", args.degree), ("--nodes", "nodes", args.nodes),
-                               ("--separation", "separation_m", args.separation)):
+    wind = None if args.wind is None else _wind_option(args.wind)
+    for option, key, value, shown in (("--degree", "degree", args.degree, args.degree),
+                                      ("--nodes", "nodes", args.nodes, args.nodes),
+                                      ("--separation", "separation_m", args.separation, args.separation),
+                                      ("--wind", "wind_mps", wind, args.wind)):
         if value is None:
             continue
         try:
             problem = problem.with_changes(**{key: value})
         except InvalidInputError as exc:
-            raise InvalidInputError(option, value, exc.reason) from None
-    if args.wind is not None:
-        try:
-            wind = [float(c) for c in args.wind.split(",")]
-        except ValueError:
-            raise InvalidInputError("--wind", args.wind, "must be three numbers WX,WY,WZ (m/s)") from None
-        if len(wind) != 3:
-            raise InvalidInputError("--wind", args.wind, "must be three numbers WX,WY,WZ (m/s)")
-        try:
-            problem = problem.with_changes(wind_mps=wind)
-        except InvalidInputError as exc:
-            raise InvalidInputError("--wind", args.wind, exc.reason) from None
+            raise InvalidInputError(option, shown, exc.reason) from None
     if args.arrival_time is not None:
         try:
             problem = replace(problem, arrival_time_s=args.arrival_time)
