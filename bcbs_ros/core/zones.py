@@ -111,9 +111,13 @@ class NoFlyZone:
         """Distance of ``position`` (3,) to the axis, m."""
         return float(np.hypot(position[0] - self.center_m[0], position[1] - self.center_m[1]))
 
+    def in_band(self, z):
+        """``z`` (m; a number or an ndarray) is strictly inside the altitude band."""
+        return (self.z_min_m < z) & (z < self.z_max_m)
+
     def contains(self, position) -> bool:
         """``position`` (3,) is inside the open cylinder."""
-        return self.horizontal_distance_m(position) < self.radius_m and self.z_min_m < position[2] < self.z_max_m
+        return self.horizontal_distance_m(position) < self.radius_m and self.in_band(position[2])
 
 
 def _renamed(exc: InvalidInputError, prefix: str, error=InvalidInputError) -> InvalidInputError:
@@ -222,7 +226,7 @@ def check_holds_outside(zones, uavs, wind_mps) -> None:
             continue
         z_c = float(circle.center_m[2])
         for k, z in enumerate(zones):
-            if not z.z_min_m < z_c < z.z_max_m:
+            if not z.in_band(z_c):
                 continue
             nearest = abs(float(np.hypot(*(circle.center_m[:2] - z.center_m))) - circle.radius_m)
             if nearest < z.radius_m:
@@ -280,10 +284,6 @@ def zone_coefficients(P, zone: NoFlyZone) -> np.ndarray:
     return np.stack((h, z))
 
 
-def _in_band(z: float, zone: NoFlyZone) -> bool:
-    return zone.z_min_m < z < zone.z_max_m
-
-
 def certify_zone(control_points, T: float, zone: NoFlyZone, index: int = 0, ids=None, *,
                  tol_m: float = ZONE_TOL_M, max_subdivisions: int = ZONE_MAX_SUBDIVISIONS) -> ZoneCertificate:
     """Certify that no curve enters ``zone`` (module docstring).
@@ -302,7 +302,7 @@ def certify_zone(control_points, T: float, zone: NoFlyZone, index: int = 0, ids=
 
     def sample(h, z, t, i):
         nonlocal upper, upper_t, upper_uav
-        if _in_band(z, zone) and h < upper:
+        if zone.in_band(z) and h < upper:
             upper, upper_t, upper_uav = float(h), t, i
 
     def push(c, lo, hi, i):
@@ -367,7 +367,7 @@ def zone_refinement_tau(control_points, zones, tau, *, margin: float = 0.0) -> n
         pos = bernstein.evaluate(P, tau)
         for z in zones:
             h = (pos[:, 0] - z.center_m[0]) ** 2 + (pos[:, 1] - z.center_m[1]) ** 2
-            near = (h < z.radius_m**2 * (1.0 + margin)) & (pos[:, 2] > z.z_min_m) & (pos[:, 2] < z.z_max_m)
+            near = (h < z.radius_m**2 * (1.0 + margin)) & z.in_band(pos[:, 2])
             padded = np.pad(h, 1, mode="edge")
             out.extend(tau[(h <= padded[:-2]) & (h <= padded[2:]) & near])
             edges = np.flatnonzero(np.diff(np.concatenate(([0], near.astype(int), [0]))))
@@ -392,7 +392,7 @@ def push_outside(path, zones, side, *, clearance: float = GUESS_CLEARANCE) -> np
         d = out[:, :2] - z.center_m
         dist = np.hypot(d[:, 0], d[:, 1])
         rr = z.radius_m * (1.0 + clearance)
-        inside = (dist < rr) & (out[:, 2] > z.z_min_m) & (out[:, 2] < z.z_max_m)
+        inside = (dist < rr) & z.in_band(out[:, 2])
         if not inside.any():
             continue
         unit = np.where(dist[:, None] > 1e-6 * z.radius_m, d / np.maximum(dist, 1e-300)[:, None], side[None, :2])
