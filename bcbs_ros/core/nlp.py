@@ -370,10 +370,13 @@ class CooperativeNlp:
         and the free points of axis a :math:`L\, g_{p,a} B_{free}`. Shared by the rows
         against committed flights and the no-fly-zone rows."""
         out[:, 0] = self.T_ref * np.einsum("sa,sa->s", grad_p, self.c1[node, uav])
+        rows_of = {}  # the rows of one UAV serve its three axes' curves
         for cv in self.curves:
             if cv.degree <= 3:
                 continue
-            rows = np.flatnonzero(uav == cv.uav)
+            if cv.uav not in rows_of:
+                rows_of[cv.uav] = np.flatnonzero(uav == cv.uav)
+            rows = rows_of[cv.uav]
             if rows.size:
                 _, B0x = self._sep_B[cv.degree]
                 out[rows[:, None], cv.cols[None, :]] = L_REF_M * grad_p[rows, cv.axis, None] * B0x[node[rows]]
