@@ -56,6 +56,11 @@ class _Curve:
     F0: np.ndarray  # fixed control points P0, P1, P_{n-1}, P_n at T = 0, (4,)
     F1: np.ndarray  # their slope in T, (4,)
 
+    @property
+    def fixed_index(self) -> list:
+        """Indices of P0, P1, P_{n-1}, P_n (``F0``, ``F1``) among the curve's n+1 points."""
+        return [0, 1, self.degree - 1, self.degree]
+
 
 def _split(Bm: np.ndarray, n: int):
     fixed = Bm[:, [0, 1, n - 1, n]]

@@ -75,7 +75,7 @@ def progress_rows(nlp: CooperativeNlp):
         for curve in (c for c in nlp.curves if c.uav == i):
             k = curve.degree
             E = bernstein.elevate(np.eye(k + 1), n)  # (n+1, k+1)
-            fi = [0, 1, k - 1, k]
+            fi = curve.fixed_index
             a0 += d[curve.axis] * (E[:, fi] @ curve.F0)
             A[:, 0] += d[curve.axis] * nlp.T_ref * (E[:, fi] @ curve.F1)
             A[:, curve.cols] += d[curve.axis] * L_REF_M * E[:, 2 : k - 1]
@@ -142,7 +142,7 @@ class ControlEffort:
         for curve in nlp.curves:
             Q = effort_matrix(curve.degree)
             fixed = curve.F0 + T * curve.F1  # P0, P1, P_{n-1}, P_n, m
-            fi = [0, 1, curve.degree - 1, curve.degree]
+            fi = curve.fixed_index
             free = np.arange(2, curve.degree - 1)
             H[np.ix_(curve.cols, curve.cols)] += 2.0 * scale * L_REF_M**2 * Q[np.ix_(free, free)]
             b[curve.cols] += 2.0 * scale * L_REF_M * (Q[np.ix_(free, fi)] @ fixed)
