@@ -12,6 +12,10 @@ the gap taken per axis. The bound of a pair is the minimum over its pieces. A pa
 bound is at least ``reach_m`` provably never comes closer than that: the solver's
 screening of separation rows and the certificate use this to skip work on far pairs
 without losing any pair (:func:`screen_pairs`).
+
+Also the pair list i < j every pairwise module uses (:func:`all_pairs`) and the exact
+Bernstein coefficients of a pair's squared distance (:func:`squared_distance_coefficients`,
+the certificates' polynomial).
 """
 from __future__ import annotations
 
