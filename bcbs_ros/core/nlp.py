@@ -39,6 +39,7 @@ from . import bernstein
 from .boundary import fixed_points_affine
 from .committed import CommittedRows, committed_jacobian
 from .dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows, path_rows_hessian
+from .pairs import all_pairs
 from .problem import Problem
 from .zone_rows import ZoneRows
 
@@ -54,6 +55,11 @@ class _Curve:
     cols: np.ndarray  # variable indices of the free control points, (n-3,)
     F0: np.ndarray  # fixed control points P0, P1, P_{n-1}, P_n at T = 0, (4,)
     F1: np.ndarray  # their slope in T, (4,)
+
+    @property
+    def fixed_index(self) -> list:
+        """Indices of P0, P1, P_{n-1}, P_n (``F0``, ``F1``) among the curve's n+1 points."""
+        return [0, 1, self.degree - 1, self.degree]
 
 
 def _split(Bm: np.ndarray, n: int):
@@ -150,7 +156,7 @@ class CooperativeNlp:
             # Columns are numbered UAV by UAV, axis by axis: each UAV's are one range.
             assert all(np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size)) for cols in self.uav_cols)
         self.va = VehicleArrays.stack([u.vehicle for u in problem.uavs], [k] * N)
-        self.pairs = np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
+        self.pairs = all_pairs(N)
         self.n_path_rows = N * k * N_ROWS
         self.n_sep_rows = len(self.pairs) * ks
         # Rows against other UAVs' plans in force (a named replan), after the pairs' rows;
@@ -369,10 +375,13 @@ class CooperativeNlp:
         and the free points of axis a :math:`L\, g_{p,a} B_{free}`. Shared by the rows
         against committed flights and the no-fly-zone rows."""
         out[:, 0] = self.T_ref * np.einsum("sa,sa->s", grad_p, self.c1[node, uav])
+        rows_of = {}  # the rows of one UAV serve its three axes' curves
         for cv in self.curves:
             if cv.degree <= 3:
                 continue
-            rows = np.flatnonzero(uav == cv.uav)
+            if cv.uav not in rows_of:
+                rows_of[cv.uav] = np.flatnonzero(uav == cv.uav)
+            rows = rows_of[cv.uav]
             if rows.size:
                 _, B0x = self._sep_B[cv.degree]
                 out[rows[:, None], cv.cols[None, :]] = L_REF_M * grad_p[rows, cv.axis, None] * B0x[node[rows]]
