@@ -38,12 +38,12 @@ from ..core.errors import InvalidInputError
 from ..sim.aircraft import Aircraft
 from ..sim.autopilot import Autopilot, Command, Gains
 from ..sim.controls_log import ControlsLogWriter
-from ..sim.flight import start_trimmed
+from ..sim.flight import flown_controls, start_trimmed
 from ..sim.identify import Identification
 from . import codec, qos, run_node
 from .names import DEFAULT_UAV_ID, VehicleNode
 from .params import Param, ParameterBlock
-from .sim_uav import SimUav, sim_params
+from .sim_uav import SimUav, sim_params, velocity_of
 from .sim_uav import _validate as _validate_sim
 
 #: JSBSim frames one tick may run (a second of JSBSim time): a tick that finds JSBSim
@@ -64,6 +64,11 @@ def jsbsim_params(uav_id: str = DEFAULT_UAV_ID):
                    "CSV file to write the flown thrust (N), alpha and roll (rad) beside the feedforward at each "
                    "odometry tick (bcbs_ros.sim.controls_log); empty: none.", read_only=True)]
     return sim_params(uav_id) + extra
+
+
+def _controls(ff):
+    """(thrust N, alpha rad, phi rad) of a :class:`~bcbs_ros.ros.codec.Feedforward`, or None."""
+    return None if ff is None else (ff.thrust_n, ff.alpha_rad, ff.phi_rad)
 
 
 class SimJsbsim(VehicleNode):
@@ -87,10 +92,10 @@ class SimJsbsim(VehicleNode):
         self.aircraft = Aircraft()  # without the jsbsim extra: a start-up refusal naming it
         self.autopilot = Autopilot(ident, vehicle=p.vehicle(),
                                    gains=Gains(kp_per_s2=p["kp_per_s2"], kd_per_s=p["kd_per_s"]))
-        v, g, psi = p["initial_speed_mps"], math.radians(p["initial_flight_path_angle_deg"]), \
-            math.radians(p["initial_heading_deg"])
-        air = v * np.array([math.cos(g) * math.cos(psi), math.cos(g) * math.sin(psi), math.sin(g)])
-        start_trimmed(self.aircraft, self.autopilot, p["initial_position_m"], air + self.wind, self.wind)
+        v = p["initial_speed_mps"]
+        start = (*p["initial_position_m"], v, math.radians(p["initial_flight_path_angle_deg"]),
+                 math.radians(p["initial_heading_deg"]))
+        start_trimmed(self.aircraft, self.autopilot, p["initial_position_m"], velocity_of(start, self.wind), self.wind)
         self._setpoint = self._feedforward = None
         self._hold = None  # (t ns, position, velocity) of the straight line flown without commands
         try:
@@ -116,8 +121,7 @@ class SimJsbsim(VehicleNode):
         self._hold = None
         p_c, v_c = sp.extrapolate(t_ns)
         ff = self._fresh(self._feedforward, t_ns)
-        return Command(p_c, v_c, sp.acceleration_mps2,
-                             None if ff is None else (ff.thrust_n, ff.alpha_rad, ff.phi_rad))
+        return Command(p_c, v_c, sp.acceleration_mps2, _controls(ff))
 
     def _tick(self):
         now = self.get_clock().now().nanoseconds
@@ -143,9 +147,8 @@ class SimJsbsim(VehicleNode):
         self._publish(t_ns, state)
         if self._controls_log is not None:
             ff = self._fresh(self._feedforward, t_ns)
-            self._controls_log.write(t_ns * 1e-9, (state.thrust_n, state.alpha_rad - self.autopilot.ident.alpha0_rad,
-                                                   state.phi_rad),
-                                     None if ff is None else (ff.thrust_n, ff.alpha_rad, ff.phi_rad))
+            self._controls_log.write(t_ns * 1e-9, flown_controls(state, self.autopilot.ident.alpha0_rad),
+                                     _controls(ff))
 
     def _report_lag(self, lag_ns: int) -> None:
         if lag_ns > LAG_WARN_S * 1e9:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core.dynamics import invert
 from ..core.plan import UavFlight
-from .aircraft import Aircraft
+from .aircraft import Aircraft, AircraftState
 from .autopilot import Autopilot, Command
 
 #: Frames between two recorded samples (JSBSim runs at 120 Hz: 10 Hz records).
@@ -89,10 +89,10 @@ def start_trimmed(aircraft: Aircraft, autopilot: Autopilot, position_m, velocity
     autopilot.set_trim(aileron, rudder)
 
 
-def flown_controls(aircraft: Aircraft, alpha0_rad: float) -> tuple:
-    """(thrust N, alpha rad from the zero-lift line, phi rad) of the current frame."""
-    s = aircraft.state()
-    return s.thrust_n, s.alpha_rad - alpha0_rad, s.phi_rad
+def flown_controls(state: AircraftState, alpha0_rad: float) -> tuple:
+    """(thrust N, alpha rad from the zero-lift line ``alpha0_rad``, phi rad) of ``state``:
+    the point-mass controls JSBSim flew, as the feedforward gives them."""
+    return state.thrust_n, state.alpha_rad - alpha0_rad, state.phi_rad
 
 
 def fly(aircraft: Aircraft, autopilot: Autopilot, command_at, duration_s: float, *,
@@ -110,8 +110,8 @@ def fly(aircraft: Aircraft, autopilot: Autopilot, command_at, duration_s: float,
         aircraft.set_controls(out.throttle, out.elevator, out.aileron, out.rudder)
         if frame % record_every == 0:
             ff = cmd.feedforward if cmd.feedforward is not None else (math.nan,) * 3
-            rows.append((t, *s.position_m, *cmd.position_m, s.thrust_n, s.alpha_rad - autopilot.ident.alpha0_rad,
-                         s.phi_rad, out.thrust_n, out.alpha_rad, out.phi_rad, *ff))
+            rows.append((t, *s.position_m, *cmd.position_m, *flown_controls(s, autopilot.ident.alpha0_rad),
+                         out.thrust_n, out.alpha_rad, out.phi_rad, *ff))
         aircraft.step()
     a = np.array(rows, dtype=float).reshape(-1, 16)
     return FlightRecord(t_s=a[:, 0], position_m=a[:, 1:4], commanded_m=a[:, 4:7], flown=a[:, 7:10],
