@@ -226,3 +226,13 @@ def run_with_page(args, run, *, title: str, script: str, argv: list[str] | None 
         if plot is not None and args.plot:
             page.figure(args.plot, caption)
     return status
+
+
+def parse_and_run(parser, run, *, page: str, title: str, script: str, argv: list[str] | None = None,
+                  **options):
+    """The ``main`` of a bench script whose arguments need no check of their own: add
+    ``--docs`` (alone: ``page``, :func:`add_docs_option`) to ``parser``, parse ``argv``
+    (default ``sys.argv[1:]``) and return :func:`run_with_page` of ``run`` with ``options``
+    (``extras``, ``plot``, ``caption``)."""
+    add_docs_option(parser, page)
+    return run_with_page(parser.parse_args(argv), run, title=title, script=script, argv=argv, **options)

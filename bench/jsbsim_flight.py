@@ -180,11 +180,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--wind", type=float, default=5.0, help="wind speed of the second run, m/s (0: none; default 5)")
     parser.add_argument("--plot", default=None, help="PNG of the still-air controls (with --docs: " + PLOT + ")")
-    docs_page.add_docs_option(parser, DOCS_PAGE)
-    args = parser.parse_args(argv)
-    return docs_page.run_with_page(args, run, title="JSBSim J3Cub flying j3cub_case1", script=__file__, argv=argv,
-                                   plot=PLOT, caption="Thrust, angle of attack and roll flown by JSBSim (solid) "
-                                                      "against the plan's feedforward (dashed), still air")
+    return docs_page.parse_and_run(parser, run, page=DOCS_PAGE, title="JSBSim J3Cub flying j3cub_case1",
+                                   script=__file__, argv=argv, plot=PLOT,
+                                   caption="Thrust, angle of attack and roll flown by JSBSim (solid) "
+                                           "against the plan's feedforward (dashed), still air")
 
 
 if __name__ == "__main__":

@@ -189,9 +189,8 @@ def main(argv=None):
     ap.add_argument("--sets", type=int, default=50, help="random zone sets per family in part 2 (default 50)")
     ap.add_argument("--seed", type=int, default=2024, help="seed of the first zone set (default 2024)")
     ap.add_argument("--budget", type=float, default=60.0, help="solve budget in part 2, s (default 60)")
-    docs_page.add_docs_option(ap, DOCS_PAGE)
-    args = ap.parse_args(argv)
-    return docs_page.run_with_page(args, run, title="No-fly zones: case 1 around a column, random zone sets",
+    return docs_page.parse_and_run(ap, run, page=DOCS_PAGE,
+                                   title="No-fly zones: case 1 around a column, random zone sets",
                                    script=__file__, argv=argv)
 
 

@@ -81,9 +81,7 @@ def main(argv=None):
     ap.add_argument("--variants", nargs="*", type=json.loads, default=[],
                     help="extra candidates: JSON objects with degree, nodes and SolverOptions fields")
     ap.add_argument("--json", help="write every row to this JSON file")
-    docs_page.add_docs_option(ap, DOCS_PAGE)
-    args = ap.parse_args(argv)
-    return docs_page.run_with_page(args, run,
+    return docs_page.parse_and_run(ap, run, page=DOCS_PAGE,
                                    title="Quality mode: the fastest verified plan within 0.5 % of the optimum",
                                    script=__file__, argv=argv, extras=("CasADi",))
 

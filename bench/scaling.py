@@ -205,9 +205,8 @@ def main(argv=None):
     ap.add_argument("--plot", help="write the log-log plot of solve time against N to this PNG")
     ap.add_argument("--plot-from", help="only redraw --plot from a saved --json output")
     ap.add_argument("--json", help="write every row to this JSON file")
-    docs_page.add_docs_option(ap, DOCS_PAGE)
-    args = ap.parse_args(argv)
-    return docs_page.run_with_page(args, run, title="Scaling: solve time against N, degree and collocation roots",
+    return docs_page.parse_and_run(ap, run, page=DOCS_PAGE,
+                                   title="Scaling: solve time against N, degree and collocation roots",
                                    script=__file__, argv=argv,
                                    extras=("CasADi",), plot=DOCS_PLOT,
                                    caption="solve time against the number of UAVs (log-log)")

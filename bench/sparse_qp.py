@@ -40,7 +40,7 @@ from scipy.optimize import minimize
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 
-from bench.docs_page import add_docs_option, run_with_page  # noqa: E402
+from bench.docs_page import parse_and_run  # noqa: E402
 from bench.scaling import circle, circle_radius_m  # noqa: E402
 from bcbs_ros.core.guess import initial_guess  # noqa: E402
 from bcbs_ros.core.nlp import CooperativeNlp, Selection  # noqa: E402
@@ -244,10 +244,9 @@ def main(argv=None) -> int:
     p.add_argument("--single-dense-above-n", type=int, default=30,
                    help="above this N the dense SLSQP QP runs once")
     p.add_argument("--dense-max-n", type=int, default=100, help="no dense SLSQP QP above this N")
-    add_docs_option(p, "docs/bench/sparse_qp.md")
-    args = p.parse_args(argv)
-    return run_with_page(args, run, title="Sparse QP: one SQP subproblem of a large fleet, dense against sparse",
-                         script=__file__)
+    return parse_and_run(p, run, page="docs/bench/sparse_qp.md",
+                         title="Sparse QP: one SQP subproblem of a large fleet, dense against sparse",
+                         script=__file__, argv=argv)
 
 
 if __name__ == "__main__":

@@ -97,9 +97,8 @@ def main(argv=None) -> int:
                         help="fixed T values, s (default 200 220 250)")
     parser.add_argument("--below", type=float, default=180.0, metavar="S",
                         help="a T below the minimum, s, for the refusal (default 180)")
-    docs_page.add_docs_option(parser, DOCS_PAGE)
-    args = parser.parse_args(argv)
-    return docs_page.run_with_page(args, run, title="Time on target: fixed-T solves against the min-time solve",
+    return docs_page.parse_and_run(parser, run, page=DOCS_PAGE,
+                                   title="Time on target: fixed-T solves against the min-time solve",
                                    script=__file__, argv=argv)
 
 
