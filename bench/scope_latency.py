@@ -15,10 +15,25 @@ from __future__ import annotations
 import math
 import statistics
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class Replan:
+    """One replan of :func:`compare`: ``published`` (a plan came out), its solve time and
+    this process's CPU time for the request (ms), T (s; NaN when none), the serialised
+    plan message (bytes; 0 when none), and ``why`` not published ("" when it was)."""
+
+    published: bool
+    solve_ms: float
+    cpu_ms: float
+    T_s: float
+    message_bytes: int
+    why: str
 
 
 def _turned(goal, deg):
@@ -44,7 +59,7 @@ def _request(plan, problem, uid, goal_p, goal_v, now_ns, scope):
 
 
 def compare(n_uavs: int, replans: int, t_into_s: float = 20.0, turn_deg: float = 18.0) -> dict:
-    """Run the comparison; returns {scope: list of (ok, solve ms, cpu ms, T s, bytes, why)}.
+    """Run the comparison; returns {scope: list of :class:`Replan`}.
 
     ``turn_deg`` 18: half the spacing of the goals of 10 UAVs, so that the new goal stays
     clear of the neighbours' loiter circles."""
@@ -77,7 +92,7 @@ def compare(n_uavs: int, replans: int, t_into_s: float = 20.0, turn_deg: float =
             size = len(serialize_message(codec.plan_to_msg(got.plan))) if ok else 0
             solve_ms = got.result.solve_time_s * 1e3 if got.result is not None else math.nan
             why = "" if ok else got.answer.message
-            out[scope].append((ok, solve_ms, cpu, got.result.T_s if ok else math.nan, size, why))
+            out[scope].append(Replan(ok, solve_ms, cpu, got.result.T_s if ok else math.nan, size, why))
     return out
 
 
@@ -88,15 +103,15 @@ def print_table(results: dict, n_uavs: int) -> None:
     print("| scope | published | solve ms, median | CPU ms, median | T s, median | plan message B |")
     print("|---|---|---|---|---|---|")
     for scope, rows in results.items():
-        good = [r for r in rows if r[0]]
-        med = (lambda i: statistics.median(r[i] for r in good)) if good else (lambda i: math.nan)
-        print(f"| {scope} | {len(good)} of {len(rows)} | {med(1):.1f} | {med(2):.1f} | {med(3):.1f} | "
-              f"{med(4):.0f} |")
+        good = [r for r in rows if r.published]
+        med = (lambda name: statistics.median(getattr(r, name) for r in good)) if good else (lambda name: math.nan)
+        print(f"| {scope} | {len(good)} of {len(rows)} | {med('solve_ms'):.1f} | {med('cpu_ms'):.1f} | "
+              f"{med('T_s'):.1f} | {med('message_bytes'):.0f} |")
     for scope, rows in results.items():
         for r in rows:
-            if not r[0]:
-                print(f"{scope}: not published: {r[5]}")
-    pairs = [(f[2], n[2]) for f, n in zip(results["fleet"], results["named"]) if f[0] and n[0]]
+            if not r.published:
+                print(f"{scope}: not published: {r.why}")
+    pairs = [(f.cpu_ms, n.cpu_ms) for f, n in zip(results["fleet"], results["named"]) if f.published and n.published]
     if pairs:
         print(f"\nfleet CPU / named CPU, median of the ratios of the same replans: "
               f"{statistics.median(f / n for f, n in pairs):.2f} ({len(pairs)} pairs)")
