@@ -1,8 +1,7 @@
 #!/usr/bin/env python3
 """j3cub_case1 flown by JSBSim's J3Cub under our autopilot, in still air and in wind.
 
-For each condition the scenario is solved (in the wind, when the planner takes one:
-``Problem.wind_mps``), and each UAV's JSBSim aircraft, trimmed at its start, flies its
+For each condition the scenario is solved (in the wind: ``Problem.wind_mps``), and each UAV's JSBSim aircraft, trimmed at its start, flies its
 row of the plan for T + 5 s through :mod:`bcbs_ros.sim.flight` (the commands a follower
 sends: setpoint and feedforward at every JSBSim frame, the loiter circle after T). No
 ROS: the figures are the aircraft's and the autopilot's, not the transport's
@@ -21,7 +20,6 @@ alone writes docs/bench/jsbsim.md. Needs the ``jsbsim`` extra.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import sys
 import time
@@ -33,7 +31,6 @@ import docs_page  # bench/ is on sys.path when run as a script
 
 from bcbs_ros import flight_metrics
 from bcbs_ros.core.plan import UavFlight, make_plan
-from bcbs_ros.core.problem import Problem
 from bcbs_ros.core.scenario import load_scenario
 from bcbs_ros.core.solver import solve
 from bcbs_ros.sim.aircraft import Aircraft
@@ -79,7 +76,7 @@ def fly_mission(problem, ident, wind):
     return result, records, cpu
 
 
-def measure(problem, result, records, ident) -> dict:
+def measure(problem, result, records) -> dict:
     """The figures of one flight (see the module docstring)."""
     T = result.T_s
     end_ns = int(round((T + TAIL_S) * 1e9))
@@ -155,19 +152,15 @@ def run(args) -> int:
     ident = Identification.load()
     base = load_scenario(SCENARIO)
     conditions = [("still air", np.zeros(3))]
-    wind_ok = "wind_mps" in {f.name for f in dataclasses.fields(Problem)}
     if args.wind > 0:
-        if wind_ok:
-            conditions.append((f"wind {args.wind:g} m/s toward +x (east), planned with it", args.wind * WIND_DIRECTION))
-        else:
-            print(f"(wind {args.wind:g} m/s skipped: this planner takes no wind, Problem has no wind_mps)")
+        conditions.append((f"wind {args.wind:g} m/s toward +x (east), planned with it", args.wind * WIND_DIRECTION))
     print(f"{SCENARIO} flown by JSBSim's J3Cub ({len(base.uavs)} UAVs, E_d {base.separation_m:g} m), "
           "autopilot bcbs_ros.sim.autopilot, identification bcbs_ros/sim/j3cub_identification.json.")
     ok = True
     for k, (name, wind) in enumerate(conditions):
         problem = base.with_changes(wind_mps=tuple(wind)) if np.any(wind) else base
         result, records, cpu = fly_mission(problem, ident, wind)
-        ok &= print_condition(name, problem, measure(problem, result, records, ident), ident, cpu)
+        ok &= print_condition(name, problem, measure(problem, result, records), ident, cpu)
         if k == 0 and args.plot:
             from bcbs_ros.plot import plot_flown_controls
             plot_flown_controls(records, docs_page.page_path(args.plot),
