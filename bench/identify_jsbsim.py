@@ -78,10 +78,8 @@ def main(argv=None) -> int:
                         help=f"identification JSON to write ('' for none; default {IDENTIFICATION})")
     parser.add_argument("--altitude", type=float, default=mission_altitude_m(),
                         help="altitude of the trims, m above sea level (default: the scenario's mid-climb)")
-    docs_page.add_docs_option(parser, DOCS_PAGE)
-    args = parser.parse_args(argv)
-    with docs_page.record(args.docs, "JSBSim J3Cub: the identified point-mass vehicle", script=__file__, argv=argv):
-        return run(args)
+    return docs_page.parse_and_run(parser, run, page=DOCS_PAGE, title="JSBSim J3Cub: the identified point-mass vehicle",
+                                   script=__file__, argv=argv)
 
 
 if __name__ == "__main__":

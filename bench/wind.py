@@ -55,9 +55,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=9, help="timed solves per wind after a warm-up (median)")
     ap.add_argument("--check-speed", type=float, default=10.0,
                     help="wind speed, m/s, in which the still-air plan is checked (part 2)")
-    docs_page.add_docs_option(ap, DOCS_PAGE)
-    args = ap.parse_args(argv)
-    return docs_page.run_with_page(args, run, title="Wind: case 1 planned in wind, and the still-air plan flown in it",
+    return docs_page.parse_and_run(ap, run, page=DOCS_PAGE,
+                                   title="Wind: case 1 planned in wind, and the still-air plan flown in it",
                                    script=__file__, argv=argv)
 
 
