@@ -191,10 +191,10 @@ def _parse_args(argv):
     parser.add_argument("--bag", nargs="?", const="", default=None, metavar="PATH",
                         help="record every topic of the flight to a rosbag2 bag in MCAP storage, a new "
                              "directory (default: OUT/bag/); needs the extra 'bag'")
-    parser.add_argument("--wind", type=_wind_arg, default=(0.0, 0.0, 0.0), metavar="WX,WY,WZ",
+    parser.add_argument("--wind", type=wind_arg, default=(0.0, 0.0, 0.0), metavar="WX,WY,WZ",
                         help="constant wind, ENU m/s (the air mass over the ground): the simulators fly "
                              "in it and the planner's estimate starts at it (default 0,0,0)")
-    parser.add_argument("--wind-error", type=_wind_arg, default=(0.0, 0.0, 0.0), metavar="WX,WY,WZ",
+    parser.add_argument("--wind-error", type=wind_arg, default=(0.0, 0.0, 0.0), metavar="WX,WY,WZ",
                         help="added to the planner's wind estimate only, m/s (default 0,0,0)")
     args = parser.parse_args(argv)
     if args.sim == "jsbsim":
@@ -213,7 +213,7 @@ def _parse_args(argv):
     return args
 
 
-def _wind_arg(text: str) -> tuple:
+def wind_arg(text: str) -> tuple:
     """``WX,WY,WZ`` (m/s) as a tuple of 3 finite floats; argparse reports a bad one."""
     try:
         wind = tuple(float(x) for x in text.split(","))
@@ -224,7 +224,7 @@ def _wind_arg(text: str) -> tuple:
     return wind
 
 
-def _environment(domain_id: int, out: pathlib.Path) -> dict:
+def node_environment(domain_id: int, out: pathlib.Path) -> dict:
     """The nodes' environment (domain, logs under ``out``, localhost discovery, one BLAS
     thread each); the ROS part is applied to this process too, for the demo's own node."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_LOG_DIR=str((out / "logs" / "ros").resolve()),
@@ -491,13 +491,14 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
     returns. The demo's node is closed before the nodes are stopped (see
     :mod:`bcbs_ros.demo_monitor`); at Ctrl-C in a terminal they are leaving already, so
     the verdict is reported first and the close is guarded by :func:`_watchdog`."""
-    children = Children(_environment(args.domain_id, out), out / "logs")
+    children = Children(node_environment(args.domain_id, out), out / "logs")
     mon, verdict, group_ctrl_c = None, None, False
     try:
         mission = Mission.case1(SIMULATORS[args.sim][1])
-        winds = {exe: {"wind_mps": wind} for exe, wind in _winds(args).items()}
+        winds = _winds(args)
         try:
-            installation = _start_nodes(children, mission.problem, out, bag=args.bag is not None, extra=winds,
+            installation = _start_nodes(children, mission.problem, out, bag=args.bag is not None,
+                                        extra={exe: {"wind_mps": wind} for exe, wind in winds.items()},
                                         simulator=SIMULATORS[args.sim][0])
         except InvalidInputError as exc:  # no install or source tree to start the nodes from
             verdict = demo_checks.stopped(f"cannot start the fleet: {exc}")
@@ -514,8 +515,7 @@ def _run(args, out: pathlib.Path) -> demo_checks.Verdict:
         except (FlightStopped, TimeoutError, RuntimeError) as exc:  # RuntimeError: MonitorError, sim_clock
             verdict = demo_checks.stopped(f"{exc}")
             return verdict
-        summary = {**_measure(mon, mission, flight), "wind_mps": _winds(args)["sim_uav"],
-                   "planner_wind_mps": _winds(args)["planner"]}
+        summary = {**_measure(mon, mission, flight), "wind_mps": winds["sim_uav"], "planner_wind_mps": winds["planner"]}
         _print_summary(summary)
         verdict = demo_checks.judge(summary)
         (out / "demo_summary.json").write_text(json.dumps({**summary, **verdict.as_json()}, indent=2))

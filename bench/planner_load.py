@@ -51,8 +51,7 @@ GOAL_CLIMB_M = 300.0
 
 def _circle_starts(n_uavs: int):
     """(ids, positions (N, 3) m, outward headings (N,) rad) of the N-UAV circle's starts."""
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from scaling import circle  # the same circle as the scaling bench
+    from scaling import circle  # the same circle as the scaling bench (bench/ is on sys.path)
 
     problem = circle(n_uavs)
     ids = [u.id for u in problem.uavs]
@@ -227,20 +226,13 @@ def run(args, argv) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from bcbs_ros.demo import Children
+    from bcbs_ros.demo import Children, node_environment
     from bcbs_ros.fleet.acceptance import stamp_text
     from bcbs_ros.ros import codec, qos
 
     ids, pos, heading = _circle_starts(args.uavs)
     logs = pathlib.Path(tempfile.mkdtemp(prefix="bcbs_load_"))
-    prefix = os.environ.get("AMENT_PREFIX_PATH", "")
-    if sys.prefix not in prefix.split(os.pathsep):
-        prefix = os.pathsep.join(p for p in (sys.prefix, prefix) if p)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain_id), ROS_LOG_DIR=str(logs / "ros"),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", AMENT_PREFIX_PATH=prefix, PYTHONUNBUFFERED="1",
-               OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR", "ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                            "AMENT_PREFIX_PATH")})
+    env = node_environment(args.domain_id, logs)
     load_before = os.getloadavg()
     children = Children(env, logs)
     children.start("planner", "planner", {"uav_ids": ids, "start_delay_s": 1.0,

@@ -22,17 +22,11 @@ import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
+from bcbs_ros.demo import wind_arg  # noqa: E402
 
 DOCS_PAGE = "docs/bench/wind_closed_loop.md"
 #: Wall seconds one demo run may take (a loaded machine: the flight is about a minute at x5).
 RUN_TIMEOUT_S = 900.0
-
-
-def _vector(text: str) -> tuple:
-    values = tuple(float(x) for x in text.split(","))
-    if len(values) != 3:
-        raise argparse.ArgumentTypeError(f"{text!r}: need WX,WY,WZ")
-    return values
 
 
 def _text(v) -> str:
@@ -70,6 +64,7 @@ def run(args):
           "odometry (m), worst tracking error (m), and the demo's verdict.\n")
     print("| case | estimate | T (s) | arrival spread (s) | miss (m) | min separation (m) | tracking (m) | verdict |")
     print("|---|---|---|---|---|---|---|---|")
+    details = []
     with tempfile.TemporaryDirectory(prefix="bcbs_wind_") as tmp:
         for k, (label, wind, error) in enumerate(cases):
             s = fly(wind, error, args.speedup, args.domain_id + k, pathlib.Path(tmp) / f"case{k}")
@@ -78,27 +73,24 @@ def run(args):
             if "tracking_error_m" in s:
                 per_uav = ", ".join(f"{u} {e:.2f} m" for u, e in s["tracking_error_m"].items())
                 solves = ", ".join(f"{t:.0f}" for t in s["solve_time_ms"])
-                args.details.append(f"- {label}: tracking per UAV {per_uav}; solve times {solves} ms")
+                details.append(f"- {label}: tracking per UAV {per_uav}; solve times {solves} ms")
     print()
-    print("\n".join(args.details))
+    print("\n".join(details))
     return 0
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--wind", type=_vector, default=(0.0, -8.0, 0.0), help="the true wind, WX,WY,WZ m/s")
-    ap.add_argument("--errors", type=_vector, nargs="*", default=[(0.0, 3.0, 0.0), (3.0, 0.0, 0.0)],
+    ap.add_argument("--wind", type=wind_arg, default=(0.0, -8.0, 0.0), help="the true wind, WX,WY,WZ m/s")
+    ap.add_argument("--errors", type=wind_arg, nargs="*", default=[(0.0, 3.0, 0.0), (3.0, 0.0, 0.0)],
                     help="errors of the planner's estimate, one case each, WX,WY,WZ m/s")
     ap.add_argument("--speedup", type=float, default=5.0, help="sim seconds per wall second (the demo's default 5)")
     # 215-232: the upper block of domain ids, outside the 1-101 the ROS tests lock (a test's
     # fleet and a case's in one domain would fly each other's plans).
     ap.add_argument("--domain-id", type=int, default=215, help="ROS_DOMAIN_ID of the first case (+1 per case)")
     ap.add_argument("--no-still-air", dest="still_air", action="store_false", help="skip the still-air baseline")
-    docs_page.add_docs_option(ap, DOCS_PAGE)
-    args = ap.parse_args(argv)
-    args.details = []
-    return docs_page.run_with_page(args, run, title="The demo mission in wind, closed loop", script=__file__,
-                                   argv=argv, extras=("rclpy",))
+    return docs_page.parse_and_run(ap, run, page=DOCS_PAGE, title="The demo mission in wind, closed loop",
+                                   script=__file__, argv=argv, extras=("rclpy",))
 
 
 if __name__ == "__main__":
