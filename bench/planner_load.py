@@ -38,6 +38,7 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 
 import docs_page  # bench/ is on sys.path when run as a script
 
@@ -159,6 +160,17 @@ def _stop(proc, out, timeout_s=10.0):
     return pathlib.Path(out.name).read_text(errors="replace")
 
 
+@dataclass(frozen=True)
+class _Beat:
+    """One planner heartbeat as heard here: when (monotonic s), how many UAVs' odometry it
+    called fresh, its stale-odometry text ("" when none), and whether a solve was running."""
+
+    t_s: float
+    fresh: int
+    stale: str
+    busy: bool
+
+
 class _Phase:
     """One measured window: its start (monotonic s), the planner's CPU then (s), and the
     heartbeats that came in it."""
@@ -179,7 +191,7 @@ class _Monitor:
 
     def __init__(self):
         self.cond = threading.Condition()
-        self.beats = []  # (monotonic s, fresh count, stale text, busy)
+        self.beats = []  # of _Beat
         self.answers = {}  # trigger stamp text -> (monotonic s, level, kv)
 
     def on_diag(self, msg):
@@ -192,7 +204,7 @@ class _Monitor:
                 kv = {v.key: v.value for v in st.values}
                 if kv.get("event") == "heartbeat":
                     fresh = [u for u in kv.get("fresh_odometry", "").split(",") if u]
-                    self.beats.append((t, len(fresh), kv.get("stale_odometry", ""), kv.get("busy") == "true"))
+                    self.beats.append(_Beat(t, len(fresh), kv.get("stale_odometry", ""), kv.get("busy") == "true"))
                 elif kv.get("trigger_stamp"):
                     self.answers[kv["trigger_stamp"]] = (t, codec.status_level(st), dict(kv, message=st.message))
             self.cond.notify_all()
@@ -254,7 +266,7 @@ def run(args, argv) -> int:
     try:
         # Up: a heartbeat that has every UAV's odometry fresh and the solver loaded, and
         # the planner's trigger subscription known here.
-        mon.wait(lambda: mon.beats and mon.beats[-1][1] == len(ids) and not mon.beats[-1][3]
+        mon.wait(lambda: mon.beats and mon.beats[-1].fresh == len(ids) and not mon.beats[-1].busy
                  and node.count_subscribers("/fleet/replan") >= 1, 180.0, "planner up with every odometry fresh")
         phases = [_Phase("odometry only", time.monotonic(), _cpu_s(planner_pid), len(mon.beats))]
         time.sleep(args.duration_s)
@@ -318,14 +330,14 @@ def _report(args, ids, phases, sent, answers, published_summary, load_before, lo
     row("planner CPU, s (share of one core)", [f"{p.cpu:.2f} ({100.0 * p.cpu / p.window:.0f} %)" for p in phases])
     row("planner CPU per odometry message, us", [f"{1e6 * p.cpu / (rate * p.window):.0f}" for p in phases])
     row("heartbeats (expected about one a second)", [f"{len(p.beats)}" for p in phases])
-    spacing = [np.diff([b[0] for b in p.beats]) for p in phases]
+    spacing = [np.diff([b.t_s for b in p.beats]) for p in phases]
     row("heartbeat spacing, s: median",
         [f"{statistics.median(d):.3f}" if d.size else "-" for d in spacing])
     # The window's ends count: a planner that stops beating leaves no spacing to measure.
-    silence = [np.diff([p.t0] + [b[0] for b in p.beats] + [p.t0 + p.window]).max() for p in phases]
+    silence = [np.diff([p.t0] + [b.t_s for b in p.beats] + [p.t0 + p.window]).max() for p in phases]
     row("longest time without a heartbeat, s", [f"{d:.2f}" for d in silence])
     row("heartbeats with a UAV's odometry older than max_odom_age_s",
-        [f"{sum(1 for b in p.beats if b[1] < len(ids))} of {len(p.beats)}" for p in phases])
+        [f"{sum(1 for b in p.beats if b.fresh < len(ids))} of {len(p.beats)}" for p in phases])
     row("first stale report (oldest ages)", [_first_stale(p.beats) for p in phases])
     for n, (tag, t_pub) in enumerate(sent, 1):
         got = answers.get(tag)
@@ -340,8 +352,8 @@ def _report(args, ids, phases, sent, answers, published_summary, load_before, lo
 def _first_stale(beats) -> str:
     """The stale list of the first heartbeat that had one, shortened to its first ages."""
     for b in beats:
-        if b[2]:
-            parts = b[2].split(", ")
+        if b.stale:
+            parts = b.stale.split(", ")
             return ", ".join(parts[:3]) + (f" ... ({len(parts)} UAVs)" if len(parts) > 3 else "")
     return "-"
 
