@@ -14,7 +14,7 @@
   ros__parameters:
     # Run on sim time from sim_clock's /clock (rclpy's own parameter). Demo (default false).
     use_sim_time: true
-    # Integration (RK4 step) and odometry rate, Hz of ROS time. Start only.
+    # Odometry rate, Hz of ROS time (JSBSim itself steps at 120 Hz). Start only.
     # Range [1, 1000]. Demo: 10.0 (default 50.0).
     rate_hz: 10.0
     # Tracking feedback gain on the position error, 1/s^2. Range [0, 100].

@@ -59,10 +59,13 @@ def test_follows_the_clock_and_flies_a_climbing_setpoint_stream(launch, probe):
         ff_pub.publish(codec.encode_feedforward(now, fs.thrust_n[0], fs.alpha_rad[0], fs.phi_rad[0]))
 
     probe.node.create_timer(0.1, publish)
-    with launch("sim_clock", {"speedup": SPEEDUP, "rate_hz": 50.0, "wait_for_subscribers": 2}), \
-            launch("sim_jsbsim", sim_params(), name="sim_uav1") as sim:
-        probe.wait_for(lambda: len(odom) > 0 and codec.time_to_ns(odom[-1].header.stamp) > FLIGHT_S * 1e9,
-                       120.0 + 3.0 * FLIGHT_S / SPEEDUP, f"{FLIGHT_S:g} s of sim time of odometry")
+    with launch("sim_jsbsim", sim_params(), name="sim_uav1") as sim:
+        # The clock starts only once the probe sees the odometry publisher: otherwise the
+        # first ticks can fly before the link is matched and the start state is never seen.
+        probe.wait_for(lambda: probe.node.count_publishers("/uav1/odom") >= 1, 120.0, "sim_jsbsim's odometry")
+        with launch("sim_clock", {"speedup": SPEEDUP, "rate_hz": 50.0, "wait_for_subscribers": 2}):
+            probe.wait_for(lambda: len(odom) > 0 and codec.time_to_ns(odom[-1].header.stamp) > FLIGHT_S * 1e9,
+                           120.0 + 3.0 * FLIGHT_S / SPEEDUP, f"{FLIGHT_S:g} s of sim time of odometry")
         assert sim.alive(), sim.output()
     samples = [codec.decode_odometry(m) for m in odom]
     stamps = np.array([s.stamp_ns for s in samples])
