@@ -6,7 +6,8 @@ whole solve *including verification* (dense check + separation certificate), med
 CPU time of this process, and whether the plan is certified safe.
 
 Problems: paper case 1 (n = 6, m = 100, E_d = 300 m); Table 4 degrees n = 6, 10, 16, 20;
-n = 16 and 20 with the interior-point optimizer (quality mode); N = 3, 6, 10 UAVs on the 3 km circle (bcbs_ros.core.scenario.circle_problem).
+n = 16 and 20 with the interior-point optimizer (quality mode); N = 3, 6, 10 UAVs on the 3 km circle (bcbs_ros.core.scenario.circle_problem);
+case 1 replanned from 13 s into its plan, goals kept and two goals swapped.
 
 Run: python bench/bench_solver.py [--runs 7] [--quick] [--only case1,c10] [--profile]
 [--docs [PAGE]] (``--docs``: also write the run as docs/bench/solver.md, or PAGE;
@@ -47,6 +48,29 @@ def problems(quick: bool):
             yield f"case1 n={n} interior", case1.with_changes(degree=n), INTERIOR
     for N in (3, 6, 10):
         yield f"circle N={N}", circle_problem(N), DEFAULT
+    # Mid-flight replans of case 1, from where its plan has the UAVs 13 s in: the same goals,
+    # and uav2's and uav3's goals swapped (the offset start then cuts across the headings).
+    for swap in (False, True):
+        yield f"case1 at 13 s, goals {'swapped' if swap else 'kept'}", _mid_flight(case1, 13.0, swap), DEFAULT
+
+
+def _mid_flight(problem, t_s: float, swap: bool):
+    """``problem`` restarted where its own plan has every UAV at ``t_s`` (s); with ``swap``
+    uav2 and uav3 trade goals."""
+    from dataclasses import replace
+
+    from bcbs_ros.core import BoundaryState
+    from bcbs_ros.core.solver import solve
+    from bcbs_ros.core.trajectory import BezierTrajectory
+    plan = solve(problem)
+    goals = [u.goal for u in problem.uavs]
+    if swap:
+        goals[1], goals[2] = goals[2], goals[1]
+    uavs = []
+    for u, P, goal in zip(problem.uavs, plan.control_points, goals):
+        p, v, _ = BezierTrajectory(P, plan.T_s).sample(t_s)
+        uavs.append(replace(u, start=BoundaryState.from_position_velocity(p[0], v[0]), goal=goal))
+    return replace(problem, uavs=tuple(uavs))
 
 
 def main(argv=None) -> int:

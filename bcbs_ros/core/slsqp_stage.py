@@ -41,6 +41,11 @@ WIND_MINIMA_BAND = 1.0
 #: separation grid this many times ``separation_nodes`` points (:func:`initial_grids`).
 WIND_PATH_FACTOR = 1.5
 WIND_SEPARATION_FACTOR = 2
+#: x[0] = T / T_ref is held above this share of the start's T: T never reaches 0.
+T_FLOOR_FRACTION = 0.05
+#: ``OptimizeResult.status`` of a run stopped because its iterate's T fell below zero
+#: (SLSQP's own codes are 0-9).
+DIVERGED_STATUS = -1
 
 
 def separation_band(problem: Problem, opts: SolverOptions) -> float:
@@ -90,9 +95,10 @@ def row_minima(nlp: CooperativeNlp, rows: np.ndarray, band: float) -> np.ndarray
 
 
 class _Stalled(Exception):
-    """Raised from SLSQP's callback by the stall rule where SciPy does not honour
-    ``StopIteration`` there (before 1.17 it propagates out of ``minimize``), and caught
-    around ``minimize``. Carries the iterate to keep (z) and the callbacks so far."""
+    """Raised from SLSQP's callback by a stop rule (T stalled, or T below zero) where SciPy
+    does not honour ``StopIteration`` there (before 1.17 it propagates out of
+    ``minimize``), and caught around ``minimize``. Carries the iterate to keep (z) and the
+    callbacks so far."""
 
     def __init__(self, z: np.ndarray, nit: int):
         super().__init__("T stalled")
@@ -125,7 +131,8 @@ def _slsqp_honours_stop_iteration() -> bool:
 
 def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: Clock) -> SlsqpRun:
     """One SLSQP run on the working set ``sel`` from ``x_start``. A run the stall rule
-    stopped has ``status`` 0, ``success`` True and ``stalled`` True."""
+    stopped has ``status`` 0, ``success`` True and ``stalled`` True; one stopped because
+    its T fell below zero has ``status`` ``DIVERGED_STATUS`` and ``success`` False."""
     objective = objective_for(nlp, opts)
     # With T fixed (time on target) z spans the control points only: x[0] stays x_start[0].
     free = np.arange(1 if objective.fixes_T else 0, nlp.n_vars)
@@ -138,7 +145,6 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
         M[free] = scipy.linalg.solve_triangular(L, np.eye(n), lower=True).T  # M = L^-T
     else:
         M[free] = np.eye(n)
-    T_floor_fraction = 0.05  # x[0] = T / T_ref stays above 5 % of the start: T never reaches 0.
     margins = np.full(sel.size, opts.row_margin)
     margins[sel.n_path :] = opts.separation_margin
 
@@ -159,7 +165,7 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
     def cons(z):
         clock.check()
         x = x_of(z)
-        return np.concatenate((nlp.rows(x, sel) - margins, [x[0] - T_floor_fraction], R @ x + r))
+        return np.concatenate((nlp.rows(x, sel) - margins, [x[0] - T_FLOOR_FRACTION], R @ x + r))
 
     def cons_jac(z):
         clock.check()
@@ -168,22 +174,30 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
 
     history = []  # T (-T for the max-T solve) of the iterates that (nearly) satisfy the working set, s
     callbacks = 0  # SLSQP's major iterations so far, as its callbacks count them
-    stalled = []
+    stopped = []  # (why, z) of the iterate a rule stopped at: "stalled" or "diverged"
     honoured = _slsqp_honours_stop_iteration()
+
+    def stop(why, zk):
+        stopped.append((why, zk.copy()))
+        raise StopIteration if honoured else _Stalled(zk.copy(), callbacks)
 
     def callback(zk):
         # Stop once T has improved by less than stall_time_s over the last stall_window
-        # such iterates: the tail of a slow creep along the limits.
+        # such iterates: the tail of a slow creep along the limits. Stop at once when T
+        # falls below zero: the curves mean nothing there, and a run that got there (a
+        # start whose lines cut across the UAVs' headings) can wander on for hundreds of
+        # iterations; the round loop goes on from part of the way back (backtrack).
         nonlocal callbacks
         callbacks += 1
         x = x_of(zk)
+        if x[0] < 0.0:
+            stop("diverged", zk)
         if sel.size and np.min(nlp.rows(x, sel) - margins) < -opts.stall_feasibility:
             return
         history.append(objective.stall_value(nlp, x))
         w = opts.stall_window
         if len(history) > w and history[-w - 1] - history[-1] < opts.stall_time_s:
-            stalled.append(zk.copy())
-            raise StopIteration if honoured else _Stalled(zk.copy(), callbacks)
+            stop("stalled", zk)
 
     try:
         res = minimize(fun, np.zeros(n), jac=grad, method="SLSQP",
@@ -192,11 +206,14 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
                        options={"ftol": opts.ftol, "maxiter": opts.max_iterations})
     except _Stalled as stop:
         res = OptimizeResult(x=stop.z, nit=stop.nit)
-    if stalled:
-        res.x = stalled[0]
+    if stopped and stopped[0][0] == "stalled":
+        res.x = stopped[0][1]
         res.status, res.success, res.message = 0, True, f"T stalled, improved by < {opts.stall_time_s:g} s " \
             f"over {opts.stall_window} iterations"
         res.stalled = True
+    elif stopped:
+        res.x = stopped[0][1]
+        res.status, res.success, res.message = DIVERGED_STATUS, False, "T fell below zero: run stopped"
     return SlsqpRun(x_of(res.x), res)
 
 

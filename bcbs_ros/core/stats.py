@@ -21,7 +21,8 @@ class SolveStats:
     optimizer : what gave the returned plan: ``"slsqp"`` or ``"interior"``; ``""`` when
         the solve ended before a plan (refused input, spent budget, numerical failure).
     optimizer_status : status code of the last optimizer run of the returned plan
-        (SLSQP's ``OptimizeResult.status``, or ``InteriorResult.status``); None when the
+        (SLSQP's ``OptimizeResult.status``, -1 for a run stopped because its T fell below
+        zero, or ``InteriorResult.status``); None when the
         solve did not reach its end (or the plan came from ``anytime``).
     rounds : working-set / refinement rounds of the last stage that finished; None when
         none finished.

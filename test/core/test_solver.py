@@ -284,6 +284,35 @@ def test_stall_stop_where_scipy_ignores_stop_iteration_keeps_the_stalled_iterate
     assert verify(p, own.T_s, own.control_points).ok
 
 
+def _swapped_mid_flight(problem, result, t_s):
+    """``problem`` restarted where ``result`` has each UAV at ``t_s``, uav2's and uav3's
+    goals swapped: the offset start's straight lines then cut across the headings flown."""
+    uavs = []
+    for u, P, goal in zip(problem.uavs, result.control_points,
+                          [problem.uavs[0].goal, problem.uavs[2].goal, problem.uavs[1].goal]):
+        p, v, _ = BezierTrajectory(P, result.T_s).sample(t_s)
+        uavs.append(replace(u, start=BoundaryState.from_position_velocity(p[0], v[0]), goal=goal))
+    return replace(problem, uavs=tuple(uavs))
+
+
+@pytest.mark.parametrize("honoured", [True, False], ids=["stop_iteration", "own_exception"])
+def test_a_run_whose_T_falls_below_zero_is_stopped_at_once_and_the_next_start_solves(case1_problem, case1_result,
+                                                                                     monkeypatch, honoured):
+    # Regression guard: from the offset start of this replan SLSQP left the problem (T near
+    # -1e6 s) and ran its 400 iterations there; the attempt took 425 in all, seconds.
+    from bcbs_ros.core import slsqp_stage
+    monkeypatch.setattr(slsqp_stage, "_slsqp_honours_stop_iteration", lambda: honoured)
+    p = _swapped_mid_flight(case1_problem, case1_result, 13.0)
+    r = solve(p)
+    assert r.success and r.stats.restarts == 1 and "attempt 2: start 'paper'" in r.message, r.message
+    assert r.iterations < 150, r.iterations  # the diverged runs stopped within a few iterations
+    # The same plan as the paper start alone, solved without the diverging attempt.
+    alone = solve(p, options=SolverOptions(initial_guess="paper", fallback_guesses=()))
+    assert alone.success and r.T_s == pytest.approx(alone.T_s, abs=1e-9)
+    assert verify(p, r.T_s, r.control_points).ok
+    assert_plan_within_limits(p, r.T_s, r.control_points)
+
+
 def _replan_from(problem, result, fraction):
     """``problem`` restarted at ``fraction`` of ``result``'s flight, same goals, and the rest
     of each curve there (the warm start a planner has for an unchanged mission)."""
