@@ -121,7 +121,8 @@ def test_a_uav_whose_heartbeats_show_it_past_a_plan_without_it_is_planned_from_t
     followers = _FakeFollowers(probe, ids, rec.plans, skip)
     goals, vels = goals_of(problem)
     swapped = goals[[0, 2, 1]]
-    # 8 s: the swap's solve took 1.5-3.9 s on a loaded machine (the demo, this test).
+    # 8 s: room for the swap's mid-flight solve on a loaded machine (it failed on CI when a
+    # diverging SLSQP run took seconds: test_solver's T-below-zero guard).
     params = {"uav_ids": ids, "separation_m": problem.separation_m, "start_delay_s": 8.0,
               "rejoin_on_refusal": True}
     with launch("planner", params):
