@@ -70,7 +70,8 @@ from .boundary import MAX_COORDINATE_M, BoundaryState
 from .errors import InvalidInputError, ScenarioError
 from .limits import boundary_limit_violation
 from .problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M, UAV_ID_PATTERN, UAV_ID_RULE, Problem, UavSpec
-from .scenario_yaml import ScenarioDumper, is_number, parse_yaml
+from .numbers import is_number
+from .scenario_yaml import ScenarioDumper, parse_yaml
 from .vehicle import Vehicle
 from .wind import check_wind, is_still
 from .zones import check_ends_outside, zone_to_dict, zones_from_list

@@ -1,14 +1,14 @@
 """Strict YAML for scenario files: a loader that refuses duplicate keys and reads YAML 1.2
 exponent floats, its errors as :class:`bcbs_ros.core.errors.ScenarioError` with line and
-column, and the dumper that writes number lists in flow style. PyYAML and numpy."""
+column, and the dumper that writes number lists in flow style. PyYAML only."""
 from __future__ import annotations
 
 import re
 
-import numpy as np
 import yaml
 
 from .errors import ScenarioError
+from .numbers import is_number
 
 
 class _Loader(yaml.SafeLoader):
@@ -81,12 +81,6 @@ def parse_yaml(text: str, where: str):
 
 class ScenarioDumper(yaml.SafeDumper):
     """Block style for mappings, flow style for short number lists ([x, y, z])."""
-
-
-def is_number(value) -> bool:
-    """``value`` is an int or a float (Python or numpy), not a bool."""
-    return not isinstance(value, (bool, np.bool_)) and isinstance(
-        value, (int, float, np.integer, np.floating))
 
 
 def _represent_list(dumper, data):

@@ -323,8 +323,7 @@ def solve(problem: Problem, *, budget_s: float | None = None,
         return _interrupted_result(exc, opts, ids, budget_s, problem, clock, stats, verified, progress)
     result = _final_result(outcome, ids, progress.iterations, clock.elapsed(), stats)
     if problem.arrival_time_s is not None and result.status is SolveStatus.INFEASIBLE:
-        left = None if budget_s is None else max(budget_s - clock.elapsed(), 1e-3)
-        return time_on_target.off_target_result(problem, result, solve, budget_s=left, options=opts)
+        return time_on_target.off_target_result(problem, result, solve, budget_s=clock.remaining(), options=opts)
     return result
 
 

@@ -44,6 +44,13 @@ class Clock:
         """Seconds since the start."""
         return time.perf_counter() - self.start
 
+    def remaining(self, floor_s: float = 1e-3) -> float | None:
+        """Seconds left of the budget, at least ``floor_s`` (a later solve given the rest
+        then reports the spent budget itself); None: unlimited."""
+        if self.deadline is None:
+            return None
+        return max(self.deadline - time.perf_counter(), floor_s)
+
 
 @dataclass(frozen=True)
 class StageResult:

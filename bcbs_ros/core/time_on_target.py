@@ -11,12 +11,12 @@ where the target falls (:data:`~bcbs_ros.core.result.SolveStatus.ARRIVAL_TIME_IN
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, replace
 
 from .options import SolverOptions
 from .problem import Problem
 from .result import PlanResult, SolveStatus
+from .stage import Clock
 
 #: A target this close to an end of the range found (s) is not called outside it: the
 #: min-time and max-time solves stop within SLSQP's tolerance of their optimum.
@@ -32,22 +32,15 @@ def fixed_time_options(opts: SolverOptions) -> SolverOptions:
     return opts if opts.optimizer == "slsqp" else replace(opts, optimizer="slsqp")
 
 
-def _remaining(budget_s, started: float):
-    """Budget left (s) after the time since ``started`` (perf_counter), None: unlimited."""
-    if budget_s is None:
-        return None
-    return max(budget_s - (time.perf_counter() - started), 1e-3)
-
-
-def _longest(free: Problem, solve, budget_s, opts: SolverOptions, started: float) -> PlanResult:
+def _longest(free: Problem, solve, clock: Clock, opts: SolverOptions) -> PlanResult:
     """The max-T solve, continued from its own plan while T grows by more than
     :data:`CONTINUE_GAIN_S` (each stage caps T at ``MAX_T_GROWTH`` times its start), at
     most :data:`MAX_CONTINUATIONS` times; the longest verified plan, else the first result."""
-    first = best = solve(free, budget_s=_remaining(budget_s, started), options=opts)
+    first = best = solve(free, budget_s=clock.remaining(), options=opts)
     for _ in range(MAX_CONTINUATIONS):
         if not best.success:
             break
-        more = solve(free, budget_s=_remaining(budget_s, started), options=opts,
+        more = solve(free, budget_s=clock.remaining(), options=opts,
                      warm_start=(best.T_s, best.control_points))
         if not more.success or more.T_s < best.T_s + CONTINUE_GAIN_S:
             break
@@ -76,9 +69,9 @@ def feasible_range(problem: Problem, solve, *, budget_s=None, options: SolverOpt
     passed in: this module sits below it). ``arrival_time_s`` is ignored."""
     opts = fixed_time_options(options or SolverOptions())
     free = replace(problem, arrival_time_s=None)
-    started = time.perf_counter()
+    clock = Clock(budget_s)
     shortest = solve(free, budget_s=budget_s, options=replace(opts, time_objective="min"))
-    longest = _longest(free, solve, budget_s, replace(opts, time_objective="max"), started)
+    longest = _longest(free, solve, clock, replace(opts, time_objective="max"))
     ends = tuple(r.T_s if r.success else math.nan for r in (shortest, longest))
     return FeasibleRange(ends, shortest, longest)
 
@@ -105,11 +98,11 @@ def off_target_result(problem: Problem, failed: PlanResult, solve, *, budget_s=N
     range searched and put in ``feasible_range_s``; status ARRIVAL_TIME_INFEASIBLE when
     the target is outside it, INFEASIBLE (with the range) when inside (the solver found
     no plan where one may exist), BUDGET_EXCEEDED when the range solves ran out of time."""
-    started = time.perf_counter()
+    clock = Clock(None)
     found = feasible_range(problem, solve, budget_s=budget_s, options=options)
     ends, shortest, longest = found.ends_s, found.shortest, found.longest
     target = problem.arrival_time_s
-    spent = failed.solve_time_s + (time.perf_counter() - started)
+    spent = failed.solve_time_s + clock.elapsed()
     iterations = failed.iterations + shortest.iterations + longest.iterations
     where = _where(target, ends)
     if where:

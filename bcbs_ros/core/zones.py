@@ -31,6 +31,7 @@ import numpy as np
 from . import bernstein
 from .errors import InvalidInputError
 from .loiter import loiter_circle
+from .numbers import real
 
 #: Width of the clearance bracket the certificate refines to, m.
 ZONE_TOL_M = 1e-3
@@ -40,15 +41,6 @@ ZONE_MAX_SUBDIVISIONS = 20000
 ZONE_KEYS = ("center_m", "radius_m", "z_min_m", "z_max_m")
 #: Numbers per zone in the flat parameter form: [c_x, c_y, r, z_min, z_max].
 FLAT_ZONE_SIZE = 5
-
-
-def _real(value, field: str) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InvalidInputError(field, value, "must be a number")
-    x = float(value)
-    if math.isnan(x):
-        raise InvalidInputError(field, value, "must not be NaN")
-    return x
 
 
 @dataclass(frozen=True)
@@ -72,17 +64,17 @@ class NoFlyZone:
         c = self.center_m
         if isinstance(c, (str, bytes)) or not hasattr(c, "__len__") or len(c) != 2:
             raise InvalidInputError("no_fly_zone.center_m", c, "must be 2 numbers [x, y] in m")
-        c = np.array([_real(v, f"no_fly_zone.center_m[{k}]") for k, v in enumerate(c)])
+        c = np.array([real(v, f"no_fly_zone.center_m[{k}]") for k, v in enumerate(c)])
         if not np.all(np.isfinite(c)):
             raise InvalidInputError("no_fly_zone.center_m", c.tolist(), "must be finite")
         c.setflags(write=False)
         object.__setattr__(self, "center_m", c)
-        r = _real(self.radius_m, "no_fly_zone.radius_m")
+        r = real(self.radius_m, "no_fly_zone.radius_m")
         if not math.isfinite(r) or r <= 0.0:
             raise InvalidInputError("no_fly_zone.radius_m", self.radius_m, "must be a finite number > 0")
         object.__setattr__(self, "radius_m", r)
-        lo = _real(self.z_min_m, "no_fly_zone.z_min_m")
-        hi = _real(self.z_max_m, "no_fly_zone.z_max_m")
+        lo = real(self.z_min_m, "no_fly_zone.z_min_m")
+        hi = real(self.z_max_m, "no_fly_zone.z_max_m")
         if lo == math.inf:
             raise InvalidInputError("no_fly_zone.z_min_m", lo, "must be finite or -inf")
         if hi == -math.inf:
