@@ -110,6 +110,14 @@ def solve_failed(req, result, stats: dict) -> Answer:
                   dict(trigger_stamp=req.tag, **req.answers, cause=result.status.value, **stats))
 
 
+def solver_died(req, exc) -> Answer:
+    """ERROR ``solve_failed``, ``cause`` ``solver_process_died``: the solver's child process
+    ended during the solve (``exc``, a SolverProcessDied, says how); a new one was started."""
+    return Answer(ERROR, "solve_failed", f"{req.label}: no certified-safe plan (solver_process_died): {exc}; "
+                                         "plan in force kept",
+                  dict(trigger_stamp=req.tag, **req.answers, cause="solver_process_died"))
+
+
 def _arrival_window(req, ends) -> tuple:
     """(words, key-values) of the feasible range ``ends`` ((T_min, T_max) s after the
     request's epoch, nan: not found): ``field``, ``feasible_range_s`` ("T_min,T_max", s),

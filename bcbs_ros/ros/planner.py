@@ -9,8 +9,9 @@ keeps every UAV's plan in force for late followers, :mod:`bcbs_ros.fleet.latched
 for RViz) and ``/diagnostics`` (status ``bcbs_planner``: an answer to every trigger, and a
 heartbeat). ``/fleet/wind`` (geometry_msgs/Vector3Stamped in ``world_frame``) sets the
 ``wind_mps`` parameter, the wind estimate the next trigger is planned with. A trigger is
-checked in the executor and solved in a worker thread, so the executor never blocks on a
-solve. The behaviour (queue, prediction, kept
+checked in the executor and handled in a worker thread, so the executor never blocks on a
+solve; the solve itself runs in a child process (``solver_isolation``,
+:mod:`bcbs_ros.fleet.solver_process`), since SciPy's SLSQP holds the GIL. The behaviour (queue, prediction, kept
 goals, rejoin, repeats, state file) and every key and event: ``docs/planner.md``.
 """
 from __future__ import annotations
@@ -40,6 +41,7 @@ from ..fleet.goals import check_trigger
 from ..fleet.latched import LatchedPlans
 from ..fleet.planning import plan_request, warm_up
 from ..fleet.rejoin import MAX_REJOIN_ATTEMPTS, Retry, rejoin_delay_s
+from ..fleet.solver_process import SolverProcessClosed, SolverProcessDied
 from ..fleet.repeats import Repeat, Step, expired_text
 from ..fleet.state import PlannerState
 from . import codec, fast_log, markers, plan_store, qos, run_node
@@ -89,6 +91,7 @@ class Planner(Node):
         self._early = self.create_timer(0.3, self._early_heartbeat, clock=steady)
         self.create_timer(0.5, self._rejoin_when_answered, clock=steady)  # a due rejoin's deadline
         self.create_timer(markers.REPUBLISH_PERIOD_S, self._republish_markers, clock=steady)
+        self._process = None  # the SolverProcess (solver_isolation "process"), once the worker started it
         self._worker = threading.Thread(target=self._work, name="bcbs_solver", daemon=True)
         self._worker.start()
         p = self.params
@@ -97,6 +100,9 @@ class Planner(Node):
 
     def close(self):
         self._state.close()
+        process = self._process
+        if process is not None:  # wakes a solve in progress; the child does not outlive the node
+            process.close()
         self._worker.join(timeout=5.0)
 
     def _recover(self):
@@ -237,16 +243,41 @@ class Planner(Node):
             fast_log(self.log, LoggingSeverity.WARN, f"{req.label}: trying again with start_delay_s "
                      f"{delay_s:g} s (attempt {req.attempt + 2} of {MAX_REJOIN_ATTEMPTS})")
 
+    def _start_solver(self):
+        """The solve: the core's, in this thread, or a SolverProcess's (``solver_isolation``).
+        Started here, not at module import: a restarted planner must be up and reporting
+        its recovered plan first; the process is started by this thread, whose end ends it."""
+        from ..core.options import SolverOptions
+        self._solver_options = SolverOptions
+        if self.params["solver_isolation"] == "thread":
+            from ..core.solver import solve
+            self._solve = solve
+            return
+        from ..fleet.solver_process import SolverProcess
+        if self._state.closing:
+            raise SolverProcessClosed("the planner closed before its solver started")
+        self._process = SolverProcess()
+        self._solve = self._process.solve
+
     def _work(self):
-        # The solver (SciPy's optimizers) is imported here, not at module import: a
-        # restarted planner must be up and reporting its recovered plan first.
-        from ..core.solver import SolverOptions, solve
-        self._solve, self._solver_options = solve, SolverOptions
+        try:
+            self._start_solver()
+            self._serve()
+        except SolverProcessClosed:
+            pass
+        finally:
+            if self._process is not None:
+                self._process.close()
+
+    def _serve(self):
+        solve = self._solve
         try:  # the first trigger of a process would otherwise pay for the first calls
             plan = warm_up(solve)
             if plan is not None:
                 markers.plan_markers(plan, vehicle_from_values(self.params.values), frame_id=self.frame)
                 codec.plan_to_msg(plan)
+        except SolverProcessClosed:
+            raise
         except Exception as exc:  # a warm-up must never stop the planner
             fast_log(self.log, LoggingSeverity.WARN, f"solver warm-up failed (the first trigger will be slower): {exc!r}")
         self._state.set_solver_ready()
@@ -280,8 +311,14 @@ class Planner(Node):
 
     def _handle(self, req) -> bool:
         """Solve one request and publish its plan; True if a plan was published."""
-        out = plan_request(req, self.uav_ids, self._state.newest_plan(), self._state.plan_at, vehicle_from_values,
-                           self._solve, self._solver_options, lambda: self.get_clock().now().nanoseconds)
+        try:
+            out = plan_request(req, self.uav_ids, self._state.newest_plan(), self._state.plan_at, vehicle_from_values,
+                               self._solve, self._solver_options, lambda: self.get_clock().now().nanoseconds)
+        except SolverProcessDied as exc:
+            self._answer(answers.solver_died(req, exc))
+            return False
+        except SolverProcessClosed:  # the node is closing
+            return False
         if out.plan is None:
             self._answer(out.answer)
             return False

@@ -17,6 +17,7 @@ from ..core.problem import DEFAULT_DEGREE, DEFAULT_NODES, DEFAULT_SEPARATION_M
 from ..core.wind import check_wind
 from ..core.zones import zones_from_flat
 from ..fleet.partial import REPLAN_SCOPES
+from ..fleet.solver_process import SOLVER_ISOLATIONS
 from .params import (DEGREE_PARAM_RANGE, Param, check_uav_id, check_world_frame, validate_vehicle,
                      vehicle_from_values, vehicle_params, wind_param, world_frame_param)
 
@@ -80,6 +81,12 @@ def planner_params():
         Param("solve_budget_s", 0.0, "Wall-time budget of one solve, s (0: none). When it runs out after a "
               "lower degree of the solver's warm-start chain was verified, that plan is published (WARN, "
               "anytime_degree); otherwise no plan and the plan in force stays.", 0.0, 600.0),
+        Param("solver_isolation", "process",
+              "Where a trigger's solve runs (-): 'process' (default) a persistent child process, so that "
+              "the heartbeat, triggers and odometry go on during a long solve (SciPy's SLSQP holds the GIL) "
+              "and a solve still running solve_budget_s plus a margin after it began is stopped; 'thread' "
+              "a worker thread of the planner (no hand-over to another process per solve; a long solve "
+              "then stalls the node).", read_only=True),
         Param("start_delay_s", 2.0,
               "Plan epoch t0 = trigger time + this, s of ROS time: long enough to solve and deliver.",
               0.01, 600.0),
@@ -121,6 +128,9 @@ def validate_planner(values):
     if values["replan_scope"] not in REPLAN_SCOPES:
         raise InvalidInputError("replan_scope", values["replan_scope"],
                                 f"must be one of {', '.join(map(repr, REPLAN_SCOPES))}")
+    if values["solver_isolation"] not in SOLVER_ISOLATIONS:
+        raise InvalidInputError("solver_isolation", values["solver_isolation"],
+                                f"must be one of {', '.join(map(repr, SOLVER_ISOLATIONS))}")
     check_world_frame(values["world_frame"])
     if "\0" in values["state_file"]:
         raise InvalidInputError("state_file", values["state_file"], "must not contain NUL")
