@@ -20,8 +20,15 @@ first with odometry only, the second with ``--triggers`` replan triggers (one ev
   what it was (a plan, or a refusal: odometry not fresh, which a backlog would cause, or
   the solve budget ``--solve-budget-s`` spent).
 
+The planner's CPU is its own process's and, with ``solver_isolation`` ``process``, its
+solver child's (the live child's and those it has reaped). ``--solver-isolation both``
+(the default) runs the whole measurement twice, the solve in a thread of the planner
+(before: SLSQP's Fortran holds the GIL, and the executor waits) and in its child process
+(after), one after the other in one run, and prints one table.
+
     python bench/planner_load.py [--uavs 50] [--rate-hz 50] [--duration-s 30] [--triggers 1]
-        [--solve-budget-s 20] [--max-odom-age-s 0.5] [--domain-id 63] [--docs [PAGE]]
+        [--solve-budget-s 20] [--max-odom-age-s 0.5] [--solver-isolation both] [--domain-id 63]
+        [--docs [PAGE]]
 
 ``--docs`` writes the run as docs/bench/planner_load.md (or PAGE).
 """
@@ -106,11 +113,27 @@ def publisher(args) -> int:
     return 0
 
 
-def _cpu_s(pid: int) -> float:
-    """utime + stime of process ``pid``, s (/proc/<pid>/stat)."""
+def _stat(pid: int) -> list:
+    """The fields of /proc/<pid>/stat after the command name (field 3, the state, first)."""
     with open(f"/proc/{pid}/stat") as fh:
-        fields = fh.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        return fh.read().rsplit(")", 1)[1].split()
+
+
+def _cpu_s(pid: int) -> tuple:
+    """(utime + stime of process ``pid``, that of its children: those it has reaped plus
+    those alive), s."""
+    tick = os.sysconf("SC_CLK_TCK")
+    fields = _stat(pid)
+    children = int(fields[13]) + int(fields[14])  # cutime + cstime: the reaped ones
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                child = _stat(int(entry))
+            except OSError:  # ended meanwhile
+                continue
+            if int(child[1]) == pid:
+                children += int(child[11]) + int(child[12])
+    return (int(fields[11]) + int(fields[12])) / tick, children / tick
 
 
 def main(argv=None) -> int:
@@ -127,6 +150,9 @@ def main(argv=None) -> int:
     ap.add_argument("--max-odom-age-s", type=float, default=0.5,
                     help="the planner's max_odom_age_s, s (default 0.5, the planner's default); a loaded "
                          "machine that pauses the publisher needs more for a trigger to be planned")
+    ap.add_argument("--solver-isolation", choices=("both", "thread", "process"), default="both",
+                    help="the planner's solver_isolation: thread, process, or both, one after the other "
+                         "(default both)")
     ap.add_argument("--domain-id", type=int, default=63, help="ROS_DOMAIN_ID of the run (default 63)")
     ap.add_argument("--publisher", action="store_true", help=argparse.SUPPRESS)
     docs_page.add_docs_option(ap, DOCS_PAGE)
@@ -137,7 +163,10 @@ def main(argv=None) -> int:
         return publisher(args)
     with docs_page.record(args.docs, "The planner under a large fleet's odometry", script=__file__, argv=argv,
                           extras=("rclpy",)):
-        return run(args, argv)
+        isolations = ("thread", "process") if args.solver_isolation == "both" else (args.solver_isolation,)
+        runs = [run(args, isolation) for isolation in isolations]
+        _report(args, runs)
+        return 0
 
 
 def _start_publisher(args, env, logs: pathlib.Path):
@@ -172,18 +201,34 @@ class _Beat:
 
 
 class _Phase:
-    """One measured window: its start (monotonic s), the planner's CPU then (s), and the
-    heartbeats that came in it."""
+    """One measured window: its start (monotonic s), the planner's CPU then ((own, its
+    children's), s), and the heartbeats that came in it."""
 
     def __init__(self, name, t0, cpu0, first_beat):
         self.name, self.t0, self.cpu0, self.first_beat = name, t0, cpu0, first_beat
-        self.window = self.cpu = 0.0
+        self.window = self.cpu = self.child_cpu = 0.0
         self.beats = []
 
     def close(self, t1, cpu1, mon):
-        self.window, self.cpu = t1 - self.t0, cpu1 - self.cpu0
+        self.window = t1 - self.t0
+        self.cpu, self.child_cpu = cpu1[0] - self.cpu0[0], cpu1[1] - self.cpu0[1]
         with mon.cond:
             self.beats = mon.beats[self.first_beat:]
+
+
+@dataclass(frozen=True)
+class _Run:
+    """One planner's measurement: its ``solver_isolation``, the phases, the triggers sent
+    ((stamp text, monotonic s)), the answers heard, the publisher's summary line, the load
+    averages before and after, and the log directory."""
+
+    isolation: str
+    phases: list
+    sent: list
+    answers: dict
+    published_summary: str
+    load: tuple
+    logs: pathlib.Path
 
 
 class _Monitor:
@@ -230,8 +275,9 @@ def _trigger_goals(pos, heading, elapsed_s):
     return goals, vels
 
 
-def run(args, argv) -> int:
-    """Start the planner and the publisher, measure the window, print the table."""
+def run(args, isolation: str) -> _Run:
+    """Start the planner (``solver_isolation`` ``isolation``) and the publisher, measure the
+    windows."""
     import numpy as np
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -244,12 +290,14 @@ def run(args, argv) -> int:
 
     ids, pos, heading = _circle_starts(args.uavs)
     logs = pathlib.Path(tempfile.mkdtemp(prefix="bcbs_load_"))
-    env = node_environment(args.domain_id, logs)
+    # Each isolation on its own domain: no late announcement of the previous run's nodes.
+    env = node_environment(args.domain_id + ("thread", "process").index(isolation), logs)
     load_before = os.getloadavg()
     children = Children(env, logs)
     children.start("planner", "planner", {"uav_ids": ids, "start_delay_s": 1.0,
                                           "solve_budget_s": float(args.solve_budget_s),
-                                          "max_odom_age_s": float(args.max_odom_age_s)})
+                                          "max_odom_age_s": float(args.max_odom_age_s),
+                                          "solver_isolation": isolation})
     planner_pid = children.procs[0][1].pid
     pub_proc, pub_out = _start_publisher(args, env, logs)
     t_publisher = time.monotonic()
@@ -294,9 +342,8 @@ def run(args, argv) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
         children.stop()
-    load_after = os.getloadavg()
-    _report(args, ids, phases, sent, mon.answers, published_summary, load_before, load_after, logs)
-    return 0
+    return _Run(isolation, phases, sent, dict(mon.answers), published_summary, (load_before[0], os.getloadavg()[0]),
+                logs)
 
 
 def _answer_text(kv) -> str:
@@ -305,48 +352,61 @@ def _answer_text(kv) -> str:
     return ", ".join(f"{k} = {kv[k][:160]}" for k in keys if kv.get(k))
 
 
-def _report(args, ids, phases, sent, answers, published_summary, load_before, load_after, logs):
-    """Print the run's table: one column per phase."""
+def _publisher_rate(run_: _Run, target: float) -> float:
+    """Print the publisher's summary of ``run_``; its rate, messages/s (nan without one)."""
+    line = [ln for ln in run_.published_summary.splitlines() if ln.startswith("SENT ")]
+    if not line:
+        print(f"solve in a {run_.isolation}: no publisher summary")
+        return math.nan
+    _, n_sent, pub_wall, pub_cpu, pub_gap = line[-1].split()
+    rate = int(n_sent) / float(pub_wall)
+    print(f"solve in a {run_.isolation}: odometry published: {int(n_sent)} messages in {float(pub_wall):.1f} s = "
+          f"{rate:.0f} /s (target {target:.0f} /s); publisher CPU {float(pub_cpu):.1f} s; its longest pause between "
+          f"rounds {float(pub_gap):.2f} s (a pause that long makes every UAV's odometry that old, whatever the "
+          f"planner does); load average {run_.load[0]:.2f} before, {run_.load[1]:.2f} after; logs {run_.logs}")
+    return rate
+
+
+def _report(args, runs):
+    """Print the table: one column per phase of each run, then each trigger's answer."""
     import numpy as np
 
-    target = args.uavs * args.rate_hz
-    line = [ln for ln in published_summary.splitlines() if ln.startswith("SENT ")]
-    rate = math.nan
-    if line:
-        _, n_sent, pub_wall, pub_cpu, pub_gap = line[-1].split()
-        rate = int(n_sent) / float(pub_wall)
-        print(f"Odometry published: {int(n_sent)} messages in {float(pub_wall):.1f} s = {rate:.0f} /s "
-              f"(target {target:.0f} /s); publisher CPU {float(pub_cpu):.1f} s; its longest pause between "
-              f"rounds {float(pub_gap):.2f} s (a pause that long makes every UAV's odometry that old, "
-              f"whatever the planner does).")
-    print(f"{args.uavs} UAVs' odometry at {args.rate_hz:g} Hz into the planner over real DDS; "
-          f"load average {load_before[0]:.2f} before, {load_after[0]:.2f} after; logs {logs}\n")
-    print("| measure | " + " | ".join(p.name for p in phases) + " |")
-    print("|---|" + "---|" * len(phases))
+    n_uavs = args.uavs
+    rates = [_publisher_rate(r, args.uavs * args.rate_hz) for r in runs]
+    print(f"\n{args.uavs} UAVs' odometry at {args.rate_hz:g} Hz into the planner over real DDS, the solve in a "
+          f"thread of the planner (before) and in its child process (after).\n")
+    cols = [(r, p, rate) for r, rate in zip(runs, rates) for p in r.phases]
+    print("| measure | " + " | ".join(f"{r.isolation}: {p.name}" for r, p, _ in cols) + " |")
+    print("|---|" + "---|" * len(cols))
 
     def row(name, cells):
         print(f"| {name} | " + " | ".join(cells) + " |")
-    row("window, s", [f"{p.window:.1f}" for p in phases])
-    row("planner CPU, s (share of one core)", [f"{p.cpu:.2f} ({100.0 * p.cpu / p.window:.0f} %)" for p in phases])
-    row("planner CPU per odometry message, us", [f"{1e6 * p.cpu / (rate * p.window):.0f}" for p in phases])
-    row("heartbeats (expected about one a second)", [f"{len(p.beats)}" for p in phases])
-    spacing = [np.diff([b.t_s for b in p.beats]) for p in phases]
+    row("window, s", [f"{p.window:.1f}" for _, p, _ in cols])
+    row("planner CPU, s (share of one core)", [f"{p.cpu:.2f} ({100.0 * p.cpu / p.window:.0f} %)" for _, p, _ in cols])
+    row("its solver process's CPU, s (share of one core)",
+        [f"{p.child_cpu:.2f} ({100.0 * p.child_cpu / p.window:.0f} %)" if r.isolation == "process" else "-"
+         for r, p, _ in cols])
+    row("planner CPU per odometry message, us", [f"{1e6 * p.cpu / (rate * p.window):.0f}" for _, p, rate in cols])
+    row("heartbeats (expected about one a second)", [f"{len(p.beats)}" for _, p, _ in cols])
+    row("of them while solving (busy)", [f"{sum(1 for b in p.beats if b.busy)}" for _, p, _ in cols])
+    spacing = [np.diff([b.t_s for b in p.beats]) for _, p, _ in cols]
     row("heartbeat spacing, s: median",
         [f"{statistics.median(d):.3f}" if d.size else "-" for d in spacing])
     # The window's ends count: a planner that stops beating leaves no spacing to measure.
-    silence = [np.diff([p.t0] + [b.t_s for b in p.beats] + [p.t0 + p.window]).max() for p in phases]
+    silence = [np.diff([p.t0] + [b.t_s for b in p.beats] + [p.t0 + p.window]).max() for _, p, _ in cols]
     row("longest time without a heartbeat, s", [f"{d:.2f}" for d in silence])
     row("heartbeats with a UAV's odometry older than max_odom_age_s",
-        [f"{sum(1 for b in p.beats if b.fresh < len(ids))} of {len(p.beats)}" for p in phases])
-    row("first stale report (oldest ages)", [_first_stale(p.beats) for p in phases])
-    for n, (tag, t_pub) in enumerate(sent, 1):
-        got = answers.get(tag)
-        if got is None:
-            print(f"\ntrigger {n}: no answer")
-            continue
-        t, level, kv = got
-        print(f"\ntrigger {n}: {'planned' if level == 0 else 'refused'}, answered after {(t - t_pub) * 1e3:.0f} ms: "
-              f"{_answer_text(kv)}")
+        [f"{sum(1 for b in p.beats if b.fresh < n_uavs)} of {len(p.beats)}" for _, p, _ in cols])
+    row("first stale report (oldest ages)", [_first_stale(p.beats) for _, p, _ in cols])
+    for r in runs:
+        for n, (tag, t_pub) in enumerate(r.sent, 1):
+            got = r.answers.get(tag)
+            if got is None:
+                print(f"\nsolve in a {r.isolation}, trigger {n}: no answer")
+                continue
+            t, level, kv = got
+            print(f"\nsolve in a {r.isolation}, trigger {n}: {'planned' if level == 0 else 'refused'}, answered "
+                  f"after {(t - t_pub) * 1e3:.0f} ms: {_answer_text(kv)}")
 
 
 def _first_stale(beats) -> str:

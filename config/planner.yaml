@@ -34,6 +34,10 @@
     # Wall-time budget of one solve, s (0: none); when it runs out, the highest verified
     # degree of the warm-start chain is published, or no plan. Range [0, 600].
     solve_budget_s: 0.0
+    # Where a trigger's solve runs: process (a persistent child process: the heartbeat,
+    # triggers and odometry go on during a long solve, and a solve past solve_budget_s
+    # plus a margin is stopped) or thread (a worker thread of the planner). Start only.
+    solver_isolation: process
     # Plan epoch t0 = trigger time + this, s of ROS time: time to solve and deliver.
     # Range [0.01, 600]. Demo: 1.0, since it slows sim time while a plan is solved
     # (default 2.0).
