@@ -63,6 +63,17 @@ def test_the_planner_logic_imports_without_ros():
     assert out.returncode == 0, out.stderr
 
 
+def test_the_solver_process_starts_and_solves_without_ros():
+    out = run_blocked("""
+        from bcbs_ros.core.scenario import load_scenario
+        from bcbs_ros.fleet.solver_process import SolverProcess
+        with SolverProcess(warm_up=False) as sp:
+            assert sp.solve(load_scenario("case1")).success
+    """)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().endswith("OK")
+
+
 def test_the_planner_parameters_take_the_optimizer_names_from_core_without_loading_scipy():
     """One list of optimizer names (core.options), and the planner process imports SciPy
     only in its worker: its parameter module must not pull SciPy in."""

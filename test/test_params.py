@@ -104,6 +104,19 @@ def test_planner_refuses_a_replan_scope_other_than_fleet_or_named(scope):
         validate_planner(values)
 
 
+@pytest.mark.parametrize("isolation", ["", "Process", "fork", "thread "])
+def test_planner_refuses_a_solver_isolation_other_than_process_or_thread(isolation):
+    from bcbs_ros.ros.planner_params import planner_params, validate_planner
+    values = {p.name: p.default for p in planner_params()}
+    assert values["solver_isolation"] == "process"
+    validate_planner(values)
+    values["solver_isolation"] = "thread"
+    validate_planner(values)
+    values["solver_isolation"] = isolation
+    with pytest.raises(InvalidInputError, match=r"solver_isolation.*must be one of 'process', 'thread'"):
+        validate_planner(values)
+
+
 @pytest.mark.parametrize("frame", ["map", "odom", "uav1/odom", "earth_2"])
 def test_world_frame_accepts_tf2_frame_ids(frame):
     check_world_frame(frame)

@@ -191,7 +191,8 @@ class SolverProcess:
         message = self._receive(child, deadline)
         if message is None:
             code = self._replace(child)
-            raise SolverProcessDied(code, f"was not ready within {START_TIMEOUT_S:g} s of its start ({exit_text(code)})")
+            raise SolverProcessDied(code, f"was not ready within {START_TIMEOUT_S:g} s of its start "
+                                          f"({exit_text(code)})")
         if message[0] != "ready":
             raise RuntimeError(f"solver process: expected 'ready', got {message[0]!r}")
         child.ready = True
