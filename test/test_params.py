@@ -92,28 +92,21 @@ def test_planner_optimizer_values_are_the_solvers():
     assert PLANNER_OPTIMIZERS == OPTIMIZERS
 
 
-@pytest.mark.parametrize("scope", ["", "Named", "all", "fleet "])
-def test_planner_refuses_a_replan_scope_other_than_fleet_or_named(scope):
+#: The planner's string parameters with a fixed set of values: (name, values, refused ones).
+_CHOICES = [("replan_scope", ("fleet", "named"), ["", "Named", "all", "fleet "]),
+            ("solver_isolation", ("process", "thread"), ["", "Process", "fork", "thread "])]
+
+
+@pytest.mark.parametrize("name, choices, bad", [(n, c, b) for n, c, bads in _CHOICES for b in bads])
+def test_planner_refuses_a_replan_scope_or_solver_isolation_outside_its_values(name, choices, bad):
     from bcbs_ros.ros.planner_params import planner_params, validate_planner
     values = {p.name: p.default for p in planner_params()}
-    validate_planner(values)
-    values["replan_scope"] = "named"
-    validate_planner(values)
-    values["replan_scope"] = scope
-    with pytest.raises(InvalidInputError, match=r"replan_scope.*must be one of 'fleet', 'named'"):
+    assert values[name] == choices[0]  # the default
+    for good in choices:
+        values[name] = good
         validate_planner(values)
-
-
-@pytest.mark.parametrize("isolation", ["", "Process", "fork", "thread "])
-def test_planner_refuses_a_solver_isolation_other_than_process_or_thread(isolation):
-    from bcbs_ros.ros.planner_params import planner_params, validate_planner
-    values = {p.name: p.default for p in planner_params()}
-    assert values["solver_isolation"] == "process"
-    validate_planner(values)
-    values["solver_isolation"] = "thread"
-    validate_planner(values)
-    values["solver_isolation"] = isolation
-    with pytest.raises(InvalidInputError, match=r"solver_isolation.*must be one of 'process', 'thread'"):
+    values[name] = bad
+    with pytest.raises(InvalidInputError, match=rf"{name}.*must be one of '{choices[0]}', '{choices[1]}'"):
         validate_planner(values)
 
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -42,6 +43,17 @@ def sim_params(uav):
             # A follower starved of CPU for a moment must not send its UAV straight
             # (the simulator's fallback after the timeout).
             "command_timeout_s": 3.0}
+
+
+def record_heartbeats(probe) -> list:
+    """A list the probe fills with the planner's heartbeats as they arrive: (monotonic s
+    here, its ``busy`` value)."""
+    beats = []
+    probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, lambda m: beats.extend(
+        (time.monotonic(), {v.key: v.value for v in st.values}.get("busy")) for st in m.status
+        if st.name == codec.PLANNER_STATUS_NAME and any(v.key == "event" and v.value == "heartbeat"
+                                                         for v in st.values)))
+    return beats
 
 
 def goals_of(problem):

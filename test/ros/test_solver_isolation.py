@@ -12,12 +12,11 @@ import signal
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
-from ros_fleet import Recorder, StraightOdometry, goals_of
+from ros_fleet import Recorder, StraightOdometry, goals_of, record_heartbeats
 
 from bcbs_ros.core.plan import FleetPlan
 from bcbs_ros.core.scenario import circle_problem
-from bcbs_ros.ros import codec, plan_store, qos
+from bcbs_ros.ros import plan_store
 
 ERROR = 2
 #: The fleet whose solve holds SLSQP's GIL for seconds at a time: the 50-UAV circle of the
@@ -67,11 +66,7 @@ def test_heartbeats_flow_during_a_long_solve_and_a_lost_solver_keeps_the_plan(la
     plan_a = _state_file_with_a_plan(state, problem, probe.now_ns())
     stamp_a = f"{plan_a.stamp_ns * 1e-9:.9f}"
     rec = Recorder(probe, ids, commands=False)
-    beats = []  # (monotonic s, busy)
-    probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, lambda m: beats.extend(
-        (time.monotonic(), {v.key: v.value for v in st.values}.get("busy")) for st in m.status
-        if st.name == codec.PLANNER_STATUS_NAME and any(v.key == "event" and v.value == "heartbeat"
-                                                         for v in st.values)))
+    beats = record_heartbeats(probe)  # (monotonic s, busy)
     odometry = StraightOdometry(probe, problem.uavs, period_s=0.2, moving=False)
     goals, vels = goals_of(problem)
     # The starts are predicted by straight flight to the epoch: a short delay keeps them

@@ -16,12 +16,11 @@ import math
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from ros_fleet import Recorder, StraightOdometry, case1, goals_of, set_parameter
+from ros_fleet import Recorder, StraightOdometry, case1, goals_of, record_heartbeats, set_parameter
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from bcbs_ros.ros import codec, qos
+from bcbs_ros.ros import codec
 
 #: The operator's side keeps every trigger it sends until acknowledged (writer history
 #: deep enough for a whole phase); compatible with the planner's reader (qos.TRIGGER).
@@ -116,11 +115,7 @@ def test_trigger_storm_latest_wins_heartbeats_flow_memory_bounded(launch, wall_p
     problem = case1()
     ids = [u.id for u in problem.uavs]
     rec = Recorder(probe, ids, commands=False)
-    heartbeats = []  # (monotonic s, busy)
-    probe.record("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS, lambda m: heartbeats.extend(
-        (time.monotonic(), {v.key: v.value for v in st.values}.get("busy")) for st in m.status
-        if st.name == codec.PLANNER_STATUS_NAME and any(v.key == "event" and v.value == "heartbeat"
-                                                         for v in st.values)))
+    heartbeats = record_heartbeats(probe)  # (monotonic s, busy)
     odometry = StraightOdometry(probe, problem.uavs, moving=False)
     goals, vels = goals_of(problem)
     # Odometry may be 5 s old: the probe that publishes it shares this process with the
