@@ -31,9 +31,16 @@ only (as ``test/faults/netns.py`` does, and for the reasons it gives).
 ``--planner-param NAME=VALUE`` overrides a planner parameter (e.g.
 ``plan_repeat_period_s=0`` to switch the plan repeats off).
 
-    python bench/bench_replan_latency.py [--triggers 20] [--domain-id 57] [--loss 20] [--docs [PAGE]]
+    python bench/bench_replan_latency.py [--triggers 20] [--domain-id 57] [--loss 20]
+        [--solver-isolation both [--isolation-rounds 1]] [--docs [PAGE]]
 
 ``--docs`` also writes the run as docs/bench/replan_latency.md (or PAGE).
+
+``--solver-isolation both`` runs the whole measurement with the planner's
+``solver_isolation`` ``thread``, then ``process`` (``--isolation-rounds`` times, in turn,
+each with fresh nodes) and ends with a table of the two side by side: every round's
+per-trigger latencies and the planner's handling minus its solve (the cost of handing the
+solve to the solver process shows there, free of the solve's own spread).
 
 ``--scopes N`` adds a second table: one UAV of an N-UAV fleet replanned with
 ``replan_scope`` ``named`` against ``fleet``, the same replans through the planner's
@@ -139,6 +146,11 @@ def main(argv=None) -> int:
                          "is read as an int, a float, true/false, else text)")
     ap.add_argument("--accept-timeout", type=float, default=20.0,
                     help="wall seconds to wait for every follower's acceptance of a plan")
+    ap.add_argument("--solver-isolation", choices=("both", "thread", "process"), default=None,
+                    help="the planner's solver_isolation; both: thread and process in turn, then a "
+                         "comparison table (default: the planner's own default, or --planner-param)")
+    ap.add_argument("--isolation-rounds", type=int, default=1,
+                    help="with --solver-isolation both: rounds of (thread, process) (default 1)")
     ap.add_argument("--scopes", type=int, default=0, metavar="N",
                     help="also compare named and fleet replans of one UAV of an N-UAV fleet (0: off)")
     ap.add_argument("--scope-replans", type=int, default=10, help="replans of the --scopes table (default 10)")
@@ -162,15 +174,68 @@ def main(argv=None) -> int:
     title = "Named against fleet replans" if args.scopes_only else "Replan latency over real DDS"
     with docs_page.record(args.docs, title, script=__file__, argv=argv,
                           extras=("rclpy",)):
-        rc = 0 if args.scopes_only else run(args, overrides)
+        if args.scopes_only:
+            rc = 0
+        elif args.solver_isolation == "both":
+            rc = _compare_isolations(args, overrides)
+        else:
+            if args.solver_isolation:
+                overrides["solver_isolation"] = args.solver_isolation
+            rc = run(args, overrides)
         if args.scopes >= 2:
             import scope_latency
             scope_latency.print_table(scope_latency.compare(args.scopes, args.scope_replans), args.scopes)
         return rc
 
 
-def run(args, overrides) -> int:
-    """Start the nodes, send the triggers, print the table; 1 if no replan succeeded."""
+def _compare_isolations(args, overrides) -> int:
+    """Runs with the solve in a thread and in the solver process, in turn; the table of both."""
+    got = {"thread": [], "process": []}
+    rc = 0
+    base = args.domain_id
+    for k in range(max(1, args.isolation_rounds)):
+        for j, isolation in enumerate(got):
+            print(f"\n### solver_isolation {isolation}\n")
+            args.domain_id = base + 2 * k + j  # fresh nodes, a fresh domain: no late announcements
+            rc = max(rc, run(args, dict(overrides, solver_isolation=isolation), got[isolation]))
+    print("\n### thread against process, every round's replans (median, ms)\n")
+    print("| solver_isolation | replans | trigger -> every follower accepted | planner: handling minus solve | "
+          "planner solve_time_ms |")
+    print("|---|---|---|---|---|")
+    for isolation, rows in got.items():
+        cols = [np.array(c) for c in zip(*rows)] if rows else [np.array([math.nan])] * 6
+        cells = [statistics.median(a[np.isfinite(a)]) if np.isfinite(a).any() else math.nan
+                 for a in (cols[0], cols[4] - cols[5], cols[5])]
+        print(f"| {isolation} | {len(rows)} | " + " | ".join(f"{c:.1f}" for c in cells) + " |")
+    _hand_over()
+    return rc
+
+
+def _hand_over(pairs: int = 40):
+    """Print the hand-over cost of the solver process alone, in this process: ``pairs``
+    case-1 solves each way, in turn, wall time minus the solve's own ``solve_time_s``."""
+    from bcbs_ros.core.scenario import load_scenario
+    from bcbs_ros.core.solver import solve
+    from bcbs_ros.fleet.solver_process import SolverProcess
+
+    problem = load_scenario("case1")
+    extra = {"thread": [], "process": []}
+    with SolverProcess() as sp:
+        sp.solve(problem)
+        for _ in range(pairs):
+            for name, call in (("thread", solve), ("process", sp.solve)):
+                t0 = time.perf_counter()
+                res = call(problem)
+                extra[name].append((time.perf_counter() - t0 - res.solve_time_s) * 1e3)
+    th, pr = (statistics.median(extra[k]) for k in ("thread", "process"))
+    print(f"\nHand-over alone, in this process ({pairs} case-1 solves each way, in turn): wall time minus the "
+          f"solve's solve_time_s, median {th:.2f} ms in this thread, {pr:.2f} ms through the solver process "
+          f"(max {max(extra['process']):.1f} ms).")
+
+
+def run(args, overrides, collect=None) -> int:
+    """Start the nodes, send the triggers, print the table; 1 if no replan succeeded.
+    ``collect``: a list that gets the per-replan rows (after the warm-up) too."""
     import pathlib
     import tempfile
 
@@ -335,6 +400,8 @@ def run(args, overrides) -> int:
         print("no successful replans")
         return 1
     first, rows = rows[0], rows[1:]
+    if collect is not None:
+        collect.extend(rows)
     mode = f", {args.loss} % UDP loss (netns, UDPv4 only)" if args.loss else ""
     params = f", planner {overrides}" if overrides else ""
     print(f"case 1, 3 UAVs, {len(rows)} replans over real DDS (after one warm-up){mode}{params}, ms; "
@@ -362,6 +429,9 @@ def run(args, overrides) -> int:
         d = (lat - solve_ms)[np.isfinite(lat - solve_ms)]
         print(f"| latency minus solve (transport, decode, executors) | {first[0] - first[5]:.1f} | "
               f"{statistics.median(d):.1f} | {d.min():.1f} | {d.max():.1f} |")
+        d = (cols[4] - solve_ms)[np.isfinite(cols[4] - solve_ms)]
+        print(f"| planner: handling minus solve (prediction, the solve's hand-over, publication) | "
+              f"{first[4] - first[5]:.1f} | {statistics.median(d):.1f} | {d.min():.1f} | {d.max():.1f} |")
     ref = np.array([r[0] for r in reference[1:]])
     ok = np.isfinite(ref)
     if ok.any():

@@ -11,8 +11,9 @@ heartbeat). ``/fleet/wind`` (geometry_msgs/Vector3Stamped in ``world_frame``) se
 ``wind_mps`` parameter, the wind estimate the next trigger is planned with. A trigger is
 checked in the executor and handled in a worker thread, so the executor never blocks on a
 solve; the solve itself runs in a child process (``solver_isolation``,
-:mod:`bcbs_ros.fleet.solver_process`), since SciPy's SLSQP holds the GIL. The behaviour (queue, prediction, kept
-goals, rejoin, repeats, state file) and every key and event: ``docs/planner.md``.
+:mod:`bcbs_ros.fleet.solver_process`), since SciPy's SLSQP holds the GIL. The behaviour
+(queue, prediction, kept goals, rejoin, repeats, state file) and every key and event:
+``docs/planner.md``.
 """
 from __future__ import annotations
 
@@ -41,8 +42,8 @@ from ..fleet.goals import check_trigger
 from ..fleet.latched import LatchedPlans
 from ..fleet.planning import plan_request, warm_up
 from ..fleet.rejoin import MAX_REJOIN_ATTEMPTS, Retry, rejoin_delay_s
-from ..fleet.solver_process import SolverProcessClosed, SolverProcessDied
 from ..fleet.repeats import Repeat, Step, expired_text
+from ..fleet.solver_process import SolverProcessClosed, SolverProcessDied
 from ..fleet.state import PlannerState
 from . import codec, fast_log, markers, plan_store, qos, run_node
 from .params import ParameterBlock, vehicle_from_values
@@ -256,7 +257,14 @@ class Planner(Node):
         from ..fleet.solver_process import SolverProcess
         if self._state.closing:
             raise SolverProcessClosed("the planner closed before its solver started")
-        self._process = SolverProcess()
+        try:
+            self._process = SolverProcess()
+        except OSError as exc:  # no process to be had (limits, no executable): plan anyway
+            fast_log(self.log, LoggingSeverity.ERROR, f"solver process not started ({exc!r}): solving in the "
+                                                      "worker thread; a long solve will stall the node")
+            from ..core.solver import solve
+            self._solve = solve
+            return
         self._solve = self._process.solve
 
     def _work(self):
