@@ -14,6 +14,7 @@ One concept per module, each tested without a ROS graph; the node
 - :mod:`.rejoin`: the replan after a follower refused the newest plan.
 - :mod:`.repeats`: sending the newest plan again until every reader acknowledged it.
 - :mod:`.planning`: one request from trigger to plan (or to the answer why not).
+- :mod:`.solver_process`: the solve in a persistent child process (hard deadline, restart).
 - :mod:`.answers`: the texts and key-values of the planner's ``/diagnostics`` answers.
 
 Imports :mod:`bcbs_ros.core` and numpy only.
