@@ -225,14 +225,14 @@ class SolverProcess:
         child = self._child
         if child is None or self._closing:
             raise SolverProcessClosed("the solver process was closed")
-        self._wait_ready(child)
-        start = time.monotonic()
-        limit_s = None
-        if budget_s is not None and math.isfinite(budget_s) and budget_s > 0:
-            limit_s = self._deadline_of(float(budget_s))
-        deadline = None if limit_s is None else start + limit_s
         self._busy = True
         try:
+            self._wait_ready(child)
+            start = time.monotonic()  # the deadline counts from a child ready to solve
+            limit_s = None
+            if budget_s is not None and math.isfinite(budget_s) and budget_s > 0:
+                limit_s = self._deadline_of(float(budget_s))
+            deadline = None if limit_s is None else start + limit_s
             try:
                 child.conn.send(("solve", problem, budget_s, options, warm_start))
             except OSError:
