@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 
 import numpy as np
 import pytest
@@ -95,6 +96,25 @@ def test_close_ends_the_child_and_refuses_later_solves():
     with pytest.raises(SolverProcessClosed):
         sp.solve(load_scenario("case1"))
     sp.close()  # idempotent
+
+
+def test_close_from_another_thread_wakes_a_solve_in_progress():
+    sp = SolverProcess(warm_up=False)
+    sp.solve(load_scenario("case1"))
+    pid = sp.pid
+    raised = []
+
+    def long_solve():
+        try:
+            sp.solve(circle_problem(LONG_CIRCLE_UAVS, radius_m=3000.0))
+        except SolverProcessClosed as exc:
+            raised.append(exc)
+    worker = threading.Thread(target=long_solve)
+    worker.start()
+    sp.close()
+    worker.join(timeout=EXIT_BOUND_S)
+    assert not worker.is_alive() and len(raised) == 1, raised
+    assert _ended_within(pid, EXIT_BOUND_S)
 
 
 _PARENT = """

@@ -5,9 +5,11 @@ process: during a 50-UAV solve (SLSQP's QP holds the GIL for seconds at a time) 
 heartbeats keep coming at about 1 Hz, saying busy, and its spent budget is answered
 ``budget_exceeded``; a solver child killed with SIGTERM is answered by name
 (``solve_failed``, ``cause`` ``solver_process_died``) and replaced, and the next trigger
-is answered. The plan in force (recovered from a state file) stays throughout.
+is answered. The plan in force (recovered from a state file) stays throughout. A SIGINT
+during a solve stops the planner (exit code 0) and its solver child with it.
 """
 import os
+import select
 import signal
 import time
 
@@ -109,6 +111,18 @@ def test_heartbeats_flow_during_a_long_solve_and_a_lost_solver_keeps_the_plan(la
         assert kv["plan_stamp"] == stamp_a
         assert all(p.same_as(plan_a) for p in rec.plans)  # only the recovered plan, re-published
         assert planner.alive()
+
+        # SIGINT to the planner during a solve (the launcher's stop, on leaving this
+        # block): it exits with code 0 (the launcher checks), and its child with it.
+        n_beats = len(beats)
+        rec.trigger(ids, goals, vels)
+        probe.wait_for(lambda: any(b == "true" for _, b in beats[n_beats:]), 60.0, "a busy heartbeat")
+        [last] = _solver_children(planner.popen.pid)
+        last_fd = os.pidfd_open(last)  # turns readable when that process ends
+    try:
+        assert select.select([last_fd], [], [], ANSWER_BOUND_S)[0], "the solver child outlived the planner"
+    finally:
+        os.close(last_fd)
     odometry.close()
     print(f"{N_UAVS}-UAV solve, budget {BUDGET_S:g} s: {len(during)} heartbeats in {t1 - t0:.1f} s, "
           f"longest gap {gaps.max():.2f} s; {rec.answers(1)[-1][1]}")
