@@ -175,6 +175,12 @@ class PlanResult:
             frozen.append(a)
         object.__setattr__(self, "control_points", tuple(frozen))
 
+    def __setstate__(self, state):
+        # Unpickling (a result from the solver process) bypasses __init__, and an
+        # unpickled array is writeable: freeze the control points again.
+        self.__dict__.update(state)
+        self.__post_init__()
+
     @property
     def success(self) -> bool:
         """Converged and verified (safe)."""

@@ -28,6 +28,7 @@ import argparse
 import math
 import os
 import signal
+import site
 import socket
 import subprocess
 import sys
@@ -93,17 +94,34 @@ def exit_text(returncode) -> str:
     return f"exited with code {returncode}"
 
 
+def package_root() -> str:
+    """The directory this process imported ``bcbs_ros`` from (the one holding the package)."""
+    return os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def child_environment(environ, root: str) -> dict:
+    """The child's environment: ``environ`` with ``root`` first on PYTHONPATH, so that the
+    child imports the bcbs_ros this process runs, wherever it came from; unchanged when
+    ``root`` is a site directory (an installed package: the child's interpreter finds it
+    there itself, and a site directory ahead of the standard library would let a
+    back-port installed in it shadow a standard module)."""
+    sites = set(site.getsitepackages()) | {site.getusersitepackages()}
+    if os.path.normpath(root) in {os.path.normpath(d) for d in sites}:
+        return dict(environ)
+    return dict(environ, PYTHONPATH=os.pathsep.join(p for p in (root, environ.get("PYTHONPATH")) if p))
+
+
 class _Child:
     """One child interpreter and the parent's end of its socket."""
 
     def __init__(self, warm_up: bool):
         mine, theirs = socket.socketpair()
-        cmd = [sys.executable, "-m", __name__, "--fd", str(theirs.fileno()), "--parent", str(os.getpid())]
+        # -P: no working directory first on sys.path (``-m`` would put it there), so that a
+        # source tree the planner was started in does not shadow the installed package.
+        cmd = [sys.executable, "-P", "-m", __name__, "--fd", str(theirs.fileno()), "--parent", str(os.getpid())]
         if warm_up:
             cmd.append("--warm-up")
-        # The child imports the bcbs_ros this process runs, wherever it came from.
-        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
+        env = child_environment(os.environ, package_root())
         try:
             self.popen = subprocess.Popen(cmd, pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, env=env)
         finally:

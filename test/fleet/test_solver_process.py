@@ -16,7 +16,7 @@ from bcbs_ros.core.result import SolveStatus
 from bcbs_ros.core.scenario import circle_problem, load_scenario
 from bcbs_ros.core.solver import solve
 from bcbs_ros.fleet.solver_process import (SolverProcess, SolverProcessClosed, SolverProcessDied,
-                                           deadline_margin_s, exit_text)
+                                           child_environment, deadline_margin_s, exit_text)
 
 #: Wall bound on a process ending once it should, s (a loaded 2-core machine).
 EXIT_BOUND_S = 30.0
@@ -52,6 +52,36 @@ def test_the_child_returns_what_the_solve_in_this_process_returns(solver):
         np.testing.assert_array_equal(a, b)
     assert theirs.report.ok and theirs.report.separation.min_lower_bound_m == ours.report.separation.min_lower_bound_m
     assert theirs.solve_time_s > 0.0 and solver.pid != os.getpid() and solver.restarts == 0
+
+
+def test_the_plan_from_the_child_has_read_only_control_points_as_in_this_process(solver):
+    theirs = solver.solve(load_scenario("case1"), budget_s=60.0)
+    assert theirs.success and theirs.control_points
+    for P in theirs.control_points:
+        assert not P.flags.writeable
+        with pytest.raises(ValueError):
+            P[0, 0] = 0.0
+
+
+def test_a_package_of_the_same_name_in_the_working_directory_does_not_shadow_ours(tmp_path, monkeypatch):
+    # A planner started in a source checkout: ``python -m`` would put the directory first
+    # on the child's sys.path, and the child would import that tree instead.
+    (tmp_path / "bcbs_ros").mkdir()
+    (tmp_path / "bcbs_ros" / "__init__.py").write_text("raise SystemExit(7)\n")
+    monkeypatch.chdir(tmp_path)
+    with SolverProcess(warm_up=False) as sp:
+        result = sp.solve(load_scenario("case1"), budget_s=60.0)
+        assert result.success and sp.restarts == 0, result.message
+
+
+def test_the_child_environment_puts_a_source_root_first_and_leaves_a_site_directory_out():
+    import site
+    env = {"PYTHONPATH": "/opt/other", "HOME": "/home/u"}
+    assert child_environment(env, "/src/ws") == {"PYTHONPATH": "/src/ws" + os.pathsep + "/opt/other", "HOME": "/home/u"}
+    assert child_environment({}, "/src/ws") == {"PYTHONPATH": "/src/ws"}
+    for d in site.getsitepackages() + [site.getusersitepackages()]:
+        assert child_environment(env, d) == env  # not ahead of the standard library
+    assert env == {"PYTHONPATH": "/opt/other", "HOME": "/home/u"}  # the parent's is not touched
 
 
 def test_a_bad_problem_is_answered_as_in_this_process(solver):
