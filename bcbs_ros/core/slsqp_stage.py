@@ -101,7 +101,7 @@ class _Stalled(Exception):
     callbacks so far."""
 
     def __init__(self, z: np.ndarray, nit: int):
-        super().__init__("T stalled")
+        super().__init__("SLSQP run stopped by a stop rule")
         self.z = z
         self.nit = nit
 
@@ -204,8 +204,8 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
                        constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
                        callback=callback if opts.stall_window and not objective.fixes_T else None,
                        options={"ftol": opts.ftol, "maxiter": opts.max_iterations})
-    except _Stalled as stop:
-        res = OptimizeResult(x=stop.z, nit=stop.nit)
+    except _Stalled as exc:  # not ``as stop``: that would unbind the stop() the callback calls
+        res = OptimizeResult(x=exc.z, nit=exc.nit)
     if stopped and stopped[0][0] == "stalled":
         res.x = stopped[0][1]
         res.status, res.success, res.message = 0, True, f"T stalled, improved by < {opts.stall_time_s:g} s " \

@@ -266,6 +266,8 @@ class Planner(Node):
             self._solve = solve
             return
         self._solve = self._process.solve
+        if self._state.closing:  # close() ran before it could see the process: _work's finally ends it
+            raise SolverProcessClosed("the planner closed while its solver started")
 
     def _work(self):
         try:
