@@ -115,7 +115,8 @@ def solver_died(req, exc) -> Answer:
     ended during the solve (``exc``, a SolverProcessDied, says how); a new one was started."""
     return Answer(ERROR, "solve_failed", f"{req.label}: no certified-safe plan (solver_process_died): {exc}; "
                                          "plan in force kept",
-                  dict(trigger_stamp=req.tag, **req.answers, cause="solver_process_died"))
+                  dict(trigger_stamp=req.tag, **req.answers, cause="solver_process_died",
+                       scope=req.values.get("replan_scope", "fleet")))
 
 
 def _arrival_window(req, ends) -> tuple:

@@ -54,6 +54,17 @@ def test_solve_values_carry_the_figures_and_the_scope():
     assert math.isnan(answers.certificate_m(Result()))
 
 
+def test_a_lost_solver_process_is_a_solve_failed_naming_it_with_the_scope_as_every_answer_of_a_solve():
+    from bcbs_ros.fleet.solver_process import SolverProcessDied
+    died = SolverProcessDied(-15, "ended by signal SIGTERM during the solve; a new one was started")
+    for values, scope in (({}, "fleet"), ({"replan_scope": "named"}, "named")):
+        a = answers.solver_died(request(5, values=values), died)
+        assert (a.level, a.event) == (ERROR, "solve_failed")
+        assert a.values["cause"] == "solver_process_died" and a.values["scope"] == scope and a.values["seq"] == 5
+        assert a.message == ("trigger 5: no certified-safe plan (solver_process_died): the solver process ended by "
+                             "signal SIGTERM during the solve; a new one was started; plan in force kept")
+
+
 def test_answer_values_fill_the_common_keys():
     kv = answers.answer_values("late", 4, "1.5", 2 * 10**9, {"T_s": "9.000", "cause": "x"})
     assert kv == {"event": "late", "trigger": 4, "trigger_stamp": "1.5", "solve_time_ms": "", "T_s": "9.000",
