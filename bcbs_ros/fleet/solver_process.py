@@ -28,7 +28,6 @@ import argparse
 import math
 import os
 import signal
-import site
 import socket
 import subprocess
 import sys
@@ -99,14 +98,16 @@ def package_root() -> str:
     return os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def child_environment(environ, root: str) -> dict:
+def child_environment(environ, root: str, sys_path, stdlib: str) -> dict:
     """The child's environment: ``environ`` with ``root`` first on PYTHONPATH, so that the
     child imports the bcbs_ros this process runs, wherever it came from; unchanged when
-    ``root`` is a site directory (an installed package: the child's interpreter finds it
-    there itself, and a site directory ahead of the standard library would let a
-    back-port installed in it shadow a standard module)."""
-    sites = set(site.getsitepackages()) | {site.getusersitepackages()}
-    if os.path.normpath(root) in {os.path.normpath(d) for d in sites}:
+    ``root`` comes after the standard library ``stdlib`` on this process's ``sys_path``:
+    the site set-up put it there (a site directory, a ``.pth`` entry), and does the same
+    in the child, while a site directory ahead of the standard library would let what is
+    installed in it shadow a standard module, or the venv's numpy."""
+    norm = [os.path.normpath(p) for p in sys_path if p]
+    here, std = os.path.normpath(root), os.path.normpath(stdlib)
+    if std in norm and here in norm[norm.index(std) + 1:]:
         return dict(environ)
     return dict(environ, PYTHONPATH=os.pathsep.join(p for p in (root, environ.get("PYTHONPATH")) if p))
 
@@ -121,7 +122,7 @@ class _Child:
         cmd = [sys.executable, "-P", "-m", __name__, "--fd", str(theirs.fileno()), "--parent", str(os.getpid())]
         if warm_up:
             cmd.append("--warm-up")
-        env = child_environment(os.environ, package_root())
+        env = child_environment(os.environ, package_root(), sys.path, os.path.dirname(os.__file__))
         try:
             self.popen = subprocess.Popen(cmd, pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, env=env)
         finally:

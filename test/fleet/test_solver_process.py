@@ -74,14 +74,19 @@ def test_a_package_of_the_same_name_in_the_working_directory_does_not_shadow_our
         assert result.success and sp.restarts == 0, result.message
 
 
-def test_the_child_environment_puts_a_source_root_first_and_leaves_a_site_directory_out():
-    import site
+def test_the_child_environment_puts_a_source_root_first_and_leaves_a_site_directory_alone():
+    std, venv = "/usr/lib/python3.12", "/ws/.venv/lib/python3.12/site-packages"
+    path = ["/work/bench", "/opt/other", std, "/usr/lib/python3.12/lib-dynload", venv, "/src/editable"]
     env = {"PYTHONPATH": "/opt/other", "HOME": "/home/u"}
-    assert child_environment(env, "/src/ws") == {"PYTHONPATH": "/src/ws" + os.pathsep + "/opt/other", "HOME": "/home/u"}
-    assert child_environment({}, "/src/ws") == {"PYTHONPATH": "/src/ws"}
-    for d in site.getsitepackages() + [site.getusersitepackages()]:
-        assert child_environment(env, d) == env  # not ahead of the standard library
+    # A source tree found before the standard library (a script's own directory, an inserted path): first.
+    assert child_environment(env, "/src/ws", path, std) == {"PYTHONPATH": "/src/ws" + os.pathsep + "/opt/other",
+                                                             "HOME": "/home/u"}
+    assert child_environment({}, "/work/bench/", path, std) == {"PYTHONPATH": "/work/bench/"}
+    # What the site set-up adds (site-packages, a .pth entry) it adds in the child too: not ahead of the stdlib.
+    for root in (venv, "/src/editable/"):
+        assert child_environment(env, root, path, std) == env
     assert env == {"PYTHONPATH": "/opt/other", "HOME": "/home/u"}  # the parent's is not touched
+    assert child_environment(env, venv, ["/x"], std)["PYTHONPATH"].startswith(venv)  # stdlib not found: first
 
 
 def test_a_bad_problem_is_answered_as_in_this_process(solver):
