@@ -1,6 +1,7 @@
 """Strict YAML for scenario files: a loader that refuses duplicate keys and reads YAML 1.2
 exponent floats, its errors as :class:`bcbs_ros.core.errors.ScenarioError` with line and
-column, and the dumper that writes number lists in flow style. PyYAML only."""
+column, and the dumper that writes number lists in flow style. PyYAML (and numpy, through
+:mod:`bcbs_ros.core.numbers`)."""
 from __future__ import annotations
 
 import re

@@ -220,14 +220,16 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
 def backtrack(nlp: CooperativeNlp, x_prev: np.ndarray, x_end: np.ndarray, opts: SolverOptions) -> np.ndarray:
     """The start of the next round after a round from ``x_prev`` ended at ``x_end`` far
     across rows it did not see: the point ``x_prev + t (x_end - x_prev)`` with the largest
-    ``t`` of ``opts.backtrack_steps`` whose every row is finite and crossed by at most
-    ``REVERT_VIOLATION``, else ``x_prev``. A long round at a high degree makes most of its
+    ``t`` of ``opts.backtrack_steps`` whose T is positive and every row finite and crossed
+    by at most ``REVERT_VIOLATION``, else ``x_prev``. A long round at a high degree makes most of its
     progress in directions the crossed rows do not limit: reverting all of it would throw
     that progress away (``bench/bench_solver.py`` measures the difference).
     """
     keep = ~nlp.constant_rows
     for t in opts.backtrack_steps:
         x_t = x_prev + t * (x_end - x_prev)
+        if not x_t[0] > 0.0:  # T <= 0: no curve to check
+            continue
         rows = nlp.all_rows(x_t)[keep]
         if np.all(np.isfinite(rows)) and rows.min() >= -REVERT_VIOLATION:
             return x_t
@@ -277,14 +279,16 @@ def solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock:
             # one. Give the remaining budget to another start instead.
             break
         best_violation = min(best_violation, worst)
-        if violated.any():
+        diverged = last.status == DIVERGED_STATUS
+        if violated.any() or diverged:
             # Rows outside the working set were crossed. Add them (and those near them);
-            # from a point far across them (or not finite) go part of the way back along
-            # the step (backtrack): such a point is a poor start and may not be finite.
+            # from a point far across them, not finite, or with T below zero go part of
+            # the way back along the step (backtrack): such a point is a poor start, may
+            # not be finite, and one with T <= 0 cannot be verified.
             grow = working_set(nlp, rows, opts) if finite \
                 else np.flatnonzero(violated & ~nlp.constant_rows)
             selected = np.union1d(selected, grow)
-            if not finite or rows[~nlp.constant_rows].min() < -REVERT_VIOLATION:
+            if diverged or not finite or rows[~nlp.constant_rows].min() < -REVERT_VIOLATION:
                 x = backtrack(nlp, x_prev, x, opts)
             continue
         check = refine_grids(problem, nlp, x, opts)

@@ -256,6 +256,20 @@ def test_backtrack_keeps_part_of_a_step_that_crossed_far(case1_problem, case1_re
     np.testing.assert_array_equal(S.backtrack(nlp, x_prev, x_end, SolverOptions(backtrack_steps=())), x_prev)
 
 
+def test_backtrack_never_returns_a_point_whose_T_is_not_positive(case1_problem, case1_result):
+    # A run stopped with T below zero (the divergence stop): the fractions 1/2 and 1/4 of
+    # its step land at T < 0 and T = 0, where no curve exists; 1/8 is the first candidate.
+    from bcbs_ros.core import slsqp_stage as S
+    nlp = CooperativeNlp(case1_problem, bernstein.lgl_nodes(100), np.linspace(0.0, 1.0, 200), T_ref=200.0)
+    x_prev = nlp.pack(case1_result.T_s, case1_result.control_points)
+    x_end = x_prev.copy()
+    x_end[0] = -3.0 * x_prev[0]  # T(t) = T_prev (1 - 4 t): zero at t = 1/4
+    x = S.backtrack(nlp, x_prev, x_end, SolverOptions(backtrack_steps=(0.5, 0.25)))
+    np.testing.assert_array_equal(x, x_prev)  # neither fraction has T > 0: back to the start
+    x = S.backtrack(nlp, x_prev, x_end, SolverOptions(backtrack_steps=(0.5, 0.25, 0.01)))
+    assert x[0] == pytest.approx(0.96 * x_prev[0])  # T 4 % shorter: crossed by less than REVERT_VIOLATION
+
+
 def test_a_stalled_run_is_stopped_said_and_still_verified():
     p = make_case1(degree=10)
     full = solve(p, options=SolverOptions(stall_window=0))
