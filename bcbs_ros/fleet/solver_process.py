@@ -319,8 +319,11 @@ def _serve(conn: Connection, warm_up: bool) -> int:
     """The child's loop: one solve per message until the end of the socket."""
     from ..core.solver import solve
     if warm_up:
-        from ..core.scenario import load_scenario
-        solve(load_scenario("case1"), budget_s=5.0)
+        try:
+            from ..core.scenario import load_scenario
+            solve(load_scenario("case1"), budget_s=5.0)
+        except Exception as exc:  # the warm-up only fills caches: the child still serves
+            print(f"bcbs_ros solver process: warm-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
     conn.send(("ready", os.getpid()))
     while True:
         try:
