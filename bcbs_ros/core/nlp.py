@@ -314,21 +314,10 @@ class CooperativeNlp:
         J = np.zeros((s.size, self.n_vars))
         # Path rows.
         if s.n_path:
-            _, Gu, Gw = self._path(x, s)
-            gu = Gu[s.node_pos, s.path_row]  # (sp, 3)
-            gw = Gw[s.node_pos, s.path_row]
-            i, q = s.path_uav, s.path_node
-            u = c["u"][q, i]
-            w = c["w"][q, i]
-            du_dT = (self.d1[q, i] - u) / T
-            dw_dT = self.e1[q, i] / T**2 - 2.0 * w / T
-            J[: s.n_path, 0] = self.T_ref * (np.einsum("sa,sa->s", gu, du_dT) + np.einsum("sa,sa->s", gw, dw_dT))
+            J[: s.n_path, 0], gu, gw = self.path_row_gradients(x, s)
+            q = s.path_node
             if self.uniform_degree is not None:
-                # One degree everywhere: every row's block is (3, n-3) in one product.
-                (_, B1x), (_, B2x) = self._path_B[self.uniform_degree]
-                block = L_REF_M * (gu[:, :, None] * (B1x[q] / T)[:, None, :]
-                                   + gw[:, :, None] * (B2x[q] / T**2)[:, None, :])
-                block = block.reshape(s.n_path, -1)
+                block = self.path_block(gu, gw, q, T)
                 # Rows come sorted by UAV and each UAV's columns are one range, so the
                 # scatter is one slice per UAV, far cheaper than a fancy-index scatter
                 # of every row.
@@ -349,10 +338,9 @@ class CooperativeNlp:
             i, j = self.pairs[p, 0], self.pairs[p, 1]
             delta = c["delta"][q, p]  # (ss, 3)
             scale = 2.0 / self.E2
-            J[off : off + s.n_sep, 0] = self.T_ref * scale * np.einsum("sa,sa->s", delta, self.c1[q, i] - self.c1[q, j])
+            J[off : off + s.n_sep, 0] = self.sep_T_column(x, s)
             if self.uniform_degree is not None:
-                _, B0x = self._sep_B[self.uniform_degree]
-                block = (L_REF_M * scale * delta[:, :, None] * B0x[q][:, None, :]).reshape(s.n_sep, -1)
+                block = self.sep_block(x, s)
                 rix = off + s.sep_rows_ix
                 J[rix, self.uav_cols[i]] = block
                 J[rix, self.uav_cols[j]] = -block
@@ -365,6 +353,45 @@ class CooperativeNlp:
         if s.n_zone:
             self.zone_rows.jacobian(self, s.zone_index, c["p0"], J[s.n_path + s.n_sep + s.n_obs :])
         return J
+
+    def path_row_gradients(self, x, s: "Selection"):
+        """(d rows / dx[0] (sp,), gu (sp, 3), gw (sp, 3)) of the selection's path rows:
+        their T column and their gradients in the velocity u and acceleration w."""
+        _, Gu, Gw = self._path(x, s)
+        c = self._cache
+        T = c["T"]
+        gu = Gu[s.node_pos, s.path_row]
+        gw = Gw[s.node_pos, s.path_row]
+        i, q = s.path_uav, s.path_node
+        du_dT = (self.d1[q, i] - c["u"][q, i]) / T
+        dw_dT = self.e1[q, i] / T**2 - 2.0 * c["w"][q, i] / T
+        return self.T_ref * (np.einsum("sa,sa->s", gu, du_dT) + np.einsum("sa,sa->s", gw, dw_dT)), gu, gw
+
+    def sep_T_column(self, x, s: "Selection") -> np.ndarray:
+        """d rows / dx[0] of the selection's separation rows at x, (ss,)."""
+        self._evaluate(x)
+        p, q = s.pair, s.sep_node
+        i, j = self.pairs[p, 0], self.pairs[p, 1]
+        delta = self._cache["delta"][q, p]
+        return self.T_ref * (2.0 / self.E2) * np.einsum("sa,sa->s", delta, self.c1[q, i] - self.c1[q, j])
+
+    def path_block(self, gu, gw, q, T) -> np.ndarray:
+        """With one degree n everywhere: the path rows' derivatives in their UAV's free
+        columns (``uav_cols``), (s, 3 (n-3)), from the row gradients ``gu``, ``gw`` (s, 3) in
+        (u, w) at path nodes ``q`` (s,): every row's block in one product."""
+        (_, B1x), (_, B2x) = self._path_B[self.uniform_degree]
+        block = L_REF_M * (gu[:, :, None] * (B1x[q] / T)[:, None, :]
+                           + gw[:, :, None] * (B2x[q] / T**2)[:, None, :])
+        return block.reshape(q.size, -1)
+
+    def sep_block(self, x, s: "Selection") -> np.ndarray:
+        """With one degree n everywhere: the selection's separation rows' derivatives at x
+        in the first UAV's free columns, (ss, 3 (n-3)); the second UAV's are their negative."""
+        self._evaluate(x)
+        q = s.sep_node
+        delta = self._cache["delta"][q, s.pair]  # p_i - p_j, (ss, 3), m
+        _, B0x = self._sep_B[self.uniform_degree]
+        return (L_REF_M * (2.0 / self.E2) * delta[:, :, None] * B0x[q][:, None, :]).reshape(q.size, -1)
 
     def position_rows_jacobian(self, uav, node, grad_p, out) -> np.ndarray:
         r"""Write into ``out`` (s, n_vars), zeroed by the caller, the Jacobian of s rows in

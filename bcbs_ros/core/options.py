@@ -16,7 +16,7 @@ from .verify import DEFAULT_SAMPLES
 __all__ = ["OPTIMIZERS", "BACKTRACK_STEPS", "TIME_OBJECTIVES", "SolverOptions"]
 
 #: Values of ``SolverOptions.optimizer``.
-OPTIMIZERS = ("slsqp", "interior")
+OPTIMIZERS = ("slsqp", "interior", "sqp")
 
 #: Values of ``SolverOptions.time_objective``.
 TIME_OBJECTIVES = ("min", "max")
@@ -87,7 +87,10 @@ class SolverOptions:
         method of :mod:`bcbs_ros.core.interior`, for quality mode at high degree
         (``bench/quality_mode.py``): every row at once, node rows with
         ``interior_row_margin``, separation rows on the uniform grid plus rows packed
-        around the start's closest approaches.
+        around the start's closest approaches. ``"sqp"`` (:mod:`bcbs_ros.core.sqp_stage`)
+        solves every degree, the chain's too, by SLSQP's working-set rounds with a sparse
+        QP step: SLSQP's model, the QP's cost following the rows' non-zeros, for large
+        fleets (``bench/scaling.py --optimizer``).
     interior_row_margin : path-row margin of the interior solve (scaled units as
         ``row_margin``), large enough to cover the overshoot between nodes so that no
         refinement round is needed.

@@ -233,9 +233,12 @@ def initial_grids(problem: Problem, opts: SolverOptions):
 
 
 def solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock: Clock,
-                       stats: StatsBuilder) -> StageResult:
+                       stats: StatsBuilder, *, run_round=None) -> StageResult:
     """Working-set loop at the problem's own degrees from control points ``x0_cps`` (per UAV
-    three axis arrays, m) and T0 (s); counts rounds and rows into ``stats``."""
+    three axis arrays, m) and T0 (s); counts rounds and rows into ``stats``. ``run_round``
+    runs the optimizer on one working set (:func:`slsqp_round`'s signature and result;
+    None: SLSQP)."""
+    run_round = run_round or slsqp_round
     path_tau, sep_tau = initial_grids(problem, opts)
     nlp = CooperativeNlp(problem, path_tau, sep_tau, T_ref=T0)
     x = nlp.pack(T0, x0_cps)
@@ -248,7 +251,7 @@ def solve_fixed_degree(problem: Problem, x0_cps, T0, opts: SolverOptions, clock:
         sel = Selection.from_flat(nlp, selected)
         stats.working_set_rows.append(int(sel.size))
         x_prev = x
-        run = slsqp_round(nlp, x, sel, opts, clock)
+        run = run_round(nlp, x, sel, opts, clock)
         x, last = run.x, run.result
         iterations += int(last.nit)
         rows = nlp.all_rows(x)

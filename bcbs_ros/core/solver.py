@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import bernstein, interior_stage, slsqp_stage, time_on_target
+from . import bernstein, interior_stage, slsqp_stage, sqp_stage, time_on_target
 from .errors import InvalidInputError
 from .guess import initial_guess, start_T
 from .options import BACKTRACK_STEPS, OPTIMIZERS, SolverOptions
@@ -107,7 +107,13 @@ def _final_stage(opts: SolverOptions, from_verified: bool, problem: Problem):
     rows: a problem with zones is solved by SLSQP."""
     if opts.optimizer == "interior" and from_verified and not problem.no_fly_zones:
         return interior_stage.solve_quality
-    return slsqp_stage.solve_fixed_degree
+    return _chain_stage(opts)
+
+
+def _chain_stage(opts: SolverOptions):
+    """The fixed-degree loop of the warm-start chain's degrees: SQP's with
+    ``optimizer="sqp"``, else SLSQP's."""
+    return sqp_stage.solve_fixed_degree if opts.optimizer == "sqp" else slsqp_stage.solve_fixed_degree
 
 
 def _lowered(problem: Problem, degree: int) -> Problem:
@@ -133,7 +139,7 @@ def _warm_start_chain(problem: Problem, method: str, opts: SolverOptions, clock:
         low = _lowered(problem, d)
         if i == 0:
             T0, cps0 = initial_guess(low, method=method)
-        stage = slsqp_stage.solve_fixed_degree(low, cps0, T0, opts, clock, StatsBuilder())
+        stage = _chain_stage(opts)(low, cps0, T0, opts, clock, StatsBuilder())
         iterations += stage.iterations
         stage_its.append(stage.iterations)
         if not stage.verified:
@@ -180,7 +186,7 @@ def _anytime_result(problem: Problem, best: _Verified, ids, budget_s, elapsed, s
     cps = tuple(bernstein.elevate(P, max(u.degree)) for P, u in zip(best.control_points, problem.uavs))
     requested = max(max(u.degree) for u in problem.uavs)
     stats.anytime_degree = best.degree
-    stats.optimizer = "slsqp"  # the chain's stages are SLSQP's
+    stats.optimizer = "sqp" if stats.optimizer == "sqp" else "slsqp"  # the chain's stages are the final stage's
     message = (f"verified degree-{best.degree} plan of the warm-start chain, T = {best.T_s:.3f} s: "
                f"solve_budget_s = {budget_s:g} s ran out after {elapsed:.3f} s at degree {requested}")
     # The rounds of the stage that gave the plan, not those of the stage the budget cut.

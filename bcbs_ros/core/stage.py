@@ -74,8 +74,8 @@ class StageResult:
 
 
 def optimizer_name(last) -> str:
-    """``"interior point"`` or ``"SLSQP"``, as messages name the optimizer of ``last``."""
-    return "interior point" if isinstance(last, InteriorResult) else "SLSQP"
+    """``"interior point"``, ``"SQP"`` or ``"SLSQP"``, as messages name the optimizer of ``last``."""
+    return "interior point" if isinstance(last, InteriorResult) else getattr(last, "optimizer_name", "SLSQP")
 
 
 @dataclass(frozen=True)

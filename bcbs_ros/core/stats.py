@@ -18,7 +18,7 @@ class SolveStats:
 
     Attributes
     ----------
-    optimizer : what gave the returned plan: ``"slsqp"`` or ``"interior"``; ``""`` when
+    optimizer : what gave the returned plan: ``"slsqp"``, ``"interior"`` or ``"sqp"``; ``""`` when
         the solve ended before a plan (refused input, spent budget, numerical failure).
     optimizer_status : status code of the last optimizer run of the returned plan
         (SLSQP's ``OptimizeResult.status``, or ``InteriorResult.status``); None when the

@@ -1,0 +1,210 @@
+r"""The SQP stage (``optimizer="sqp"``): SLSQP's working-set loop with a sparse QP step.
+
+The rounds, the working set, the grid refinement and the verification are those of
+:func:`bcbs_ros.core.slsqp_stage.solve_fixed_degree`; only the run on one working set
+differs (:func:`sqp_round`). Each iteration solves
+
+.. math::
+
+    \min_d\ \tfrac12 d^T B d + \nabla f^T d \quad\text{s.t.}\quad c(x) + J(x)\,d \ge 0
+
+with J the working set's Jacobian assembled sparse from its blocks
+(:func:`bcbs_ros.core.sparse_jacobian.sparse_jacobian`: a path row touches T and one
+UAV's points, a separation row T and two UAVs') by the interior-point QP of
+:mod:`bcbs_ros.core.qp`, whose cost follows the non-zeros, where SLSQP's dense
+least-squares QP grows with rows times variables squared.
+
+- **Hessian.** B is a damped BFGS approximation of the Lagrangian's Hessian (Powell's
+  damping keeps it positive definite), started from SLSQP's own metric
+  :math:`c J_0^T J_0 + \epsilon I` (``precondition_scale``, ``precondition_eps``): SLSQP's
+  identity start in its preconditioned variables is exactly that matrix in x, and BFGS is
+  invariant under the change of variables, so the two methods take the same model steps
+  and reach the same local optimum; the QP is what changes. B is dense (n_vars squared, a
+  few hundred variables even at N = 100); the reduced QP matrix is dense anyway.
+- **Globalisation.** The l1 merit :math:`f + \sum_i \rho_i \max(0, -c_i)` with SLSQP's
+  penalty update :math:`\rho_i \leftarrow \max(z_i, (\rho_i + z_i)/2)` (z the QP's
+  multipliers), and a backtracking Armijo line search on it.
+- **Stop.** SLSQP's tests with its tolerance ``ftol``: before the line search, the QP's
+  predicted change :math:`|\nabla f^T d| + \sum_i |z_i c_i|` and the summed violation
+  below ftol; after it, :math:`|\Delta f|` or the step's length below ftol with the summed
+  violation below ftol. Or the stall rule on T of the SLSQP stage (``stall_window``,
+  ``stall_time_s``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import slsqp_stage
+from .nlp import CooperativeNlp, Selection
+from .objective import objective_for
+from .options import SolverOptions
+from .qp import solve_qp
+from .slsqp_stage import SlsqpRun
+from .sparse_jacobian import sparse_jacobian
+from .stage import Clock, StageResult
+from .stats import StatsBuilder
+
+#: x[0] = T / T_ref stays above this (T above 5 % of the stage's start), as in the SLSQP stage.
+T_FLOOR_FRACTION = 0.05
+#: Armijo constant of the merit line search, and its step halvings before it gives up.
+ARMIJO = 0.1
+MAX_HALVINGS = 10
+#: A QP the interior-point method did not solve is still used when its point violates its
+#: rows by less than this (scaled units): late SQP iterations ask for more digits than
+#: the step needs.
+QP_ACCEPT_VIOLATION = 1e-7
+#: Powell's damping: the BFGS pair (s, y) is blended toward B s until s'y >= this s'Bs.
+DAMPING = 0.2
+
+
+@dataclass(frozen=True)
+class SqpResult:
+    """How one SQP run on a working set ended (the fields the stage loop reads).
+
+    Attributes
+    ----------
+    success : converged (SLSQP's test) or stopped by the stall rule.
+    status : 0 success, 1 iteration limit, 2 no step lowered the merit, 3 a QP failed.
+    message : in words.
+    nit : SQP iterations (QP solves whose step was taken).
+    stalled : the stall rule stopped it.
+    qp_iterations : interior-point steps of all its QP solves.
+    """
+
+    success: bool
+    status: int
+    message: str
+    nit: int
+    stalled: bool = False
+    qp_iterations: int = 0
+    optimizer_name = "SQP"  # how messages name it (:func:`bcbs_ros.core.stage.optimizer_name`)
+
+
+class _Rows:
+    """The run's constraint rows ``c(x) >= 0`` and their sparse Jacobian in the free
+    columns: the working set less its margins, the T floor, the objective's linear rows."""
+
+    def __init__(self, nlp: CooperativeNlp, sel: Selection, opts: SolverOptions, objective, free):
+        self.nlp, self.sel, self.free = nlp, sel, free
+        self.margins = np.full(sel.size, opts.row_margin)
+        self.margins[sel.n_path :] = opts.separation_margin
+        R, r = objective.linear_rows
+        if R is None:
+            R, r = np.zeros((0, nlp.n_vars)), np.zeros(0)
+        floor = np.zeros((1, nlp.n_vars))
+        floor[0, 0] = 1.0
+        self.R, self.r = np.vstack((floor, R)), np.concatenate(([-T_FLOOR_FRACTION], r))
+        self._R_free = sp.csr_matrix(self.R[:, free])
+
+    def values(self, x) -> np.ndarray:
+        """c(x), (sel.size + 1 + linear rows,)."""
+        return np.concatenate((self.nlp.rows(x, self.sel) - self.margins, self.R @ x + self.r))
+
+    def jacobian(self, x) -> sp.csr_matrix:
+        """dc/dx in the free columns, CSR."""
+        J = sparse_jacobian(self.nlp, x, self.sel)
+        if self.free.size != self.nlp.n_vars:
+            J = J[:, self.free]
+        return sp.vstack((J, self._R_free), format="csr")
+
+
+def _bfgs_update(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Powell-damped BFGS update of B (n, n) with the step s and gradient change y (n,)."""
+    Bs = B @ s
+    sBs = float(s @ Bs)
+    if not sBs > 0.0:
+        return B
+    sy = float(s @ y)
+    if sy < DAMPING * sBs:
+        theta = (1.0 - DAMPING) * sBs / (sBs - sy)
+        y = theta * y + (1.0 - theta) * Bs
+        sy = float(s @ y)
+    return B - np.outer(Bs, Bs) / sBs + np.outer(y, y) / sy
+
+
+def _start_metric(rows: _Rows, x: np.ndarray, opts: SolverOptions) -> np.ndarray:
+    """SLSQP's starting metric in x: ``c J'J + eps I`` of the working set (identity when
+    ``precondition`` is off), dense (free, free)."""
+    n = rows.free.size
+    if not (opts.precondition and rows.sel.size):
+        return np.eye(n)
+    J = sparse_jacobian(rows.nlp, x, rows.sel)[:, rows.free]
+    return opts.precondition_scale * (J.T @ J).toarray() + opts.precondition_eps * np.eye(n)
+
+
+def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: Clock) -> SlsqpRun:
+    """One SQP run on the working set ``sel`` from ``x_start`` (see the module text);
+    the counterpart of :func:`bcbs_ros.core.slsqp_stage.slsqp_round`, same result type.
+
+    One function, a kernel: the iterations share the run's state (x, B, the penalties,
+    the stall history)."""
+    objective = objective_for(nlp, opts)
+    free = np.arange(1 if objective.fixes_T else 0, nlp.n_vars)  # T fixed: x[0] stays
+    rows = _Rows(nlp, sel, opts, objective, free)
+    x = np.array(x_start, dtype=float)
+    B = _start_metric(rows, x, opts)
+    f, c, A = objective.value(x), rows.values(x), rows.jacobian(x)
+    g = objective.gradient(x)[free]
+    rho = np.zeros(c.size)
+    history = []  # stall values of the iterates that (nearly) satisfy the working set
+    watch_stall = bool(opts.stall_window) and not objective.fixes_T
+    status, message, nit, qp_its = 1, f"iteration limit ({opts.max_iterations})", 0, 0
+    for _ in range(opts.max_iterations):
+        clock.check()
+        qp = solve_qp(B, g, A, c)
+        qp_its += qp.iterations
+        if not (qp.solved or qp.primal_residual < QP_ACCEPT_VIOLATION) or not np.all(np.isfinite(qp.d)):
+            status, message = 3, f"QP subproblem {qp.status.value} (violation {qp.primal_residual:.1e})"
+            break
+        d, z = qp.d, np.maximum(qp.z, 0.0)
+        rho = np.maximum(z, 0.5 * (rho + z))
+        violation = np.maximum(-c, 0.0)
+        phi0 = f + float(rho @ violation)
+        slope = float(g @ d) - float(rho @ violation)
+        if abs(float(g @ d)) + float(np.abs(z * c).sum()) < opts.ftol and violation.max(initial=0.0) < opts.ftol:
+            # SLSQP's test before its line search: the model predicts no gain, the rows hold.
+            status, message = 0, "converged: the QP step's predicted change and violation below ftol"
+            break
+        step = np.zeros(nlp.n_vars)
+        step[free] = d
+        alpha = 1.0
+        for _ in range(MAX_HALVINGS):
+            x_new = x + alpha * step
+            c_new = rows.values(x_new)
+            f_new = objective.value(x_new)
+            if np.all(np.isfinite(c_new)) and \
+                    f_new + float(rho @ np.maximum(-c_new, 0.0)) <= phi0 + ARMIJO * alpha * min(slope, 0.0):
+                break
+            alpha *= 0.5
+        else:
+            status, message = 2, "no step along the QP direction lowers the merit"
+            break
+        nit += 1
+        A_new = rows.jacobian(x_new)
+        g_new = objective.gradient(x_new)[free]
+        B = _bfgs_update(B, alpha * d, (g_new - A_new.T @ z) - (g - A.T @ z))
+        converged = (abs(f_new - f) < opts.ftol or alpha * float(np.linalg.norm(d)) < opts.ftol) \
+            and -float(c_new.min(initial=0.0)) < opts.ftol
+        x, f, c, A, g = x_new, f_new, c_new, A_new, g_new
+        if converged:
+            status, message = 0, "converged: objective change and violation below ftol"
+            break
+        if watch_stall and np.min(c[: sel.size], initial=0.0) >= -opts.stall_feasibility:
+            # The tail of a slow creep along the limits (the SLSQP stage's rule).
+            history.append(objective.stall_value(nlp, x))
+            w = opts.stall_window
+            if len(history) > w and history[-w - 1] - history[-1] < opts.stall_time_s:
+                return SlsqpRun(x, SqpResult(True, 0, f"T stalled, improved by < {opts.stall_time_s:g} s over "
+                                                      f"{w} iterations", nit, True, qp_its))
+    return SlsqpRun(x, SqpResult(status == 0, status, message, nit, False, qp_its))
+
+
+def solve_fixed_degree(problem, x0_cps, T0, opts: SolverOptions, clock: Clock, stats: StatsBuilder) -> StageResult:
+    """:func:`bcbs_ros.core.slsqp_stage.solve_fixed_degree` with :func:`sqp_round` for the
+    run on each working set: the same rounds, refinement and verification."""
+    stats.optimizer = "sqp"
+    return slsqp_stage.solve_fixed_degree(problem, x0_cps, T0, opts, clock, stats, run_round=sqp_round)
+
