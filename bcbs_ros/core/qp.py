@@ -113,44 +113,49 @@ def solve_qp(H, g, A, b, E=None, e=None, *, tol: float = 1e-9, max_iterations: i
     status, it = QpStatus.MAX_ITERATIONS, 0
     r_p = r_e = r_d = None
     mu = 0.0
-    for it in range(max_iterations + 1):
-        Ad = A @ d
-        r_p = Ad + b - s
-        r_e = E @ d - e
-        r_d = H @ d + g - At @ z - E.T @ y
-        mu = float(s @ z) / m if m else 0.0
-        primal = max(float(np.abs(r_p).max(initial=0.0)), float(np.abs(r_e).max(initial=0.0)))
-        if primal <= tol * scale_p and float(np.abs(r_d).max(initial=0.0)) <= tol * scale_d and mu <= tol:
-            status = QpStatus.SOLVED
-            break
-        if it == max_iterations:
-            break
-        sigma_w = z / s
-        K = H + (At @ A.multiply(sigma_w[:, None])).toarray() if m else H.copy()
-        solve = _factor(K, E)
-        if solve is None:
-            status = QpStatus.NUMERICAL
-            break
+    # An infeasible QP drives z and Sigma toward overflow: caught as NUMERICAL, not warned.
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        for it in range(max_iterations + 1):
+            Ad = A @ d
+            r_p = Ad + b - s
+            r_e = E @ d - e
+            r_d = H @ d + g - At @ z - E.T @ y
+            mu = float(s @ z) / m if m else 0.0
+            primal = max(float(np.abs(r_p).max(initial=0.0)), float(np.abs(r_e).max(initial=0.0)))
+            if primal <= tol * scale_p and float(np.abs(r_d).max(initial=0.0)) <= tol * scale_d and mu <= tol:
+                status = QpStatus.SOLVED
+                break
+            if it == max_iterations:
+                break
+            sigma_w = z / s
+            K = H + (At @ A.multiply(sigma_w[:, None])).toarray() if m else H.copy()
+            solve = _factor(K, E)
+            if solve is None:
+                status = QpStatus.NUMERICAL
+                break
 
-        def direction(r_c):
-            # ds = A dd + r_p, dz = -(r_c + z ds) / s; the d-rows of the KKT system then read
-            # K dd - E^T dy = -r_d - A^T (r_c / s + Sigma r_p).
-            dd, dy = solve(-r_d - At @ (r_c / s + sigma_w * r_p), -r_e)
-            ds = A @ dd + r_p
-            return dd, dy, ds, -(r_c + z * ds) / s
+            def direction(r_c):
+                # ds = A dd + r_p, dz = -(r_c + z ds) / s; the d-rows of the KKT system then read
+                # K dd - E^T dy = -r_d - A^T (r_c / s + Sigma r_p).
+                dd, dy = solve(-r_d - At @ (r_c / s + sigma_w * r_p), -r_e)
+                ds = A @ dd + r_p
+                return dd, dy, ds, -(r_c + z * ds) / s
 
-        # Predictor (affine scaling), then the corrector aimed at sigma mu with the
-        # predictor's second-order term.
-        dd, dy, ds, dz = direction(s * z)
-        a_aff = min(1.0, _max_step(s, ds), _max_step(z, dz))
-        mu_aff = float((s + a_aff * ds) @ (z + a_aff * dz)) / m if m else 0.0
-        sigma = (mu_aff / mu) ** 3 if mu > 0 else 0.0
-        dd, dy, ds, dz = direction(s * z + ds * dz - sigma * mu)
-        a = min(1.0, STEP_FRACTION * min(_max_step(s, ds), _max_step(z, dz)))
-        if not (np.all(np.isfinite(dd)) and np.all(np.isfinite(dz))):
-            status = QpStatus.NUMERICAL
-            break
-        d, y, s, z = d + a * dd, y + a * dy, s + a * ds, z + a * dz
+            # Predictor (affine scaling), then the corrector aimed at sigma mu with the
+            # predictor's second-order term.
+            dd, dy, ds, dz = direction(s * z)
+            a_aff = min(1.0, _max_step(s, ds), _max_step(z, dz))
+            mu_aff = float((s + a_aff * ds) @ (z + a_aff * dz)) / m if m else 0.0
+            sigma = (mu_aff / mu) ** 3 if mu > 0 else 0.0
+            dd, dy, ds, dz = direction(s * z + ds * dz - sigma * mu)
+            a = min(1.0, STEP_FRACTION * min(_max_step(s, ds), _max_step(z, dz)))
+            if not (np.all(np.isfinite(dd)) and np.all(np.isfinite(dz))):
+                status = QpStatus.NUMERICAL
+                break
+            d, y, s, z = d + a * dd, y + a * dy, s + a * ds, z + a * dz
+            if not (np.all(np.isfinite(s)) and np.all(np.isfinite(z))):
+                status = QpStatus.NUMERICAL
+                break
     violation = float(np.maximum(-(A @ d + b), 0.0).max(initial=0.0))
     primal = max(float(np.abs(r_p).max(initial=0.0)), float(np.abs(r_e).max(initial=0.0)), violation)
     return QpResult(status, d, z, y, it, primal, float(np.abs(r_d).max(initial=0.0)), mu)

@@ -1,0 +1,128 @@
+"""The sparse SQP stage (``optimizer="sqp"``) and its interior-point QP: the QP against
+closed forms and SciPy's SLSQP, the sparse Jacobian against the dense one, and the stage
+against the SLSQP stage (T within 0.1 %, the plan certified)."""
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.optimize import minimize
+
+from bcbs_ros.core import bernstein
+from bcbs_ros.core.guess import initial_guess
+from bcbs_ros.core.nlp import CooperativeNlp, Selection
+from bcbs_ros.core.options import SolverOptions
+from bcbs_ros.core.qp import QpStatus, solve_qp
+from bcbs_ros.core.scenario import circle_problem, load_scenario
+from bcbs_ros.core.solver import solve
+from bcbs_ros.core.sparse_jacobian import sparse_jacobian
+
+
+def _spd(rng, n):
+    G = rng.standard_normal((n, n))
+    return G @ G.T + n * np.eye(n)
+
+
+def test_qp_with_equalities_matches_the_kkt_solution_and_ignores_slack_rows():
+    # min 1/2 d'Hd + g'd s.t. E d = e: d and y solve [[H, -E'], [E, 0]] [d; y] = [-g; e].
+    # Inequality rows with room at that point must change nothing.
+    rng = np.random.default_rng(7)
+    n, p = 8, 3
+    H, g = _spd(rng, n), rng.standard_normal(n)
+    E, e = rng.standard_normal((p, n)), rng.standard_normal(p)
+    K = np.block([[H, -E.T], [E, np.zeros((p, p))]])
+    d_ref, y_ref = np.split(np.linalg.solve(K, np.concatenate((-g, e))), [n])
+    A = sp.csr_matrix(rng.standard_normal((5, n)))
+    b = 10.0 + np.abs(A @ d_ref) - A @ d_ref  # A d_ref + b >= 10: inactive
+    res = solve_qp(H, g, A, b, E, e)
+    assert res.status is QpStatus.SOLVED
+    np.testing.assert_allclose(res.d, d_ref, atol=1e-7)
+    np.testing.assert_allclose(res.y, y_ref, atol=1e-7)
+    assert np.all(res.z < 1e-7)
+
+
+def test_box_qp_is_the_clipped_unconstrained_minimum():
+    # Diagonal H: the minimiser over a box is -g/h clipped to the box, coordinate by coordinate;
+    # the multiplier of a clipped bound is |h d + g| there.
+    rng = np.random.default_rng(11)
+    n = 12
+    h, g = rng.uniform(0.5, 3.0, n), rng.standard_normal(n) * 3.0
+    lo, hi = -np.ones(n) * 0.5, np.ones(n) * 0.8
+    A = sp.vstack((sp.eye(n), -sp.eye(n)), format="csr")  # d - lo >= 0, hi - d >= 0
+    res = solve_qp(np.diag(h), g, A, np.concatenate((-lo, hi)))
+    assert res.solved
+    d_ref = np.clip(-g / h, lo, hi)
+    np.testing.assert_allclose(res.d, d_ref, atol=1e-7)
+    grad = h * d_ref + g
+    np.testing.assert_allclose(res.z[:n] - res.z[n:], grad, atol=1e-7)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_qp_agrees_with_scipy_slsqp(seed):
+    # A random strictly convex QP with 40 rows over 10 variables, feasible at a known point.
+    rng = np.random.default_rng(seed)
+    n, m = 10, 40
+    H, g = _spd(rng, n), rng.standard_normal(n) * 5.0
+    A = rng.standard_normal((m, n))
+    b = rng.uniform(0.1, 1.0, m) - A @ rng.standard_normal(n) * 0.1
+    ref = minimize(lambda d: 0.5 * d @ H @ d + g @ d, np.zeros(n), jac=lambda d: H @ d + g, method="SLSQP",
+                   constraints=[{"type": "ineq", "fun": lambda d: A @ d + b, "jac": lambda d: A}],
+                   options={"ftol": 1e-10, "maxiter": 500})
+    assert ref.success
+    res = solve_qp(H, g, sp.csr_matrix(A), b)
+    assert res.solved
+    np.testing.assert_allclose(res.d, ref.x, atol=1e-5)
+    assert res.objective(H, g) <= ref.fun + 1e-8
+    assert np.min(A @ res.d + b) >= -1e-9
+
+
+def test_qp_reports_an_infeasible_problem_instead_of_solving_it():
+    # d >= 1 and d <= -1 together: no point; the method must not claim a solution.
+    A = sp.csr_matrix(np.array([[1.0], [-1.0]]))
+    res = solve_qp(np.eye(1), np.zeros(1), A, np.array([-1.0, -1.0]), max_iterations=40)
+    assert not res.solved
+    assert res.primal_residual > 0.1
+
+
+@pytest.mark.parametrize("n_uavs", [3, 7])
+def test_sparse_jacobian_equals_the_dense_one(n_uavs):
+    problem = circle_problem(n_uavs, radius_m=3000.0)
+    T0, cps0 = initial_guess(problem, method="offset")
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(problem.nodes), np.linspace(0.0, 1.0, 60), T_ref=T0)
+    x = nlp.pack(T0, cps0)
+    rng = np.random.default_rng(n_uavs)
+    flat = np.sort(rng.choice(nlp.n_rows, size=nlp.n_rows // 4, replace=False))
+    sel = Selection.from_flat(nlp, flat[~nlp.constant_rows[flat]])
+    J = sparse_jacobian(nlp, x, sel)
+    assert sp.issparse(J) and J.shape == (sel.size, nlp.n_vars)
+    np.testing.assert_array_equal(J.toarray(), nlp.jacobian(x, sel))
+    # Each path row touches T and one UAV's 3 (n - 3) points; each separation row two UAVs'.
+    n = problem.uavs[0].degree[0]
+    widths = np.diff(J.indptr)
+    assert np.all(widths[: sel.n_path] == 1 + 3 * (n - 3))
+    assert np.all(widths[sel.n_path :] == 1 + 6 * (n - 3))
+
+
+def _certified(result):
+    return result.success and result.report.ok and result.report.separation.certified
+
+
+@pytest.mark.parametrize("problem", [load_scenario("case1"), circle_problem(10, radius_m=3000.0)],
+                         ids=["case1", "circle10"])
+def test_sqp_gives_slsqps_T_within_a_tenth_of_a_percent_and_a_certified_plan(problem):
+    reference = solve(problem)
+    result = solve(problem, options=SolverOptions(optimizer="sqp"))
+    assert _certified(reference) and _certified(result), result.message
+    assert abs(result.T_s - reference.T_s) <= 1e-3 * reference.T_s
+    assert result.stats.optimizer == "sqp"
+    assert "converged and verified" in result.message
+
+
+def test_sqp_certifies_the_24_uav_circle():
+    result = solve(circle_problem(24, radius_m=3000.0), options=SolverOptions(optimizer="sqp"), budget_s=600.0)
+    assert _certified(result), result.message
+    assert result.stats.optimizer == "sqp"
+
+
+def test_sqp_keeps_to_the_budget():
+    result = solve(circle_problem(24, radius_m=3000.0), options=SolverOptions(optimizer="sqp"), budget_s=0.05)
+    assert result.status.value == "budget_exceeded"
+    assert not result.success
