@@ -42,7 +42,7 @@ from .nlp import CooperativeNlp, Selection
 from .objective import objective_for
 from .options import SolverOptions
 from .qp import solve_qp
-from .slsqp_stage import SlsqpRun
+from .slsqp_stage import REVERT_VIOLATION, SlsqpRun
 from .sparse_jacobian import sparse_jacobian
 from .stage import Clock, StageResult
 from .stats import StatsBuilder
@@ -85,10 +85,12 @@ class SqpResult:
 
 class _Rows:
     """The run's constraint rows ``c(x) >= 0`` and their sparse Jacobian in the free
-    columns: the working set less its margins, the T floor, the objective's linear rows."""
+    columns: the working set less its margins, the T floor, the objective's linear rows.
+    ``flat``: each working-set row's index in :meth:`CooperativeNlp.all_rows`."""
 
     def __init__(self, nlp: CooperativeNlp, sel: Selection, opts: SolverOptions, objective, free):
         self.nlp, self.sel, self.free = nlp, sel, free
+        self.flat = sel.flat(nlp)
         self.margins = np.full(sel.size, opts.row_margin)
         self.margins[sel.n_path :] = opts.separation_margin
         R, r = objective.linear_rows
@@ -98,6 +100,8 @@ class _Rows:
         floor[0, 0] = 1.0
         self.R, self.r = np.vstack((floor, R)), np.concatenate(([-T_FLOOR_FRACTION], r))
         self._R_free = sp.csr_matrix(self.R[:, free])
+        self.unseen = ~nlp.constant_rows
+        self.unseen[self.flat] = False
 
     def values(self, x) -> np.ndarray:
         """c(x), (sel.size + 1 + linear rows,)."""
@@ -109,6 +113,14 @@ class _Rows:
         if self.free.size != self.nlp.n_vars:
             J = J[:, self.free]
         return sp.vstack((J, self._R_free), format="csr")
+
+    def penalties(self, rho_all: np.ndarray) -> np.ndarray:
+        """The l1 penalties of these rows from ``rho_all`` (n_rows + linear rows,)."""
+        return rho_all[np.concatenate((self.flat, self.nlp.n_rows + np.arange(self.R.shape[0])))]
+
+    def store(self, rho_all: np.ndarray, rho: np.ndarray) -> None:
+        """Write these rows' penalties ``rho`` back into ``rho_all``."""
+        rho_all[np.concatenate((self.flat, self.nlp.n_rows + np.arange(self.R.shape[0])))] = rho
 
 
 def _bfgs_update(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -135,9 +147,41 @@ def _start_metric(rows: _Rows, x: np.ndarray, opts: SolverOptions) -> np.ndarray
     return opts.precondition_scale * (J.T @ J).toarray() + opts.precondition_eps * np.eye(n)
 
 
+@dataclass
+class _Point:
+    """An iterate: x (n_vars,), objective f, rows c, their Jacobian A (CSR), gradient g (free,)."""
+
+    x: np.ndarray
+    f: float
+    c: np.ndarray
+    A: sp.csr_matrix | None = None
+    g: np.ndarray | None = None
+
+
+def _line_search(rows: _Rows, objective, point: _Point, step: np.ndarray, rho: np.ndarray, slope: float):
+    """(alpha, the point there without A and g) of the first of 1, 1/2, 1/4 ... along
+    ``step`` whose l1 merit falls by the Armijo fraction of ``slope`` and that crosses no
+    row outside the working set by more than ``REVERT_VIOLATION``; None when none does."""
+    phi0 = point.f + float(rho @ np.maximum(-point.c, 0.0))
+    alpha = 1.0
+    for _ in range(MAX_HALVINGS):
+        x = point.x + alpha * step
+        c = rows.values(x)
+        f = objective.value(x)
+        if np.all(np.isfinite(c)) and f + float(rho @ np.maximum(-c, 0.0)) <= phi0 + ARMIJO * alpha * min(slope, 0.0):
+            unseen = rows.nlp.all_rows(x)[rows.unseen]
+            if np.all(np.isfinite(unseen)) and unseen.min(initial=0.0) >= -REVERT_VIOLATION:
+                return alpha, _Point(x, f, c)
+        alpha *= 0.5
+    return None
+
+
 def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: Clock) -> SlsqpRun:
-    """One SQP run on the working set ``sel`` from ``x_start`` (see the module text);
-    the counterpart of :func:`bcbs_ros.core.slsqp_stage.slsqp_round`, same result type.
+    """One SQP run from ``x_start`` on the working set ``sel`` (see the module text); the
+    counterpart of :func:`bcbs_ros.core.slsqp_stage.slsqp_round`, same result type.
+    After every step the rows outside the working set that came into its band join it
+    (:func:`bcbs_ros.core.slsqp_stage.working_set`): all rows cost a few milliseconds,
+    and a QP without warm start loses nothing when its rows change.
 
     One function, a kernel: the iterations share the run's state (x, B, the penalties,
     the stall history)."""
@@ -146,60 +190,65 @@ def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions,
     rows = _Rows(nlp, sel, opts, objective, free)
     x = np.array(x_start, dtype=float)
     B = _start_metric(rows, x, opts)
-    f, c, A = objective.value(x), rows.values(x), rows.jacobian(x)
-    g = objective.gradient(x)[free]
-    rho = np.zeros(c.size)
+    pt = _Point(x, objective.value(x), rows.values(x), rows.jacobian(x), objective.gradient(x)[free])
+    rho_all = np.zeros(nlp.n_rows + rows.R.shape[0])
     history = []  # stall values of the iterates that (nearly) satisfy the working set
     watch_stall = bool(opts.stall_window) and not objective.fixes_T
     status, message, nit, qp_its = 1, f"iteration limit ({opts.max_iterations})", 0, 0
     for _ in range(opts.max_iterations):
         clock.check()
-        qp = solve_qp(B, g, A, c)
+        qp = solve_qp(B, pt.g, pt.A, pt.c)
         qp_its += qp.iterations
         if not (qp.solved or qp.primal_residual < QP_ACCEPT_VIOLATION) or not np.all(np.isfinite(qp.d)):
             status, message = 3, f"QP subproblem {qp.status.value} (violation {qp.primal_residual:.1e})"
             break
         d, z = qp.d, np.maximum(qp.z, 0.0)
+        rho = rows.penalties(rho_all)
         rho = np.maximum(z, 0.5 * (rho + z))
-        violation = np.maximum(-c, 0.0)
-        phi0 = f + float(rho @ violation)
-        slope = float(g @ d) - float(rho @ violation)
-        if abs(float(g @ d)) + float(np.abs(z * c).sum()) < opts.ftol and violation.max(initial=0.0) < opts.ftol:
+        rows.store(rho_all, rho)
+        violation = np.maximum(-pt.c, 0.0)
+        if abs(float(pt.g @ d)) + float(np.abs(z * pt.c).sum()) < opts.ftol and violation.max(initial=0.0) < opts.ftol:
             # SLSQP's test before its line search: the model predicts no gain, the rows hold.
             status, message = 0, "converged: the QP step's predicted change and violation below ftol"
             break
         step = np.zeros(nlp.n_vars)
         step[free] = d
-        alpha = 1.0
-        for _ in range(MAX_HALVINGS):
-            x_new = x + alpha * step
-            c_new = rows.values(x_new)
-            f_new = objective.value(x_new)
-            if np.all(np.isfinite(c_new)) and \
-                    f_new + float(rho @ np.maximum(-c_new, 0.0)) <= phi0 + ARMIJO * alpha * min(slope, 0.0):
-                break
-            alpha *= 0.5
-        else:
+        found = _line_search(rows, objective, pt, step, rho, float(pt.g @ d) - float(rho @ violation))
+        if found is None:
             status, message = 2, "no step along the QP direction lowers the merit"
             break
+        alpha, new = found
         nit += 1
-        A_new = rows.jacobian(x_new)
-        g_new = objective.gradient(x_new)[free]
-        B = _bfgs_update(B, alpha * d, (g_new - A_new.T @ z) - (g - A.T @ z))
-        converged = (abs(f_new - f) < opts.ftol or alpha * float(np.linalg.norm(d)) < opts.ftol) \
-            and -float(c_new.min(initial=0.0)) < opts.ftol
-        x, f, c, A, g = x_new, f_new, c_new, A_new, g_new
+        new.A, new.g = rows.jacobian(new.x), objective.gradient(new.x)[free]
+        B = _bfgs_update(B, alpha * d, (new.g - new.A.T @ z) - (pt.g - pt.A.T @ z))
+        converged = (abs(new.f - pt.f) < opts.ftol or alpha * float(np.linalg.norm(d)) < opts.ftol) \
+            and -float(new.c.min(initial=0.0)) < opts.ftol
+        grown = _grown(rows, new.x, opts, objective)
+        if grown is not None:
+            rows, converged = grown, False
+            new.c, new.A = rows.values(new.x), rows.jacobian(new.x)
+        pt = new
         if converged:
             status, message = 0, "converged: objective change and violation below ftol"
             break
-        if watch_stall and np.min(c[: sel.size], initial=0.0) >= -opts.stall_feasibility:
+        if watch_stall and np.min(pt.c[: rows.sel.size], initial=0.0) >= -opts.stall_feasibility:
             # The tail of a slow creep along the limits (the SLSQP stage's rule).
-            history.append(objective.stall_value(nlp, x))
+            history.append(objective.stall_value(nlp, pt.x))
             w = opts.stall_window
             if len(history) > w and history[-w - 1] - history[-1] < opts.stall_time_s:
-                return SlsqpRun(x, SqpResult(True, 0, f"T stalled, improved by < {opts.stall_time_s:g} s over "
-                                                      f"{w} iterations", nit, True, qp_its))
-    return SlsqpRun(x, SqpResult(status == 0, status, message, nit, False, qp_its))
+                return SlsqpRun(pt.x, SqpResult(True, 0, f"T stalled, improved by < {opts.stall_time_s:g} s over "
+                                                         f"{w} iterations", nit, True, qp_its))
+    return SlsqpRun(pt.x, SqpResult(status == 0, status, message, nit, False, qp_its))
+
+
+def _grown(rows: _Rows, x: np.ndarray, opts: SolverOptions, objective) -> _Rows | None:
+    """The rows with those of :func:`~bcbs_ros.core.slsqp_stage.working_set` at x that
+    they lack, or None when they lack none."""
+    nlp = rows.nlp
+    want = slsqp_stage.working_set(nlp, nlp.all_rows(x), opts)
+    if not np.any(rows.unseen[want]):
+        return None
+    return _Rows(nlp, Selection.from_flat(nlp, np.union1d(rows.flat, want)), opts, objective, rows.free)
 
 
 def solve_fixed_degree(problem, x0_cps, T0, opts: SolverOptions, clock: Clock, stats: StatsBuilder) -> StageResult:
