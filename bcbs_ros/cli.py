@@ -205,8 +205,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="time on target: fly exactly this T, s, instead of the minimum (overrides the "
                         "scenario's arrival_time_s); without a plan at it, the feasible range is reported")
     p.add_argument("--optimizer", default="slsqp", metavar="NAME",
-                   help="what solves the requested degree: slsqp (default) or interior (quality mode: "
-                        "an interior-point method from the degree-6 plan, for degree 12 and up)")
+                   help="what solves the requested degree: slsqp (default), interior (quality mode: "
+                        "an interior-point method from the degree-6 plan, for degree 12 and up) or sqp "
+                        "(SLSQP's rounds with a sparse QP step; the default from 20 UAVs on)")
     p.add_argument("--json", type=Path, metavar="OUT", help="write the result as JSON here")
     p.add_argument("--plot", type=Path, metavar="OUT.png", help="draw trajectories and dynamics here")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")

@@ -91,6 +91,10 @@ class SolverOptions:
         solves every degree, the chain's too, by SLSQP's working-set rounds with a sparse
         QP step: SLSQP's model, the QP's cost following the rows' non-zeros, for large
         fleets (``bench/scaling.py --optimizer``).
+    large_fleet_optimizer : ``"sqp"`` (default) or ``"slsqp"``: what solves every degree in
+        place of SLSQP from ``large_fleet_uavs`` UAVs on (``optimizer="interior"`` is left
+        as it is). SLSQP's dense QP leaves the circles of 32 and more UAVs without a plan
+        within minutes; the SQP certifies them (``bench/scaling.py --optimizer``).
     interior_row_margin : path-row margin of the interior solve (scaled units as
         ``row_margin``), large enough to cover the overshoot between nodes so that no
         refinement round is needed.
@@ -132,6 +136,7 @@ class SolverOptions:
     stall_feasibility: float = 1e-3
     verify_samples: int = DEFAULT_SAMPLES
     optimizer: str = "slsqp"
+    large_fleet_optimizer: str = "sqp"
     interior_row_margin: float = 5e-4
     interior_mu0: float = 3e-5
     interior_mu_stop: float = 1e-6
@@ -143,6 +148,8 @@ class SolverOptions:
     def __post_init__(self):
         if self.optimizer not in OPTIMIZERS:
             raise InvalidInputError("optimizer", self.optimizer, f"must be one of {', '.join(map(repr, OPTIMIZERS))}")
+        if self.large_fleet_optimizer not in ("slsqp", "sqp"):
+            raise InvalidInputError("large_fleet_optimizer", self.large_fleet_optimizer, "must be 'slsqp' or 'sqp'")
         if self.time_objective not in TIME_OBJECTIVES:
             raise InvalidInputError("time_objective", self.time_objective,
                                     f"must be one of {', '.join(map(repr, TIME_OBJECTIVES))}")

@@ -107,13 +107,16 @@ def _final_stage(opts: SolverOptions, from_verified: bool, problem: Problem):
     rows: a problem with zones is solved by SLSQP."""
     if opts.optimizer == "interior" and from_verified and not problem.no_fly_zones:
         return interior_stage.solve_quality
-    return _chain_stage(opts)
+    return _chain_stage(opts, problem)
 
 
-def _chain_stage(opts: SolverOptions):
+def _chain_stage(opts: SolverOptions, problem: Problem):
     """The fixed-degree loop of the warm-start chain's degrees: SQP's with
-    ``optimizer="sqp"``, else SLSQP's."""
-    return sqp_stage.solve_fixed_degree if opts.optimizer == "sqp" else slsqp_stage.solve_fixed_degree
+    ``optimizer="sqp"``, or in place of SLSQP from ``large_fleet_uavs`` UAVs on with
+    ``large_fleet_optimizer="sqp"``; else SLSQP's."""
+    large = opts.optimizer == "slsqp" and opts.large_fleet_optimizer == "sqp" \
+        and len(problem.uavs) >= opts.large_fleet_uavs
+    return sqp_stage.solve_fixed_degree if opts.optimizer == "sqp" or large else slsqp_stage.solve_fixed_degree
 
 
 def _lowered(problem: Problem, degree: int) -> Problem:
@@ -139,7 +142,7 @@ def _warm_start_chain(problem: Problem, method: str, opts: SolverOptions, clock:
         low = _lowered(problem, d)
         if i == 0:
             T0, cps0 = initial_guess(low, method=method)
-        stage = _chain_stage(opts)(low, cps0, T0, opts, clock, StatsBuilder())
+        stage = _chain_stage(opts, low)(low, cps0, T0, opts, clock, StatsBuilder())
         iterations += stage.iterations
         stage_its.append(stage.iterations)
         if not stage.verified:

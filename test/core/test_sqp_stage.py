@@ -7,6 +7,7 @@ import scipy.sparse as sp
 from scipy.optimize import minimize
 
 from bcbs_ros.core import bernstein
+from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.guess import initial_guess
 from bcbs_ros.core.nlp import CooperativeNlp, Selection
 from bcbs_ros.core.options import SolverOptions
@@ -14,6 +15,8 @@ from bcbs_ros.core.qp import QpStatus, solve_qp
 from bcbs_ros.core.scenario import circle_problem, load_scenario
 from bcbs_ros.core.solver import solve
 from bcbs_ros.core.sparse_jacobian import sparse_jacobian
+
+from reference import min_pair_distance
 
 
 def _spd(rng, n):
@@ -116,10 +119,28 @@ def test_sqp_gives_slsqps_T_within_a_tenth_of_a_percent_and_a_certified_plan(pro
     assert "converged and verified" in result.message
 
 
-def test_sqp_certifies_the_24_uav_circle():
-    result = solve(circle_problem(24, radius_m=3000.0), options=SolverOptions(optimizer="sqp"), budget_s=600.0)
+def test_sqp_certifies_the_24_uav_circle_by_default():
+    # 24 >= large_fleet_uavs: the default options solve it by SQP.
+    result = solve(circle_problem(24, radius_m=3000.0), budget_s=600.0)
     assert _certified(result), result.message
     assert result.stats.optimizer == "sqp"
+    assert min_pair_distance(result.control_points, np.linspace(0.0, 1.0, 4001)) >= 300.0 - 1e-6
+
+
+@pytest.mark.parametrize("large_fleet_optimizer, expected", [("sqp", "sqp"), ("slsqp", "slsqp")])
+def test_large_fleet_optimizer_chooses_the_stage_from_large_fleet_uavs_on(large_fleet_optimizer, expected):
+    problem = circle_problem(3, radius_m=3000.0)
+    small = solve(problem, options=SolverOptions(large_fleet_optimizer=large_fleet_optimizer))
+    large = solve(problem, options=SolverOptions(large_fleet_uavs=3, large_fleet_optimizer=large_fleet_optimizer))
+    assert small.success and large.success
+    assert small.stats.optimizer == "slsqp"
+    assert large.stats.optimizer == expected
+
+
+@pytest.mark.parametrize("value", ["interior", "SQP", None])
+def test_large_fleet_optimizer_refuses_other_values(value):
+    with pytest.raises(InvalidInputError, match="large_fleet_optimizer"):
+        SolverOptions(large_fleet_optimizer=value)
 
 
 def test_sqp_keeps_to_the_budget():
