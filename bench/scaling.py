@@ -21,6 +21,12 @@
    between CasADi function evaluations and IPOPT's internal work (KKT factorisation), and
    its NLP size.
 
+``--optimizer slsqp sqp`` solves every N of the sweep once per optimizer named
+(``slsqp``: SLSQP at every fleet size, ``large_fleet_optimizer = "slsqp"``; ``sqp``: the
+sparse SQP stage, :mod:`bcbs_ros.core.sqp_stage`; ``default``: the default options) and
+prints them side by side with the growth of each; the first one named fills the main
+table and seeds the baseline.
+
 ``--plot`` writes solve time against N on log axes.
 
 Usage: ``python bench/scaling.py [--n 3 6 10 16 24] [--degrees 6 8 10 12]
@@ -69,6 +75,12 @@ def circle(n_uavs: int):
     return circle_problem(n_uavs, radius_m=circle_radius_m(n_uavs))
 
 
+#: ``--optimizer`` names and their options (None: the defaults).
+OPTIMIZER_OPTIONS = {"default": None,
+                     "slsqp": SolverOptions(optimizer="slsqp", large_fleet_optimizer="slsqp"),
+                     "sqp": SolverOptions(optimizer="sqp")}
+
+
 def bcbs(problem, repeats, single_above_s=30.0, budget_s=None, options=None):
     """Median wall and CPU time of ``solve`` after a warm-up; the warm-up alone when it
     took longer than ``single_above_s`` (one run of a long solve is not worth three)."""
@@ -88,7 +100,7 @@ def bcbs(problem, repeats, single_above_s=30.0, budget_s=None, options=None):
             "time_s": statistics.median(times), "cpu_s": statistics.median(cpus), "runs": len(times),
             "iterations": res.iterations, "certificate": None if sep is None else sep.status,
             "min_sep_lower_m": None if sep is None else sep.min_lower_bound_m,
-            "max_working_set_rows": int(max(ws)), "message": res.message,
+            "max_working_set_rows": int(max(ws)), "rounds": res.rounds, "message": res.message,
             "stats": {k: v for k, v in res.stats.to_dict().items() if isinstance(v, (int, float, str, list))}}, res
 
 
@@ -132,7 +144,11 @@ def profile_bcbs(problem, top=8, options=None, budget_s=None):
                 ("verify.py", "verify"): "verification (dense check + certificate)",
                 ("verify.py", "verify_with_margins"): "verification (dense check + certificate)",
                 ("guess.py", "initial_guess"): "start",
-                ("~", "<built-in method scipy.optimize._slsqplib.slsqp>"): "SLSQP's own QP (Fortran)"}
+                ("~", "<built-in method scipy.optimize._slsqplib.slsqp>"): "SLSQP's own QP (Fortran)",
+                ("qp.py", "solve_qp"): "SQP: sparse QP (interior point)",
+                ("sparse_jacobian.py", "sparse_jacobian"): "SQP: sparse working-set Jacobian",
+                ("sqp_stage.py", "_line_search"): "SQP: merit line search (rows, all rows)",
+                ("sqp_stage.py", "_grown"): "SQP: working-set growth (all rows)"}
     stages = {}
     for (fname, _line, func), (_cc, _nc, _tt, ct, _) in st.stats.items():
         key = stage_of.get((fname.rsplit("/", 1)[-1], func))
@@ -140,6 +156,33 @@ def profile_bcbs(problem, top=8, options=None, budget_s=None):
             stages[key] = stages.get(key, 0.0) + ct
     return total, [(name, tt, 100.0 * tt / total) for name, tt in rows], \
         [(name, ct, 100.0 * ct / total) for name, ct in sorted(stages.items(), key=lambda kv: -kv[1])]
+
+
+def optimizer_table(out, ns, names):
+    """Print the N sweep by optimizer (``--optimizer``) and the growth of each; store the
+    growth in ``out["growth_by_optimizer"]``."""
+    print("\n### Against the number of UAVs, by optimizer (circle, E_d = 300 m)\n")
+    print("slsqp: SLSQP at every N; sqp: the sparse SQP stage (`SolverOptions(optimizer=\"sqp\")`). "
+          "Times: wall (CPU), s, median of the runs shown.\n")
+    print("| N | R (km) | optimizer | T (s) | time (s), runs | iterations | rounds | largest working set (rows) "
+          "| certified (lower bound m) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for n in ns:
+        for name in names:
+            e = out["n"][n]["bcbs_by_optimizer"][name]
+            sep_txt = "-" if e["min_sep_lower_m"] is None else f"{e['min_sep_lower_m']:.2f}"
+            print(f"| {n} | {circle_radius_m(n) / 1000:g} | {name} | {e['T_s']:.3f} ({e['status']}) "
+                  f"| {e['time_s']:.3f} ({e['cpu_s']:.3f}), {e['runs']} | {e['iterations']} | {e['rounds']} "
+                  f"| {e['max_working_set_rows']} | {e['certificate']} ({sep_txt}) |")
+    growth = {}
+    for name in names:
+        ok = [out["n"][n]["bcbs_by_optimizer"][name]["success"] for n in ns]
+        cpu = [e["cpu_s"] if k else np.nan for e, k in zip((out["n"][n]["bcbs_by_optimizer"][name] for n in ns), ok)]
+        wall = [e["time_s"] if k else np.nan for e, k in zip((out["n"][n]["bcbs_by_optimizer"][name] for n in ns), ok)]
+        growth[name] = {"cpu_n10_50": slope(ns, cpu, 10, 50), "wall_n10_50": slope(ns, wall, 10, 50)}
+        print(f"\nGrowth, {name} (N = 10-50, successful runs): CPU ~ N^{growth[name]['cpu_n10_50']:.2f}, "
+              f"wall ~ N^{growth[name]['wall_n10_50']:.2f}.")
+    out["growth_by_optimizer"] = growth
 
 
 def _ok(entry):
@@ -202,6 +245,9 @@ def main(argv=None):
                                             "output instead of solving them again")
     ap.add_argument("--profile-n", nargs="*", type=int, default=[3, 10, 50],
                     help="N of the circle solves profiled with cProfile (none: no profile)")
+    ap.add_argument("--optimizer", nargs="+", choices=sorted(OPTIMIZER_OPTIONS), default=None,
+                    help="solve the N sweep once per optimizer named (slsqp: SLSQP at every N; sqp: the "
+                         "sparse SQP stage; default: the default options); the first fills the main table")
     ap.add_argument("--plot", help="write the log-log plot of solve time against N to this PNG")
     ap.add_argument("--plot-from", help="only redraw --plot from a saved --json output")
     ap.add_argument("--json", help="write every row to this JSON file")
@@ -246,7 +292,13 @@ def run(args):
     for n in args.n:
         print(f"[N = {n}] BCBS ...", file=sys.stderr, flush=True)
         problem = circle(n)
-        b, res = bcbs(problem, args.repeats, args.single_run_above_s, args.bcbs_budget_s)
+        named = args.optimizer or ["default"]
+        b, res = bcbs(problem, args.repeats, args.single_run_above_s, args.bcbs_budget_s, OPTIMIZER_OPTIONS[named[0]])
+        by_optimizer = {named[0]: b}
+        for name in named[1:]:
+            print(f"[N = {n}] BCBS, optimizer {name} ...", file=sys.stderr, flush=True)
+            by_optimizer[name] = bcbs(problem, args.repeats, args.single_run_above_s, args.bcbs_budget_s,
+                                      OPTIMIZER_OPTIONS[name])[0]
         a = None
         if alt is not None:
             print(f"[N = {n}] BCBS, {alt_name} ...", file=sys.stderr, flush=True)
@@ -259,7 +311,7 @@ def run(args):
         elif not args.no_baseline and n <= args.baseline_max_n:
             print(f"[N = {n}] baseline ...", file=sys.stderr, flush=True)
             g = baseline(problem, res if res.success else "straight_line", 50, args.baseline_max_wall_s)
-        out["n"][n] = {"bcbs": b, "bcbs_alt": a, "gpm": g}
+        out["n"][n] = {"bcbs": b, "bcbs_alt": a, "gpm": g, "bcbs_by_optimizer": by_optimizer}
         dump()
         gtxt = (f"{g['T_s']:.3f} ({g['status']}, seed {g['seed']}) | {g['solve_time_s']:.2f} ({g['cpu_s']:.2f}) "
                 f"| {g['iterations']} | {g['variables']} / {g['constraints']} / {g['jac_nnz']} "
@@ -293,6 +345,8 @@ def run(args):
     print(f"\nGrowth (log-log least squares over the successful runs): BCBS CPU ~ N^{slope(ns, bt):.2f} "
           f"(N >= 6: N^{slope(ns, bt, 6):.2f}; N = 10-50: N^{slope(ns, bt, 10, 50):.2f}, wall N^{slope(ns, wt, 10, 50):.2f}), "
           f"baseline IPOPT ~ N^{slope(ns, gt):.2f} (N >= 6: N^{slope(ns, gt, 6):.2f}).")
+    if args.optimizer:
+        optimizer_table(out, ns, args.optimizer)
     out["growth"] = {"bcbs": slope(ns, bt), "bcbs_n6": slope(ns, bt, 6), "bcbs_n10_50": slope(ns, bt, 10, 50),
                      "bcbs_wall_n10_50": slope(ns, wt, 10, 50),
                      "gpm": slope(ns, gt), "gpm_n6": slope(ns, gt, 6)}
