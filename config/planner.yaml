@@ -23,7 +23,8 @@
     # LGL nodes m at which the NLP imposes the path constraints (-). Range [10, 2000].
     nodes: 100
     # What solves the requested degree: slsqp, or interior (quality mode: interior-point
-    # from the verified degree-6 plan; SLSQP takes over where it gives no verified plan).
+    # from the verified degree-6 plan; SLSQP takes over where it gives no verified plan), or
+    # sqp (SLSQP's rounds with a sparse QP step; from 20 UAVs on the default in place of slsqp).
     optimizer: slsqp
     # Which UAVs a trigger replans: fleet (every UAV flying a plan, the unnamed keeping
     # their goals) or named (only the named ones, certified against the others' plans in

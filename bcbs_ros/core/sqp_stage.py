@@ -56,6 +56,9 @@ MAX_HALVINGS = 10
 #: rows by less than this (scaled units): late SQP iterations ask for more digits than
 #: the step needs.
 QP_ACCEPT_VIOLATION = 1e-7
+#: Tolerance of the QP solves: the SQP's own tests are at ``ftol`` (1e-5 by default), and
+#: more digits of each step cost interior-point iterations without changing the plan.
+QP_TOL = 1e-7
 #: Powell's damping: the BFGS pair (s, y) is blended toward B s until s'y >= this s'Bs.
 DAMPING = 0.2
 
@@ -197,7 +200,7 @@ def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions,
     status, message, nit, qp_its = 1, f"iteration limit ({opts.max_iterations})", 0, 0
     for _ in range(opts.max_iterations):
         clock.check()
-        qp = solve_qp(B, pt.g, pt.A, pt.c)
+        qp = solve_qp(B, pt.g, pt.A, pt.c, tol=QP_TOL)
         qp_its += qp.iterations
         if not (qp.solved or qp.primal_residual < QP_ACCEPT_VIOLATION) or not np.all(np.isfinite(qp.d)):
             status, message = 3, f"QP subproblem {qp.status.value} (violation {qp.primal_residual:.1e})"

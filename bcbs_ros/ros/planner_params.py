@@ -69,7 +69,8 @@ def planner_params():
               "What solves the requested degree: 'slsqp' (default) or 'interior' (quality mode: a "
               "primal-dual interior-point method from the verified degree-6 plan, or on a replan from the "
               "rest of the plan in force; closer to the optimum at high degrees; SLSQP takes over where it "
-              "gives no verified plan).",
+              "gives no verified plan) or 'sqp' (SLSQP's working-set rounds with a sparse QP step, the "
+              "default from 20 UAVs on).",
               read_only=False),
         Param("replan_scope", "fleet",
               "Which UAVs a trigger replans (-): 'fleet' (default) every UAV flying a plan, the unnamed "
