@@ -1,6 +1,8 @@
 """The sparse SQP stage (``optimizer="sqp"``) and its interior-point QP: the QP against
 closed forms and SciPy's SLSQP, the sparse Jacobian against the dense one, and the stage
 against the SLSQP stage (T within 0.1 %, the plan certified)."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -10,6 +12,7 @@ from bcbs_ros.core import bernstein
 from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.guess import initial_guess
 from bcbs_ros.core.nlp import CooperativeNlp, Selection
+from bcbs_ros.core.objective import ControlEffort
 from bcbs_ros.core.options import SolverOptions
 from bcbs_ros.core.qp import QpStatus, solve_qp
 from bcbs_ros.core.scenario import circle_problem, load_scenario
@@ -147,3 +150,18 @@ def test_sqp_keeps_to_the_budget():
     result = solve(circle_problem(24, radius_m=3000.0), options=SolverOptions(optimizer="sqp"), budget_s=0.05)
     assert result.status.value == "budget_exceeded"
     assert not result.success
+
+
+def test_sqp_flies_a_time_on_target_with_slsqps_control_effort():
+    # T fixed (x[0] is no variable of the SQP) and the control effort minimised: the same
+    # effort as SLSQP's within 1 %, T exactly the target, certified.
+    problem = replace(load_scenario("case1"), arrival_time_s=210.0)
+    reference = solve(problem)
+    result = solve(problem, options=SolverOptions(optimizer="sqp"))
+    assert _certified(reference) and _certified(result), result.message
+    assert result.T_s == pytest.approx(210.0, abs=1e-9)
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(problem.nodes), np.linspace(0.0, 1.0, 50), T_ref=210.0)
+    effort = ControlEffort(nlp)
+    e_sqp = effort.value(nlp.pack(210.0, list(result.control_points)))
+    e_ref = effort.value(nlp.pack(210.0, list(reference.control_points)))
+    assert e_sqp == pytest.approx(e_ref, rel=1e-2)
