@@ -18,16 +18,21 @@ least-squares QP grows with rows times variables squared.
   damping keeps it positive definite), started from SLSQP's own metric
   :math:`c J_0^T J_0 + \epsilon I` (``precondition_scale``, ``precondition_eps``): SLSQP's
   identity start in its preconditioned variables is exactly that matrix in x, and BFGS is
-  invariant under the change of variables, so the two methods take the same model steps
-  and reach the same local optimum; the QP is what changes. B is dense (n_vars squared, a
-  few hundred variables even at N = 100); the reduced QP matrix is dense anyway.
+  invariant under the change of variables, so the model is SLSQP's; the QP is what
+  changes. B is dense, (n_vars, n_vars) with 9 variables per UAV at degree 6: the
+  reduced QP matrix is dense anyway.
 - **Globalisation.** The l1 merit :math:`f + \sum_i \rho_i \max(0, -c_i)` with SLSQP's
   penalty update :math:`\rho_i \leftarrow \max(z_i, (\rho_i + z_i)/2)` (z the QP's
-  multipliers), and a backtracking Armijo line search on it.
+  multipliers), and a backtracking Armijo line search on it that also refuses a step
+  crossing a row outside the working set by more than ``REVERT_VIOLATION``.
+- **Working set.** After every step the rows that came into the working-set band join
+  it: all rows together are cheap to evaluate next to a QP, and a QP without warm start loses
+  nothing when its rows change, where a round of SLSQP restarts its model.
 - **Stop.** SLSQP's tests with its tolerance ``ftol``: before the line search, the QP's
-  predicted change :math:`|\nabla f^T d| + \sum_i |z_i c_i|` and the summed violation
-  below ftol; after it, :math:`|\Delta f|` or the step's length below ftol with the summed
-  violation below ftol. Or the stall rule on T of the SLSQP stage (``stall_window``,
+  predicted change :math:`|\nabla f^T d| + \sum_i |z_i c_i|` and the largest row
+  violation below ftol; after it, :math:`|\Delta f|` or the step's length below ftol with
+  the largest violation below ftol (a sum over thousands of rows each a hair short stays
+  above it). Or the stall rule on T of the SLSQP stage (``stall_window``,
   ``stall_time_s``).
 """
 from __future__ import annotations
@@ -183,8 +188,7 @@ def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions,
     """One SQP run from ``x_start`` on the working set ``sel`` (see the module text); the
     counterpart of :func:`bcbs_ros.core.slsqp_stage.slsqp_round`, same result type.
     After every step the rows outside the working set that came into its band join it
-    (:func:`bcbs_ros.core.slsqp_stage.working_set`): all rows cost a few milliseconds,
-    and a QP without warm start loses nothing when its rows change.
+    (:func:`bcbs_ros.core.slsqp_stage.working_set`).
 
     One function, a kernel: the iterations share the run's state (x, B, the penalties,
     the stall history)."""
