@@ -176,9 +176,9 @@ def optimizer_table(out, ns, names):
                   f"| {e['max_working_set_rows']} | {e['certificate']} ({sep_txt}) |")
     growth = {}
     for name in names:
-        ok = [out["n"][n]["bcbs_by_optimizer"][name]["success"] for n in ns]
-        cpu = [e["cpu_s"] if k else np.nan for e, k in zip((out["n"][n]["bcbs_by_optimizer"][name] for n in ns), ok)]
-        wall = [e["time_s"] if k else np.nan for e, k in zip((out["n"][n]["bcbs_by_optimizer"][name] for n in ns), ok)]
+        runs = [out["n"][n]["bcbs_by_optimizer"][name] for n in ns]
+        cpu = [e["cpu_s"] if e["success"] else np.nan for e in runs]
+        wall = [e["time_s"] if e["success"] else np.nan for e in runs]
         growth[name] = {"cpu_n10_50": slope(ns, cpu, 10, 50), "wall_n10_50": slope(ns, wall, 10, 50)}
         print(f"\nGrowth, {name} (N = 10-50, successful runs): CPU ~ N^{growth[name]['cpu_n10_50']:.2f}, "
               f"wall ~ N^{growth[name]['wall_n10_50']:.2f}.")
