@@ -21,7 +21,8 @@ start, the dense least-squares QP that dominates a large-fleet solve; the step i
 solution when SLSQP takes it whole, checked by the agreement columns) and with each sparse
 QP solver that imports (Clarabel, OSQP, PIQP, proxsuite), and prints J's sparsity, the
 CPU and wall time per solve (median, solver setup included) and each solution's
-objective and largest constraint violation.
+objective and largest constraint violation. ``bcbs qp (numpy)`` is the interior-point QP
+of the SQP stage (:mod:`bcbs_ros.core.qp`), always run.
 """
 from __future__ import annotations
 
@@ -46,8 +47,10 @@ from bcbs_ros.core.guess import initial_guess  # noqa: E402
 from bcbs_ros.core.nlp import CooperativeNlp, Selection  # noqa: E402
 from bcbs_ros.core.objective import objective_for  # noqa: E402
 from bcbs_ros.core.options import SolverOptions  # noqa: E402
+from bcbs_ros.core.qp import solve_qp  # noqa: E402
 from bcbs_ros.core.slsqp_stage import initial_grids, working_set  # noqa: E402
 from bcbs_ros.core.solver import _lowered  # noqa: E402
+from bcbs_ros.core.sqp_stage import QP_TOL  # noqa: E402
 
 SPARSE_SOLVERS = ("clarabel", "osqp", "piqp", "proxsuite")
 #: T / T_ref stays above this, as in the SLSQP stage (its T-floor row).
@@ -168,8 +171,15 @@ def proxsuite_solve(qp: Qp):
     return str(res.info.status), np.asarray(res.x)
 
 
-SOLVERS = {"slsqp (dense)": slsqp_dense, "clarabel": clarabel_solve, "osqp": osqp_solve,
-           "piqp": piqp_solve, "proxsuite": proxsuite_solve}
+def bcbs_qp_solve(qp: Qp):
+    """:func:`bcbs_ros.core.qp.solve_qp`, the interior-point QP of the SQP stage, at the
+    tolerance the stage uses."""
+    res = solve_qp(qp.H.toarray(), qp.g, qp.J, qp.c, tol=QP_TOL)
+    return f"{res.status.value} ({res.iterations} iterations)", res.d
+
+
+SOLVERS = {"slsqp (dense)": slsqp_dense, "bcbs qp (numpy)": bcbs_qp_solve, "clarabel": clarabel_solve,
+           "osqp": osqp_solve, "piqp": piqp_solve, "proxsuite": proxsuite_solve}
 
 
 def timed(name: str, qp: Qp, repeats: int) -> Solve:
@@ -215,7 +225,7 @@ def run(args) -> int:
             print(f"J: {m} rows ({qp.rows_path} path, {qp.rows_sep} separation, 1 T floor) x {nv} variables, "
                   f"nnz {qp.J.nnz} (density {qp.J.nnz / (m * nv):.4f}, {qp.J.nnz / m:.1f} per row); "
                   f"H nnz {qp.H.nnz} (density {qp.H.nnz / nv ** 2:.4f})\n")
-            names = (["slsqp (dense)"] if n <= args.dense_max_n else []) + solvers
+            names = (["slsqp (dense)"] if n <= args.dense_max_n else []) + ["bcbs qp (numpy)"] + solvers
             results = []
             for name in names:
                 reps = 1 if name == "slsqp (dense)" and n > args.single_dense_above_n else args.repeats
