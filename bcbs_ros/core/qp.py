@@ -104,6 +104,9 @@ def solve_qp(H, g, A, b, E=None, e=None, *, tol: float = 1e-9, max_iterations: i
     e = np.zeros(0) if e is None else np.asarray(e, dtype=float)
     m, p = b.size, e.size
     At = A.T.tocsr()
+    # Sigma A keeps A's CSR layout: its values are A's scaled by the weight of their row.
+    row_of_entry = np.repeat(np.arange(b.size), np.diff(A.indptr))
+    weighted = A.copy()
     scale_p = 1.0 + max(float(np.abs(b).max(initial=0.0)), float(np.abs(e).max(initial=0.0)))
     scale_d = 1.0 + float(np.abs(g).max(initial=0.0))
     d = np.zeros(n)
@@ -128,7 +131,8 @@ def solve_qp(H, g, A, b, E=None, e=None, *, tol: float = 1e-9, max_iterations: i
             if it == max_iterations:
                 break
             sigma_w = z / s
-            K = H + (At @ A.multiply(sigma_w[:, None])).toarray() if m else H.copy()
+            weighted.data = A.data * sigma_w[row_of_entry]
+            K = H + (At @ weighted).toarray() if m else H.copy()
             solve = _factor(K, E)
             if solve is None:
                 status = QpStatus.NUMERICAL
