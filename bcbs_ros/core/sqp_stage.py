@@ -46,7 +46,7 @@ from . import slsqp_stage
 from .nlp import CooperativeNlp, Selection
 from .objective import objective_for
 from .options import SolverOptions
-from .qp import solve_qp
+from .qp import QpResult, solve_qp
 from .slsqp_stage import REVERT_VIOLATION, SlsqpRun
 from .sparse_jacobian import sparse_jacobian
 from .stage import Clock, StageResult
@@ -64,6 +64,10 @@ QP_ACCEPT_VIOLATION = 1e-7
 #: Tolerance of the QP solves: the SQP's own tests are at ``ftol`` (1e-5 by default), and
 #: more digits of each step cost interior-point iterations without changing the plan.
 QP_TOL = 1e-7
+#: The elastic QP (:func:`_qp_step`): the penalty on the relaxation t, relative to
+#: 1 + the objective gradient's largest entry, and t's own curvature (strict convexity).
+ELASTIC_PENALTY = 1e3
+ELASTIC_CURVATURE = 1e-6
 #: Powell's damping: the BFGS pair (s, y) is blended toward B s until s'y >= this s'Bs.
 DAMPING = 0.2
 
@@ -184,6 +188,28 @@ def _line_search(rows: _Rows, objective, point: _Point, step: np.ndarray, rho: n
     return None
 
 
+def _qp_step(B: np.ndarray, g: np.ndarray, A: sp.csr_matrix, c: np.ndarray):
+    """(QpResult, t): the QP step at a point with rows c, Jacobian A; when that QP is not
+    solved (its linearised rows can be inconsistent far from feasibility), the elastic QP
+    of SLSQP's own remedy, with one more variable t in [0, 1] relaxing every violated row
+    by t |c_i| and a penalty ``ELASTIC_PENALTY`` on t: at t = 1, d = 0 is feasible. t = 0
+    for the plain QP; the result's d and z are those of the original variables and rows."""
+    qp = solve_qp(B, g, A, c, tol=QP_TOL)
+    if qp.solved or qp.primal_residual < QP_ACCEPT_VIOLATION:
+        return qp, 0.0
+    n, m = g.size, c.size
+    B_el = np.zeros((n + 1, n + 1))
+    B_el[:n, :n] = B
+    B_el[n, n] = ELASTIC_CURVATURE
+    g_el = np.concatenate((g, [ELASTIC_PENALTY * (1.0 + float(np.abs(g).max(initial=0.0)))]))
+    t_rows = sp.csr_matrix(np.vstack((np.eye(1, n + 1, n), -np.eye(1, n + 1, n))))  # t >= 0, 1 - t >= 0
+    A_el = sp.vstack((sp.hstack((A, sp.csr_matrix(np.maximum(-c, 0.0)[:, None]))), t_rows), format="csr")
+    el = solve_qp(B_el, g_el, A_el, np.concatenate((c, [0.0, 1.0])), tol=QP_TOL)
+    t = float(np.clip(el.d[n], 0.0, 1.0))
+    return QpResult(el.status, el.d[:n], el.z[:m], el.y, qp.iterations + el.iterations, el.primal_residual,
+                    el.dual_residual, el.gap), t
+
+
 def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions, clock: Clock) -> SlsqpRun:
     """One SQP run from ``x_start`` on the working set ``sel`` (see the module text); the
     counterpart of :func:`bcbs_ros.core.slsqp_stage.slsqp_round`, same result type.
@@ -204,7 +230,7 @@ def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions,
     status, message, nit, qp_its = 1, f"iteration limit ({opts.max_iterations})", 0, 0
     for _ in range(opts.max_iterations):
         clock.check()
-        qp = solve_qp(B, pt.g, pt.A, pt.c, tol=QP_TOL)
+        qp, relaxed = _qp_step(B, pt.g, pt.A, pt.c)
         qp_its += qp.iterations
         if not (qp.solved or qp.primal_residual < QP_ACCEPT_VIOLATION) or not np.all(np.isfinite(qp.d)):
             status, message = 3, f"QP subproblem {qp.status.value} (violation {qp.primal_residual:.1e})"
@@ -220,7 +246,9 @@ def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions,
             break
         step = np.zeros(nlp.n_vars)
         step[free] = d
-        found = _line_search(rows, objective, pt, step, rho, float(pt.g @ d) - float(rho @ violation))
+        # The relaxed QP's step removes a fraction 1 - relaxed of the violation, to first order.
+        slope = float(pt.g @ d) - (1.0 - relaxed) * float(rho @ violation)
+        found = _line_search(rows, objective, pt, step, rho, slope)
         if found is None:
             status, message = 2, "no step along the QP direction lowers the merit"
             break

@@ -18,6 +18,7 @@ from bcbs_ros.core.qp import QpStatus, solve_qp
 from bcbs_ros.core.scenario import circle_problem, load_scenario
 from bcbs_ros.core.solver import solve
 from bcbs_ros.core.sparse_jacobian import sparse_jacobian
+from bcbs_ros.core.sqp_stage import _qp_step
 
 from reference import min_pair_distance
 
@@ -165,3 +166,18 @@ def test_sqp_flies_a_time_on_target_with_slsqps_control_effort():
     e_sqp = effort.value(nlp.pack(210.0, list(result.control_points)))
     e_ref = effort.value(nlp.pack(210.0, list(reference.control_points)))
     assert e_sqp == pytest.approx(e_ref, rel=1e-2)
+
+
+def test_an_inconsistent_linearisation_takes_the_elastic_step():
+    # d1 >= 1 and d1 <= -1 at once: no QP point. The elastic QP relaxes both rows by t |c_i|:
+    # only t = 1 makes them consistent (d1 = 0), and d2 is then the unconstrained minimiser.
+    B = np.diag([2.0, 4.0])
+    g = np.array([1.0, -2.0])
+    A = sp.csr_matrix(np.array([[1.0, 0.0], [-1.0, 0.0]]))
+    qp, t = _qp_step(B, g, A, np.array([-1.0, -1.0]))
+    assert t == pytest.approx(1.0, abs=1e-6)
+    np.testing.assert_allclose(qp.d, [0.0, 0.5], atol=1e-6)
+    # A consistent QP is solved as it is: no relaxation.
+    qp, t = _qp_step(B, g, A, np.array([1.0, 1.0]))
+    assert t == 0.0 and qp.solved
+    np.testing.assert_allclose(qp.d, [-0.5, 0.5], atol=1e-7)
