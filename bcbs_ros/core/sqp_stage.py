@@ -24,7 +24,8 @@ least-squares QP grows with rows times variables squared.
 - **Globalisation.** The l1 merit :math:`f + \sum_i \rho_i \max(0, -c_i)` with SLSQP's
   penalty update :math:`\rho_i \leftarrow \max(z_i, (\rho_i + z_i)/2)` (z the QP's
   multipliers), and a backtracking Armijo line search on it that also refuses a step
-  crossing a row outside the working set by more than ``REVERT_VIOLATION``.
+  crossing a row outside the working set by more than ``REVERT_VIOLATION``. A QP whose
+  linearised rows are inconsistent is solved again relaxed (:func:`_qp_step`).
 - **Working set.** After every step the rows that came into the working-set band join
   it: all rows together are cheap to evaluate next to a QP, and a QP without warm start loses
   nothing when its rows change, where a round of SLSQP restarts its model.
