@@ -25,7 +25,8 @@
 (``slsqp``: SLSQP at every fleet size, ``large_fleet_optimizer = "slsqp"``; ``sqp``: the
 sparse SQP stage, :mod:`bcbs_ros.core.sqp_stage`; ``default``: the default options) and
 prints them side by side with the growth of each; the first one named fills the main
-table and seeds the baseline.
+table and seeds the baseline. ``--optimizer-max-n slsqp=50`` leaves the larger N of the
+sweep to the others (a solve known to run out of its budget is not worth its minutes).
 
 ``--plot`` writes solve time against N on log axes.
 
@@ -169,16 +170,20 @@ def optimizer_table(out, ns, names):
     print("|---|---|---|---|---|---|---|---|---|")
     for n in ns:
         for name in names:
-            e = out["n"][n]["bcbs_by_optimizer"][name]
+            e = out["n"][n]["bcbs_by_optimizer"].get(name)
+            if e is None:
+                print(f"| {n} | {circle_radius_m(n) / 1000:g} | {name} | not run (--optimizer-max-n) "
+                      f"| - | - | - | - | - |")
+                continue
             sep_txt = "-" if e["min_sep_lower_m"] is None else f"{e['min_sep_lower_m']:.2f}"
             print(f"| {n} | {circle_radius_m(n) / 1000:g} | {name} | {e['T_s']:.3f} ({e['status']}) "
                   f"| {e['time_s']:.3f} ({e['cpu_s']:.3f}), {e['runs']} | {e['iterations']} | {e['rounds']} "
                   f"| {e['max_working_set_rows']} | {e['certificate']} ({sep_txt}) |")
     growth = {}
     for name in names:
-        runs = [out["n"][n]["bcbs_by_optimizer"][name] for n in ns]
-        cpu = [e["cpu_s"] if e["success"] else np.nan for e in runs]
-        wall = [e["time_s"] if e["success"] else np.nan for e in runs]
+        runs = [out["n"][n]["bcbs_by_optimizer"].get(name) for n in ns]
+        cpu = [e["cpu_s"] if e and e["success"] else np.nan for e in runs]
+        wall = [e["time_s"] if e and e["success"] else np.nan for e in runs]
         growth[name] = {"cpu_n10_50": slope(ns, cpu, 10, 50), "wall_n10_50": slope(ns, wall, 10, 50)}
         print(f"\nGrowth, {name} (N = 10-50, successful runs): CPU ~ N^{growth[name]['cpu_n10_50']:.2f}, "
               f"wall ~ N^{growth[name]['wall_n10_50']:.2f}.")
@@ -248,6 +253,8 @@ def main(argv=None):
     ap.add_argument("--optimizer", nargs="+", choices=sorted(OPTIMIZER_OPTIONS), default=None,
                     help="solve the N sweep once per optimizer named (slsqp: SLSQP at every N; sqp: the "
                          "sparse SQP stage; default: the default options); the first fills the main table")
+    ap.add_argument("--optimizer-max-n", nargs="*", default={}, type=_name_and_n, metavar="NAME=N",
+                    help="largest N of the sweep solved by that --optimizer (after the first one named)")
     ap.add_argument("--plot", help="write the log-log plot of solve time against N to this PNG")
     ap.add_argument("--plot-from", help="only redraw --plot from a saved --json output")
     ap.add_argument("--json", help="write every row to this JSON file")
@@ -258,8 +265,17 @@ def main(argv=None):
                                    caption="solve time against the number of UAVs (log-log)")
 
 
+def _name_and_n(text: str):
+    """``NAME=N`` of ``--optimizer-max-n`` as (NAME, N)."""
+    name, _, n = text.partition("=")
+    if name not in OPTIMIZER_OPTIONS or not n.isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=N with NAME one of {sorted(OPTIMIZER_OPTIONS)}")
+    return name, int(n)
+
+
 def run(args):
     """The run itself, printing its tables to stdout."""
+    args.optimizer_max_n = dict(args.optimizer_max_n or {})
     if args.plot_from:
         with open(args.plot_from, encoding="utf-8") as fh:
             plot(json.load(fh), args.plot or "scaling.png")
@@ -296,6 +312,8 @@ def run(args):
         b, res = bcbs(problem, args.repeats, args.single_run_above_s, args.bcbs_budget_s, OPTIMIZER_OPTIONS[named[0]])
         by_optimizer = {named[0]: b}
         for name in named[1:]:
+            if n > args.optimizer_max_n.get(name, math.inf):
+                continue
             print(f"[N = {n}] BCBS, optimizer {name} ...", file=sys.stderr, flush=True)
             by_optimizer[name] = bcbs(problem, args.repeats, args.single_run_above_s, args.bcbs_budget_s,
                                       OPTIMIZER_OPTIONS[name])[0]
