@@ -181,3 +181,20 @@ def test_an_inconsistent_linearisation_takes_the_elastic_step():
     qp, t = _qp_step(B, g, A, np.array([1.0, 1.0]))
     assert t == 0.0 and qp.solved
     np.testing.assert_allclose(qp.d, [-0.5, 0.5], atol=1e-7)
+
+
+def test_sqp_solves_around_a_no_fly_zone_like_slsqp():
+    # Zone rows reach the sparse Jacobian through the dense assembly: the same values, and
+    # the same certified T within 0.1 %.
+    problem = load_scenario("case1_nofly")
+    T0, cps0 = initial_guess(problem, method="offset")
+    nlp = CooperativeNlp(problem, bernstein.lgl_nodes(problem.nodes), np.linspace(0.0, 1.0, 60), T_ref=T0)
+    x = nlp.pack(T0, cps0)
+    sel = Selection.from_flat(nlp, np.flatnonzero(~nlp.constant_rows))
+    assert sel.n_zone > 0
+    np.testing.assert_array_equal(sparse_jacobian(nlp, x, sel).toarray(), nlp.jacobian(x, sel))
+    reference = solve(problem)
+    result = solve(problem, options=SolverOptions(optimizer="sqp"))
+    assert _certified(reference) and _certified(result), result.message
+    assert all(z.certified for z in result.report.zones)
+    assert abs(result.T_s - reference.T_s) <= 1e-3 * reference.T_s
