@@ -65,12 +65,6 @@ QP_ACCEPT_VIOLATION = 1e-7
 #: Tolerance of the QP solves: the SQP's own tests are at ``ftol`` (1e-5 by default), and
 #: more digits of each step cost interior-point iterations without changing the plan.
 QP_TOL = 1e-7
-#: The elastic QP (:func:`_qp_step`): the penalty on the relaxation t, relative to
-#: 1 + the objective gradient's largest entry, and t's own curvature (strict convexity).
-ELASTIC_PENALTY = 1e3
-ELASTIC_CURVATURE = 1e-6
-#: Powell's damping: the BFGS pair (s, y) is blended toward B s until s'y >= this s'Bs.
-DAMPING = 0.2
 
 
 @dataclass(frozen=True)
@@ -94,6 +88,14 @@ class SqpResult:
     stalled: bool = False
     qp_iterations: int = 0
     optimizer_name = "SQP"  # how messages name it (:func:`bcbs_ros.core.stage.optimizer_name`)
+
+
+#: The elastic QP (:func:`_qp_step`): the penalty on the relaxation t, relative to
+#: 1 + the objective gradient's largest entry, and t's own curvature (strict convexity).
+ELASTIC_PENALTY = 1e3
+ELASTIC_CURVATURE = 1e-6
+#: Powell's damping: the BFGS pair (s, y) is blended toward B s until s'y >= this s'Bs.
+DAMPING = 0.2
 
 
 class _Rows:
