@@ -16,7 +16,7 @@ from .verify import DEFAULT_SAMPLES
 __all__ = ["OPTIMIZERS", "BACKTRACK_STEPS", "TIME_OBJECTIVES", "SolverOptions"]
 
 #: Values of ``SolverOptions.optimizer``.
-OPTIMIZERS = ("slsqp", "interior")
+OPTIMIZERS = ("slsqp", "interior", "sqp")
 
 #: Values of ``SolverOptions.time_objective``.
 TIME_OBJECTIVES = ("min", "max")
@@ -87,7 +87,14 @@ class SolverOptions:
         method of :mod:`bcbs_ros.core.interior`, for quality mode at high degree
         (``bench/quality_mode.py``): every row at once, node rows with
         ``interior_row_margin``, separation rows on the uniform grid plus rows packed
-        around the start's closest approaches.
+        around the start's closest approaches. ``"sqp"`` (:mod:`bcbs_ros.core.sqp_stage`)
+        solves every degree, the chain's too, by SLSQP's working-set rounds with a sparse
+        QP step: SLSQP's model, the QP's cost following the rows' non-zeros, for large
+        fleets (``bench/scaling.py --optimizer``).
+    large_fleet_optimizer : ``"sqp"`` (default) or ``"slsqp"``: what solves every degree in
+        place of SLSQP from ``large_fleet_uavs`` UAVs on (``optimizer="interior"`` is left
+        as it is). SLSQP's dense QP leaves the circles of 32 and more UAVs without a plan
+        within minutes; the SQP certifies them (``bench/scaling.py --optimizer``).
     interior_row_margin : path-row margin of the interior solve (scaled units as
         ``row_margin``), large enough to cover the overshoot between nodes so that no
         refinement round is needed.
@@ -129,6 +136,7 @@ class SolverOptions:
     stall_feasibility: float = 1e-3
     verify_samples: int = DEFAULT_SAMPLES
     optimizer: str = "slsqp"
+    large_fleet_optimizer: str = "sqp"
     interior_row_margin: float = 5e-4
     interior_mu0: float = 3e-5
     interior_mu_stop: float = 1e-6
@@ -140,6 +148,8 @@ class SolverOptions:
     def __post_init__(self):
         if self.optimizer not in OPTIMIZERS:
             raise InvalidInputError("optimizer", self.optimizer, f"must be one of {', '.join(map(repr, OPTIMIZERS))}")
+        if self.large_fleet_optimizer not in ("slsqp", "sqp"):
+            raise InvalidInputError("large_fleet_optimizer", self.large_fleet_optimizer, "must be 'slsqp' or 'sqp'")
         if self.time_objective not in TIME_OBJECTIVES:
             raise InvalidInputError("time_objective", self.time_objective,
                                     f"must be one of {', '.join(map(repr, TIME_OBJECTIVES))}")
