@@ -14,14 +14,16 @@ import pytest
 
 from bcbs_ros.core.result import SolveStatus
 from bcbs_ros.core.scenario import circle_problem, load_scenario
-from bcbs_ros.core.solver import solve
+from bcbs_ros.core.solver import SolverOptions, solve
 from bcbs_ros.fleet.solver_process import (SolverProcess, SolverProcessClosed, SolverProcessDied,
                                            child_environment, deadline_margin_s, exit_text)
 
 #: Wall bound on a process ending once it should, s (a loaded 2-core machine).
 EXIT_BOUND_S = 30.0
-#: The circle whose solve takes seconds (tens on a loaded machine): far past a 1 s deadline.
+#: The circle whose solve takes seconds (tens on a loaded machine) with SLSQP forced on
+#: it (the large-fleet SQP solves it in under one): far past a 1 s deadline.
 LONG_CIRCLE_UAVS = 24
+LONG_OPTIONS = SolverOptions(large_fleet_optimizer="slsqp")
 
 
 def _ended_within(pid: int, timeout_s: float) -> bool:
@@ -100,7 +102,7 @@ def test_the_hard_deadline_stops_the_child_starts_another_and_the_next_solve_wor
     with SolverProcess(warm_up=False, deadline_of=lambda budget_s: 1.0) as sp:
         sp.solve(load_scenario("case1"))  # ready: the deadline counts from a started child
         first = sp.pid
-        result = sp.solve(problem, budget_s=600.0)
+        result = sp.solve(problem, budget_s=600.0, options=LONG_OPTIONS)
         assert result.status is SolveStatus.BUDGET_EXCEEDED and not result.success, result.message
         assert result.message.startswith("solve_budget_s = 600 s exceeded: the solver process was stopped")
         assert 1.0 <= result.solve_time_s < EXIT_BOUND_S and result.uav_ids == tuple(u.id for u in problem.uavs)
@@ -141,7 +143,7 @@ def test_close_from_another_thread_wakes_a_solve_in_progress():
 
     def long_solve():
         try:
-            sp.solve(circle_problem(LONG_CIRCLE_UAVS, radius_m=3000.0))
+            sp.solve(circle_problem(LONG_CIRCLE_UAVS, radius_m=3000.0), options=LONG_OPTIONS)
         except SolverProcessClosed as exc:
             raised.append(exc)
     worker = threading.Thread(target=long_solve)
@@ -155,10 +157,11 @@ def test_close_from_another_thread_wakes_a_solve_in_progress():
 _PARENT = """
 import sys
 from bcbs_ros.core.scenario import circle_problem
+from bcbs_ros.core.solver import SolverOptions
 from bcbs_ros.fleet.solver_process import SolverProcess
 sp = SolverProcess(warm_up=False)
 print(sp.pid, flush=True)
-sp.solve(circle_problem({n}, radius_m=3000.0))
+sp.solve(circle_problem({n}, radius_m=3000.0), options=SolverOptions(large_fleet_optimizer="slsqp"))
 """
 
 
