@@ -43,33 +43,72 @@ _LOCK_DIR = pathlib.Path("/tmp/bcbs_ros_test_domains")
 
 
 _used = [0]
+#: Seconds a domain id rests after a test released it before another test takes it,
+#: unless every free id is resting (then the one rested longest is taken).
+DOMAIN_REST_S = 30.0
+
+
+def _released_at(f) -> float:
+    """The release time (``time.time()`` s) written in a held lock file, 0 if none."""
+    f.seek(0)
+    try:
+        return float(f.read().strip() or 0.0)
+    except ValueError:
+        return 0.0
+
+
+def _take_free_domain(order):
+    """(domain id, its open lock file, flocked) of the first id of ``order`` that no one
+    holds and that rested :data:`DOMAIN_REST_S`; failing that, the free one that rested
+    longest."""
+    resting = []  # (released at, domain, locked file) of free ids still resting
+    try:
+        for domain in order:
+            f = open(_LOCK_DIR / f"{domain}.lock", "a+")
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                f.close()
+                continue
+            released = _released_at(f)
+            if time.time() - released >= DOMAIN_REST_S:
+                return domain, f
+            resting.append((released, domain, f))
+        if not resting:
+            raise RuntimeError("no free ROS_DOMAIN_ID")
+        resting.sort(key=lambda r: r[0])
+        _, domain, f = resting.pop(0)
+        return domain, f
+    finally:
+        for _, _, other in resting:
+            fcntl.flock(other, fcntl.LOCK_UN)
+            other.close()
 
 
 @contextlib.contextmanager
 def _domain_lock():
     """Hold an flock on a free domain id for the duration; released if we die.
 
-    Successive tests of one run take different ids, so that no late DDS announcement of
-    a node stopped by the previous test shows up in the next test's graph.
+    Successive tests take different ids, so that no late DDS announcement of a node
+    stopped by an earlier test shows up in the next test's graph: within one process by
+    where the search starts, across processes (parallel pytest workers, or runs) by the
+    release time each test writes into the lock file, which keeps an id resting for
+    :data:`DOMAIN_REST_S`.
     """
     _LOCK_DIR.mkdir(exist_ok=True)
     _used[0] += 1
     start = (os.getpid() + 13 * _used[0]) % len(DOMAIN_IDS)
     ids = list(DOMAIN_IDS)
-    for domain in ids[start:] + ids[:start]:
-        f = open(_LOCK_DIR / f"{domain}.lock", "w")
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.close()
-            continue
-        try:
-            yield domain
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
-            f.close()
-        return
-    raise RuntimeError("no free ROS_DOMAIN_ID")
+    domain, f = _take_free_domain(ids[start:] + ids[:start])
+    try:
+        yield domain
+    finally:
+        f.seek(0)
+        f.truncate()
+        f.write(f"{time.time():.3f}\n")
+        f.flush()
+        fcntl.flock(f, fcntl.LOCK_UN)
+        f.close()
 
 
 @pytest.fixture
