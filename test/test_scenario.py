@@ -238,7 +238,15 @@ def setp(d, path, value):
         node[keys[-1]] = value
 
 
-DELETE = object()
+class _Delete:
+    """The sentinel's type: a fixed repr, so that every pytest process (parallel workers
+    included) gives the parametrized cases the same ids."""
+
+    def __repr__(self):
+        return "DELETE"
+
+
+DELETE = _Delete()
 
 REFUSALS = [
     # (path to change, new value, expected field, words in the reason)
