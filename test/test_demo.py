@@ -4,10 +4,15 @@ The checks are closed forms on hand-made summaries (no flight). The end-to-end t
 ``python -m bcbs_ros.demo`` as a subprocess on a domain id held by the test harness's
 lock (``test/ros/conftest.py``), stopped with SIGINT then SIGTERM if it overruns. The
 short mission also reads its nodes' command lines from ``/proc``: each was started with
-only a namespace and params files (issue 17's three-UAV fleet target).
+only a namespace and params files (issue 17's three-UAV fleet target). The short mission
+from the source tree is flown once per session, with ``--bag`` when rosbags is installed
+(the ``short_mission`` fixture of ``test/conftest.py``): this file checks its flight and
+``test_demo_bag.py`` its bag.
 """
 from __future__ import annotations
 
+import contextlib
+import importlib.util
 import json
 import math
 import os
@@ -16,6 +21,7 @@ import signal
 import subprocess
 import sys
 import threading
+from dataclasses import dataclass
 
 import pytest
 
@@ -139,9 +145,9 @@ DEMO_TIMEOUT_S = 420.0
 STOP_TIMEOUT_S = 60.0
 
 
-@pytest.fixture
-def domain_id():
-    """A ROS domain id held by the ROS tests' lock for the test's duration."""
+@contextlib.contextmanager
+def held_domain():
+    """A ROS domain id held by the ROS tests' lock while in the ``with`` block."""
     pytest.importorskip("rclpy")
     faults = str(pathlib.Path(__file__).resolve().parent / "faults")
     sys.path.insert(0, faults)
@@ -150,6 +156,13 @@ def domain_id():
     finally:
         sys.path.remove(faults)
     with harness._domain_lock() as domain:
+        yield domain
+
+
+@pytest.fixture
+def domain_id():
+    """A ROS domain id held by the ROS tests' lock for the test's duration."""
+    with held_domain() as domain:
         yield domain
 
 
@@ -239,13 +252,50 @@ def _assert_started_only_with_namespaces_and_params_files(commands: dict, config
             assert namespaces == {"/uav1", "/uav2", "/uav3"}, argvs
 
 
-def _fly_short_mission(demo: Demo, out: pathlib.Path) -> dict:
-    """Wait for the short mission's end and check it passed; returns its nodes' command
-    lines, read while it flew."""
-    assert demo.seen("trigger 1 (", DEMO_TIMEOUT_S), demo.text[-3000:]
-    commands = _node_commands(demo.popen.pid)  # the fleet is flying: every node is up
+@dataclass(frozen=True)
+class ShortFlight:
+    """The short mission flown to its end: ``out`` its output directory, ``text`` the
+    demo's output, ``code`` its exit code, ``commands`` its nodes' command lines
+    ({executable: [argv, ...]}, read from /proc once trigger 1 was answered; empty if
+    it never was)."""
+
+    out: pathlib.Path
+    text: str
+    code: int
+    commands: dict
+
+
+def fly_short_mission(domain: int, out: pathlib.Path, *extra, **demo_options) -> ShortFlight:
+    """Fly the short mission (:data:`SPEEDUP`, swap at :data:`SWAP_AT_S`) to its end."""
+    demo = Demo(domain, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}", *extra, **demo_options)
+    # Once trigger 1 is answered the fleet is flying: every node is up.
+    commands = _node_commands(demo.popen.pid) if demo.seen("trigger 1 (", DEMO_TIMEOUT_S) else {}
     code = demo.finish(DEMO_TIMEOUT_S)
-    text = demo.text
+    return ShortFlight(out, demo.text, code, commands)
+
+
+def source_tree_env() -> dict:
+    """The tests' environment without any install of bcbs_ros in the ament index: the
+    demo then runs the nodes with ``python -m`` and the tree's config/."""
+    env = _env()
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join(
+        p for p in env.get("AMENT_PREFIX_PATH", sys.prefix).split(os.pathsep)
+        if not (pathlib.Path(p) / "share" / "ament_index" / "resource_index" / "packages" / "bcbs_ros").exists())
+    return env
+
+
+def fly_short_mission_from_the_tree(out: pathlib.Path) -> ShortFlight:
+    """The short mission from the source tree, recording a bag when rosbags is installed
+    (the flight of both this file's source-tree test and ``test_demo_bag.py``)."""
+    bag = ("--bag",) if importlib.util.find_spec("rosbags") is not None else ()
+    with held_domain() as domain:
+        return fly_short_mission(domain, out, *bag, env=source_tree_env())
+
+
+def _check_short_mission(flight: ShortFlight) -> dict:
+    """The short mission passed; returns its nodes' command lines."""
+    text, out, code = flight.text, flight.out, flight.code
+    assert flight.commands, text[-3000:]  # trigger 1 was answered
     assert "Traceback" not in text, text[-3000:]
     lines = text.replace("\r", "\n").splitlines()
     verdicts = [ln for ln in lines if ln.startswith("verdict:")]
@@ -262,20 +312,15 @@ def _fly_short_mission(demo: Demo, out: pathlib.Path) -> dict:
     assert len(summary["solve_time_ms"]) == len(summary["T_s"]) == 2
     assert set(summary["arrival_miss_m"]) == set(summary["arrival_time_s"]) == {"uav1", "uav2", "uav3"}
     assert (out / "logs" / "planner.log").exists()
-    return commands
+    return flight.commands
 
 
-def test_a_short_case1_mission_passes_its_checks_and_exits_without_a_traceback(domain_id, tmp_path):
-    out = tmp_path / "out"
-    env = _env()  # from the source tree: no install of bcbs_ros in the ament index
-    env["AMENT_PREFIX_PATH"] = os.pathsep.join(
-        p for p in env.get("AMENT_PREFIX_PATH", sys.prefix).split(os.pathsep)
-        if not (pathlib.Path(p) / "share" / "ament_index" / "resource_index" / "packages" / "bcbs_ros").exists())
-    demo = Demo(domain_id, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}", env=env)
-    commands = _fly_short_mission(demo, out)
+def test_a_short_case1_mission_passes_its_checks_and_exits_without_a_traceback(short_mission):
+    commands = _check_short_mission(short_mission)
     # python -m, the tree's config/.
     assert all("-m" in argv for argvs in commands.values() for argv in argvs), commands
-    _assert_started_only_with_namespaces_and_params_files(commands, REPO / "config", out / "fleet_params.yaml")
+    _assert_started_only_with_namespaces_and_params_files(commands, REPO / "config",
+                                                         short_mission.out / "fleet_params.yaml")
 
 
 @pytest.fixture(scope="module")
@@ -294,9 +339,8 @@ def test_the_installed_demo_flies_the_mission_starting_the_installed_nodes_with_
     site = next((installed / "lib").glob("python3*/site-packages"))
     env = dict(_env(), AMENT_PREFIX_PATH=os.pathsep.join([str(installed), sys.prefix]), PYTHONPATH=str(site))
     out = tmp_path / "out"
-    demo = Demo(domain_id, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}",
-                command=[str(installed / "lib" / "bcbs_ros" / "bcbs-demo")], env=env)
-    commands = _fly_short_mission(demo, out)
+    commands = _check_short_mission(fly_short_mission(
+        domain_id, out, command=[str(installed / "lib" / "bcbs_ros" / "bcbs-demo")], env=env))
     for exe, argvs in commands.items():
         for argv in argvs:
             assert str(installed / "lib" / "bcbs_ros" / exe) in argv[:argv.index("--ros-args")], argv

@@ -3,7 +3,8 @@
 The recorder writes with ``rosbags``; these tests read with the ``mcap`` library (its own
 MCAP parser) and decode each message with rclpy's ``deserialize_message`` into the ROS
 message type the topic must carry, so a wrong type, a truncated record or a bad schema
-fails here. The flight is the short mission of ``test/test_demo.py`` with ``--bag``.
+fails here. The flight is the short mission of ``test/test_demo.py`` with ``--bag``: the
+very flight that file checks (the session's ``short_mission``, test/conftest.py).
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ from rclpy.serialization import deserialize_message, serialize_message  # noqa: 
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
-from test_demo import DEMO_TIMEOUT_S, SPEEDUP, SWAP_AT_S, Demo, domain_id  # noqa: E402,F401 (fixture)
+from test_demo import DEMO_TIMEOUT_S, Demo, domain_id  # noqa: E402,F401 (fixture)
 from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
@@ -210,15 +211,13 @@ def _stamps_s(records, stamp_of):
     return (max(s) - min(s)) * 1e-9
 
 
-def test_a_demo_flight_with_bag_records_every_topic_and_an_independent_reader_decodes_it(domain_id, tmp_path):
-    out = tmp_path / "out"
-    demo = Demo(domain_id, out, "--speedup", f"{SPEEDUP:g}", "--swap-at", f"{SWAP_AT_S:g}", "--bag")
-    code = demo.finish(DEMO_TIMEOUT_S)
+def test_a_demo_flight_with_bag_records_every_topic_and_an_independent_reader_decodes_it(short_mission):
+    out, text, code = short_mission.out, short_mission.text, short_mission.code
     # The flight's own verdict is test_demo.py's business (a machine loaded enough to make a
     # solve late fails it): here the bag must hold whatever the flight did.
-    assert "Traceback" not in demo.text and code in (0, 1), demo.text[-3000:]
+    assert "Traceback" not in text and code in (0, 1), text[-3000:]
     every = f"{len(EXPECTED)} of {len(EXPECTED)} topics"
-    assert f"bag: {out / 'bag'} (" in demo.text and every in demo.text, demo.text[-3000:]
+    assert f"bag: {out / 'bag'} (" in text and every in text, text[-3000:]
     summary = json.loads((out / "demo_summary.json").read_text())
     assert "T_s" in summary, summary  # the flight was flown to its end
     messages, schemas = read_bag(out / "bag")
