@@ -27,7 +27,8 @@ setup(
     extras_require={
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "plot": ["matplotlib>=3.6"],
-        "test": ["pytest>=7", "hypothesis>=6"],
+        # pytest-xdist: .ci/run runs the suite on parallel workers (-n).
+        "test": ["pytest>=7", "hypothesis>=6", "pytest-xdist>=3.2"],
         "bench": ["casadi>=3.6", "matplotlib>=3.6"],
         "build": ["colcon-common-extensions"],
         # bcbs-demo --bag: rosbags writes the bag; mcap reads it back in the tests, apart from

@@ -1,6 +1,7 @@
 """Root conftest of the tests: puts ``test/`` on ``sys.path`` so that every test directory
-imports the one independent reference, :mod:`reference`, whichever file pytest runs; and
-the one flight that two files check, ``short_mission``."""
+imports the one independent reference, :mod:`reference`, whichever file pytest runs; marks
+the tests that run ROS nodes over DDS ``graph``; and flies the one flight that two files
+check, ``short_mission``."""
 import pathlib
 import sys
 
@@ -9,6 +10,24 @@ import pytest
 TESTS = str(pathlib.Path(__file__).resolve().parent)
 if TESTS not in sys.path:
     sys.path.insert(0, TESTS)
+
+#: The fixtures every test that runs ROS nodes over DDS uses, directly or through
+#: ``launch``, ``probe`` and ``run_driver``: a domain id of its own.
+GRAPH_FIXTURES = frozenset({"ros_env", "domain_id", "short_mission"})
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "graph: runs ROS nodes over DDS against sim or wall time (set by test/conftest.py from the "
+        "fixtures used); .ci/run runs these on one worker and the others in parallel")
+
+
+def pytest_collection_modifyitems(items):
+    """Mark ``graph`` every test that takes a domain id: its nodes fly on the clock, and a
+    parallel worker beside them takes the CPU time their timing bounds assume."""
+    for item in items:
+        if GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.graph)
 
 
 @pytest.fixture(scope="session")
