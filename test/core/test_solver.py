@@ -309,13 +309,16 @@ def _swapped_mid_flight(problem, result, t_s):
     return replace(problem, uavs=tuple(uavs))
 
 
-@pytest.mark.parametrize("honoured", [True, False], ids=["stop_iteration", "own_exception"])
+@pytest.mark.parametrize("own_exception", [False, True], ids=["this_scipys_stop", "own_exception"])
 def test_a_run_whose_T_falls_below_zero_is_stopped_at_once_and_the_next_start_solves(case1_problem, case1_result,
-                                                                                     monkeypatch, honoured):
+                                                                                     monkeypatch, own_exception):
     # Regression guard: from the offset start of this replan SLSQP left the problem (T near
     # -1e6 s) and ran its 400 iterations there; the attempt took 425 in all, seconds.
+    # Both ways of stopping: StopIteration where this SciPy honours it (1.17), else (and
+    # forced here) the stage's own exception, as on SciPy 1.11.
     from bcbs_ros.core import slsqp_stage
-    monkeypatch.setattr(slsqp_stage, "_slsqp_honours_stop_iteration", lambda: honoured)
+    if own_exception:
+        monkeypatch.setattr(slsqp_stage, "_slsqp_honours_stop_iteration", lambda: False)
     p = _swapped_mid_flight(case1_problem, case1_result, 13.0)
     r = solve(p)
     assert r.success and r.stats.restarts == 1 and "attempt 2: start 'paper'" in r.message, r.message
