@@ -48,13 +48,11 @@ from .nlp import CooperativeNlp, Selection
 from .objective import objective_for
 from .options import SolverOptions
 from .qp import QpResult, solve_qp
-from .slsqp_stage import REVERT_VIOLATION, SlsqpRun
+from .slsqp_stage import REVERT_VIOLATION, T_FLOOR_FRACTION, SlsqpRun
 from .sparse_jacobian import sparse_jacobian
 from .stage import Clock, StageResult
 from .stats import StatsBuilder
 
-#: x[0] = T / T_ref stays above this (T above 5 % of the stage's start), as in the SLSQP stage.
-T_FLOOR_FRACTION = 0.05
 #: Armijo constant of the merit line search, and its step halvings before it gives up.
 ARMIJO = 0.1
 MAX_HALVINGS = 10
