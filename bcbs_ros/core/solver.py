@@ -17,7 +17,7 @@
 6. A round that crossed unseen rows far restarts part of the way back along its step,
    and an SLSQP run whose T has stalled is stopped (``stall_*`` options): at high degree
    both cut long tails of slow creep. A run whose T falls below zero has left the
-   problem: it is stopped at once and its start given up for the next one.
+   problem: it is stopped at once, and the round loop goes on from part of the way back.
 7. A budget that runs out after a degree of the chain gave a verified plan returns that
    plan (``anytime``): a planner asked for degree 16 flies a verified degree-10 plan
    rather than none.
