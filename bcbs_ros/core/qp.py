@@ -17,7 +17,8 @@ in which ds and dz are eliminated, leaving one system in n unknowns,
 :math:`(H + A^T \Sigma A)\,\Delta d - E^T\Delta y = \ldots`, :math:`\Sigma = \mathrm{diag}(z/s)`.
 Why this form: the SQP subproblems of a large fleet have thousands of rows of about ten
 non-zeros over a few hundred variables, so the cost is in forming :math:`A^T\Sigma A`
-sparsely, and the reduced matrix is small enough for a dense Cholesky factorisation
+(by row pattern, :mod:`bcbs_ros.core.weighted_gram`: the rows share few patterns), and
+the reduced matrix is small enough for a dense Cholesky factorisation
 (a symmetric indefinite solve when E has rows). Numpy and SciPy only.
 """
 from __future__ import annotations
@@ -29,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
+
+from .weighted_gram import WeightedGram
 
 #: Fraction of the way to the boundary a step may go (slacks and multipliers stay > 0).
 STEP_FRACTION = 0.995
@@ -104,9 +107,7 @@ def solve_qp(H, g, A, b, E=None, e=None, *, tol: float = 1e-9, max_iterations: i
     e = np.zeros(0) if e is None else np.asarray(e, dtype=float)
     m, p = b.size, e.size
     At = A.T.tocsr()
-    # Sigma A keeps A's CSR layout: its values are A's scaled by the weight of their row.
-    row_of_entry = np.repeat(np.arange(b.size), np.diff(A.indptr))
-    weighted = A.copy()
+    gram = WeightedGram(A)
     scale_p = 1.0 + max(float(np.abs(b).max(initial=0.0)), float(np.abs(e).max(initial=0.0)))
     scale_d = 1.0 + float(np.abs(g).max(initial=0.0))
     d = np.zeros(n)
@@ -131,8 +132,7 @@ def solve_qp(H, g, A, b, E=None, e=None, *, tol: float = 1e-9, max_iterations: i
             if it == max_iterations:
                 break
             sigma_w = z / s
-            weighted.data = A.data * sigma_w[row_of_entry]
-            K = H + (At @ weighted).toarray() if m else H.copy()
+            K = H + gram(sigma_w)
             solve = _factor(K, E)
             if solve is None:
                 status = QpStatus.NUMERICAL
