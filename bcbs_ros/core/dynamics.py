@@ -115,27 +115,30 @@ def solve_alpha(qS, P, Q, cl_alpha, cd0, k_induced, *, small_angle: bool = False
     """
     cla, K = cl_alpha, k_induced
     alpha = Q / np.maximum(qS * (cla + cd0) + P, qS * cla * 0.5 + _TINY)
+    # Products that do not change between Newton steps, hoisted in the order the
+    # expressions below multiply them (the same numbers as written out in each step).
+    Kc2 = K * cla**2
+    qSc = qS * cla
+    qS2Kc2 = 2.0 * qS * K * cla**2
 
     def slope_and_residual(alpha):
-        D = qS * (cd0 + K * cla**2 * alpha**2)
+        PD = P + qS * (cd0 + Kc2 * alpha**2)
         if small_angle:
-            return (qS * cla + 2.0 * qS * K * cla**2 * alpha**2 + (P + D),
-                    qS * cla * alpha + (P + D) * alpha - Q)
+            return qSc + qS2Kc2 * alpha**2 + PD, qSc * alpha + PD * alpha - Q
         ta = np.tan(alpha)
-        return (qS * cla + 2.0 * qS * K * cla**2 * alpha * ta + (P + D) * (1.0 + ta * ta),
-                qS * cla * alpha + (P + D) * ta - Q)
+        return qSc + qS2Kc2 * alpha * ta + PD * (1.0 + ta * ta), qSc * alpha + PD * ta - Q
 
     for _ in range(NEWTON_STEPS):
         fa, f = slope_and_residual(alpha)
         # A non-positive slope means a demand no thrust >= 0 can meet (heavy braking);
         # keep the step bounded so the result stays finite and the thrust row reports it.
-        new = np.clip(alpha - f / np.where(np.abs(fa) > _TINY, fa, _TINY), -0.7, 0.7)
-        converged = np.all(np.abs(new - alpha) <= NEWTON_TOL)
+        new = np.minimum(np.maximum(alpha - f / np.where(np.abs(fa) > _TINY, fa, _TINY), -0.7), 0.7)
+        converged = (np.abs(new - alpha) <= NEWTON_TOL).all()
         alpha = new
         if converged:
             break
     fa, _ = slope_and_residual(alpha)
-    D = qS * (cd0 + K * cla**2 * alpha**2)
+    D = qS * (cd0 + Kc2 * alpha**2)
     thrust = P + D if small_angle else (P + D) / np.cos(alpha)
     return alpha, thrust, fa
 
@@ -322,17 +325,18 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True, aero: bool
     G[:, 3] = sz - va.sgmin
     G[:, 4] = va.sgmax - sz
     if with_gradient:
-        Gu = np.zeros((k, N_ROWS, 3))
-        Gw = np.zeros((k, N_ROWS, 3))
-        Gu[:, 0] = 2.0 * u / va.vmax2[:, None]
-        Gu[:, 1] = -Gu[:, 0]
-        Gw[:, 2] = -2.0 * w / va.amax2[:, None]
+        # d/du in columns 0-2 and d/dw in 3-5 of one array (y = (u, w)): every chain-rule
+        # step below is then one operation on both halves, with the same numbers.
+        Gy = np.zeros((k, N_ROWS, 6))
+        Gy[:, 0, :3] = 2.0 * u / va.vmax2[:, None]
+        Gy[:, 1, :3] = -Gy[:, 0, :3]
+        Gy[:, 2, 3:] = -2.0 * w / va.amax2[:, None]
         dsz_du = -(uz / v**3)[:, None] * u
         dsz_du[:, 2] += 1.0 / v
-        Gu[:, 3] = dsz_du
-        Gu[:, 4] = -dsz_du
+        Gy[:, 3, :3] = dsz_du
+        Gy[:, 4, :3] = -dsz_du
     if not aero:
-        return (G, Gu, Gw) if with_gradient else G
+        return (G, *_split_y(Gy)) if with_gradient else G
 
     wx, wy = w[:, 0], w[:, 1]
     hz = w[:, 2] + va.g
@@ -368,45 +372,45 @@ def path_rows(u, w, va: VehicleArrays, *, with_gradient: bool = True, aero: bool
     h[:, 2] = hz
     uhor = u.copy()
     uhor[:, 2] = 0.0
-    # First derivatives of the intermediate quantities, each (k, 3).
-    dc2_du = np.stack((wy / vh - cross * ux / vh**3, -wx / vh - cross * uy / vh**3, np.zeros(k)), axis=1)
-    dc2_dw = np.stack((-uy / vh, ux / vh, np.zeros(k)), axis=1)
-    dN1_du = 2.0 * hz[:, None] * u - uz[:, None] * h - uh[:, None] * ez
-    dN1_dw = v2[:, None] * ez - uz[:, None] * u
-    dD1_du = (vh / v)[:, None] * u + (v / vh)[:, None] * uhor
-    dc1_du = dN1_du / D1[:, None] - (N1 / D1**2)[:, None] * dD1_du
-    dc1_dw = dN1_dw / D1[:, None]
-    dP_du = va.M[:, None] * (h / v[:, None] - (uh / v**3)[:, None] * u)
-    dP_dw = va.M[:, None] * u / v[:, None]
+    z3 = np.zeros((k, 3))
+    vh3 = vh**3
+    # First derivatives of the intermediate quantities in y = (u, w), each (k, 6); the
+    # w-halves of qS and D1 are zero.
+    dc2 = np.zeros((k, 6))
+    dc2[:, 0] = wy / vh - cross * ux / vh3
+    dc2[:, 1] = -wx / vh - cross * uy / vh3
+    dc2[:, 3] = -uy / vh
+    dc2[:, 4] = ux / vh
+    dN1 = np.concatenate((2.0 * hz[:, None] * u - uz[:, None] * h - uh[:, None] * ez,
+                          v2[:, None] * ez - uz[:, None] * u), axis=1)
+    dD1 = np.concatenate(((vh / v)[:, None] * u + (v / vh)[:, None] * uhor, z3), axis=1)
+    dc1 = dN1 / D1[:, None] - (N1 / D1**2)[:, None] * dD1
+    dP = np.concatenate((va.M[:, None] * (h / v[:, None] - (uh / v**3)[:, None] * u),
+                         va.M[:, None] * u / v[:, None]), axis=1)
     Qs = np.maximum(Qn, _TINY)
-    dQ_du = va.M[:, None] * (c1[:, None] * dc1_du + c2[:, None] * dc2_du) / Qs[:, None]
-    dQ_dw = va.M[:, None] * (c1[:, None] * dc1_dw + c2[:, None] * dc2_dw) / Qs[:, None]
-    dqS_du = va.rhoS[:, None] * u
+    dQ = va.M[:, None] * (c1[:, None] * dc1 + c2[:, None] * dc2) / Qs[:, None]
+    dqS = np.concatenate((va.rhoS[:, None] * u, z3), axis=1)
     # Implicit function theorem on f(alpha; qS, P, Q) = 0.
     f_qS = cla * alpha + cdi * ta
     inv_fa = 1.0 / np.where(np.abs(fa) > _TINY, fa, _TINY)
-    dal_du = -(f_qS[:, None] * dqS_du + ta[:, None] * dP_du - dQ_du) * inv_fa[:, None]
-    dal_dw = -(ta[:, None] * dP_dw - dQ_dw) * inv_fa[:, None]
+    dal = -(f_qS[:, None] * dqS + ta[:, None] * dP - dQ) * inv_fa[:, None]
     dDa = qS * 2.0 * K * cla**2 * alpha  # dD/dalpha
-    dF_du = (dP_du + cdi[:, None] * dqS_du + dDa[:, None] * dal_du) / ca[:, None] \
-        + (F * ta)[:, None] * dal_du
-    dF_dw = (dP_dw + dDa[:, None] * dal_dw) / ca[:, None] + (F * ta)[:, None] * dal_dw
+    dF = (dP + cdi[:, None] * dqS + dDa[:, None] * dal) / ca[:, None] + (F * ta)[:, None] * dal
 
-    Gu[:, 5] = -dal_du / va.amax[:, None]
-    Gw[:, 5] = -dal_dw / va.amax[:, None]
-    Gu[:, 6] = -Gu[:, 5]
-    Gw[:, 6] = -Gw[:, 5]
+    Gy[:, 5] = -dal / va.amax[:, None]
+    Gy[:, 6] = -Gy[:, 5]
     tg = (va.tphi / va.g)[:, None]
     ig = (1.0 / va.g)[:, None]
-    Gu[:, 7] = tg * dc1_du - ig * dc2_du
-    Gw[:, 7] = tg * dc1_dw - ig * dc2_dw
-    Gu[:, 8] = tg * dc1_du + ig * dc2_du
-    Gw[:, 8] = tg * dc1_dw + ig * dc2_dw
-    Gu[:, 9] = dF_du / va.fmax[:, None]
-    Gw[:, 9] = dF_dw / va.fmax[:, None]
-    Gu[:, 10] = -Gu[:, 9]
-    Gw[:, 10] = -Gw[:, 9]
-    return G, Gu, Gw
+    Gy[:, 7] = tg * dc1 - ig * dc2
+    Gy[:, 8] = tg * dc1 + ig * dc2
+    Gy[:, 9] = dF / va.fmax[:, None]
+    Gy[:, 10] = -Gy[:, 9]
+    return (G, *_split_y(Gy))
+
+
+def _split_y(Gy):
+    """(Gu, Gw), each (k, 11, 3) and contiguous, from the gradients in y = (u, w), (k, 11, 6)."""
+    return np.ascontiguousarray(Gy[:, :, :3]), np.ascontiguousarray(Gy[:, :, 3:])
 
 
 #: Relative step of the forward differences in :func:`path_rows_hessian`, times
