@@ -280,6 +280,33 @@ def subdivide_many(coefficients: np.ndarray, t: float = 0.5):
     return left, right
 
 
+def subdivide_row(coefficients, t: float = 0.5):
+    """:func:`subdivide_many` of one row of coefficients held as a Python list: the same
+    arithmetic, number by number (the same results bit for bit), without numpy's cost per
+    call, which dominates on a row of a dozen numbers subdivided one at a time (the
+    separation certificate's best-first search).
+
+    Parameters
+    ----------
+    coefficients : sequence of n+1 floats, Bernstein coefficients.
+
+    Returns
+    -------
+    (left, right): lists of n+1 floats, the coefficients on [0, t] and on [t, 1].
+    """
+    c = [float(v) for v in coefficients]
+    n = len(c) - 1
+    s = 1 - t
+    left, right = [c[0]], [c[n]]
+    for r in range(1, n + 1):
+        for i in range(n - r + 1):  # ascending: c[i + 1] is still the previous level's
+            c[i] = s * c[i] + t * c[i + 1]
+        left.append(c[0])
+        right.append(c[n - r])
+    right.reverse()
+    return left, right
+
+
 def product(a, b) -> np.ndarray:
     r"""Bernstein coefficients of the product of two polynomials in Bernstein form.
 

@@ -68,7 +68,9 @@ def constraint_margins(vehicle, velocity, acceleration, *, wind_mps=None):
     """
     fs = invert(velocity, acceleration, vehicle, wind_mps=wind_mps)
     vh = vehicle
-    margins = np.stack((
+    # Built constraint by constraint, (10, k), and returned transposed: one contiguous
+    # copy instead of a strided one (k is the dense grid).
+    margins = np.array((
         fs.speed_mps - vh.v_min_mps,
         vh.v_max_mps - fs.speed_mps,
         vh.a_max_mps2 - fs.accel_mps2,
@@ -79,7 +81,7 @@ def constraint_margins(vehicle, velocity, acceleration, *, wind_mps=None):
         vh.phi_max_rad - np.abs(fs.phi_rad),
         fs.thrust_n - vh.thrust_min_n,
         vh.thrust_max_n - fs.thrust_n,
-    ), axis=1)
+    )).T
     limits = np.array([vh.v_min_mps, vh.v_max_mps, vh.a_max_mps2, vh.gamma_min_rad, vh.gamma_max_rad,
                        vh.alpha_max_rad, -vh.alpha_max_rad, vh.phi_max_rad, vh.thrust_min_n,
                        vh.thrust_max_n])
@@ -107,7 +109,8 @@ def dense_margins(problem: Problem, T: float, control_points, samples: int = DEF
         out.append(m)
         lims.append(lim)
         scs.append(sc)
-    return tau, np.stack(out), np.stack(lims), np.stack(scs)
+    # (N, 10, samples) underneath: each constraint's margins of a UAV contiguous.
+    return tau, np.array([m.T for m in out]).transpose(0, 2, 1), np.stack(lims), np.stack(scs)
 
 
 def all_squared_distance_coefficients(control_points):
@@ -157,13 +160,21 @@ def certify_separation(control_points, T: float, separation_m: float, ids=None, 
     if N < 2:
         return SeparationCertificate("certified", separation_m, math.inf, math.inf, None, 0.0, 0)
     pairs, coefficients = all_squared_distance_coefficients(control_points)
+    # Finite coefficients (every plan that can pass) are subdivided as Python lists,
+    # the same numbers at a fraction of numpy's cost per step on a dozen of them.
+    finite = bool(np.isfinite(np.concatenate(coefficients)).all())
+    if finite:
+        coefficients = [c.tolist() for c in coefficients]
+        split, low = bernstein.subdivide_row, min
+    else:
+        split, low = bernstein.subdivide_many, _array_min
     heap = []
     upper, upper_t, upper_pair = math.inf, 0.0, None
     for (i, j), c in zip(pairs, coefficients):
         for value, t in ((c[0], 0.0), (c[-1], 1.0)):
             if value < upper:
                 upper, upper_t, upper_pair = float(value), t, (int(i), int(j))
-        heap.append((float(c.min()), 0.0, 1.0, int(i), int(j), c))
+        heap.append((float(low(c)), 0.0, 1.0, int(i), int(j), c))
     heapq.heapify(heap)
     subdivisions = 0
     lower = heap[0][0]
@@ -175,13 +186,13 @@ def certify_separation(control_points, T: float, separation_m: float, ids=None, 
         if subdivisions >= max_subdivisions:
             break
         heapq.heappop(heap)
-        left, right = bernstein.subdivide_many(c, 0.5)
+        left, right = split(c, 0.5)
         subdivisions += 1
         mid = 0.5 * (lo + hi)
         if left[-1] < upper:
             upper, upper_t, upper_pair = float(left[-1]), mid, (i, j)
-        heapq.heappush(heap, (float(left.min()), lo, mid, i, j, left))
-        heapq.heappush(heap, (float(right.min()), mid, hi, i, j, right))
+        heapq.heappush(heap, (float(low(left)), lo, mid, i, j, left))
+        heapq.heappush(heap, (float(low(right)), mid, hi, i, j, right))
     lower = heap[0][0] if heap else lower
     lower = min(lower, upper)
     if upper < E2:
@@ -199,6 +210,11 @@ def certify_separation(control_points, T: float, separation_m: float, ids=None, 
         t_s=float(upper_t * T),
         subdivisions=subdivisions,
     )
+
+
+def _array_min(c: np.ndarray) -> float:
+    """The smallest coefficient, NaN if any is (numpy's rule; Python's ``min`` has none)."""
+    return float(c.min())
 
 
 def verify(problem: Problem, T: float, control_points, *, samples: int = DEFAULT_SAMPLES) -> VerificationReport:

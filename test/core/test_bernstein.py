@@ -87,6 +87,20 @@ def test_subdivision_halves_equal_the_parent(split):
     np.testing.assert_allclose(bernstein.evaluate(right, s), bernstein.evaluate(P, split + (1 - split) * s), atol=1e-12)
 
 
+@pytest.mark.parametrize("split", [0.5, 0.3])
+def test_row_subdivision_is_subdivide_many_bit_for_bit(split):
+    # The certificate's list form must give exactly the numbers of the array form.
+    rng = np.random.default_rng(RNG_SEED)
+    for n in (1, 6, 12, 40):
+        c = rng.normal(size=n + 1) * 1e5
+        left, right = bernstein.subdivide_row(c.tolist(), split)
+        ref_left, ref_right = bernstein.subdivide_many(c, split)
+        assert np.array_equal(left, ref_left) and np.array_equal(right, ref_right)
+        s = np.linspace(0, 1, 11)
+        np.testing.assert_allclose(bernstein.evaluate(np.array(left), s)[:, 0],
+                                   bernstein.evaluate(c, split * s)[:, 0], rtol=1e-12, atol=1e-7)
+
+
 def test_product_coefficients_give_the_product_polynomial():
     rng = np.random.default_rng(RNG_SEED)
     a, b = rng.normal(size=6), rng.normal(size=4)

@@ -119,6 +119,15 @@ def test_certificate_is_indeterminate_when_not_allowed_to_subdivide():
     assert certify_separation([a, b], 200.0, 300.0).status == "certified"
 
 
+def test_certificate_of_a_non_finite_curve_is_never_certified():
+    # Non-finite coefficients take the array path, whose NaN minimum decides nothing.
+    a = _line([-3000.0, 0.0, 0.0], [3000.0, 0.0, 0.0])
+    b = _line([3000.0, 900.0, 0.0], [-3000.0, 900.0, 0.0])
+    b[2, 1] = np.nan
+    cert = certify_separation([a, b], 200.0, 300.0)
+    assert cert.status == "indeterminate" and not cert.certified
+
+
 def test_single_uav_is_trivially_separated():
     cert = certify_separation([_line([0, 0, 0], [1, 0, 0])], 10.0, 300.0)
     assert cert.certified and math.isinf(cert.min_lower_bound_m)
