@@ -145,8 +145,9 @@ class CooperativeNlp:
             if n == 3:
                 continue
             cols = np.stack([c.cols for c in members], axis=1)  # (n-3, m)
-            self._groups.append((n, np.array([c.uav for c in members]),
-                                 np.array([c.axis for c in members]), cols))
+            uavs, axes = np.array([c.uav for c in members]), np.array([c.axis for c in members])
+            whole = bool(np.array_equal(3 * uavs + axes, np.arange(3 * self.N)))  # every curve, in order
+            self._groups.append((n, uavs, axes, cols, whole))
         # With one degree n > 3 for every axis of every UAV, UAV i's columns are
         # uav_cols[i] = (x-free, y-free, z-free), and the Jacobian is one scatter.
         self.uniform_degree = self.degrees[0] if len(self.degrees) == 1 and self.degrees[0] > 3 else None
@@ -214,19 +215,23 @@ class CooperativeNlp:
     def _evaluate(self, x):
         """Curves at x on both grids (cached for the last x): positions, velocities,
         accelerations and the separation rows. Path rows come from :meth:`_path`."""
-        if self._cache_x is not None and np.array_equal(x, self._cache_x):
+        # The bytes of x: cheaper to compare than array_equal, and a hit only for the same x.
+        key = np.ascontiguousarray(x, dtype=float).tobytes()
+        if key == self._cache_x:
             return
         T = self.T_of(x)
         p1 = self.d0 + T * self.d1
         p2 = self.e0 + T * self.e1
         p0 = self.c0 + T * self.c1
-        for n, uavs, axes, cols in self._groups:
+        for n, uavs, axes, cols, whole in self._groups:
             X = x[cols] * L_REF_M  # (n-3, m)
             (_, B1x), (_, B2x) = self._path_B[n]
             _, B0x = self._sep_B[n]
-            p1[:, uavs, axes] += B1x @ X
-            p2[:, uavs, axes] += B2x @ X
-            p0[:, uavs, axes] += B0x @ X
+            for p, B in ((p1, B1x), (p2, B2x), (p0, B0x)):
+                if whole:  # the (k, 3N) view of p: added in place, no fancy-index scatter
+                    p.reshape(p.shape[0], -1)[...] += B @ X
+                else:
+                    p[:, uavs, axes] += B @ X
         u = p1 / T
         w = p2 / T**2
         delta = p0[:, self.pairs[:, 0], :] - p0[:, self.pairs[:, 1], :]  # (ks, P, 3)
@@ -237,7 +242,7 @@ class CooperativeNlp:
                            p0=p0, zone=self.zone_rows.values(p0))
         if self.committed is not None:
             self._cache["obs"], self._cache["obs_gp"], self._cache["obs_gT"] = self.committed.evaluate(T, p0)
-        self._cache_x = x.copy()
+        self._cache_x = key
         self._path_cache = {}
 
     def _path(self, x, selection: "Selection"):
@@ -259,9 +264,9 @@ class CooperativeNlp:
                 # Most working-set rows are speed rows along the cruise; the Newton solve
                 # for alpha runs only at the nodes whose aerodynamic rows are selected.
                 G, Gu, Gw = path_rows(c["uf"][idx], c["wf"][idx], va, aero=False)
-                if aero.any():
-                    a = np.flatnonzero(aero)
-                    Ga, Gua, Gwa = path_rows(c["uf"][idx[a]], c["wf"][idx[a]], va.take(a))
+                a, idx_a, va_a = selection.aero_nodes(self)
+                if a.size:
+                    Ga, Gua, Gwa = path_rows(c["uf"][idx_a], c["wf"][idx_a], va_a)
                     G[a], Gu[a], Gw[a] = Ga, Gua, Gwa
                 hit = (G, Gu, Gw)
             self._path_cache[key] = hit
@@ -539,6 +544,7 @@ class Selection:
         self.node_aero = np.zeros(self.node_flat.size, dtype=bool)
         self.node_aero[self.node_pos[self.path_row >= FIRST_AERO_ROW]] = True
         self._va = None
+        self._aero = None
         self.pair, self.sep_node = np.unravel_index(sep_index, (max(len(nlp.pairs), 1), nlp.ks))
         # [start, end) of each pair's rows among the separation rows (sorted by pair).
         bounds = np.searchsorted(self.pair, np.arange(len(nlp.pairs) + 1))
@@ -569,6 +575,13 @@ class Selection:
         if self._va is None:
             self._va = nlp.va.take(self.node_flat)
         return self._va
+
+    def aero_nodes(self, nlp: CooperativeNlp):
+        """(places among node_flat, flat indices, VehicleArrays) of the aerodynamic rows' nodes."""
+        if self._aero is None:
+            a = np.flatnonzero(self.node_aero)
+            self._aero = (a, self.node_flat[a], self.vehicle_arrays(nlp).take(a))
+        return self._aero
 
     @classmethod
     def from_flat(cls, nlp: CooperativeNlp, flat_index) -> "Selection":
