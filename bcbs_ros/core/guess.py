@@ -70,9 +70,10 @@ def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.nd
     """
     ends = fixed_control_points(start, goal, degrees, T, wind_mps=wind_mps)
     axes = []
+    bases = {}  # axes of one degree share the basis matrix
     for a, n in enumerate(degrees):
         fixed = ends[:, a]
-        B = bernstein.basis(n, tau)
+        B = bases[n] if n in bases else bases.setdefault(n, bernstein.basis(n, tau))
         rhs = path[:, a] - B[:, [0, 1, n - 1, n]] @ fixed
         free = np.linalg.lstsq(B[:, 2 : n - 1], rhs, rcond=None)[0] if n > 3 else np.zeros(0)
         axes.append(np.concatenate((fixed[:2], free, fixed[2:])))
