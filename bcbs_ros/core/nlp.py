@@ -215,8 +215,7 @@ class CooperativeNlp:
     def _evaluate(self, x):
         """Curves at x on both grids (cached for the last x): positions, velocities,
         accelerations and the separation rows. Path rows come from :meth:`_path`."""
-        # The bytes of x: cheaper to compare than array_equal, and a hit only for the same x.
-        key = np.ascontiguousarray(x, dtype=float).tobytes()
+        key = np.ascontiguousarray(x, dtype=float).tobytes()  # cheaper than array_equal; hit: the same bits
         if key == self._cache_x:
             return
         T = self.T_of(x)
@@ -556,10 +555,11 @@ class Selection:
         self.size = self.n_path + self.n_sep + self.n_obs + self.n_zone
         self.path_rows_ix = np.arange(self.n_path)[:, None]
         self.sep_rows_ix = np.arange(self.n_sep)[:, None]
-        # Column blocks grouped by (uav curve): rows of that uav, that curve's columns.
+        # Column blocks grouped by (uav curve): rows of that uav, that curve's columns; only
+        # mixed degrees assemble the Jacobian from them (one degree uses ``uav_cols``).
         self.path_blocks = []
         self.sep_blocks = []
-        for c in nlp.curves:
+        for c in nlp.curves if nlp.uniform_degree is None else ():
             if c.degree <= 3:
                 continue
             rows = np.flatnonzero(self.path_uav == c.uav)
