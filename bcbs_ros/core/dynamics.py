@@ -121,15 +121,17 @@ def solve_alpha(qS, P, Q, cl_alpha, cd0, k_induced, *, small_angle: bool = False
     qSc = qS * cla
     qS2Kc2 = 2.0 * qS * K * cla**2
 
-    def slope_and_residual(alpha):
+    def slope(alpha):
+        # (df/dalpha, P + D(alpha), tan(alpha)); the small-angle form takes alpha for tan.
         PD = P + qS * (cd0 + Kc2 * alpha**2)
         if small_angle:
-            return qSc + qS2Kc2 * alpha**2 + PD, qSc * alpha + PD * alpha - Q
+            return qSc + qS2Kc2 * alpha**2 + PD, PD, alpha
         ta = np.tan(alpha)
-        return qSc + qS2Kc2 * alpha * ta + PD * (1.0 + ta * ta), qSc * alpha + PD * ta - Q
+        return qSc + qS2Kc2 * alpha * ta + PD * (1.0 + ta * ta), PD, ta
 
     for _ in range(NEWTON_STEPS):
-        fa, f = slope_and_residual(alpha)
+        fa, PD, ta = slope(alpha)
+        f = qSc * alpha + PD * ta - Q
         # A non-positive slope means a demand no thrust >= 0 can meet (heavy braking);
         # keep the step bounded so the result stays finite and the thrust row reports it.
         new = np.minimum(np.maximum(alpha - f / np.where(np.abs(fa) > _TINY, fa, _TINY), -0.7), 0.7)
@@ -137,9 +139,8 @@ def solve_alpha(qS, P, Q, cl_alpha, cd0, k_induced, *, small_angle: bool = False
         alpha = new
         if converged:
             break
-    fa, _ = slope_and_residual(alpha)
-    D = qS * (cd0 + Kc2 * alpha**2)
-    thrust = P + D if small_angle else (P + D) / np.cos(alpha)
+    fa, PD, _ = slope(alpha)
+    thrust = PD if small_angle else PD / np.cos(alpha)
     return alpha, thrust, fa
 
 
