@@ -160,7 +160,8 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
     R, r = objective.linear_rows  # rows of the objective's own (the max-T no-loop rule)
     if R is None:
         R, r = np.zeros((0, nlp.n_vars)), np.zeros(0)
-    RM = R @ M
+    # The constant rows of the constraints' Jacobian written once; SciPy copies it out.
+    jac_out = np.vstack((np.empty((sel.size, n)), M[0:1], R @ M))
 
     def cons(z):
         clock.check()
@@ -169,8 +170,8 @@ def slsqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOption
 
     def cons_jac(z):
         clock.check()
-        J = nlp.jacobian(x_of(z), sel) @ M
-        return np.vstack((J, M[0:1], RM))
+        np.matmul(nlp.jacobian(x_of(z), sel), M, out=jac_out[: sel.size])
+        return jac_out
 
     history = []  # T (-T for the max-T solve) of the iterates that (nearly) satisfy the working set, s
     callbacks = 0  # SLSQP's major iterations so far, as its callbacks count them
