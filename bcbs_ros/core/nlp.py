@@ -39,7 +39,7 @@ from . import bernstein
 from .boundary import fixed_points_affine
 from .committed import CommittedRows, committed_jacobian
 from .dynamics import FIRST_AERO_ROW, N_ROWS, VehicleArrays, path_rows, path_rows_hessian
-from .pairs import all_pairs
+from .pairs import all_pairs, pair_differences
 from .problem import Problem
 from .zone_rows import ZoneRows
 
@@ -233,8 +233,8 @@ class CooperativeNlp:
                     p[:, uavs, axes] += B @ X
         u = p1 / T
         w = p2 / T**2
-        delta = p0[:, self.pairs[:, 0], :] - p0[:, self.pairs[:, 1], :]  # (ks, P, 3)
-        sep = (np.einsum("qpa,qpa->pq", delta, delta) - self.E2) / self.E2  # (P, ks)
+        delta, d2 = pair_differences(p0, self.pairs)  # (ks, P, 3), (P, ks)
+        sep = (d2 - self.E2) / self.E2  # (P, ks)
         # uf, the rows' velocity, is air-relative; u stays ground (its T-derivative).
         self._cache = dict(T=T, u=u, w=w, uf=(u - self.wind).transpose(1, 0, 2).reshape(-1, 3),
                            wf=w.transpose(1, 0, 2).reshape(-1, 3), delta=delta, sep=sep,

@@ -77,6 +77,18 @@ def all_pairs(n_uavs: int) -> np.ndarray:
     return np.array([(i, j) for i in range(N) for j in range(i + 1, N)], dtype=int).reshape(-1, 2)
 
 
+def pair_differences(positions: np.ndarray, pairs: np.ndarray):
+    """(delta, d2): p_i - p_j of every pair at every node, (ks, P, 3) m (a view), and its
+    squared norm, (P, ks) m^2, from positions (ks, N, 3) m and pairs (P, 2).
+
+    Gathered UAV by UAV, whole (ks, 3) blocks at a time: the same numbers as gathering
+    along the UAV axis of ``positions``, which copies three floats at a time.
+    """
+    by_uav = positions.transpose(1, 0, 2).copy()
+    d = by_uav[pairs[:, 0]] - by_uav[pairs[:, 1]]
+    return d.transpose(1, 0, 2), np.einsum("pqa,pqa->pq", d, d)
+
+
 def squared_distance_coefficients(P_i, P_j) -> np.ndarray:
     """Bernstein coefficients of |p_i(tau) - p_j(tau)|^2, shape (2n+1,), m^2.
 

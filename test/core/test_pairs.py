@@ -4,7 +4,8 @@ import pytest
 
 from bcbs_ros.core import bernstein
 from bcbs_ros.core.errors import InvalidInputError
-from bcbs_ros.core.pairs import hull_boxes, pair_lower_bounds, screen_pairs, squared_distance_coefficients
+from bcbs_ros.core.pairs import (all_pairs, hull_boxes, pair_differences, pair_lower_bounds, screen_pairs,
+                                 squared_distance_coefficients)
 from bcbs_ros.core.verify import all_squared_distance_coefficients, certify_separation
 
 from reference import bezier, min_pair_distance
@@ -112,3 +113,15 @@ def test_certificate_brackets_the_dense_minimum_over_every_pair_of_a_fleet():
         assert cert.min_lower_bound_m <= dense + 1e-6
         assert cert.min_sampled_m >= cert.min_lower_bound_m
         assert cert.min_sampled_m - dense <= 1.0  # the dense grid's own step is the slack
+
+
+@pytest.mark.parametrize("n_uavs", [1, 2, 5])
+def test_pair_differences_are_each_pairs_offsets_and_squared_distances(n_uavs):
+    rng = np.random.default_rng(RNG_SEED)
+    positions = rng.normal(size=(7, n_uavs, 3)) * 1000.0
+    pairs = all_pairs(n_uavs)
+    delta, d2 = pair_differences(positions, pairs)
+    assert delta.shape == (7, len(pairs), 3) and d2.shape == (len(pairs), 7)
+    for p, (i, j) in enumerate(pairs):
+        np.testing.assert_array_equal(delta[:, p], positions[:, i] - positions[:, j])
+        np.testing.assert_allclose(d2[p], [float(np.dot(d, d)) for d in positions[:, i] - positions[:, j]], rtol=1e-14)
