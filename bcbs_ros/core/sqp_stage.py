@@ -92,6 +92,9 @@ class SqpResult:
 #: 1 + the objective gradient's largest entry, and t's own curvature (strict convexity).
 ELASTIC_PENALTY = 1e3
 ELASTIC_CURVATURE = 1e-6
+#: sigma of the penalty rule in :func:`_penalties`: the step lowers the merit's linear model
+#: by at least this share of its quadratic model's cost.
+MERIT_DESCENT = 0.5
 #: Powell's damping: the BFGS pair (s, y) is blended toward B s until s'y >= this s'Bs.
 DAMPING = 0.2
 
@@ -237,10 +240,9 @@ def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions,
             status, message = 3, f"QP subproblem {qp.status.value} (violation {qp.primal_residual:.1e})"
             break
         d, z = qp.d, np.maximum(qp.z, 0.0)
-        rho = rows.penalties(rho_all)
-        rho = np.maximum(z, 0.5 * (rho + z))
-        rows.store(rho_all, rho)
         violation = np.maximum(-pt.c, 0.0)
+        rho = _penalties(rows.penalties(rho_all), z, violation, float(pt.g @ d), float(d @ (B @ d)), relaxed)
+        rows.store(rho_all, rho)
         if abs(float(pt.g @ d)) + float(np.abs(z * pt.c).sum()) < opts.ftol and violation.max(initial=0.0) < opts.ftol:
             # SLSQP's test before its line search: the model predicts no gain, the rows hold.
             status, message = 0, "converged: the QP step's predicted change and violation below ftol"
@@ -275,6 +277,32 @@ def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions,
                 return SlsqpRun(pt.x, SqpResult(True, 0, f"T stalled, improved by < {opts.stall_time_s:g} s over "
                                                          f"{w} iterations", nit, True, qp_its))
     return SlsqpRun(pt.x, SqpResult(status == 0, status, message, nit, False, qp_its))
+
+
+def _penalties(rho: np.ndarray, z: np.ndarray, violation: np.ndarray, gd: float, dBd: float,
+               relaxed: float) -> np.ndarray:
+    r"""The l1 merit's penalties of the rows for a QP step d: SLSQP's update
+    :math:`\rho_i \leftarrow \max(z_i, (\rho_i + z_i)/2)`, then raised on the violated rows
+    until d is a descent direction of the merit with room,
+
+    .. math::
+
+        (1 - t) \sum_i \rho_i v_i \ge \frac{g^T d + \tfrac12 d^T B d}{1 - \sigma},
+
+    v the violations, t the elastic relaxation, sigma = ``MERIT_DESCENT``. Why: with
+    thousands of rows the interior-point QP's multipliers meet complementarity only on
+    average (m mu is far above a small step's g'd), so z alone can price a violation below
+    the T it costs to remove, the merit rises along every fraction of the step, and the
+    run ends at a point a hair outside its rows (the classical rule, Nocedal and Wright's
+    (18.36), for a uniform penalty)."""
+    rho = np.maximum(z, 0.5 * (rho + z))
+    total = float(violation.sum())
+    if total > 0.0 and relaxed < 1.0:
+        need = (gd + 0.5 * dBd) / ((1.0 - MERIT_DESCENT) * (1.0 - relaxed))
+        deficit = need - float(rho @ violation)
+        if deficit > 0.0:
+            rho = rho + (violation > 0.0) * (deficit / total)
+    return rho
 
 
 def _grown(rows: _Rows, x: np.ndarray, opts: SolverOptions, objective) -> _Rows | None:

@@ -18,7 +18,7 @@ from bcbs_ros.core.qp import QpStatus, solve_qp
 from bcbs_ros.core.scenario import circle_problem, load_scenario
 from bcbs_ros.core.solver import solve
 from bcbs_ros.core.sparse_jacobian import sparse_jacobian
-from bcbs_ros.core.sqp_stage import _qp_step
+from bcbs_ros.core.sqp_stage import MERIT_DESCENT, _penalties, _qp_step
 
 from reference import min_pair_distance
 
@@ -198,3 +198,28 @@ def test_sqp_solves_around_a_no_fly_zone_like_slsqp():
     assert _certified(reference) and _certified(result), result.message
     assert all(z.certified for z in result.report.zones)
     assert abs(result.T_s - reference.T_s) <= 1e-3 * reference.T_s
+
+
+def test_penalties_make_a_step_that_removes_a_violation_a_descent_direction_of_the_merit():
+    # The QP's multipliers price the two violated rows far below the T the step spends
+    # to remove them (the case of thousands of rows, where complementarity holds only on
+    # average): with SLSQP's rule alone the merit's slope g'd - rho'v is positive.
+    z = np.array([1e-3, 1e-3, 0.5])
+    violation = np.array([1e-4, 1e-4, 0.0])
+    gd, dBd = 4e-5, 1e-6
+    rho = _penalties(np.zeros(3), z, violation, gd, dBd, relaxed=0.0)
+    assert gd - float(z @ violation) > 0.0
+    # Raised to the bound: (1 - sigma) rho'v = g'd + d'Bd / 2, so the slope is this closed form.
+    slope = gd - float(rho @ violation)
+    assert slope == pytest.approx(gd - (gd + 0.5 * dBd) / (1.0 - MERIT_DESCENT), rel=1e-12)
+    assert slope < 0.0
+    assert rho[2] == z[2]  # a satisfied row keeps SLSQP's penalty
+
+
+def test_penalties_are_slsqps_when_the_multipliers_already_price_the_violation():
+    rho0, z = np.array([2.0, 0.0]), np.array([1.0, 3.0])
+    violation = np.array([0.1, 0.2])
+    expected = np.maximum(z, 0.5 * (rho0 + z))
+    assert np.array_equal(_penalties(rho0, z, violation, gd=0.01, dBd=0.01, relaxed=0.0), expected)
+    # A fully relaxed elastic step removes no violation to first order: nothing to raise.
+    assert np.array_equal(_penalties(rho0, z, violation, gd=10.0, dBd=1.0, relaxed=1.0), expected)
