@@ -282,24 +282,24 @@ def sqp_round(nlp: CooperativeNlp, x_start, sel: Selection, opts: SolverOptions,
 def _penalties(rho: np.ndarray, z: np.ndarray, violation: np.ndarray, gd: float, dBd: float,
                relaxed: float) -> np.ndarray:
     r"""The l1 merit's penalties of the rows for a QP step d: SLSQP's update
-    :math:`\rho_i \leftarrow \max(z_i, (\rho_i + z_i)/2)`, then raised on the violated rows
-    until d is a descent direction of the merit with room,
+    :math:`\rho_i \leftarrow \max(z_i, (\rho_i + z_i)/2)`, then, for a step of the plain
+    QP (``relaxed`` = 0), raised on the violated rows until d is a descent direction of the
+    merit with room,
 
     .. math::
 
-        (1 - t) \sum_i \rho_i v_i \ge \frac{g^T d + \tfrac12 d^T B d}{1 - \sigma},
+        \sum_i \rho_i v_i \ge \frac{g^T d + \tfrac12 d^T B d}{1 - \sigma},
 
-    v the violations, t the elastic relaxation, sigma = ``MERIT_DESCENT``. Why: with
-    thousands of rows the interior-point QP's multipliers meet complementarity only on
-    average (m mu is far above a small step's g'd), so z alone can price a violation below
-    the T it costs to remove, the merit rises along every fraction of the step, and the
-    run ends at a point a hair outside its rows (the classical rule, Nocedal and Wright's
-    (18.36), for a uniform penalty)."""
+    v the violations, sigma = ``MERIT_DESCENT`` (Nocedal and Wright's rule (18.36), for a
+    uniform penalty). Why: with thousands of rows the interior-point QP's multipliers meet
+    complementarity only on average (m mu is far above a small step's g'd), so z alone can
+    price a violation below the T it costs to remove, the merit rises along every fraction
+    of the step, and the run ends a hair outside its rows. An elastic step (``relaxed`` >
+    0) removes only part of the violation and keeps SLSQP's update."""
     rho = np.maximum(z, 0.5 * (rho + z))
     total = float(violation.sum())
-    if total > 0.0 and relaxed < 1.0:
-        need = (gd + 0.5 * dBd) / ((1.0 - MERIT_DESCENT) * (1.0 - relaxed))
-        deficit = need - float(rho @ violation)
+    if total > 0.0 and relaxed == 0.0:
+        deficit = (gd + 0.5 * dBd) / (1.0 - MERIT_DESCENT) - float(rho @ violation)
         if deficit > 0.0:
             rho = rho + (violation > 0.0) * (deficit / total)
     return rho

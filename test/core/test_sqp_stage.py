@@ -221,5 +221,6 @@ def test_penalties_are_slsqps_when_the_multipliers_already_price_the_violation()
     violation = np.array([0.1, 0.2])
     expected = np.maximum(z, 0.5 * (rho0 + z))
     assert np.array_equal(_penalties(rho0, z, violation, gd=0.01, dBd=0.01, relaxed=0.0), expected)
-    # A fully relaxed elastic step removes no violation to first order: nothing to raise.
-    assert np.array_equal(_penalties(rho0, z, violation, gd=10.0, dBd=1.0, relaxed=1.0), expected)
+    # An elastic step removes only part of the violation: it keeps SLSQP's rule.
+    for relaxed in (0.5, 1.0):
+        assert np.array_equal(_penalties(rho0, z, violation, gd=10.0, dBd=1.0, relaxed=relaxed), expected)
