@@ -29,6 +29,8 @@ from .problem import Problem
 from .wind import ground_speed_along, is_still
 from .zones import push_outside
 
+#: Values of ``method`` (``SolverOptions.initial_guess``, ``fallback_guesses``).
+START_METHODS = ("offset", "paper", "layered")
 #: Fraction of v_max the offset start assumes.
 START_SPEED_FRACTION = 15.0 / 16.0
 #: The same in wind. Closer to v_max: a downwind UAV's bend is sized for T0, and a bend
@@ -157,4 +159,8 @@ def initial_guess(problem: Problem, *, method: str = "offset"):
             path = np.stack([bernstein.evaluate(c, tau)[:, 0] for c in cubic], axis=1)
             out.append(fit_free_points(u.start, u.goal, u.degree, T0, tau, path, wind_mps=wind))
         return T0, out
-    raise InvalidInputError("initial_guess", method, "must be 'offset' or 'paper'")
+    if method == "layered":
+        from .layered_guess import layered_start  # it builds on this module's fit
+
+        return layered_start(problem, START_SPEED_FRACTION, WIND_START_SPEED_FRACTION)
+    raise InvalidInputError("initial_guess", method, f"must be one of {', '.join(map(repr, START_METHODS))}")

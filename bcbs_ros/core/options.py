@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 from .errors import InvalidInputError
+from .guess import START_METHODS
 from .verify import DEFAULT_SAMPLES
 
 __all__ = ["OPTIMIZERS", "BACKTRACK_STEPS", "TIME_OBJECTIVES", "SolverOptions"]
@@ -32,7 +33,12 @@ class SolverOptions:
     Attributes
     ----------
     initial_guess : ``"offset"`` (default: straight lines bent sideways at mid-flight, which
-        breaks the symmetric mid-air collision) or ``"paper"`` (Eq. (21)-(24)).
+        breaks the symmetric mid-air collision), ``"paper"`` (Eq. (21)-(24)) or
+        ``"layered"`` (:mod:`bcbs_ros.core.layered_guess`: rings of bent lines stacked in
+        altitude layers, T0 from the longest bent path).
+    large_fleet_initial_guess : the start tried first from ``large_fleet_uavs`` UAVs on,
+        then ``initial_guess``, then the fallbacks (``bench/large_start.py`` measures the
+        starts of large fleets).
     fallback_guesses : starts tried in turn when a start gives no verified plan within the
         budget; ``()`` for none.
     fallback_degree_step : then, once more with every degree raised by this much (0: off).
@@ -112,6 +118,7 @@ class SolverOptions:
     """
 
     initial_guess: str = "offset"
+    large_fleet_initial_guess: str = "offset"
     fallback_guesses: tuple = ("paper",)
     fallback_degree_step: int = 2
     ftol: float = 1e-5
@@ -153,12 +160,13 @@ class SolverOptions:
         if self.time_objective not in TIME_OBJECTIVES:
             raise InvalidInputError("time_objective", self.time_objective,
                                     f"must be one of {', '.join(map(repr, TIME_OBJECTIVES))}")
-        if self.initial_guess not in ("offset", "paper"):
-            raise InvalidInputError("initial_guess", self.initial_guess, "must be 'offset' or 'paper'")
+        starts = ", ".join(map(repr, START_METHODS))
+        for name in ("initial_guess", "large_fleet_initial_guess"):
+            if getattr(self, name) not in START_METHODS:
+                raise InvalidInputError(name, getattr(self, name), f"must be one of {starts}")
         for g in self.fallback_guesses:
-            if g not in ("offset", "paper"):
-                raise InvalidInputError("fallback_guesses", self.fallback_guesses,
-                                        "each must be 'offset' or 'paper'")
+            if g not in START_METHODS:
+                raise InvalidInputError("fallback_guesses", self.fallback_guesses, f"each must be one of {starts}")
         for name in ("ftol", "time_tol_s", "row_margin", "separation_margin", "active_threshold",
                      "separation_threshold", "large_fleet_separation_threshold",
                      "precondition_eps", "precondition_scale", "stall_time_s", "stall_feasibility",

@@ -202,14 +202,19 @@ def _attempt_list(problem: Problem, opts: SolverOptions) -> list:
     """(initial-guess method, problem) of every attempt, in order: the chosen start, the
     fallback starts, then the chosen start with every degree raised. The problem is a
     function of no argument: the raised one is validated only if that attempt runs."""
-    attempts = [(opts.initial_guess, lambda: problem)]
-    attempts += [(m, lambda: problem) for m in opts.fallback_guesses if m != opts.initial_guess]
+    first = opts.initial_guess
+    if len(problem.uavs) >= opts.large_fleet_uavs and opts.large_fleet_initial_guess != first:
+        first = opts.large_fleet_initial_guess
+        attempts = [(first, lambda: problem), (opts.initial_guess, lambda: problem)]
+    else:
+        attempts = [(first, lambda: problem)]
+    attempts += [(m, lambda: problem) for m in opts.fallback_guesses if all(m != a for a, _ in attempts)]
     if opts.fallback_degree_step:
         def raised():
             return replace(problem, uavs=tuple(
                 replace(u, degree=tuple(min(d + opts.fallback_degree_step, bernstein.MAX_DEGREE) for d in u.degree))
                 for u in problem.uavs))
-        attempts.append((opts.initial_guess, raised))
+        attempts.append((first, raised))
     return attempts
 
 
