@@ -5,9 +5,9 @@ Per problem and start (``SolverOptions.large_fleet_initial_guess``): T, certifie
 solve's iterations and rounds, its CPU (``time.process_time``) and wall time, the start's
 own CPU and T0, and which attempt answered. Problems: the circles of ``bench/scaling.py``
 (``circle(n)``, every path through the centre) for N in ``--n``, and ``--random`` seeded
-random fleets (``--random-n`` UAVs, starts and goals drawn on a ``--square-km`` square,
-every start and every goal at least ``MIN_SPACING_M`` from the others, altitudes 2.5-3.5 km,
-level at 25 m/s along the start-to-goal line): no symmetry for a start to lean on.
+random fleets (:func:`bcbs_ros.core.random_fleet.random_fleet_problem`, ``--random-n``
+UAVs starting on a ``--square-km`` square, 300 m apart, trips of 5-6 km toward the
+square's centre give or take 60 degrees): no symmetry for a start to lean on.
 
 Usage: ``python bench/large_start.py [--n 24 32 50] [--random 3] [--random-n 30]
 [--budget-s 300] [--starts offset spread] [--json out.json]``.
@@ -16,44 +16,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 
-from bcbs_ros.core.boundary import BoundaryState
 from bcbs_ros.core.guess import initial_guess
-from bcbs_ros.core.problem import Problem, UavSpec
+from bcbs_ros.core.problem import Problem
+from bcbs_ros.core.random_fleet import random_fleet_problem
 from bcbs_ros.core.solver import SolverOptions, solve
 
-import numpy as np  # noqa: E402  (after bcbs_ros: it sets one BLAS thread before numpy loads)
-
 from scaling import circle  # noqa: E402  (bench/ is on sys.path when run as a script)
-
-#: Closest spacing of the random fleets' starts, and of their goals, m.
-MIN_SPACING_M = 300.0
-
-
-def random_fleet(n_uavs: int, seed: int, square_m: float) -> Problem:
-    """``n_uavs`` UAVs with seeded random starts and goals on a square of side ``square_m``."""
-    rng = np.random.default_rng(seed)
-
-    def points():
-        out = []
-        while len(out) < n_uavs:
-            p = rng.uniform(0.0, square_m, 2)
-            if all(np.hypot(*(p - q)) >= MIN_SPACING_M for q in out):
-                out.append(p)
-        return np.array(out)
-
-    starts, goals = points(), points()
-    uavs = []
-    for k in range(n_uavs):
-        z0, z1 = rng.uniform(2500.0, 3500.0, 2)
-        heading = math.atan2(*(goals[k] - starts[k])[::-1])
-        uavs.append(UavSpec(id=f"uav{k + 1}",
-                            start=BoundaryState((*starts[k], z0), 25.0, 0.0, heading),
-                            goal=BoundaryState((*goals[k], z1), 25.0, 0.0, heading)))
-    return Problem(uavs=tuple(uavs))
-
 
 def run(problem: Problem, start: str, budget_s: float) -> dict:
     """One solve of ``problem`` with ``start`` for large fleets, and the start alone."""
@@ -82,7 +52,7 @@ def main(argv=None):
     ap.add_argument("--json")
     args = ap.parse_args(argv)
     problems = [(f"circle N = {n}", circle(n)) for n in args.n]
-    problems += [(f"random N = {args.random_n} seed {s}", random_fleet(args.random_n, s, 1e3 * args.square_km))
+    problems += [(f"random N = {args.random_n} seed {s}", random_fleet_problem(args.random_n, seed=s, square_m=1e3 * args.square_km))
                  for s in range(args.random)]
     rows = []
     print("| problem | start | T0 (s) | start CPU (s) | T (s) | certified | iterations | rounds | restarts "

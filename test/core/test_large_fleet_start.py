@@ -6,37 +6,16 @@ import math
 import numpy as np
 import pytest
 
-from bcbs_ros.core.boundary import BoundaryState, fixed_control_points
+from bcbs_ros.core.boundary import fixed_control_points
 from bcbs_ros.core.guess import initial_guess
+from bcbs_ros.core.layered_guess import layered_bends
 from bcbs_ros.core.options import SolverOptions
-from bcbs_ros.core.problem import Problem, UavSpec
+from bcbs_ros.core.random_fleet import random_fleet_problem
 from bcbs_ros.core.scenario import circle_problem
 from bcbs_ros.core.solver import _attempt_list, solve
-from bcbs_ros.core.layered_guess import layered_bends
-
-def _random_fleet(n_uavs, seed, square_m=10_000.0, spacing_m=300.0):
-    """Seeded random starts and goals on a square, each set ``spacing_m`` apart, level,
-    heading along the start-to-goal line."""
-    rng = np.random.default_rng(seed)
-
-    def points():
-        out = []
-        while len(out) < n_uavs:
-            p = rng.uniform(0.0, square_m, 2)
-            if all(np.hypot(*(p - q)) >= spacing_m for q in out):
-                out.append(p)
-        return out
-
-    uavs = []
-    for k, (s, g) in enumerate(zip(points(), points())):
-        z0, z1 = rng.uniform(2500.0, 3500.0, 2)
-        heading = math.atan2(g[1] - s[1], g[0] - s[0])
-        uavs.append(UavSpec(id=f"uav{k + 1}", start=BoundaryState((*s, z0), 25.0, 0.0, heading),
-                            goal=BoundaryState((*g, z1), 25.0, 0.0, heading)))
-    return Problem(uavs=tuple(uavs))
 
 
-@pytest.mark.parametrize("problem", [circle_problem(24), _random_fleet(24, seed=3)], ids=["circle", "random"])
+@pytest.mark.parametrize("problem", [circle_problem(24), random_fleet_problem(24, seed=3)], ids=["circle", "random"])
 def test_layered_start_keeps_the_fixed_boundary_points(problem):
     T0, cps = initial_guess(problem, method="layered")
     assert T0 > 0.0
@@ -93,7 +72,7 @@ def test_large_fleet_tries_its_own_start_first_then_the_offset_start():
 
 
 def test_seeded_random_fleet_of_24_solves_certified_from_the_large_fleet_start():
-    problem = _random_fleet(24, seed=3)
+    problem = random_fleet_problem(24, seed=3)
     result = solve(problem, options=SolverOptions(large_fleet_initial_guess="layered", fallback_guesses=(),
                                                   fallback_degree_step=0))
     assert result.success, result.message
