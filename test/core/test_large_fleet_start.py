@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from bcbs_ros.core.boundary import fixed_control_points
+from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.guess import initial_guess
 from bcbs_ros.core.layered_guess import layered_bends
 from bcbs_ros.core.options import SolverOptions
@@ -78,3 +79,9 @@ def test_seeded_random_fleet_of_24_solves_certified_from_the_large_fleet_start()
     assert result.success, result.message
     assert result.report.separation.certified
     assert result.stats.restarts == 0
+
+
+@pytest.mark.parametrize("field", ["large_fleet_initial_guess", "initial_guess"])
+def test_unknown_start_is_refused_naming_the_field_and_value(field):
+    with pytest.raises(InvalidInputError, match=f"{field}.*ring.*'layered'"):
+        SolverOptions(**{field: "ring"})
