@@ -89,13 +89,13 @@ def layered_bends(problem: Problem) -> LayeredBends:
     L = layer_count(n, E)
     room = math.ceil(n / L)
     tau = np.linspace(0.0, 1.0, DEALING_SAMPLES)
-    rel = (p0[:, None, None, :] - p0[None, :, None, :]) \
-        + tau[None, None, :, None] * (d[:, None, None, :] - d[None, :, None, :])  # (N, N, s, 3)
-    dist2 = np.einsum("ijsa,ijsa->ijs", rel, rel)
-    shortfall = np.sum(np.maximum(0.0, 1.0 - dist2 / (SHORTFALL_SEPARATION * E) ** 2) ** 2, axis=2)  # (N, N)
     layer = np.full(n, -1)
     for k in range(n):
-        cost = [math.inf if np.count_nonzero(layer == l) >= room else float(np.sum(shortfall[k, layer == l]))
+        # Shortfall of k's straight line against every UAV's, summed over tau: (N,).
+        rel = (p0[k] - p0)[:, None, :] + tau[None, :, None] * (d[k] - d)[:, None, :]  # (N, s, 3)
+        dist2 = np.einsum("jsa,jsa->js", rel, rel)
+        shortfall = np.sum(np.maximum(0.0, 1.0 - dist2 / (SHORTFALL_SEPARATION * E) ** 2) ** 2, axis=1)
+        cost = [math.inf if np.count_nonzero(layer == l) >= room else float(np.sum(shortfall[layer == l]))
                 for l in range(L)]
         layer[k] = int(np.argmin(cost))
     sizes = np.bincount(layer, minlength=L)
