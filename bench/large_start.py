@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The start of a large fleet: the offset start against the spread start, in one run.
+"""The start of a large fleet: the offset start against the layered start, in one run.
 
 Per problem and start (``SolverOptions.large_fleet_initial_guess``): T, certified, the
 solve's iterations and rounds, its CPU (``time.process_time``) and wall time, the start's
@@ -10,7 +10,7 @@ UAVs starting on a ``--square-km`` square, 300 m apart, trips of 5-6 km toward t
 square's centre give or take 60 degrees): no symmetry for a start to lean on.
 
 Usage: ``python bench/large_start.py [--n 24 32 50] [--random 3] [--random-n 30]
-[--budget-s 300] [--starts offset spread] [--json out.json]``.
+[--budget-s 300] [--starts offset layered] [--json out.json]``.
 """
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def main(argv=None):
     ap.add_argument("--random", type=int, default=0, help="seeded random fleets (seeds 0 ..)")
     ap.add_argument("--random-n", type=int, default=30)
     ap.add_argument("--square-km", type=float, default=10.0)
-    ap.add_argument("--starts", nargs="+", default=["offset", "spread"])
+    ap.add_argument("--starts", nargs="+", default=["offset", "layered"])
     ap.add_argument("--budget-s", type=float, default=300.0)
     ap.add_argument("--json")
     args = ap.parse_args(argv)
