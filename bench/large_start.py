@@ -10,7 +10,8 @@ UAVs starting on a ``--square-km`` square, 300 m apart, trips of 5-6 km toward t
 square's centre give or take 60 degrees): no symmetry for a start to lean on.
 
 Usage: ``python bench/large_start.py [--n 24 32 50] [--random 3] [--random-n 30]
-[--budget-s 300] [--starts offset layered] [--json out.json]``.
+[--budget-s 300] [--starts offset layered] [--json out.json] [--docs [PAGE]]``; ``--docs``
+alone writes docs/bench/large_start.md.
 """
 from __future__ import annotations
 
@@ -23,7 +24,10 @@ from bcbs_ros.core.problem import Problem
 from bcbs_ros.core.random_fleet import random_fleet_problem
 from bcbs_ros.core.solver import SolverOptions, solve
 
-from scaling import circle  # noqa: E402  (bench/ is on sys.path when run as a script)
+import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
+from scaling import circle  # noqa: E402
+
+DOCS_PAGE = "docs/bench/large_start.md"
 
 def run(problem: Problem, start: str, budget_s: float) -> dict:
     """One solve of ``problem`` with ``start`` for large fleets, and the start alone."""
@@ -50,7 +54,12 @@ def main(argv=None):
     ap.add_argument("--starts", nargs="+", default=["offset", "layered"])
     ap.add_argument("--budget-s", type=float, default=300.0)
     ap.add_argument("--json")
-    args = ap.parse_args(argv)
+    return docs_page.parse_and_run(ap, _run, page=DOCS_PAGE, title="The start of a large fleet: offset and layered",
+                                   script=__file__, argv=argv)
+
+
+def _run(args) -> int:
+    """Solve every problem from every start and print the table."""
     problems = [(f"circle N = {n}", circle(n)) for n in args.n]
     problems += [(f"random N = {args.random_n} seed {s}", random_fleet_problem(args.random_n, seed=s, square_m=1e3 * args.square_km))
                  for s in range(args.random)]
@@ -68,7 +77,8 @@ def main(argv=None):
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
