@@ -14,7 +14,10 @@ UAVs is least, so UAVs whose lines run close (neighbours side by side, lines cro
 near the same tau) land in different layers. Nothing in it assumes a circle.
 
 T0 is the longest bent path over 15/16 of the slowest v_max (in wind: 0.96 of it, at the
-ground speed along the straight line): a start flyable in speed needs no restoration.
+ground speed along the straight line): the mean speed along that path is the start
+speed (the offset start takes T0 from the straight line). The bend is flown uniformly in tau, so
+it is fastest where it is steepest, near the ends: there the start can still exceed
+v_max a little, and the solve's first steps restore it.
 No-fly zones and a time on target are handled as the offset start handles them.
 """
 from __future__ import annotations
