@@ -3,15 +3,17 @@
 
 Per problem and start (``SolverOptions.large_fleet_initial_guess``): T, certified, the
 solve's iterations and rounds, its CPU (``time.process_time``) and wall time, the start's
-own CPU and T0, and which attempt answered. Problems: the circles of ``bench/scaling.py``
-(``circle(n)``, every path through the centre) for N in ``--n``, and ``--random`` seeded
-random fleets (:func:`bcbs_ros.core.random_fleet.random_fleet_problem`, ``--random-n``
-UAVs starting on a ``--square-km`` square, 300 m apart, trips of 5-6 km toward the
-square's centre give or take 60 degrees): no symmetry for a start to lean on.
+own CPU and T0, and the restarts (attempts after the first). Problems: the circles of
+``bench/scaling.py`` (``circle(n)``, every path through the centre) for N in ``--n``, and
+``--random`` seeded random fleets
+(:func:`bcbs_ros.core.random_fleet.random_fleet_problem`, ``--random-n`` UAVs starting on
+a ``--square-km`` square, 300 m apart, trips of 5-6 km toward the square's centre give or
+take 60 degrees): no symmetry for a start to lean on.
 
 Usage: ``python bench/large_start.py [--n 24 32 50] [--random 3] [--random-n 30]
 [--budget-s 300] [--starts offset layered] [--json out.json] [--docs [PAGE]]``; ``--docs``
-alone writes docs/bench/large_start.md.
+alone writes docs/bench/large_start.md. Every N is at least ``large_fleet_uavs``: below
+it the option is not used, and a bad N or start is refused naming the flag and value.
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ import argparse
 import json
 import time
 
-from bcbs_ros.core.guess import initial_guess
+from bcbs_ros.core.guess import START_METHODS, initial_guess
 from bcbs_ros.core.problem import Problem
 from bcbs_ros.core.random_fleet import random_fleet_problem
 from bcbs_ros.core.solver import SolverOptions, solve
@@ -28,6 +30,7 @@ import docs_page  # noqa: E402  (bench/ is on sys.path when run as a script)
 from scaling import circle  # noqa: E402
 
 DOCS_PAGE = "docs/bench/large_start.md"
+
 
 def run(problem: Problem, start: str, budget_s: float) -> dict:
     """One solve of ``problem`` with ``start`` for large fleets, and the start alone."""
@@ -54,7 +57,18 @@ def main(argv=None):
     ap.add_argument("--starts", nargs="+", default=["offset", "layered"])
     ap.add_argument("--budget-s", type=float, default=300.0)
     ap.add_argument("--json")
-    return docs_page.parse_and_run(ap, _run, page=DOCS_PAGE, title="The start of a large fleet: offset and layered",
+    docs_page.add_docs_option(ap, DOCS_PAGE)
+    args = ap.parse_args(argv)
+    least = SolverOptions().large_fleet_uavs
+    # Below large_fleet_uavs the option is not used: every row would be the offset start.
+    for flag, n in [("--n", n) for n in args.n] + ([("--random-n", args.random_n)] if args.random else []):
+        if n < least:
+            ap.error(f"{flag} {n}: must be >= large_fleet_uavs ({least}), below it "
+                     "large_fleet_initial_guess is not used")
+    for start in args.starts:
+        if start not in START_METHODS:
+            ap.error(f"--starts {start!r}: must be one of {', '.join(START_METHODS)}")
+    return docs_page.run_with_page(args, _run, title="The start of a large fleet: offset and layered",
                                    script=__file__, argv=argv)
 
 
