@@ -35,6 +35,8 @@ def random_fleet_problem(n_uavs: int, *, seed: int, square_m: float = 10_000.0, 
     """
     if isinstance(n_uavs, bool) or not isinstance(n_uavs, (int, np.integer)) or n_uavs < 1:
         raise InvalidInputError("n_uavs", n_uavs, "must be an integer >= 1")
+    _check_ranges(square_m=square_m, trip_m=trip_m, spread_rad=spread_rad, spacing_m=spacing_m,
+                  altitude_m=altitude_m)
     rng = np.random.default_rng(seed)
     centre = np.full(2, 0.5 * square_m)
     starts, goals = [], []
@@ -58,3 +60,19 @@ def random_fleet_problem(n_uavs: int, *, seed: int, square_m: float = 10_000.0, 
         uavs.append(UavSpec(id=f"uav{k + 1}", start=BoundaryState((*s, z0), speed_mps, 0.0, heading),
                             goal=BoundaryState((*g, z1), speed_mps, 0.0, heading)))
     return Problem(uavs=tuple(uavs))
+
+
+def _check_ranges(*, square_m, trip_m, spread_rad, spacing_m, altitude_m) -> None:
+    """Refuse, naming field and value, what numpy's draws would take silently (a reversed
+    range, a negative square) or what no fleet can meet."""
+    if not (math.isfinite(square_m) and square_m > 0.0):
+        raise InvalidInputError("square_m", square_m, "must be finite and > 0")
+    if not (math.isfinite(spacing_m) and spacing_m >= 0.0):
+        raise InvalidInputError("spacing_m", spacing_m, "must be finite and >= 0")
+    if not 0.0 <= spread_rad <= math.pi:
+        raise InvalidInputError("spread_rad", spread_rad, "must be in [0, pi]")
+    for name, (low, high) in (("trip_m", trip_m), ("altitude_m", altitude_m)):
+        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+            raise InvalidInputError(name, (low, high), "must be finite (low, high) with low <= high")
+    if trip_m[0] <= 0.0:
+        raise InvalidInputError("trip_m", trip_m, "low must be > 0")
