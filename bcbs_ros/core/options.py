@@ -35,10 +35,12 @@ class SolverOptions:
     initial_guess : ``"offset"`` (default: straight lines bent sideways at mid-flight, which
         breaks the symmetric mid-air collision), ``"paper"`` (Eq. (21)-(24)) or
         ``"layered"`` (:mod:`bcbs_ros.core.layered_guess`: rings of bent lines stacked in
-        altitude layers, T0 from the longest bent path).
-    large_fleet_initial_guess : the start tried first from ``large_fleet_uavs`` UAVs on,
-        then ``initial_guess``, then the fallbacks (``bench/large_start.py`` measures the
-        starts of large fleets).
+        altitude layers, T0 from the longest bent path). From ``large_fleet_uavs`` UAVs
+        on it comes second, after ``large_fleet_initial_guess`` when the two differ.
+    large_fleet_initial_guess : the start tried first from ``large_fleet_uavs`` UAVs on
+        (default ``"offset"``, whatever ``initial_guess`` is), then ``initial_guess``, then
+        the fallbacks; the degree-raised attempt uses it too (``bench/large_start.py``
+        measures the starts of large fleets).
     fallback_guesses : starts tried in turn when a start gives no verified plan within the
         budget; ``()`` for none.
     fallback_degree_step : then, once more with every degree raised by this much (0: off).
