@@ -21,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from .errors import InvalidInputError
+
 #: Rows per chunk: fewer make more, smaller products; more waste padding on patterns
 #: shared by few rows.
 CHUNK_ROWS = 32
@@ -47,7 +49,11 @@ class WeightedGram:
 
     def __call__(self, w) -> np.ndarray:
         """``A.T @ diag(w) @ A``, dense (n, n), for row weights w (m,)."""
-        w_ext = np.append(np.asarray(w, dtype=float), 0.0)  # padding slots point at the 0
+        w = np.asarray(w, dtype=float)
+        if w.shape != (self.m,):
+            # A longer w would be read silently: its entry m is where the padding looks.
+            raise InvalidInputError("w", w.shape, f"must be one weight per row of A, shape ({self.m},)")
+        w_ext = np.append(w, 0.0)  # padding slots point at the 0
         out = np.zeros(self.n * self.n)
         for values, row, target in self._parts:
             weighted = values * w_ext[row][:, :, None]

@@ -4,6 +4,7 @@ import pytest
 import scipy.sparse as sp
 
 from bcbs_ros.core import weighted_gram
+from bcbs_ros.core.errors import InvalidInputError
 from bcbs_ros.core.weighted_gram import CHUNK_ROWS, WeightedGram
 
 
@@ -67,3 +68,11 @@ def test_weighted_gram_of_a_diagonal_matrix_is_the_weighted_squares(from_dia):
     A = sp.diags(d) if from_dia else sp.csr_matrix(np.diag(d))
     w = np.linspace(0.5, 2.5, 5)
     np.testing.assert_allclose(WeightedGram(A)(w), np.diag(w * d**2))
+
+
+@pytest.mark.parametrize("size", [3, 5])
+def test_weights_of_the_wrong_length_are_refused_naming_w(size):
+    # One weight short or one too many (the extra one is where the padding rows look).
+    gram = WeightedGram(sp.csr_matrix(np.ones((4, 2))))
+    with pytest.raises(InvalidInputError, match=r"w = \(%d,\)" % size):
+        gram(np.ones(size))
