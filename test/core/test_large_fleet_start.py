@@ -2,6 +2,7 @@
 points, fleets under ``large_fleet_uavs`` keep the offset start bit for bit, and a
 seeded random fleet of 24 solves certified from it."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -22,6 +23,22 @@ def test_layered_start_keeps_the_fixed_boundary_points(problem):
     assert T0 > 0.0
     for u, axes in zip(problem.uavs, cps):
         fixed = fixed_control_points(u.start, u.goal, u.degree, T0)  # (4, 3): P0, P1, P_{n-1}, P_n
+        for a, P in enumerate(axes):
+            assert P.shape == (u.degree[a] + 1,)
+            np.testing.assert_array_equal(P[[0, 1, -2, -1]], fixed[:, a])
+
+
+def test_layered_start_of_mixed_degrees_and_a_fixed_T_keeps_both():
+    # Every axis its own degree (3: no free point) and a time on target: T0 is the fixed T
+    # and each curve ends on the boundary points of that T and its degree.
+    base = circle_problem(24)
+    degrees = ((6, 9, 3), (5, 5, 7))
+    problem = replace(base, arrival_time_s=480.0,
+                      uavs=tuple(replace(u, degree=degrees[k % 2]) for k, u in enumerate(base.uavs)))
+    T0, cps = initial_guess(problem, method="layered")
+    assert T0 == 480.0
+    for u, axes in zip(problem.uavs, cps):
+        fixed = fixed_control_points(u.start, u.goal, u.degree, T0)
         for a, P in enumerate(axes):
             assert P.shape == (u.degree[a] + 1,)
             np.testing.assert_array_equal(P[[0, 1, -2, -1]], fixed[:, a])
