@@ -92,8 +92,8 @@ class SqpResult:
 #: 1 + the objective gradient's largest entry, and t's own curvature (strict convexity).
 ELASTIC_PENALTY = 1e3
 ELASTIC_CURVATURE = 1e-6
-#: sigma of the penalty rule in :func:`_penalties`: the step lowers the merit's linear model
-#: by at least this share of its quadratic model's cost.
+#: sigma of the penalty rule in :func:`_penalties`: the change of the merit's quadratic
+#: model along the step, g'd + d'Bd / 2 - rho'v, is at most -sigma rho'v (v the violations).
 MERIT_DESCENT = 0.5
 #: Powell's damping: the BFGS pair (s, y) is blended toward B s until s'y >= this s'Bs.
 DAMPING = 0.2
