@@ -224,3 +224,19 @@ def test_penalties_are_slsqps_when_the_multipliers_already_price_the_violation()
     # An elastic step removes only part of the violation: it keeps SLSQP's rule.
     for relaxed in (0.5, 1.0):
         assert np.array_equal(_penalties(rho0, z, violation, gd=10.0, dBd=1.0, relaxed=relaxed), expected)
+
+
+def test_penalties_give_the_merit_model_a_fall_of_sigma_times_the_penalised_violation():
+    # Nocedal and Wright (18.35) on seeded random steps: after the rule, the merit model's
+    # change g'd + d'Bd/2 - rho'v is at most -sigma rho'v whenever a row is violated.
+    rng = np.random.default_rng(35)
+    for _ in range(200):
+        m = int(rng.integers(1, 20))
+        z = rng.uniform(0.0, 1e-2, m) * (rng.random(m) < 0.7)
+        violation = rng.uniform(0.0, 1e-3, m) * (rng.random(m) < 0.5)
+        violation[0] = max(violation[0], 1e-6)
+        gd, dBd = float(rng.normal()) * 1e-3, float(rng.uniform(0.0, 1e-3))
+        rho = _penalties(rng.uniform(0.0, 1e-2, m), z, violation, gd, dBd, relaxed=0.0)
+        change = gd + 0.5 * dBd - float(rho @ violation)
+        assert change <= -MERIT_DESCENT * float(rho @ violation) + 1e-15
+        assert np.all(rho >= z)
