@@ -133,7 +133,7 @@ def layered_start(problem: Problem, speed_fraction: float, wind_speed_fraction: 
         times = lengths / v
     else:
         lines = d / np.maximum(np.linalg.norm(d, axis=1), 1e-9)[:, None]
-        times = np.array([L / float(ground_speed_along(line, v, wind)) for L, line in zip(lengths, lines)])
+        times = np.array([length / float(ground_speed_along(line, v, wind)) for length, line in zip(lengths, lines)])
     T0 = start_T(problem, max(float(np.max(times)), 1.0))
     tau = bernstein.lgl_nodes(problem.nodes)
     paths = _bent_paths(p0, d, right, bends, tau)
