@@ -36,9 +36,9 @@ class SolverOptions:
         breaks the symmetric mid-air collision), ``"paper"`` (Eq. (21)-(24)) or
         ``"layered"`` (:mod:`bcbs_ros.core.layered_guess`: rings of bent lines stacked in
         altitude layers, T0 from the longest bent path). From ``large_fleet_uavs`` UAVs
-        on it comes second, after ``large_fleet_initial_guess`` when the two differ.
-    large_fleet_initial_guess : the start tried first from ``large_fleet_uavs`` UAVs on
-        (default ``"offset"``, whatever ``initial_guess`` is), then ``initial_guess``, then
+        on it comes second when ``large_fleet_initial_guess`` names another start.
+    large_fleet_initial_guess : None (default: ``initial_guess`` for every fleet) or a
+        start tried first from ``large_fleet_uavs`` UAVs on, then ``initial_guess``, then
         the fallbacks; the degree-raised attempt uses it too (``bench/large_start.py``
         measures the starts of large fleets).
     fallback_guesses : starts tried in turn when a start gives no verified plan within the
@@ -120,7 +120,7 @@ class SolverOptions:
     """
 
     initial_guess: str = "offset"
-    large_fleet_initial_guess: str = "offset"
+    large_fleet_initial_guess: str | None = None
     fallback_guesses: tuple = ("paper",)
     fallback_degree_step: int = 2
     ftol: float = 1e-5
@@ -164,7 +164,8 @@ class SolverOptions:
                                     f"must be one of {', '.join(map(repr, TIME_OBJECTIVES))}")
         starts = ", ".join(map(repr, START_METHODS))
         for name in ("initial_guess", "large_fleet_initial_guess"):
-            if getattr(self, name) not in START_METHODS:
+            if getattr(self, name) not in START_METHODS and not (name == "large_fleet_initial_guess"
+                                                                 and getattr(self, name) is None):
                 raise InvalidInputError(name, getattr(self, name), f"must be one of {starts}")
         for g in self.fallback_guesses:
             if g not in START_METHODS:

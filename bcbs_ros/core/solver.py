@@ -200,12 +200,12 @@ def _anytime_result(problem: Problem, best: _Verified, ids, budget_s, elapsed, s
 
 def _attempt_list(problem: Problem, opts: SolverOptions) -> list:
     """(initial-guess method, problem) of every attempt, in order: the chosen start
-    (``large_fleet_initial_guess`` from ``large_fleet_uavs`` UAVs on, then
+    (``large_fleet_initial_guess``, unless None, from ``large_fleet_uavs`` UAVs on, then
     ``initial_guess``), the fallback starts, then the chosen start with every degree
     raised. The problem is a function of no argument: the raised one is validated only if
     that attempt runs."""
     first = opts.initial_guess
-    if len(problem.uavs) >= opts.large_fleet_uavs and opts.large_fleet_initial_guess != first:
+    if len(problem.uavs) >= opts.large_fleet_uavs and opts.large_fleet_initial_guess not in (None, first):
         first = opts.large_fleet_initial_guess
         attempts = [(first, lambda: problem), (opts.initial_guess, lambda: problem)]
     else:

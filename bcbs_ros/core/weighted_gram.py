@@ -81,6 +81,7 @@ def _chunks(rows, cols, vals, m: int, n: int):
     values = np.zeros((row.shape[0], CHUNK_ROWS, width))
     values[chunk, slot] = vals
     pattern = np.repeat(cols[start], n_chunks, axis=0)  # (chunks, width)
+    pattern = pattern.astype(np.int64)  # CSR indices may be int32: n * n must not overflow
     target = (pattern[:, :, None] * n + pattern[:, None, :]).ravel()
     return values, row, target
 

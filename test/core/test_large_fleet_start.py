@@ -89,6 +89,13 @@ def test_large_fleet_tries_its_own_start_first_then_the_offset_start():
     assert [m for m, _ in _attempt_list(problem, opts)] == ["layered", "offset", "paper", "layered"]
 
 
+def test_without_a_large_fleet_start_an_explicit_start_comes_first_for_any_fleet():
+    # The default (None) keeps the order the solver always had: initial_guess, fallbacks.
+    problem = circle_problem(24)
+    assert [m for m, _ in _attempt_list(problem, SolverOptions(initial_guess="paper"))] == ["paper", "paper"]
+    assert [m for m, _ in _attempt_list(problem, SolverOptions())] == ["offset", "paper", "offset"]
+
+
 def test_seeded_random_fleet_of_24_solves_certified_from_the_large_fleet_start():
     problem = random_fleet_problem(24, seed=3)
     result = solve(problem, options=SolverOptions(large_fleet_initial_guess="layered", fallback_guesses=(),
