@@ -550,6 +550,10 @@ def main(argv=None) -> int:
     (out / "logs").mkdir(parents=True, exist_ok=True)
     (out / "demo_summary.json").unlink(missing_ok=True)  # no stale summary beside a stopped run
     previous = signal.signal(signal.SIGTERM, _interrupt)  # stopped from outside: clean up as on Ctrl-C
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        # Started in the background of a shell without job control: SIGINT arrives ignored,
+        # and the nodes would inherit that and ignore the SIGINT that stops them.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return _run(args, out).exit_code
     finally:

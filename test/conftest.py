@@ -3,9 +3,16 @@ imports the one independent reference, :mod:`reference`, whichever file pytest r
 the tests that run ROS nodes over DDS ``graph``; and flies the one flight that two files
 check, ``short_mission``."""
 import pathlib
+import signal
 import sys
 
 import pytest
+
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    # A run started in the background of a shell without job control inherits SIGINT
+    # ignored, and so would every node a test starts: the tests that stop nodes with
+    # SIGINT, as a user does, would see them ignore it.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 TESTS = str(pathlib.Path(__file__).resolve().parent)
 if TESTS not in sys.path:
