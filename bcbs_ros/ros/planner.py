@@ -124,7 +124,6 @@ class Planner(Node):
             return
         self._state.commit(stored, "recovered")
         self._publish_plan(stored[-1].plan, self.params.values)
-        self._draw_markers(self.params.values)
         self._startup_report = answers.recovered(path, stored[-1])
         fast_log(self.log, LoggingSeverity.INFO, self._startup_report.message)
 
@@ -356,9 +355,6 @@ class Planner(Node):
         self._publish_plan(out.plan, req.values)
         stats = dict(out.stats, handling_ms=f"{(time.monotonic() - req.received) * 1e3:.1f}")
         self._answer(answers.published(req, out.result, out.plan, out.fleet, stats, file_note))
-        # The markers last: drawing them takes longer than the publication itself, and the
-        # followers decode and accept the plan meanwhile, on the same cores.
-        self._draw_markers(req.values)
         return True
 
     def _send(self, plan, msg, in_force):
@@ -371,16 +367,13 @@ class Planner(Node):
         self._latched.sent(plan)
 
     def _publish_plan(self, plan, values):
-        """Publish ``plan`` and repeat it until acknowledged (its markers:
-        :meth:`_draw_markers`, after)."""
+        """Publish ``plan`` and the markers of every plan in force, and repeat it until
+        acknowledged."""
         msg = codec.plan_to_msg(plan, frame=self.frame)
-        self._send(plan, msg, self._state.in_force_plans())
+        in_force = self._state.in_force_plans()
+        self._send(plan, msg, in_force)
         self._state.start_repeat(msg, plan.stamp_ns, values["plan_repeat_period_s"], values["plan_repeat_for_s"],
                                  time.monotonic())
-
-    def _draw_markers(self, values):
-        """Publish the markers of every plan in force."""
-        in_force = self._state.in_force_plans()
         self._markers = markers.in_force_markers(in_force, vehicle_from_values(values),
                                                  self.uav_ids, frame_id=self.frame,
                                                  zones=values.get("no_fly_zones", ()))
