@@ -75,7 +75,9 @@ def fit_free_points(start, goal, degrees, T: float, tau: np.ndarray, path: np.nd
     bases = {}  # axes of one degree share the basis matrix
     for a, n in enumerate(degrees):
         fixed = ends[:, a]
-        B = bases[n] if n in bases else bases.setdefault(n, bernstein.basis(n, tau))
+        if n not in bases:
+            bases[n] = bernstein.basis(n, tau)
+        B = bases[n]
         rhs = path[:, a] - B[:, [0, 1, n - 1, n]] @ fixed
         free = np.linalg.lstsq(B[:, 2 : n - 1], rhs, rcond=None)[0] if n > 3 else np.zeros(0)
         axes.append(np.concatenate((fixed[:2], free, fixed[2:])))

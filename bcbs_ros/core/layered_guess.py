@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import bernstein
+from .guess import _right_of, fit_free_points, start_T  # guess imports this module only when called
 from .problem import Problem
 from .wind import ground_speed_along, is_still
 from .zones import push_outside
@@ -64,10 +65,7 @@ def _frames(problem: Problem):
     """Starts (N, 3) m, straight displacements (N, 3) m, right units (N, 3)."""
     p0 = np.array([u.start.position for u in problem.uavs], dtype=float)
     d = np.array([u.goal.position for u in problem.uavs], dtype=float) - p0
-    right = np.cross(d, [0.0, 0.0, 1.0])
-    norm = np.linalg.norm(right, axis=1)
-    right = np.where(norm[:, None] > 1e-9, right / np.maximum(norm, 1e-9)[:, None], [1.0, 0.0, 0.0])
-    return p0, d, right
+    return p0, d, np.array([_right_of(dk) for dk in d]).reshape(-1, 3)
 
 
 def _ring_radius_m(m: int, separation_m: float) -> float:
@@ -120,8 +118,6 @@ def layered_start(problem: Problem, speed_fraction: float, wind_speed_fraction: 
     is the speed T0 assumes along the longest bent path. A time on target's fixed T
     overrides T0.
     """
-    from .guess import fit_free_points, start_T  # guess dispatches to this module
-
     p0, d, right = _frames(problem)
     bends = layered_bends(problem)
     wind = problem.wind_mps

@@ -67,7 +67,8 @@ def _chunks(rows, cols, vals, m: int, n: int):
     grouped by column pattern and cut into CHUNK_ROWS-row pieces; padding rows are row m."""
     width = cols.shape[1]
     group, start, count, order = _groups(_pattern_hash(cols))
-    if not np.array_equal(cols[order], np.repeat(cols[order][start], count, axis=0)):
+    ordered = cols[order]
+    if not np.array_equal(ordered, np.repeat(ordered[start], count, axis=0)):
         # Two patterns share a hash (wildly unlikely): group them exactly, more slowly.
         group, start, count, order = _groups(np.unique(cols, axis=0, return_inverse=True)[1].ravel())
     rows, cols, vals = rows[order], cols[order], vals[order]
